@@ -1,0 +1,365 @@
+"""Kernels of the deposition engine (fibres as bead chains; spheres are one-bead chains).
+
+Conventions (all SI, float64 unless said):
+- Mobile beads (the incoming bodies): positions ``x`` / velocities ``v`` (N, vec3d, m and m/s),
+  stored *unwrapped* so a chain is continuous across the periodic boundary; ``first``/``last``
+  (N, int32) are the index range of the bead's chain; ``radius`` (N, m).
+- Frozen deposit: bead positions ``fz_x`` (M, vec3d, unwrapped per body), their wrapped copies
+  ``fz_w`` (the hash-grid points, in [0, Lx) × [0, Ly)), ``fz_next`` (M, int32: the next bead of the
+  same fibre, −1 at a chain's end), ``fz_r`` (M, m), ``fz_body`` (M, int32). Frozen element k is the
+  capsule from bead k to bead ``fz_next[k]`` (a sphere when −1).
+- Error word ``err`` (int32[1]) bits: see ``ERR_*``; set on the device, checked by the host.
+"""
+
+import warp as wp
+
+from .laws import closest_segment_segment, kelvin_voigt_accel, min_image
+
+ERR_NAN = 1
+ERR_PENETRATION = 2
+ERR_ESCAPED = 4
+ERR_CAPACITY = 8
+
+
+@wp.kernel
+def integrate_chains(
+    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+    first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
+    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+):
+    """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains.
+
+    Bead i is joined to i±1 (rest length ``rest1[min]``) and i±2 (``rest2[min]``) within its chain;
+    ``accel_ext`` is the body force per mass (m/s²). Reads x, v; writes x_out, v_out.
+    """
+    i = wp.tid()
+    f = first[i]
+    l = last[i]
+    xi = x[i]
+    vi = v[i]
+    a = accel_ext
+    if i - 1 >= f:
+        a = a + kelvin_voigt_accel(xi, x[i - 1], vi, v[i - 1], rest1[i - 1], ks, kd)
+    if i + 1 <= l:
+        a = a + kelvin_voigt_accel(xi, x[i + 1], vi, v[i + 1], rest1[i], ks, kd)
+    if i - 2 >= f:
+        a = a + kelvin_voigt_accel(xi, x[i - 2], vi, v[i - 2], rest2[i - 2], ks, kd)
+    if i + 2 <= l:
+        a = a + kelvin_voigt_accel(xi, x[i + 2], vi, v[i + 2], rest2[i], ks, kd)
+    vn = vi + a * dt
+    v_out[i] = vn
+    x_out[i] = xi + vn * dt
+
+
+@wp.func
+def wrap_xy(p: wp.vec3d, lx: wp.float64, ly: wp.float64):
+    """Position folded into [0, lx) × [0, ly) (z unchanged)."""
+    return wp.vec3d(p[0] - lx * wp.floor(p[0] / lx), p[1] - ly * wp.floor(p[1] / ly), p[2])
+
+
+@wp.func
+def image_needed(q: wp.float64, s: int, radius: wp.float64, size: wp.float64):
+    """Whether the periodic image q + s·size of a query coordinate reaches into [0, size)."""
+    ok = True
+    if s == 1:
+        ok = q < radius
+    elif s == -1:
+        ok = q >= size - radius
+    return ok
+
+
+@wp.struct
+class ContactSum:
+    """Jacobi accumulators of one bead's contact corrections."""
+
+    dx: wp.vec3d  # position correction, m
+    dv: wp.vec3d  # velocity correction, m/s
+    w: wp.float64  # summed constraint weights of this bead
+    pen: wp.float64  # deepest penetration seen, as a fraction of the contact distance
+
+
+@wp.func
+def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, vb: wp.vec3d,
+                    i_is_a: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
+                    mu: wp.float64):
+    """The non-penetration law: mobile capsule a–b (radius ri) against a frozen capsule p0–p1 (rk).
+
+    If they overlap by δ at the closest points (parameter u on a–b), the mobile capsule is moved out
+    by δ along the contact normal, shared between a and b with weights (1−u), u (the least-norm
+    split, divided by (1−u)² + u²), and the approaching normal velocity of the contact point is
+    removed (perfectly inelastic) together with up to ``mu`` times as much of its tangential velocity
+    (Coulomb friction). Returns the accumulators with bead i's share.
+    """
+    res = closest_segment_segment(xa, xb, p0, p1)
+    u = res[0]
+    dist = res[2]
+    rc = ri + rk
+    if dist < rc:
+        one = wp.float64(1.0)
+        c1 = xa + u * (xb - xa)
+        c2 = p0 + res[1] * (p1 - p0)
+        n = wp.vec3d(wp.float64(0.0), wp.float64(0.0), one)
+        if dist > rc * wp.float64(1e-9):
+            n = (c1 - c2) / dist
+        wi = u
+        if i_is_a == 1:
+            wi = one - u
+        denom = (one - u) * (one - u) + u * u
+        delta = rc - dist
+        acc.dx = acc.dx + (wi * delta / denom) * n
+        vc = (one - u) * va + u * vb
+        vn = wp.dot(vc, n)
+        if vn < wp.float64(0.0):
+            # Coulomb friction: the tangential velocity of the contact point loses up to mu times
+            # the normal velocity the contact removed (sticks when that is enough)
+            vt = vc - vn * n
+            vt_len = wp.length(vt)
+            dvt = wp.vec3d()
+            if vt_len > wp.float64(0.0):
+                dvt = -wp.min(vt_len, -mu * vn) / vt_len * vt
+            acc.dv = acc.dv + (wi / denom) * (dvt - vn * n)
+        acc.w = acc.w + wi
+        acc.pen = wp.max(acc.pen, delta / rc)
+    return acc
+
+
+@wp.func
+def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                   f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
+                   fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64):
+    """All of bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
+    frozen element k, whose first bead lies at displacement ``dw`` (minimum image) from bead i."""
+    xi = x[i]
+    p0 = xi + dw
+    p1 = p0
+    kn = fz_next[k]
+    if kn >= 0:
+        p1 = p0 + (fz_x[kn] - fz_x[k])
+    rk = fz_r[k]
+    if f == l:
+        acc = capsule_contact(acc, xi, xi, v[i], v[i], 1, ri, p0, p1, rk, mu)
+    else:
+        if i > f:
+            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1], v[i], 0, ri, p0, p1, rk, mu)
+        if i < l:
+            acc = capsule_contact(acc, xi, x[i + 1], v[i], v[i + 1], 1, ri, p0, p1, rk, mu)
+    return acc
+
+
+@wp.kernel
+def project_contacts(
+    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+    first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float64),
+    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+    fz_r: wp.array(dtype=wp.float64), n_frozen: int,
+    grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
+    z_max: wp.float64, mu: wp.float64,
+    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+    max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
+):
+    """Non-penetration correction of every mobile bead against the frozen deposit and the substrate.
+
+    Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
+    images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
+    (``use_grid`` = 0, the brute-force oracle); both keep exactly the elements whose first bead lies
+    within ``query_radius`` (minimum image), so they see the same contacts. Jacobi update: bead i
+    moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out, v_out.
+    """
+    i = wp.tid()
+    xi = x[i]
+    ri = radius[i]
+    f = first[i]
+    l = last[i]
+    acc = ContactSum()
+    acc.dx = wp.vec3d()
+    acc.dv = wp.vec3d()
+    acc.w = wp.float64(0.0)
+    acc.pen = wp.float64(0.0)
+    q = wrap_xy(xi, lx, ly)
+    r2 = query_radius * query_radius
+    if use_grid == 1:
+        for sx in range(-1, 2):
+            if image_needed(q[0], sx, query_radius, lx):
+                for sy in range(-1, 2):
+                    if image_needed(q[1], sy, query_radius, ly):
+                        qs = q + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
+                        query = wp.hash_grid_query(grid, qs, query_radius)
+                        k = int(0)
+                        while wp.hash_grid_query_next(query, k):
+                            dw = fz_w[k] - qs
+                            if wp.dot(dw, dw) <= r2:
+                                acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
+    else:
+        for k in range(n_frozen):
+            dw = min_image(fz_w[k] - q, lx, ly)
+            if wp.dot(dw, dw) <= r2:
+                acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
+    scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
+    xn = xi + acc.dx * scale
+    vn = v[i] + acc.dv * scale
+    # substrate z = 0: bead centres stay at least one radius above it
+    if xn[2] < ri:
+        acc.pen = wp.max(acc.pen, (ri - xn[2]) / ri)
+        xn = wp.vec3d(xn[0], xn[1], ri)
+        if vn[2] < wp.float64(0.0):
+            vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
+            keep = wp.float64(0.0)
+            if vt > wp.float64(0.0):
+                keep = wp.max(wp.float64(0.0), wp.float64(1.0) + mu * vn[2] / vt)
+            vn = wp.vec3d(vn[0] * keep, vn[1] * keep, wp.float64(0.0))
+    x_out[i] = xn
+    v_out[i] = vn
+    wp.atomic_max(max_pen, 0, wp.float32(acc.pen))
+    if wp.isnan(xn[0]) or wp.isnan(xn[1]) or wp.isnan(xn[2]) or wp.isnan(vn[2]):
+        wp.atomic_or(err, 0, ERR_NAN)
+    if acc.pen > wp.float64(0.5):
+        wp.atomic_or(err, 0, ERR_PENETRATION)
+    if xn[2] > z_max:
+        wp.atomic_or(err, 0, ERR_ESCAPED)
+
+
+@wp.kernel
+def max_speed(v: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.float32)):
+    """out[0] = max over beads of |v| (m/s); out must be zeroed first."""
+    i = wp.tid()
+    wp.atomic_max(out, 0, wp.float32(wp.length(v[i])))
+
+
+@wp.kernel
+def freeze_chain(
+    x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=wp.float64), body0: int, offset: int, lx: wp.float64, ly: wp.float64,
+    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+    fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
+):
+    """Append mobile bead i (chains laid out contiguously) to the frozen deposit at ``offset + i``.
+
+    Each chain is shifted by a whole number of periods so that its first bead lies in the domain
+    (the chain itself stays continuous); ``fz_w`` gets the wrapped copy for the hash grid.
+    """
+    i = wp.tid()
+    x0 = x[first[i]]
+    shift = wp.vec3d(lx * wp.floor(x0[0] / lx), ly * wp.floor(x0[1] / ly), wp.float64(0.0))
+    k = offset + i
+    fz_x[k] = x[i] - shift
+    fz_w[k] = wrap_xy(x[i], lx, ly)
+    fz_r[k] = radius[i]
+    if i < last[i]:
+        fz_next[k] = k + 1
+    else:
+        fz_next[k] = -1
+    fz_body[k] = body0  # one body per launch in the serial engine
+
+
+@wp.kernel
+def raster_height(
+    fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32), fz_r: wp.array(dtype=wp.float64),
+    offset: int, cell: wp.float64, nx: int, ny: int, hmap: wp.array2d(dtype=wp.float32),
+):
+    """Top-surface height map: ``hmap[ix, iy]`` = max z (m) of the solid above cell centre
+    ((ix + ½)·cell, (iy + ½)·cell), from frozen capsule ``offset + tid`` (periodic in x, y).
+
+    The capsule's axis is sampled at ≤ cell/2; each sample's sphere raises the cells whose centres
+    it covers to its top z + sqrt(r² − ρ²).
+    """
+    k = offset + wp.tid()
+    p0 = fz_x[k]
+    p1 = p0
+    kn = fz_next[k]
+    if kn >= 0:
+        p1 = fz_x[kn]
+    r = fz_r[k]
+    seg = wp.length(p1 - p0)
+    ns = int(wp.ceil(seg / (wp.float64(0.5) * cell))) + 1
+    reach = int(wp.ceil(r / cell)) + 1
+    for s in range(ns):
+        t = wp.float64(0.0)
+        if ns > 1:
+            t = wp.float64(s) / wp.float64(ns - 1)
+        p = p0 + t * (p1 - p0)
+        cx = int(wp.floor(p[0] / cell))
+        cy = int(wp.floor(p[1] / cell))
+        for ix in range(cx - reach, cx + reach + 1):
+            for iy in range(cy - reach, cy + reach + 1):
+                dx = (wp.float64(ix) + wp.float64(0.5)) * cell - p[0]
+                dy = (wp.float64(iy) + wp.float64(0.5)) * cell - p[1]
+                rho2 = dx * dx + dy * dy
+                if rho2 < r * r:
+                    z = p[2] + wp.sqrt(r * r - rho2)
+                    jx = ((ix % nx) + nx) % nx
+                    jy = ((iy % ny) + ny) % ny
+                    wp.atomic_max(hmap, jx, jy, wp.float32(z))
+
+
+@wp.kernel
+def footprint_height(
+    x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64), cell: wp.float64, nx: int, ny: int,
+    hmap: wp.array2d(dtype=wp.float32), out: wp.array(dtype=wp.float32),
+):
+    """out[0] = highest deposit surface (m) under the discs of the mobile beads (plus one cell)."""
+    i = wp.tid()
+    p = x[i]
+    reach = int(wp.ceil(radius[i] / cell)) + 1
+    cx = int(wp.floor(p[0] / cell))
+    cy = int(wp.floor(p[1] / cell))
+    h = wp.float32(0.0)
+    for ix in range(cx - reach, cx + reach + 1):
+        for iy in range(cy - reach, cy + reach + 1):
+            jx = ((ix % nx) + nx) % nx
+            jy = ((iy % ny) + ny) % ny
+            h = wp.max(h, hmap[jx, jy])
+    wp.atomic_max(out, 0, h)
+
+
+@wp.kernel
+def place_at_height(x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64),
+                    floor_z: wp.array(dtype=wp.float32), gap: wp.float64, z_rel: wp.array(dtype=wp.float64)):
+    """Lift the mobile bodies so their lowest point is ``gap`` above ``floor_z[0]``:
+    z_i = floor + gap + r_i + z_rel[i] (``z_rel`` ≥ 0: the body's own relief)."""
+    i = wp.tid()
+    p = x[i]
+    x[i] = wp.vec3d(p[0], p[1], wp.float64(floor_z[0]) + gap + radius[i] + z_rel[i])
+
+
+@wp.kernel
+def measure_overlap(
+    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+    fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
+    grid: wp.uint64, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
+    out: wp.array(dtype=wp.float32),
+):
+    """out[0] = largest overlap between two non-bonded frozen elements, as a fraction of their
+    contact distance r_a + r_b. Elements of the same chain less than 3 beads apart are bonded."""
+    k = wp.tid()
+    pk0 = fz_x[k]
+    pk1 = pk0
+    if fz_next[k] >= 0:
+        pk1 = fz_x[fz_next[k]]
+    q = fz_w[k]
+    worst = wp.float64(0.0)
+    for sx in range(-1, 2):
+        if image_needed(q[0], sx, query_radius, lx):
+            for sy in range(-1, 2):
+                if image_needed(q[1], sy, query_radius, ly):
+                    qs = q + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
+                    query = wp.hash_grid_query(grid, qs, query_radius)
+                    j = int(0)
+                    while wp.hash_grid_query_next(query, j):
+                        if j <= k:
+                            continue
+                        if fz_body[j] == fz_body[k] and j - k < 3:
+                            continue
+                        dw = fz_w[j] - qs
+                        if wp.dot(dw, dw) > query_radius * query_radius:
+                            continue
+                        pj0 = pk0 + dw
+                        pj1 = pj0
+                        if fz_next[j] >= 0:
+                            pj1 = pj0 + (fz_x[fz_next[j]] - fz_x[j])
+                        res = closest_segment_segment(pk0, pk1, pj0, pj1)
+                        rc = fz_r[k] + fz_r[j]
+                        worst = wp.max(worst, (rc - res[2]) / rc)
+    wp.atomic_max(out, 0, wp.float32(worst))

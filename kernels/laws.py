@@ -1,0 +1,81 @@
+"""Interaction laws, each written once as a ``@wp.func`` (float64, SI units).
+
+- :func:`kelvin_voigt_accel`: spring and parallel damper between two beads (dissertation Eq. 2.12–2.13).
+- :func:`closest_segment_segment`: closest points of two segments (the capsule contact geometry).
+- :func:`min_image`: periodic in-plane minimum-image displacement.
+"""
+
+import warp as wp
+
+
+@wp.func
+def kelvin_voigt_accel(xi: wp.vec3d, xj: wp.vec3d, vi: wp.vec3d, vj: wp.vec3d,
+                       rest: wp.float64, ks: wp.float64, kd: wp.float64):
+    """Acceleration (m/s²) on bead i from its spring-damper to bead j.
+
+    The constants are normalized by the bead mass (dissertation): ``ks`` κ_s in N/(m·kg) = s⁻²,
+    ``kd`` κ_d in N·s/(m·kg) = s⁻¹. Spring: -κ_s (|x_i − x_j| − l_r) (x_i − x_j)/|x_i − x_j|
+    (Eq. 2.12); damper: −κ_d (v_i − v_j) on the full relative velocity, as Eq. 2.13 prints it (it
+    damps relative transverse motion too, i.e. bending oscillations).
+    """
+    d = xi - xj
+    l = wp.length(d)
+    a = -kd * (vi - vj)
+    if l > wp.float64(0.0):
+        a = a - ks * (l - rest) / l * d
+    return a
+
+
+@wp.func
+def min_image(d: wp.vec3d, lx: wp.float64, ly: wp.float64):
+    """Minimum-image displacement of ``d`` (m) in a domain periodic in x and y (sizes lx, ly in m)."""
+    return wp.vec3d(d[0] - lx * wp.round(d[0] / lx), d[1] - ly * wp.round(d[1] / ly), d[2])
+
+
+@wp.func
+def closest_segment_segment(p1: wp.vec3d, q1: wp.vec3d, p2: wp.vec3d, q2: wp.vec3d):
+    """Closest points of segments p1–q1 and p2–q2 (Ericson, Real-Time Collision Detection §5.1.9).
+
+    Returns ``vec3d(s, t, dist)``: parameters s, t in [0, 1] of the closest points
+    c1 = p1 + s (q1 − p1), c2 = p2 + t (q2 − p2), and their distance (m). Degenerate segments
+    (a point, p == q) are handled, so a sphere is a capsule of zero length.
+    """
+    eps = wp.float64(1e-30)
+    zero = wp.float64(0.0)
+    one = wp.float64(1.0)
+    d1 = q1 - p1
+    d2 = q2 - p2
+    r = p1 - p2
+    a = wp.dot(d1, d1)
+    e = wp.dot(d2, d2)
+    f = wp.dot(d2, r)
+    s = zero
+    t = zero
+    if a <= eps and e <= eps:
+        s = zero
+        t = zero
+    elif a <= eps:
+        s = zero
+        t = wp.clamp(f / e, zero, one)
+    else:
+        c = wp.dot(d1, r)
+        if e <= eps:
+            t = zero
+            s = wp.clamp(-c / a, zero, one)
+        else:
+            b = wp.dot(d1, d2)
+            denom = a * e - b * b
+            if denom > eps * a * e:
+                s = wp.clamp((b * f - c * e) / denom, zero, one)
+            else:
+                s = zero  # parallel: any s works, pick p1's end
+            t = (b * s + f) / e
+            if t < zero:
+                t = zero
+                s = wp.clamp(-c / a, zero, one)
+            elif t > one:
+                t = one
+                s = wp.clamp((b - c) / a, zero, one)
+    c1 = p1 + s * d1
+    c2 = p2 + t * d2
+    return wp.vec3d(s, t, wp.length(c1 - c2))

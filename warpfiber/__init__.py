@@ -1,0 +1,42 @@
+"""warpfiber: physics-based virtual electrospun fibre mats, spacer media and dust cakes.
+
+Public API (see ``shared/CONTRACT.md``)::
+
+    import warpfiber as wf
+    scene = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [200, 200]})
+    result = wf.run(scene, device="auto", progress=True)
+    result.summary; result.save("out.h5"); wf.load_result("out.h5")
+"""
+
+import os as _os
+
+from ._version import __version__
+
+# In a source checkout the top-level ``kernels/`` and ``scenes/`` folders are the subpackages
+# ``warpfiber.kernels`` and ``warpfiber.scenes`` (an installed wheel maps them with setuptools
+# ``package-dir``). Letting the package path include the checkout root makes
+# ``PYTHONPATH=$PWD python -c "import warpfiber"`` work without ``pip install``.
+_here = _os.path.dirname(_os.path.abspath(__file__))
+_root = _os.path.dirname(_here)
+if not _os.path.isdir(_os.path.join(_here, "kernels")) and _os.path.isfile(
+    _os.path.join(_root, "kernels", "__init__.py")
+):
+    __path__.append(_root)  # noqa: F821  (package __path__)
+
+from .errors import BadInputError, SimulationError, WarpfiberError  # noqa: E402
+from .scene import Scene, load_scene, bundled_scenes  # noqa: E402
+from .results import Result, load_result  # noqa: E402
+from .runner import run  # noqa: E402
+
+__all__ = [
+    "__version__",
+    "BadInputError",
+    "SimulationError",
+    "WarpfiberError",
+    "Scene",
+    "load_scene",
+    "bundled_scenes",
+    "Result",
+    "load_result",
+    "run",
+]

@@ -1,0 +1,70 @@
+"""Structure measurements of a deposit: thickness, SVF, porosity, SVF profile.
+
+Definitions (documented in README "Measurements"):
+- Top-surface height map h(x, y): the highest solid point above each cell centre of a square grid
+  (cell ≈ d_f/2), 0 where the substrate is bare.
+- Thickness t = mean of h over the domain (the contract's "mean top-surface height").
+- SVF = V_solid / (A t) over the same control volume, porosity = 1 − SVF, so that the
+  dimensionless thickness τ = t ρ / W satisfies τ × SVF = 1 for a single-material deposit
+  (V_solid = W A / ρ).
+- SVF profile through the thickness: solid volume in horizontal slices of height dz over A dz;
+  each fibre segment counts as a horizontal cylinder at its mid-height (exact circle-segment areas),
+  so the slices add up to the segments' volume exactly.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def _cyl_area_below(u, r):
+    """Area of a circle of radius r below the chord at height u from its centre, up to a constant
+    (r² asin(u/r) + u sqrt(r² − u²)); u is clipped to [−r, r]."""
+    u = np.clip(u, -r, r)
+    return r * r * np.arcsin(u / r) + u * np.sqrt(np.maximum(r * r - u * u, 0.0))
+
+
+def svf_profile(p0, p1, radius, area, dz, z_top=None):
+    """SVF in slices of height ``dz`` (m) from z = 0.
+
+    Args:
+        p0, p1: (S, 3) segment end points (m). radius: (S,) m. area: domain area (m²).
+    Returns (z_centres (B,) m, svf (B,)).
+    """
+    zc = 0.5 * (p0[:, 2] + p1[:, 2])
+    length = np.linalg.norm(p1 - p0, axis=1)
+    top = float(np.max(zc + radius)) if len(zc) else 0.0
+    top = max(top, z_top or 0.0)
+    nb = max(1, int(np.ceil(top / dz)))
+    vol = np.zeros(nb + 1)
+    lo_bin = np.floor((zc - radius) / dz).astype(np.int64)
+    span = int(np.ceil(2 * radius.max() / dz)) + 2 if len(zc) else 0
+    for j in range(span):
+        b = lo_bin + j
+        lo = b * dz
+        hi = lo + dz
+        v = length * (_cyl_area_below(hi - zc, radius) - _cyl_area_below(lo - zc, radius))
+        ok = (b >= 0) & (b <= nb) & (v > 0)
+        np.add.at(vol, b[ok], v[ok])
+    z = (np.arange(nb + 1) + 0.5) * dz
+    return z[:nb], vol[:nb] / (area * dz)
+
+
+def thickness_from_heightmap(hmap) -> float:
+    """Mean top-surface height (m) of a height map (m)."""
+    return float(np.mean(hmap))
+
+
+def deposit_measures(solid_volume, area, thickness, mass, density):
+    """SVF, porosity and dimensionless thickness over the area × thickness control volume.
+
+    Args: solid_volume m³, area m², thickness m, mass kg (deposited), density kg/m³.
+    """
+    svf = solid_volume / (area * thickness) if thickness > 0 else float("nan")
+    basis_weight = mass / area
+    return {
+        "svf": svf,
+        "porosity": 1.0 - svf,
+        "dimensionless_thickness": thickness * density / basis_weight,
+        "basis_weight_gsm": basis_weight * 1e3,
+    }

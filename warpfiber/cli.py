@@ -1,0 +1,139 @@
+"""The ``warpfiber`` command line (contract: run, info, scenes, export, filter, bench, sweep).
+
+Exit status: 0 success; 2 bad input (one paragraph naming the file, key path and what is
+allowed, never a traceback); 1 a failure inside the simulation, or a command not available yet.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import sys
+from pathlib import Path
+
+from ._version import __version__
+from .errors import BadInputError, WarpfiberError
+
+# Commands whose implementation lands with a later issue: name -> issue number.
+NOT_YET = {"export": 8, "filter": 5, "bench": 9, "sweep": 11}
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # argparse's default also exits 2; keep the message to one paragraph
+        self.print_usage(sys.stderr)
+        print(f"warpfiber: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="warpfiber", description="Virtual electrospun fibre mats, spacer media and dust cakes.")
+    p.add_argument("--version", action="version", version=f"warpfiber {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    r = sub.add_parser("run", help="run a scene (path or bundled name) and write HDF5")
+    r.add_argument("scene")
+    r.add_argument("-o", "--output", help="result file (default: [output] path or <scene name>.h5)")
+    r.add_argument("--device", default="auto", help="auto | cpu | cuda:N (default auto)")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="override a scene key (value read as TOML); repeatable")
+    r.add_argument("--json", action="store_true", help="print the summary as one JSON line last")
+    r.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+
+    i = sub.add_parser("info", help="the summary of a result file")
+    i.add_argument("result")
+    i.add_argument("--json", action="store_true")
+
+    sub.add_parser("scenes", help="list the bundled scenes")
+
+    e = sub.add_parser("export", help="geometry for CFD meshing and voxel solvers (issue 8)")
+    e.add_argument("result")
+    e.add_argument("--format")
+    e.add_argument("-o", "--output")
+    e.add_argument("--voxel-um", type=float)
+    f = sub.add_parser("filter", help="filtration efficiency, pressure drop, figure of merit (issue 5)")
+    f.add_argument("result", nargs="?")
+    f.add_argument("--json", action="store_true")
+    b = sub.add_parser("bench", help="throughput and speed-against-error figures (issue 9)")
+    b.add_argument("--device", default="auto")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--quick", action="store_true")
+    s = sub.add_parser("sweep", help="parameter sweep on a Dask cluster (issue 11)")
+    s.add_argument("scene", nargs="?")
+    return p
+
+
+def _print_summary(summary: dict, out=sys.stdout):
+    width = max(len(k) for k in summary)
+    for k, v in summary.items():
+        if isinstance(v, float):
+            v = f"{v:.6g}"
+        print(f"{k:<{width}}  {v}", file=out)
+
+
+def _cmd_run(args) -> int:
+    from .runner import run
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    if args.overrides:
+        scene = scene.with_overrides(args.overrides)
+    out = args.output or scene["output"]["path"] or f"{scene.name}.h5"
+    out_dir = Path(out).parent
+    if not out_dir.is_dir():  # fail before a long run, not after it
+        raise BadInputError("the output folder does not exist", file=out)
+    result = run(scene, device=args.device, progress=not args.quiet)
+    result.save(out)
+    if not args.quiet:
+        _print_summary({**result.summary, "output": str(out)}, out=sys.stdout if not args.json else sys.stderr)
+    if args.json:
+        print(result.summary_json())
+    return 0
+
+
+def _cmd_info(args) -> int:
+    from .results import load_result
+
+    res = load_result(args.result, arrays=False)
+    if args.json:
+        print(res.summary_json())
+    else:
+        _print_summary(res.summary)
+    return 0
+
+
+def _cmd_scenes(args) -> int:
+    from .scene import bundled_scenes, load_scene
+
+    for name, path in bundled_scenes().items():
+        sc = load_scene(path)
+        desc = sc["scene"]["description"].splitlines()[0] if sc["scene"]["description"] else ""
+        print(f"{name:<22} {sc.kind:<8} {desc}")
+    return 0
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command in NOT_YET:
+        print(f"warpfiber {args.command}: not available yet in warpfiber {__version__} "
+              f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
+        return 1
+    handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes}[args.command]
+    try:
+        return handler(args)
+    except WarpfiberError as e:
+        print(f"warpfiber {args.command}: error: {e}", file=sys.stderr)
+        return e.exit_code
+    except KeyboardInterrupt:
+        print(f"warpfiber {args.command}: interrupted; no result written", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        # e.g. `warpfiber scenes | head`: stdout closed early
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGPIPE, signal.SIG_DFL)
+    raise SystemExit(main())

@@ -1,0 +1,48 @@
+"""Warp initialization and device selection (``auto`` | ``cpu`` | ``cuda:N``)."""
+
+from __future__ import annotations
+
+import re
+
+from .errors import BadInputError
+
+_initialized = False
+
+
+def init_warp():
+    """Initialize Warp once, quietly; returns the ``warp`` module."""
+    global _initialized
+    import warp as wp
+
+    if not _initialized:
+        wp.config.quiet = True
+        wp.init()
+        _initialized = True
+    return wp
+
+
+def resolve_device(device: str | None = "auto") -> str:
+    """Map ``auto`` to ``cuda:0`` when a GPU is available, else ``cpu``; check that the device exists."""
+    wp = init_warp()
+    device = (device or "auto").strip()
+    if device == "auto":
+        return "cuda:0" if wp.is_cuda_available() else "cpu"
+    if device == "cpu":
+        return "cpu"
+    m = re.fullmatch(r"cuda(?::(\d+))?", device)
+    if not m:
+        raise BadInputError(f'unknown device "{device}"; allowed: auto, cpu, cuda:N', key="--device")
+    idx = int(m.group(1) or 0)
+    n = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+    if idx >= n:
+        have = ", ".join(["cpu"] + [f"cuda:{i}" for i in range(n)])
+        raise BadInputError(f'device "{device}" does not exist on this machine; available: {have}',
+                            key="--device")
+    return f"cuda:{idx}"
+
+
+def device_name(device: str) -> str:
+    """A readable name, e.g. ``cuda:0 (NVIDIA H100 80GB HBM3)`` or ``cpu``."""
+    wp = init_warp()
+    d = wp.get_device(device)
+    return f"{device} ({d.name})" if d.is_cuda else "cpu"

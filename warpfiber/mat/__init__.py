@@ -1,0 +1,175 @@
+"""Fibre mats: bead-spring fibres deposited one after another onto a periodic collector.
+
+``run_mat(scene, device)`` builds the SI config (:mod:`.config`), the frozen :class:`Deposit`,
+the incoming fibre's :class:`ChainModel` and :class:`ChainSolver`, then for each fibre: place it
+horizontally at a random position and in-plane angle just above the deposit under it, give it the
+deposition velocity, integrate until every bead is slower than the rest speed, and freeze it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..analysis.structure import deposit_measures, svf_profile, thickness_from_heightmap
+from ..errors import NotAvailableError
+from ..progress import Progress
+from ..results import Result
+from .config import MatConfig
+from .deposit import Deposit
+from .solver import ChainModel, ChainSolver
+
+INTEGRATOR = "symplectic-euler + non-penetration projection"
+
+
+def straight_fiber(cfg: MatConfig, rng: np.random.Generator) -> np.ndarray:
+    """(n_beads, 3) bead centres (m) of a straight horizontal fibre at a uniform random centre in
+    the domain and a uniform random in-plane angle in [0, π), z = 0 (lifted later)."""
+    c = rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))
+    theta = rng.uniform(0.0, math.pi)
+    s = (np.arange(cfg.n_beads) * cfg.bead_spacing - 0.5 * cfg.fiber_length)
+    pts = np.zeros((cfg.n_beads, 3))
+    pts[:, 0] = c[0] + s * math.cos(theta)
+    pts[:, 1] = c[1] + s * math.sin(theta)
+    return pts
+
+
+class MatEngine:
+    """Serial fibre-by-fibre deposition (one incoming fibre at a time)."""
+
+    def __init__(self, cfg: MatConfig, device: str):
+        self.cfg, self.device = cfg, device
+        d = cfg.diameter
+        # contact reach from a bead: its own segment, both radii, the frozen segment
+        seg = cfg.bead_spacing
+        self.query_radius = 1.05 * (seg + d + seg)
+        cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
+        self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
+        template = straight_fiber(cfg, np.random.default_rng(0))
+        self.model = ChainModel.from_polylines([template], [cfg.radius], device)
+        self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
+                                  cfg.dt, cfg.contact_search, cfg.friction)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.settle_steps = []
+        self.max_pen = 0.0
+        self.n_unsettled = 0
+
+    def _place(self, pts: np.ndarray):
+        """Lift ``pts`` so the fibre's lowest point is a small gap above the deposit below it."""
+        from ..kernels import deposit as K
+
+        wp = self.solver.wp
+        cfg, dep, st = self.cfg, self.deposit, self.solver.state
+        v = np.zeros_like(pts)
+        v[:, 2] = -cfg.velocity
+        st.assign(pts, v)
+        floor = wp.zeros(1, dtype=wp.float32, device=self.device)
+        wp.launch(K.footprint_height, self.model.n, inputs=[st.x, self.model.radius, dep.hcell, dep.nx, dep.ny,
+                                                           dep.hmap], outputs=[floor], device=self.device)
+        z0 = float(floor.numpy()[0])
+        gap = 0.1 * cfg.diameter
+        pts = pts.copy()
+        pts[:, 2] = z0 + gap + cfg.radius
+        st.assign(pts, v)
+        self.solver.z_max = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
+
+    def deposit_one(self):
+        cfg = self.cfg
+        self._place(straight_fiber(cfg, self.rng))
+        max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
+        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
+        steps = 0
+        still = 0  # steps since the fibre was first seen slower than the rest speed
+        while True:
+            speed, pen = self.solver.advance(cfg.check_every)
+            steps += cfg.check_every
+            self.max_pen = max(self.max_pen, pen)
+            still = still + cfg.check_every if speed < cfg.rest_speed else 0
+            if still >= rest_steps:
+                break
+            if steps >= max_steps:
+                self.n_unsettled += 1
+                break
+        self.settle_steps.append(steps)
+        self.deposit.freeze(self.solver.mobile())
+
+    def run(self, progress=False):
+        cfg = self.cfg
+        with Progress(cfg.n_fibers, "fibre", enabled=progress, desc="depositing") as bar:
+            for _ in range(cfg.n_fibers):
+                self.deposit_one()
+                bar.update(1)
+
+
+def run_mat(scene, device: str, progress: bool = False) -> Result:
+    """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`."""
+    cfg = MatConfig.from_scene(scene)
+    if cfg.shape != "straight":
+        raise NotAvailableError('curly fibres (fibers.shape = "curly") are not available yet (issue 4)')
+    if "spacers" in scene and scene["spacers"]["basis_weight_gsm"] > 0:
+        raise NotAvailableError("spacer particles are not available yet (issue 4)")
+    t0 = time.perf_counter()
+    eng = MatEngine(cfg, device)
+    eng.run(progress)
+    return _mat_result(scene, cfg, eng, time.perf_counter() - t0)
+
+
+def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
+    dep = eng.deposit
+    h = dep.numpy()
+    x, nxt, r, body = h["x"], h["next"], h["r"], h["body"]
+    seg = nxt >= 0
+    p0, p1 = x[seg], x[nxt[seg]]
+    n_f = dep.n_bodies
+    offsets = np.arange(n_f + 1, dtype=np.int64) * cfg.n_beads
+    seg_len = np.linalg.norm(p1 - p0, axis=1)
+    lengths = seg_len.reshape(n_f, cfg.n_segments).sum(axis=1)  # every fibre has n_segments segments
+    mass = n_f * cfg.fiber_mass
+    thickness = thickness_from_heightmap(h["hmap"])
+    meas = deposit_measures(mass / cfg.density, cfg.area, thickness, mass, cfg.density)
+    z, prof = svf_profile(p0, p1, r[seg], cfg.area, dz=0.25 * cfg.diameter)
+    summary = {
+        "steps": eng.solver.steps,
+        "thickness_um": thickness * 1e6,
+        "svf": meas["svf"],
+        "porosity": meas["porosity"],
+        "dimensionless_thickness": meas["dimensionless_thickness"],
+        "basis_weight_gsm": meas["basis_weight_gsm"],
+        "target_basis_weight_gsm": cfg.basis_weight * 1e3,
+        "n_fibers": n_f,
+        "n_spacers": 0,
+        "n_particles": 0,
+        "n_beads": int(dep.n),
+        "max_overlap_frac": dep.max_overlap(),
+        "svf_fibers": meas["svf"],
+        "thickness_max_um": float(h["hmap"].max()) * 1e6,
+        "fiber_diameter_um": cfg.diameter * 1e6,
+        "fiber_length_um": cfg.fiber_length * 1e6,
+        "fiber_length_measured_um": float(np.mean(lengths)) * 1e6 if n_f else 0.0,
+        "spring_N_m_kg": cfg.ks,
+        "damping_N_s_m_kg": cfg.kd,
+        "dt_s": cfg.dt,
+        "dt_auto": cfg.dt_auto,
+        "integrator": INTEGRATOR,
+        "contact_search": cfg.contact_search,
+        "max_step_penetration_frac": eng.max_pen,
+        "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,
+        "n_unsettled": eng.n_unsettled,
+        "engine_s": wall,
+    }
+    arrays = {
+        "beads/position_m": x,
+        "beads/radius_m": r,
+        "beads/body": body,
+        "bodies/kind": np.array([b"fiber"] * n_f, dtype="S8"),
+        "fibers/offsets": offsets,
+        "fibers/length_m": lengths,
+        "profile/z_um": z * 1e6,
+        "profile/svf": prof,
+        "surface/height_m": h["hmap"].astype(np.float64),
+        "domain/size_m": np.array([cfg.lx, cfg.ly]),
+    }
+    units = {"beads/body": "fibre index", "surface/height_m": f"m, cells of {dep.hcell:.6g} m"}
+    return Result(summary, scene, arrays, units)

@@ -1,0 +1,59 @@
+"""PS spring-constant calibration κ_s(d_f, κ_d) (dissertation ch. 2.4, Eq. 2.15; PHYSICS.md §2).
+
+Eq. 2.16's printed coefficients give κ_s of order 1 for κ_d in 1e8–1e9, nowhere near the values a
+bead chain needs, so the package ships its own calibration: ``ps_calibration.json`` holds κ_s found
+by ``tools/calibrate_ps.py`` such that the simulated τ matches τ = −1.75 d_f + 25 (Eq. 2.15) at
+each (d_f, κ_d); between points κ_s is interpolated in log κ_s against d_f and log κ_d.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from ..errors import BadInputError
+
+TABLE = Path(__file__).with_name("ps_calibration.json")
+
+
+def tau_experimental(d_um: float) -> float:
+    """Eq. 2.15: dimensionless thickness of electrospun PS mats, d_f in µm (fit for 2–6 µm)."""
+    return -1.75 * d_um + 25.0
+
+
+def load_table():
+    if not TABLE.is_file():
+        return []
+    return json.loads(TABLE.read_text())["points"]
+
+
+def ps_spring_constant(d_um: float, kd: float, source=None) -> float:
+    """κ_s (s⁻²) for a PS fibre of diameter ``d_um`` (µm) and damping ``kd`` (s⁻¹)."""
+    pts = load_table()
+    if not pts:
+        raise BadInputError('no PS calibration is bundled; give fibers.spring_N_m_kg explicitly',
+                            file=source, key="fibers.spring_N_m_kg")
+    kds = sorted({p["kd"] for p in pts})
+    ds = sorted({p["d_um"] for p in pts})
+    if not (ds[0] - 1e-9 <= d_um <= ds[-1] + 1e-9) or not (kds[0] / 1.001 <= kd <= kds[-1] * 1.001):
+        raise BadInputError(
+            f'spring_N_m_kg = "calibrated" covers d_f in [{ds[0]:g}, {ds[-1]:g}] µm and '
+            f"κ_d in [{kds[0]:.3g}, {kds[-1]:.3g}] N·s/(m·kg); got d_f = {d_um:g} µm, κ_d = {kd:.3g}; "
+            "give fibers.spring_N_m_kg explicitly", file=source, key="fibers.spring_N_m_kg")
+
+    def along_d(kd_value):
+        row = sorted((p["d_um"], math.log(p["ks"])) for p in pts if p["kd"] == kd_value)
+        for (d0, l0), (d1, l1) in zip(row, row[1:]):
+            if d0 - 1e-9 <= d_um <= d1 + 1e-9:
+                t = (d_um - d0) / (d1 - d0) if d1 > d0 else 0.0
+                return l0 + t * (l1 - l0)
+        return row[0][1]
+
+    if len(kds) == 1:
+        return math.exp(along_d(kds[0]))
+    for k0, k1 in zip(kds, kds[1:]):
+        if k0 / 1.001 <= kd <= k1 * 1.001:
+            t = (math.log(kd) - math.log(k0)) / (math.log(k1) - math.log(k0))
+            return math.exp((1 - t) * along_d(k0) + t * along_d(k1))
+    raise AssertionError("unreachable")

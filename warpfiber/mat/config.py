@@ -1,0 +1,119 @@
+"""Frozen SI configuration of a mat scene, and the automatic stable time step."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from ..errors import BadInputError
+
+# Largest eigenvalue of the graph Laplacian of a long chain joined to its 1st and 2nd neighbours:
+# 2(1 − cos k) + 2(1 − cos 2k) is largest at cos k = −1/4, where it is 6.25. The stiffest chain mode
+# has ω² = 6.25 κ_s and damping rate 6.25 κ_d (the damper acts on the same pairs).
+CHAIN_EIGEN_MAX = 6.25
+
+
+def stable_dt(ks: float, kd: float, safety: float = 0.5) -> float:
+    """Largest stable symplectic-Euler step for the Kelvin–Voigt chain, times ``safety`` (s).
+
+    For one mode x'' = −k x − c x' the semi-implicit Euler map has det = 1 − c h and
+    trace = 2 − k h² − c h; it is stable iff c h < 2 and k h² + 2 c h < 4 (Jury). With
+    k = 6.25 κ_s and c = 6.25 κ_d the bound is h* = (−c + sqrt(c² + 4k)) / k.
+    """
+    k = CHAIN_EIGEN_MAX * ks
+    c = CHAIN_EIGEN_MAX * kd
+    if k <= 0:
+        h = 2.0 / c
+    else:
+        h = (-c + math.sqrt(c * c + 4.0 * k)) / k
+    return safety * min(h, 2.0 / c if c > 0 else h)
+
+
+@dataclass(frozen=True)
+class MatConfig:
+    """A mat scene in SI units. Lengths m, speeds m/s, κ_s s⁻², κ_d s⁻¹, basis weight kg/m²."""
+
+    lx: float
+    ly: float
+    diameter: float
+    density: float
+    basis_weight: float
+    velocity: float
+    ks: float
+    kd: float
+    fiber_length: float
+    n_segments: int
+    field_accel: float
+    friction: float
+    dt: float
+    dt_auto: bool
+    contact_search: str
+    rest_speed: float
+    max_settle_time: float
+    check_every: int
+    seed: int
+    shape: str
+
+    @property
+    def rest_window(self) -> float:
+        """s: how long a fibre must stay slower than ``rest_speed`` to count as at rest — twice the
+        time the field pull needs to move an unsupported bead by one diameter from rest,
+        2 sqrt(d / a), or 20 d / v without a field."""
+        if self.field_accel > 0:
+            return 2.0 * math.sqrt(self.diameter / self.field_accel)
+        return 20.0 * self.diameter / self.velocity
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.diameter
+
+    @property
+    def n_beads(self) -> int:
+        return self.n_segments + 1
+
+    @property
+    def bead_spacing(self) -> float:
+        return self.fiber_length / self.n_segments
+
+    @property
+    def fiber_mass(self) -> float:
+        """kg: a tube of the fibre's length (the solid volume used for basis weight and SVF)."""
+        return self.density * math.pi * self.radius ** 2 * self.fiber_length
+
+    @property
+    def area(self) -> float:
+        return self.lx * self.ly
+
+    @property
+    def n_fibers(self) -> int:
+        """Fibres needed for the target basis weight (nearest whole number, at least one)."""
+        return max(1, round(self.basis_weight * self.area / self.fiber_mass))
+
+    @classmethod
+    def from_scene(cls, scene) -> "MatConfig":
+        from .calibration import ps_spring_constant
+
+        f, s = scene["fibers"], scene["solver"]
+        lx, ly = (v * 1e-6 for v in scene["domain"]["size_um"])
+        d = f["diameter_um"] * 1e-6
+        length = f["length_um"] * 1e-6 or (min(lx, ly) - 2 * d)
+        if length > min(lx, ly) - 2 * d + 1e-15:
+            raise BadInputError(f"fibre length must be at most the shorter domain side minus two diameters "
+                                f"({(min(lx, ly) - 2 * d) * 1e6:g} µm) so a fibre cannot touch its own "
+                                "periodic image", file=scene.source, key="fibers.length_um")
+        kd = f["damping_N_s_m_kg"]
+        ks = f["spring_N_m_kg"]
+        if ks == "calibrated":
+            ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source)
+        dt_auto = s["dt_s"] == 0.0
+        dt = stable_dt(ks, kd, s["dt_safety"]) if dt_auto else s["dt_s"]
+        v0 = f["velocity_m_s"]
+        n_seg = max(2, round(length / d))
+        return cls(
+            lx=lx, ly=ly, diameter=d, density=f["density_kg_m3"], basis_weight=f["basis_weight_gsm"] * 1e-3,
+            velocity=v0, ks=float(ks), kd=kd, fiber_length=length, n_segments=n_seg,
+            field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
+            contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
+            max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"],
+        )

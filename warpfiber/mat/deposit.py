@@ -1,0 +1,105 @@
+"""The frozen deposit: fixed-capacity bead storage on the device, its hash grid and height map."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..device import init_warp
+
+
+class Deposit:
+    """Frozen beads (capsule elements) of a periodic domain ``lx × ly`` (m), on ``device``.
+
+    Capacity grows (arrays reallocated and copied) instead of truncating. ``query_radius`` (m) is
+    the reach of a contact query: mobile segment length + both radii + frozen segment length.
+    The height map has square cells of ``hcell`` (m) covering the domain exactly in x and y.
+    """
+
+    def __init__(self, lx: float, ly: float, capacity: int, query_radius: float, hcell: float, device: str):
+        wp = init_warp()
+        self.wp = wp
+        self.lx, self.ly, self.device = lx, ly, device
+        self.query_radius = query_radius
+        if query_radius >= 0.5 * min(lx, ly):
+            raise ValueError("contact query radius must be under half the domain size")
+        self.n = 0
+        self.n_bodies = 0
+        self._alloc(max(16, capacity))
+        # hash grid: cells of the query radius; dims only set the hash table size
+        self.cell = query_radius
+        self.grid = wp.HashGrid(128, 128, 64, device=device, dtype=wp.float64)
+        self.grid_version = 0
+        self.nx = max(1, int(round(lx / hcell)))
+        self.ny = max(1, int(round(ly / hcell)))
+        # one cell width for both axes: the map then covers lx exactly and ly to within one cell
+        self.hcell = lx / self.nx
+        self.ny = max(1, int(round(ly / self.hcell)))
+        self.hmap = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=device)
+
+    def _alloc(self, cap: int):
+        wp = self.wp
+        old = None
+        if hasattr(self, "x"):
+            old = (self.x, self.w, self.next, self.r, self.body)
+        self.capacity = cap
+        self.x = wp.zeros(cap, dtype=wp.vec3d, device=self.device)
+        self.w = wp.zeros(cap, dtype=wp.vec3d, device=self.device)
+        self.next = wp.full(cap, -1, dtype=wp.int32, device=self.device)
+        self.r = wp.zeros(cap, dtype=wp.float64, device=self.device)
+        self.body = wp.full(cap, -1, dtype=wp.int32, device=self.device)
+        if old is not None and self.n:
+            for new, o in zip((self.x, self.w, self.next, self.r, self.body), old):
+                wp.copy(new, o, count=self.n)
+
+    def reserve(self, extra: int):
+        """Make room for ``extra`` more beads (grows by 1.5× at least)."""
+        if self.n + extra > self.capacity:
+            self._alloc(max(self.n + extra, int(math.ceil(1.5 * self.capacity))))
+
+    def rebuild_grid(self):
+        if self.n:
+            self.grid.build(self.w[: self.n], self.cell)
+        self.grid_version += 1
+
+    def freeze(self, mobile) -> int:
+        """Append the mobile chains (a :class:`~warpfiber.mat.solver.ChainState` and topology) as
+        one body; update the height map and the grid. Returns the new body's id."""
+        from ..kernels import deposit as K
+
+        wp = self.wp
+        n = mobile.n
+        self.reserve(n)
+        off = self.n
+        body = self.n_bodies
+        wp.launch(K.freeze_chain, n, inputs=[mobile.x, mobile.first, mobile.last, mobile.radius, body, off,
+                                             self.lx, self.ly],
+                  outputs=[self.x, self.w, self.next, self.r, self.body], device=self.device)
+        wp.launch(K.raster_height, n, inputs=[self.x, self.next, self.r, off, self.hcell, self.nx, self.ny],
+                  outputs=[self.hmap], device=self.device)
+        self.n += n
+        self.n_bodies += 1
+        self.rebuild_grid()
+        return body
+
+    def max_overlap(self) -> float:
+        """Largest overlap between non-bonded frozen elements, fraction of the contact distance."""
+        from ..kernels import deposit as K
+
+        wp = self.wp
+        if self.n < 2:
+            return 0.0
+        out = wp.zeros(1, dtype=wp.float32, device=self.device)
+        wp.launch(K.measure_overlap, self.n,
+                  inputs=[self.x, self.w, self.next, self.r, self.body, self.grid.id, self.query_radius,
+                          self.lx, self.ly], outputs=[out], device=self.device)
+        return max(0.0, float(out.numpy()[0]))
+
+    def numpy(self) -> dict:
+        """Host copies of the frozen arrays (first ``n`` entries)."""
+        n = self.n
+        return {
+            "x": self.x.numpy()[:n], "next": self.next.numpy()[:n], "r": self.r.numpy()[:n],
+            "body": self.body.numpy()[:n], "hmap": self.hmap.numpy(),
+        }

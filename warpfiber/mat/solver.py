@@ -1,0 +1,186 @@
+"""The mobile bodies' model, state and solver.
+
+- :class:`ChainModel` — static topology of the incoming chains on the device: chain index ranges,
+  rest lengths to the 1st/2nd neighbours, bead radii (what the integrator never changes).
+- :class:`ChainState` — what the integrator changes: positions and velocities (float64: at
+  mm-scale coordinates and sub-ns steps a float32 position could not move).
+- :class:`ChainSolver` — ``step`` is the ordered list of physics terms: (1) Kelvin–Voigt chain
+  forces + body force, symplectic Euler; (2) non-penetration against deposit and substrate.
+  ``advance(n)`` replays ``n`` steps captured as one graph (CPU and CUDA), then reads the
+  frame's statistics and error word once.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..device import init_warp
+from ..errors import SimulationError
+
+
+class ChainModel:
+    """Static topology of ``n`` mobile beads laid out chain after chain.
+
+    Args:
+        first, last: (n,) int, index range (inclusive) of each bead's chain.
+        rest1: (n,) m, rest length of bond (i, i+1) (unused at a chain's end).
+        rest2: (n,) m, rest length of bond (i, i+2).
+        radius: (n,) m.
+    """
+
+    def __init__(self, first, last, rest1, rest2, radius, device):
+        wp = init_warp()
+        self.n = len(first)
+        self.device = device
+        self.first = wp.array(np.asarray(first, np.int32), dtype=wp.int32, device=device)
+        self.last = wp.array(np.asarray(last, np.int32), dtype=wp.int32, device=device)
+        self.rest1 = wp.array(np.asarray(rest1, np.float64), dtype=wp.float64, device=device)
+        self.rest2 = wp.array(np.asarray(rest2, np.float64), dtype=wp.float64, device=device)
+        self.radius = wp.array(np.asarray(radius, np.float64), dtype=wp.float64, device=device)
+
+    @classmethod
+    def from_polylines(cls, chains, radii, device):
+        """Topology whose rest shape is the given polylines (list of (m_i, 3) arrays, m)."""
+        first, last, r1, r2, rad = [], [], [], [], []
+        off = 0
+        for pts, r in zip(chains, radii):
+            m = len(pts)
+            first += [off] * m
+            last += [off + m - 1] * m
+            d1 = np.zeros(m)
+            d2 = np.zeros(m)
+            if m > 1:
+                d1[:-1] = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
+            if m > 2:
+                d2[:-2] = np.linalg.norm(pts[2:] - pts[:-2], axis=1)
+            r1.append(d1)
+            r2.append(d2)
+            rad += [r] * m
+            off += m
+        return cls(first, last, np.concatenate(r1), np.concatenate(r2), rad, device)
+
+
+class ChainState:
+    """Positions ``x`` (n, vec3d, m, unwrapped) and velocities ``v`` (n, vec3d, m/s)."""
+
+    def __init__(self, n, device):
+        wp = init_warp()
+        self.x = wp.zeros(n, dtype=wp.vec3d, device=device)
+        self.v = wp.zeros(n, dtype=wp.vec3d, device=device)
+
+    def assign(self, x: np.ndarray, v: np.ndarray):
+        self.x.assign(np.ascontiguousarray(x, np.float64))
+        self.v.assign(np.ascontiguousarray(v, np.float64))
+
+
+class _Mobile:
+    """What the deposit's ``freeze`` needs: positions plus topology."""
+
+    def __init__(self, model: ChainModel, state: ChainState):
+        self.n = model.n
+        self.x, self.first, self.last, self.radius = state.x, model.first, model.last, model.radius
+
+
+class ChainSolver:
+    """Integrates the mobile chains of ``model`` against a :class:`~warpfiber.mat.deposit.Deposit`.
+
+    Args:
+        ks, kd: normalized spring (s⁻²) and damping (s⁻¹) constants.
+        accel: (3,) body force per mass (m/s²).
+        dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
+    """
+
+    def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5):
+        wp = init_warp()
+        self.wp = wp
+        self.model, self.deposit = model, deposit
+        self.device = model.device
+        self.ks, self.kd, self.dt = float(ks), float(kd), float(dt)
+        self.accel = wp.vec3d(*[float(a) for a in accel])
+        self.friction = float(friction)
+        self.use_grid = 1 if contact_search == "grid" else 0
+        self.state = ChainState(model.n, self.device)  # result of every step
+        self._tmp = ChainState(model.n, self.device)  # after the chain term, before contacts
+        self.stats_speed = wp.zeros(1, dtype=wp.float32, device=self.device)
+        self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
+        self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.z_max = 1.0
+        self._graph = None
+        self._graph_key = None
+        self.steps = 0
+
+    # -- physics terms, in the order of a step -------------------------------------------------
+    def _chain_term(self):
+        from ..kernels import deposit as K
+
+        m, s, t = self.model, self.state, self._tmp
+        self.wp.launch(K.integrate_chains, m.n,
+                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt],
+                       outputs=[t.x, t.v], device=self.device)
+
+    def _contact_term(self):
+        from ..kernels import deposit as K
+
+        m, s, t, d = self.model, self.state, self._tmp, self.deposit
+        self.wp.launch(K.project_contacts, m.n,
+                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, d.n, d.grid.id,
+                               self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction],
+                       outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
+
+    def step(self):
+        """One time step: chain forces + integration, then non-penetration."""
+        self._chain_term()
+        self._contact_term()
+
+    # -- frames ---------------------------------------------------------------------------------
+    def _frame_stats(self):
+        from ..kernels import deposit as K
+
+        self.wp.launch(K.max_speed, self.model.n, inputs=[self.state.v], outputs=[self.stats_speed],
+                       device=self.device)
+
+    def _capture(self, n):
+        from ..kernels import deposit as K
+
+        wp = self.wp
+        wp.load_module(K, device=self.device)  # compile outside the capture
+        with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+            for _ in range(n):
+                self.step()
+            self._frame_stats()
+        return cap.graph
+
+    def advance(self, n: int):
+        """Run ``n`` steps as one replayed graph; returns (max speed m/s, max penetration frac)."""
+        wp = self.wp
+        key = (n, self.deposit.grid_version, self.deposit.capacity, self.z_max)
+        self.stats_speed.zero_()
+        self.stats_pen.zero_()
+        if self._graph_key != key:
+            self._graph = self._capture(n)
+            self._graph_key = key
+        wp.capture_launch(self._graph)
+        self.steps += n
+        speed = float(self.stats_speed.numpy()[0])
+        pen = float(self.stats_pen.numpy()[0])
+        err = int(self.err.numpy()[0])
+        if err:
+            self._raise(err, pen)
+        return speed, pen
+
+    def _raise(self, err, pen):
+        from ..kernels import deposit as K
+
+        why = []
+        if err & K.ERR_NAN:
+            why.append("a bead position became NaN (the time step is unstable for these constants)")
+        if err & K.ERR_PENETRATION:
+            why.append(f"a bead penetrated a solid by {pen:.2f} of the contact distance in one step "
+                       "(too fast an impact for the time step)")
+        if err & K.ERR_ESCAPED:
+            why.append("a bead left the domain upward (rebound or instability)")
+        raise SimulationError("; ".join(why) + f" after {self.steps} steps at dt = {self.dt:.3g} s")
+
+    def mobile(self) -> _Mobile:
+        return _Mobile(self.model, self.state)
+

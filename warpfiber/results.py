@@ -1,0 +1,122 @@
+"""Results: the summary, the validated scene and the arrays, saved as HDF5 (contract layout).
+
+Layout: ``/summary`` (attributes = summary keys), ``/scene`` (attribute ``toml``), datasets such as
+``/beads/position_m`` (N×3), ``/beads/radius_m`` (N), ``/beads/body`` (N), ``/bodies/kind``,
+``/fibers/offsets`` (CSR into beads), ``/profile/z_um``, ``/profile/svf``. SI units, named in the
+dataset name or a ``units`` attribute. Files are written to a temporary name in the target folder
+and renamed, so a crash never leaves a truncated result under the requested name.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import BadInputError
+
+FORMAT = "warpfiber-result"
+FORMAT_VERSION = 1
+
+
+def _plain(v):
+    """numpy scalars -> Python scalars (for JSON and HDF5 attributes)."""
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+class Result:
+    """A finished run.
+
+    Attributes:
+        summary: dict of the contract's summary keys (JSON-serializable).
+        scene: the validated :class:`~warpfiber.Scene`.
+        arrays: ``{"beads/position_m": ndarray, ...}`` HDF5 dataset path -> array (SI units).
+        units: optional ``{dataset path: unit string}`` stored as the dataset's ``units`` attribute.
+    """
+
+    def __init__(self, summary: Mapping[str, Any], scene, arrays: Mapping[str, np.ndarray] | None = None,
+                 units: Mapping[str, str] | None = None):
+        self.summary = {k: _plain(v) for k, v in summary.items()}
+        self.scene = scene
+        self.arrays = dict(arrays or {})
+        self.units = dict(units or {})
+
+    def __getitem__(self, path: str) -> np.ndarray:
+        return self.arrays[path]
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write atomically: a temporary file in the same folder, then ``os.replace``."""
+        import h5py
+
+        path = Path(path)
+        folder = path.parent if str(path.parent) else Path(".")
+        if not folder.is_dir():
+            raise BadInputError("the output folder does not exist", file=str(path))
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+        os.close(fd)
+        try:
+            with h5py.File(tmp, "w") as f:
+                f.attrs["format"] = FORMAT
+                f.attrs["format_version"] = FORMAT_VERSION
+                s = f.create_group("summary")
+                for k, v in self.summary.items():
+                    s.attrs[k] = "" if v is None else v
+                g = f.create_group("scene")
+                g.attrs["toml"] = self.scene.to_toml()
+                for name, arr in self.arrays.items():
+                    ds = f.create_dataset(name, data=np.asarray(arr), compression="gzip"
+                                          if np.asarray(arr).size > 4096 else None)
+                    if name in self.units:
+                        ds.attrs["units"] = self.units[name]
+            os.replace(tmp, path)
+        except BaseException:
+            try:
+                os.unlink(tmp)
+            except FileNotFoundError:
+                pass
+            raise
+        return path
+
+    def summary_json(self) -> str:
+        return json.dumps(self.summary, sort_keys=False, allow_nan=False, default=str)
+
+
+def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
+    """Read a result file written by :meth:`Result.save`.
+
+    Raises :class:`BadInputError` (exit 2) when the file is missing or not a warpfiber result.
+    """
+    import h5py
+
+    from .scene import Scene
+
+    path = Path(path)
+    if not path.is_file():
+        raise BadInputError("no such result file", file=str(path))
+    try:
+        f = h5py.File(path, "r")
+    except OSError:
+        raise BadInputError("not an HDF5 file (expected a warpfiber result written by `warpfiber run`)",
+                            file=str(path)) from None
+    with f:
+        if f.attrs.get("format") != FORMAT or "summary" not in f or "scene" not in f:
+            raise BadInputError("an HDF5 file, but not a warpfiber result (no /summary and /scene)",
+                                file=str(path))
+        summary = {k: _plain(v) for k, v in f["summary"].attrs.items()}
+        summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in summary.items()}
+        scene = Scene.from_toml(f["scene"].attrs["toml"], source=f"{path}:/scene")
+        data, units = {}, {}
+        if arrays:
+            def visit(name, obj):
+                if isinstance(obj, h5py.Dataset):
+                    data[name] = obj[()]
+                    if "units" in obj.attrs:
+                        units[name] = obj.attrs["units"]
+            f.visititems(visit)
+    return Result(summary, scene, data, units)

@@ -1,0 +1,329 @@
+"""Scene files (TOML) validated into a frozen :class:`Scene`.
+
+A scene is a mapping ``table -> key -> value`` (``fibers.curl`` is a nested table). Validation
+checks every key against :mod:`warpfiber.scene.schema`: unknown tables and keys are rejected with
+the closest valid name, types and ranges are checked, defaults are filled in, and only the tables
+the scene's kind needs are kept. ``--set`` overrides go through the same path.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import math
+import os
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
+
+from ..errors import BadInputError
+from .schema import KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
+
+__all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "to_toml"]
+
+
+def bundled_scene_dir() -> Path:
+    """Folder of the bundled scene files (the ``warpfiber.scenes`` package data)."""
+    from .. import scenes
+
+    return Path(list(scenes.__path__)[0])
+
+
+def bundled_scenes() -> dict[str, Path]:
+    """Bundled scenes, name -> path."""
+    return {p.stem: p for p in sorted(bundled_scene_dir().glob("*.toml"))}
+
+
+def _closest(name: str, options) -> str:
+    m = difflib.get_close_matches(name, list(options), n=1, cutoff=0.5)
+    return f' (did you mean "{m[0]}"?)' if m else ""
+
+
+def _check_value(key: Key, value: Any, path: str, file) -> Any:
+    def bad(msg=None):
+        raise BadInputError(msg or f"got {value!r}; allowed: {key.allowed()}", file=file, key=path)
+
+    if key.type is bool:
+        if not isinstance(value, bool):
+            bad()
+        return value
+    if key.type is str:
+        if not isinstance(value, str):
+            bad()
+        if key.choices and value not in key.choices:
+            bad(f'unknown value "{value}"{_closest(value, key.choices)}; allowed: {key.allowed()}')
+        return value
+    if key.type == "vec2":
+        if (not isinstance(value, list) or len(value) != 2
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
+                or not all(math.isfinite(v) and v > 0 for v in value)):
+            bad()
+        return [float(v) for v in value]
+    # numbers (possibly with string choices)
+    if isinstance(value, str):
+        if value in key.choices:
+            return value
+        bad()
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        bad()
+    if key.type is int:
+        if isinstance(value, float):
+            if not value.is_integer():
+                bad()
+            value = int(value)
+    else:
+        value = float(value)
+    if not math.isfinite(value):
+        bad()
+    if key.lo is not None and (value < key.lo or (key.lo_open and value == key.lo)):
+        bad()
+    if key.hi is not None and (value > key.hi or (key.hi_open and value == key.hi)):
+        bad()
+    return value
+
+
+def _flatten_tables(raw: Mapping, file) -> dict[str, dict]:
+    """TOML document -> {"fibers": {...}, "fibers.curl": {...}, ...}; rejects unknown tables."""
+    out: dict[str, dict] = {}
+    for tname, tval in raw.items():
+        if not isinstance(tval, dict):
+            raise BadInputError(
+                f'top-level key "{tname}" must be a table like [{tname}]; allowed tables: '
+                + ", ".join(sorted(t for t in TABLES if "." not in t)), file=file, key=tname)
+        if tname not in TABLES:
+            raise BadInputError(
+                f'unknown table [{tname}]{_closest(tname, TABLES)}; allowed tables: '
+                + ", ".join(sorted(TABLES)), file=file, key=tname)
+        body = {}
+        for k, v in tval.items():
+            sub = f"{tname}.{k}"
+            if isinstance(v, dict):
+                if sub not in TABLES:
+                    raise BadInputError(f"unknown table [{sub}]{_closest(sub, TABLES)}", file=file, key=sub)
+                out[sub] = dict(v)
+            else:
+                body[k] = v
+        out[tname] = body
+    return out
+
+
+def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
+    scene_t = tables.get("scene")
+    if scene_t is None or "kind" not in scene_t:
+        raise BadInputError('every scene needs [scene] kind = "mat" | "dust" | "jet" | "process"',
+                            file=file, key="scene.kind")
+    kind = _check_value(TABLES["scene"]["kind"], scene_t["kind"], "scene.kind", file)
+    allowed = KIND_TABLES[kind]
+    for t in tables:
+        if t not in allowed:
+            raise BadInputError(
+                f'a "{kind}" scene has no table [{t}]; its tables are: ' + ", ".join(allowed),
+                file=file, key=t)
+    out: dict[str, dict] = {}
+    for t in allowed:
+        given = tables.get(t)
+        if given is None:
+            if t not in OPTIONAL_TABLES:
+                # Required tables with all-default keys may be left out too, unless a key is required.
+                if any(k.default is REQUIRED for k in TABLES[t].values()):
+                    raise BadInputError(f"table [{t}] is required for a {kind} scene", file=file, key=t)
+            if t in ("spacers",) or (t == "fibers.curl"):
+                continue  # only carried when the scene uses them
+            given = {}
+        schema = TABLES[t]
+        for k in given:
+            if k not in schema:
+                raise BadInputError(
+                    f'unknown key "{k}"{_closest(k, schema)}; keys of [{t}]: ' + ", ".join(schema),
+                    file=file, key=f"{t}.{k}")
+        vals = {}
+        for k, spec in schema.items():
+            if k in given:
+                vals[k] = _check_value(spec, given[k], f"{t}.{k}", file)
+            elif spec.default is REQUIRED:
+                raise BadInputError(f"missing required key; allowed: {spec.allowed()}", file=file, key=f"{t}.{k}")
+            else:
+                vals[k] = copy.deepcopy(spec.default)
+        out[t] = vals
+    if not out["scene"]["name"]:
+        out["scene"]["name"] = name_hint
+    _cross_checks(out, file)
+    return out
+
+
+def _cross_checks(t: dict[str, dict], file) -> None:
+    """Checks that involve several keys."""
+    if "fibers" in t:
+        f = t["fibers"]
+        if f["shape"] == "curly" and "fibers.curl" not in t:
+            t["fibers.curl"] = {k: s.default for k, s in TABLES["fibers.curl"].items()}
+        if f["shape"] != "curly" and "fibers.curl" in t:
+            raise BadInputError('[fibers.curl] is only used with fibers.shape = "curly"', file=file, key="fibers.curl")
+        if "domain" in t:
+            lx, ly = t["domain"]["size_um"]
+            d = f["diameter_um"]
+            if min(lx, ly) < 4 * d:
+                raise BadInputError(f"the domain must be at least 4 fibre diameters ({4 * d:g} µm) wide; got "
+                                    f"{lx:g} x {ly:g} µm", file=file, key="domain.size_um")
+            if f["length_um"] > min(lx, ly):
+                raise BadInputError(
+                    f"fibre length {f['length_um']:g} µm exceeds the shorter domain side {min(lx, ly):g} µm; "
+                    "a periodic fibre longer than the domain would overlap its own image",
+                    file=file, key="fibers.length_um")
+            if 0 < f["length_um"] < 3 * d:
+                raise BadInputError(f"a fibre needs at least 3 beads: length >= {3 * d:g} µm",
+                                    file=file, key="fibers.length_um")
+    if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
+        raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
+
+
+def to_toml(tables: Mapping[str, Mapping]) -> str:
+    """Write a validated scene as TOML (values are bool, int, float, str or lists of numbers).
+
+    Hand-written for this closed set of types so the result writer needs no extra dependency.
+    """
+
+    def fmt(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, int):
+            return str(v)
+        if isinstance(v, float):
+            return repr(v)
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        raise TypeError(f"cannot write {v!r} as TOML")
+
+    lines = []
+    for t, body in tables.items():
+        lines.append(f"[{t}]")
+        lines.extend(f"{k} = {fmt(v)}" for k, v in body.items())
+        lines.append("")
+    return "\n".join(lines)
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """``"fibers.diameter_um=2.5"`` -> ("fibers.diameter_um", 2.5). Values are read as TOML;
+    a bare word that is not TOML is taken as a string."""
+    if "=" not in item:
+        raise BadInputError(f'--set expects key.path=value, got "{item}"', key=item)
+    path, text = item.split("=", 1)
+    path = path.strip()
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()
+    return path, value
+
+
+class Scene:
+    """A validated, immutable scene.
+
+    ``scene["fibers"]["diameter_um"]`` or ``scene.get("fibers.diameter_um")``; ``scene.kind``,
+    ``scene.seed``, ``scene.name``; ``scene.to_toml()``; ``scene.with_overrides({...})``.
+    """
+
+    def __init__(self, tables: dict[str, dict], source: str | None = None):
+        self._tables = MappingProxyType(
+            {t: MappingProxyType(copy.deepcopy(dict(v))) for t, v in tables.items()})
+        self.source = source
+
+    # -- construction ---------------------------------------------------------------------------
+    @classmethod
+    def from_dict(cls, raw: Mapping, source: str | None = None, name_hint: str = "scene") -> "Scene":
+        tables = _flatten_tables(raw, source)
+        return cls(_validate(tables, source, name_hint), source)
+
+    @classmethod
+    def from_toml(cls, text: str, source: str | None = None, name_hint: str = "scene") -> "Scene":
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise BadInputError(f"not valid TOML: {e}", file=source) from None
+        return cls.from_dict(raw, source, name_hint)
+
+    def with_overrides(self, overrides: Mapping[str, Any] | list[str]) -> "Scene":
+        """A new scene with ``{"table.key": value}`` (or ``["table.key=value", ...]``) applied and
+        validated as if written in the file."""
+        if isinstance(overrides, (list, tuple)):
+            overrides = dict(parse_set(s) for s in overrides)
+        raw: dict[str, dict] = {t: dict(v) for t, v in self._tables.items()}
+        for path, value in overrides.items():
+            table, _, key = path.rpartition(".")
+            if not table or table not in TABLES:
+                valid = [f"{t}.{k}" for t in TABLES for k in TABLES[t]]
+                raise BadInputError(f'unknown key path "{path}"{_closest(path, valid)}; '
+                                    "use table.key, e.g. fibers.diameter_um", file="--set", key=path)
+            if key not in TABLES[table]:
+                raise BadInputError(f'unknown key "{key}"{_closest(key, TABLES[table])}; keys of [{table}]: '
+                                    + ", ".join(TABLES[table]), file="--set", key=path)
+            raw.setdefault(table, {})[key] = value
+        if "fibers" in raw and raw["fibers"].get("shape") != "curly":
+            raw.pop("fibers.curl", None)
+        return Scene(_validate(raw, "--set", self.name), self.source)
+
+    # -- access ---------------------------------------------------------------------------------
+    def __getitem__(self, table: str) -> Mapping[str, Any]:
+        return self._tables[table]
+
+    def __contains__(self, table: str) -> bool:
+        return table in self._tables
+
+    def get(self, path: str, default=None):
+        table, _, key = path.rpartition(".")
+        return self._tables.get(table, {}).get(key, default)
+
+    @property
+    def tables(self) -> Mapping[str, Mapping[str, Any]]:
+        return self._tables
+
+    @property
+    def kind(self) -> str:
+        return self._tables["scene"]["kind"]
+
+    @property
+    def seed(self) -> int:
+        return self._tables["scene"]["seed"]
+
+    @property
+    def name(self) -> str:
+        return self._tables["scene"]["name"]
+
+    def to_dict(self) -> dict:
+        return {t: dict(v) for t, v in self._tables.items()}
+
+    def to_toml(self) -> str:
+        return to_toml(self._tables)
+
+    def __eq__(self, other):
+        return isinstance(other, Scene) and self.to_dict() == other.to_dict()
+
+    def __repr__(self):
+        return f"Scene(kind={self.kind!r}, name={self.name!r}, seed={self.seed})"
+
+
+def load_scene(name_or_path: str | os.PathLike) -> Scene:
+    """Load and validate a scene from a path or a bundled scene name (``"ps-mat"``)."""
+    p = Path(name_or_path)
+    if not p.is_file():
+        bundled = bundled_scenes()
+        if str(name_or_path) in bundled:
+            p = bundled[str(name_or_path)]
+        elif p.suffix == ".toml" or os.sep in str(name_or_path):
+            raise BadInputError("no such scene file", file=str(name_or_path))
+        else:
+            raise BadInputError(
+                f"neither a scene file nor a bundled scene{_closest(str(name_or_path), bundled)}; "
+                "bundled scenes: " + ", ".join(bundled), file=str(name_or_path))
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise BadInputError(f"cannot read scene file: {e}", file=str(p)) from None
+    return Scene.from_toml(text, source=str(p), name_hint=p.stem)

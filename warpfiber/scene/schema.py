@@ -1,0 +1,173 @@
+"""The scene schema: every key, its type, unit, default and allowed range, per scene kind.
+
+Units are in the key names (``_um``, ``_m_s``, ``_gsm`` = g/m², ``_kV``, ``_cm``, ``_kg_m3``,
+``_N_kg``, ``_s``); the builders convert to SI. A scene holds only the tables its kind needs:
+``KIND_TABLES`` lists them, ``OPTIONAL_TABLES`` those that may be left out entirely.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+REQUIRED = object()
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scene key.
+
+    ``type`` is one of ``float``, ``int``, ``bool``, ``str``, ``"vec2"`` (two positive floats).
+    ``lo``/``hi`` bound numbers (``lo_open``/``hi_open`` make the bound exclusive); ``choices``
+    restricts strings (and, with ``float``, allows those strings beside numbers).
+    """
+
+    type: Any
+    default: Any
+    doc: str
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple = field(default_factory=tuple)
+
+    def allowed(self) -> str:
+        """Human-readable description of the allowed values."""
+        if self.type is str:
+            return "one of " + ", ".join(f'"{c}"' for c in self.choices) if self.choices else "a string"
+        if self.type is bool:
+            return "true or false"
+        if self.type == "vec2":
+            return "a list of two numbers > 0, e.g. [200, 200]"
+        parts = []
+        if self.lo is not None:
+            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+        if self.hi is not None:
+            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
+        kind = "an integer" if self.type is int else "a number"
+        txt = kind + (" " + " and ".join(parts) if parts else "")
+        if self.choices:
+            txt += " or one of " + ", ".join(f'"{c}"' for c in self.choices)
+        return txt
+
+
+def _pos(default, doc, hi=None, **kw):
+    return Key(float, default, doc, lo=0.0, lo_open=True, hi=hi, **kw)
+
+
+SCENE = {
+    "kind": Key(str, REQUIRED, "what to simulate", choices=("mat", "dust", "jet", "process")),
+    "seed": Key(int, 0, "random seed; the same scene, seed and device give the same result", lo=0, hi=2**31 - 1),
+    "name": Key(str, "", "short name (defaults to the file's stem)"),
+    "description": Key(str, "", "free text"),
+}
+
+DOMAIN = {
+    "size_um": Key("vec2", [200.0, 200.0], "in-plane size [Lx, Ly] of the periodic domain, µm"),
+}
+
+FIBERS = {
+    "diameter_um": _pos(3.0, "fibre diameter d_f, µm (also the bead diameter and spacing)", hi=1000.0),
+    "density_kg_m3": _pos(1050.0, "fibre material density, kg/m³ (PS 1050, PCL 1145)", hi=25000.0),
+    "basis_weight_gsm": _pos(4.0, "target basis weight of the fibres, g/m²", hi=1000.0),
+    "velocity_m_s": _pos(20.0, "deposition velocity (downward) of an incoming fibre, m/s", hi=500.0),
+    "shape": Key(str, "straight", "fibre centreline shape", choices=("straight", "curly")),
+    "spring_N_m_kg": Key(
+        float, "calibrated",
+        "normalized spring constant κ_s, N/(m·kg) = s⁻²; \"calibrated\" takes the PS calibration "
+        "κ_s(d_f, κ_d) bundled with the package (docs/calibration.md)",
+        lo=0.0, lo_open=True, hi=1e24, choices=("calibrated",),
+    ),
+    "damping_N_s_m_kg": _pos(1e8, "normalized damping constant κ_d, N·s/(m·kg) = s⁻¹", hi=1e14),
+    "length_um": Key(float, 0.0, "fibre length, µm; 0 = the shorter domain side", lo=0.0),
+    "field_force_N_kg": Key(float, 1.1e5, "constant downward body force per mass on incoming fibres: "
+                            "the collector field's pull q E / m, N/kg (default: 1 C/kg, i.e. Yarin's 1 C/L "
+                            "at ~1000 kg/m³, times E = 11 kV / 10 cm); without it a fibre that rebounds "
+                            "off a crossing never settles", lo=0.0, hi=1e12),
+    "friction": Key(float, 0.5, "Coulomb friction coefficient at fibre contacts (tangential velocity "
+                    "removed up to this times the normal velocity removed)", lo=0.0, hi=100.0),
+}
+
+CURL = {
+    "R_um": _pos(60.0, "epitrochoid fixed-circle radius R, µm", hi=1e4),
+    "r_um": _pos(10.0, "epitrochoid rolling-circle radius r, µm", hi=1e4),
+    "a_um": Key(float, 16.0, "epitrochoid pen distance a from the rolling circle's centre, µm", lo=0.0, hi=1e4),
+}
+
+SPACERS = {
+    "diameter_um": _pos(20.0, "spacer sphere diameter, µm", hi=5000.0),
+    "density_kg_m3": _pos(1050.0, "spacer density, kg/m³", hi=25000.0),
+    "basis_weight_gsm": Key(float, 0.0, "spacer basis weight, g/m²; 0 = no spacers", lo=0.0, hi=1000.0),
+}
+
+DUST = {
+    "shape": Key(str, "sphere", "body shape", choices=("sphere", "spherocylinder", "brick", "dandelion")),
+    "aspect_ratio": Key(float, 2.0, "aspect ratio (spheres per leg / length in sphere diameters)", lo=1.0, hi=20.0),
+    "legs": Key(int, 3, "dandelion legs (mutually perpendicular lines through a centre sphere)", lo=2, hi=3),
+    "mass_diameter_um": _pos(6.0, "diameter of the equal spheres a body is built of, µm", hi=1000.0),
+    "density_kg_m3": _pos(2000.0, "particle density, kg/m³", hi=25000.0),
+    "basis_weight_gsm": _pos(40.0, "target basis weight of the cake, g/m²", hi=10000.0),
+    "velocity_m_s": _pos(10.0, "deposition velocity, m/s", hi=500.0),
+    "body_force_N_kg": Key(float, 0.04, "body force per unit mass, N/kg", lo=0.0, hi=1e12),
+    "mode": Key(str, "ballistic", "integrator", choices=("dynamic", "ballistic")),
+}
+
+JET = {
+    "voltage_kV": _pos(11.0, "needle-to-collector voltage, kV", hi=200.0),
+    "distance_cm": _pos(10.0, "needle-to-collector distance, cm", hi=200.0),
+    "flow_rate_mL_h": _pos(0.5, "flow rate, mL/h", hi=1000.0),
+    "nozzle_radius_um": _pos(150.0, "initial jet radius at the nozzle, µm", hi=1e4),
+    "concentration_wt": Key(float, 0.2, "initial polymer weight fraction", lo=0.0, lo_open=True, hi=1.0),
+    "density_kg_m3": _pos(1000.0, "solution density, kg/m³", hi=25000.0),
+    "charge_density_C_L": _pos(1.0, "charge per volume, C/L", hi=1e3),
+    "viscosity_Pa_s": _pos(1e3, "zero-shear viscosity μ, Pa·s", hi=1e12),
+    "relaxation_time_ms": _pos(10.0, "relaxation time θ, ms", hi=1e6),
+    "surface_tension_N_m": _pos(0.07, "surface tension α, N/m", hi=10.0),
+    "perturbation_frequency_Hz": _pos(1e4, "nozzle perturbation frequency, Hz", hi=1e12),
+    "perturbation_amplitude_um": Key(float, 10.0, "nozzle perturbation amplitude, µm", lo=0.0, hi=1e5),
+    "gravity": Key(bool, False, "include gravity"),
+    "evaporation": Key(bool, True, "include solvent evaporation"),
+}
+
+SOLVER = {
+    "dt_s": Key(float, 0.0, "time step, s; 0 = automatic from the stiffness and damping "
+                "(recommended: kappa_s h^2 + 2 kappa_d h < 4 for each chain mode, times dt_safety)", lo=0.0, hi=1.0),
+    "dt_safety": Key(float, 0.5, "fraction of the stability limit used by the automatic step", lo=0.0, lo_open=True, hi=1.0),
+    "contact_search": Key(str, "grid", "contact candidates from a hash grid or a brute-force "
+                          "loop over every frozen segment (the test oracle)", choices=("grid", "brute")),
+    "rest_speed_frac": Key(float, 2e-4, "an incoming fibre freezes once every bead has stayed slower than "
+                           "this fraction of the deposition velocity for the rest window (2 sqrt(d_f / a) "
+                           "under the field pull a)", lo=0.0, lo_open=True, hi=1.0),
+    "max_settle_time_s": Key(float, 0.0, "longest time one fibre may take to come to rest, s; "
+                             "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
+                             "is frozen where it is and counted in n_unsettled", lo=0.0),
+    "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
+}
+
+OUTPUT = {
+    "path": Key(str, "", "result file; empty = <scene name>.h5 in the working directory"),
+    "mesh": Key(str, "", "also export a surface mesh to this path (format from the suffix)"),
+    "voxel_um": Key(float, 0.0, "voxel size for volume exports, µm; 0 = fibre diameter / 4", lo=0.0),
+}
+
+TABLES = {
+    "scene": SCENE,
+    "domain": DOMAIN,
+    "fibers": FIBERS,
+    "fibers.curl": CURL,
+    "spacers": SPACERS,
+    "dust": DUST,
+    "jet": JET,
+    "solver": SOLVER,
+    "output": OUTPUT,
+}
+
+KIND_TABLES = {
+    "mat": ("scene", "domain", "fibers", "fibers.curl", "spacers", "solver", "output"),
+    "dust": ("scene", "domain", "dust", "solver", "output"),
+    "jet": ("scene", "jet", "solver", "output"),
+    "process": ("scene", "jet", "domain", "fibers", "solver", "output"),
+}
+
+# Tables a scene of that kind may leave out (filled with defaults when relevant).
+OPTIONAL_TABLES = {"domain", "fibers.curl", "spacers", "solver", "output"}
