@@ -92,10 +92,16 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
     removed (perfectly inelastic) together with up to ``mu`` times as much of its tangential velocity
     (Coulomb friction). Returns the accumulators with bead i's share.
     """
+    rc = ri + rk
+    # exact broad-phase: the capsules can only touch if their centres are within half-lengths + rc
+    half = wp.float64(0.5)
+    dm = half * (xa + xb) - half * (p0 + p1)
+    reach = half * (wp.length(xb - xa) + wp.length(p1 - p0)) + rc
+    if wp.dot(dm, dm) > reach * reach:
+        return acc
     res = closest_segment_segment(xa, xb, p0, p1)
     u = res[0]
     dist = res[2]
-    rc = ri + rk
     if dist < rc:
         one = wp.float64(1.0)
         c1 = xa + u * (xb - xa)
@@ -154,9 +160,9 @@ def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float64),
     fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-    fz_r: wp.array(dtype=wp.float64), n_frozen: int,
+    fz_r: wp.array(dtype=wp.float64), n_frozen: wp.array(dtype=wp.int32),
     grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
-    z_max: wp.float64, mu: wp.float64,
+    z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -164,7 +170,8 @@ def project_contacts(
 
     Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
     images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
-    (``use_grid`` = 0, the brute-force oracle); both keep exactly the elements whose first bead lies
+    (``use_grid`` = 0, the brute-force oracle). ``n_frozen`` and ``z_max`` (escape height, m) are
+    device scalars so that a captured graph stays valid as the deposit grows; both paths keep exactly the elements whose first bead lies
     within ``query_radius`` (minimum image), so they see the same contacts. Jacobi update: bead i
     moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out, v_out.
     """
@@ -193,7 +200,7 @@ def project_contacts(
                             if wp.dot(dw, dw) <= r2:
                                 acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
     else:
-        for k in range(n_frozen):
+        for k in range(n_frozen[0]):
             dw = min_image(fz_w[k] - q, lx, ly)
             if wp.dot(dw, dw) <= r2:
                 acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
@@ -213,11 +220,11 @@ def project_contacts(
     x_out[i] = xn
     v_out[i] = vn
     wp.atomic_max(max_pen, 0, wp.float32(acc.pen))
-    if wp.isnan(xn[0]) or wp.isnan(xn[1]) or wp.isnan(xn[2]) or wp.isnan(vn[2]):
+    if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn))):
         wp.atomic_or(err, 0, ERR_NAN)
     if acc.pen > wp.float64(0.5):
         wp.atomic_or(err, 0, ERR_PENETRATION)
-    if xn[2] > z_max:
+    if xn[2] > z_max[0]:
         wp.atomic_or(err, 0, ERR_ESCAPED)
 
 

@@ -73,11 +73,17 @@ class MatEngine:
         pts = pts.copy()
         pts[:, 2] = z0 + gap + cfg.radius
         st.assign(pts, v)
-        self.solver.z_max = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
+        self.solver.set_escape_height(z0 + gap + cfg.radius + max(cfg.lx, cfg.ly))
 
     def deposit_one(self):
+        """Deposit the next random fibre."""
+        self.deposit_fiber(straight_fiber(self.cfg, self.rng))
+
+    def deposit_fiber(self, pts: np.ndarray):
+        """Drop a fibre with horizontal centreline ``pts`` ((n_beads, 3), m; z is ignored) from just
+        above the deposit under it, integrate until it is at rest, and freeze it."""
         cfg = self.cfg
-        self._place(straight_fiber(cfg, self.rng))
+        self._place(pts)
         max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
         rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
         steps = 0

@@ -56,11 +56,8 @@ class MatConfig:
 
     @property
     def rest_window(self) -> float:
-        """s: how long a fibre must stay slower than ``rest_speed`` to count as at rest — twice the
-        time the field pull needs to move an unsupported bead by one diameter from rest,
-        2 sqrt(d / a), or 20 d / v without a field."""
-        if self.field_accel > 0:
-            return 2.0 * math.sqrt(self.diameter / self.field_accel)
+        """s: how long a fibre must stay slower than ``rest_speed`` to count as at rest: twenty
+        impact times d / v (the time the fibre needs to fall one diameter at the deposition speed)."""
         return 20.0 * self.diameter / self.velocity
 
     @property

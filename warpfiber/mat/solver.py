@@ -104,7 +104,9 @@ class ChainSolver:
         self.stats_speed = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
-        self.z_max = 1.0
+        # device scalars read by the captured graph: frozen count, escape height (m)
+        self.n_frozen = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.z_max = wp.full(1, 1.0, dtype=wp.float64, device=self.device)
         self._graph = None
         self._graph_key = None
         self.steps = 0
@@ -123,7 +125,7 @@ class ChainSolver:
 
         m, s, t, d = self.model, self.state, self._tmp, self.deposit
         self.wp.launch(K.project_contacts, m.n,
-                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, d.n, d.grid.id,
+                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
@@ -153,7 +155,10 @@ class ChainSolver:
     def advance(self, n: int):
         """Run ``n`` steps as one replayed graph; returns (max speed m/s, max penetration frac)."""
         wp = self.wp
-        key = (n, self.deposit.grid_version, self.deposit.capacity, self.z_max)
+        # the graph holds array pointers and the grid id, which change only when the deposit's
+        # capacity grows; counts and heights are read from device scalars
+        key = (n, self.deposit.capacity)
+        self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
         self.stats_pen.zero_()
         if self._graph_key != key:
@@ -173,13 +178,18 @@ class ChainSolver:
 
         why = []
         if err & K.ERR_NAN:
-            why.append("a bead position became NaN (the time step is unstable for these constants)")
+            why.append("a bead position or velocity became NaN or infinite: the time step is unstable for "
+                       "these constants (use the automatic step, solver.dt_s = 0)")
         if err & K.ERR_PENETRATION:
-            why.append(f"a bead penetrated a solid by {pen:.2f} of the contact distance in one step "
-                       "(too fast an impact for the time step)")
+            why.append(f"a bead penetrated a solid by {pen:.3g} of the contact distance in one step "
+                       "(the impact is too fast for the step, or the step is unstable for these constants)")
         if err & K.ERR_ESCAPED:
-            why.append("a bead left the domain upward (rebound or instability)")
+            why.append("a bead left the domain upward (a rebound, or the step is unstable for these constants)")
         raise SimulationError("; ".join(why) + f" after {self.steps} steps at dt = {self.dt:.3g} s")
+
+    def set_escape_height(self, z: float):
+        """Height (m) above which a bead counts as escaped (error word)."""
+        self.z_max.fill_(float(z))
 
     def mobile(self) -> _Mobile:
         return _Mobile(self.model, self.state)

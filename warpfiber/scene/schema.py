@@ -135,9 +135,10 @@ SOLVER = {
     "dt_safety": Key(float, 0.5, "fraction of the stability limit used by the automatic step", lo=0.0, lo_open=True, hi=1.0),
     "contact_search": Key(str, "grid", "contact candidates from a hash grid or a brute-force "
                           "loop over every frozen segment (the test oracle)", choices=("grid", "brute")),
-    "rest_speed_frac": Key(float, 2e-4, "an incoming fibre freezes once every bead has stayed slower than "
-                           "this fraction of the deposition velocity for the rest window (2 sqrt(d_f / a) "
-                           "under the field pull a)", lo=0.0, lo_open=True, hi=1.0),
+    "rest_speed_frac": Key(float, 1e-3, "an incoming fibre freezes once every bead has stayed slower than "
+                           "this fraction of the deposition velocity for 20 d_f / v (residual creep, e.g. a "
+                           "fibre balanced on a crossing tipping under the field pull, is slower)",
+                           lo=0.0, lo_open=True, hi=1.0),
     "max_settle_time_s": Key(float, 0.0, "longest time one fibre may take to come to rest, s; "
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),

@@ -1,0 +1,27 @@
+import pytest
+
+from warpfiber.device import init_warp
+
+
+@pytest.fixture(scope="session")
+def wp():
+    return init_warp()
+
+
+SMALL_MAT = """
+[scene]
+kind = "mat"
+seed = 3
+[domain]
+size_um = [60.0, 60.0]
+[fibers]
+diameter_um = 3.0
+basis_weight_gsm = 3.0
+spring_N_m_kg = 1e13
+damping_N_s_m_kg = 1e8
+"""
+
+
+@pytest.fixture
+def small_mat_toml():
+    return SMALL_MAT

@@ -1,0 +1,208 @@
+"""Fibre-mat engine: contact, bending, bookkeeping, oracles, stability."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.errors import SimulationError
+from warpfiber.mat import MatEngine, _mat_result
+from warpfiber.mat.config import MatConfig
+
+BASE = """
+[scene]
+kind = "mat"
+seed = 11
+[domain]
+size_um = [60.0, 60.0]
+[fibers]
+diameter_um = 3.0
+basis_weight_gsm = 3.0
+spring_N_m_kg = 1e12
+damping_N_s_m_kg = 1e8
+"""
+
+
+def engine(overrides=None, text=BASE):
+    sc = wf.Scene.from_toml(text).with_overrides(overrides or {})
+    return sc, MatEngine(MatConfig.from_scene(sc), "cpu")
+
+
+def line(cfg, start, direction):
+    u = np.asarray(direction, float) / np.linalg.norm(direction)
+    s = np.arange(cfg.n_beads) * cfg.bead_spacing
+    return np.asarray(start, float)[None, :] + s[:, None] * u[None, :]
+
+
+def chain(eng, body):
+    h = eng.deposit.numpy()
+    return h["x"][h["body"] == body]
+
+
+def capsule_gaps(a, b):
+    """Smallest centreline distance between the segments of polylines a and b (numpy brute force)."""
+    best = np.inf
+    s = np.linspace(0, 1, 41)
+    for i in range(len(a) - 1):
+        pa = a[i] + s[:, None] * (a[i + 1] - a[i])
+        for j in range(len(b) - 1):
+            pb = b[j] + s[:, None] * (b[j + 1] - b[j])
+            best = min(best, np.linalg.norm(pa[:, None] - pb[None], axis=2).min())
+    return best
+
+
+def test_fibre_on_bare_substrate_lies_flat_and_touches():
+    sc, eng = engine()
+    cfg = eng.cfg
+    eng.deposit_fiber(line(cfg, (5e-6, 7e-6, 0), (1, 0.3, 0)))
+    z = chain(eng, 0)[:, 2]
+    np.testing.assert_allclose(z, cfg.radius, rtol=1e-3)  # touching z = 0 along its whole length
+
+
+def test_fibre_across_another_bends_over_it_without_penetrating():
+    sc, eng = engine()
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng.deposit_fiber(line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.deposit_fiber(line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    a, b = chain(eng, 0), chain(eng, 1)
+    d = cfg.diameter
+    gap = capsule_gaps(a, b)
+    assert gap >= d * (1 - 0.01)  # never closer than the contact distance
+    assert gap <= d * 1.01  # and resting on it
+    top = b[:, 2].max()
+    assert top == pytest.approx(cfg.radius + d, rel=0.02)  # crossing point sits on the lower fibre
+    ends = b[[0, -1], 2]
+    assert np.all(ends < top - 0.5 * cfg.radius)  # both ends bent down towards the substrate
+    assert eng.deposit.max_overlap() <= 0.01
+
+
+def _crossing_ends(overrides):
+    sc, eng = engine(overrides)
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng.deposit_fiber(line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.deposit_fiber(line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    return chain(eng, 1)[[0, -1], 2].mean()  # height of the crossing fibre's ends
+
+
+def test_stiffer_fibre_bends_less():
+    soft = _crossing_ends({"fibers.spring_N_m_kg": 1e11})
+    stiff = _crossing_ends({"fibers.spring_N_m_kg": 1e17})
+    assert stiff > soft + 0.1e-6
+
+
+def test_soft_fibre_drapes_to_the_substrate_when_left_to_settle():
+    # with a strict rest criterion the field pull bends the free halves down onto the substrate (z = r)
+    ends = _crossing_ends({"fibers.spring_N_m_kg": 1e11, "solver.rest_speed_frac": 2e-4})
+    assert ends == pytest.approx(1.5e-6, rel=1e-3)
+
+
+def test_grid_and_brute_force_contacts_agree():
+    res = {}
+    for mode in ("grid", "brute"):
+        sc, eng = engine({"solver.contact_search": mode, "domain.size_um": [40.0, 40.0]})
+        for _ in range(6):
+            eng.deposit_one()
+        res[mode] = eng.deposit.numpy()["x"]
+    np.testing.assert_allclose(res["grid"], res["brute"], rtol=0, atol=1e-12)
+
+
+def test_deposited_beads_never_move():
+    sc, eng = engine({"domain.size_um": [40.0, 40.0]})
+    eng.deposit_one()
+    eng.deposit_one()
+    before = eng.deposit.numpy()["x"].copy()
+    for _ in range(4):
+        eng.deposit_one()
+    after = eng.deposit.numpy()["x"][: len(before)]
+    assert np.array_equal(before, after)
+
+
+def test_bookkeeping_tau_svf_and_no_overlap():
+    sc = wf.Scene.from_toml(BASE)
+    res = wf.run(sc, device="cpu")
+    s = res.summary
+    cfg = MatConfig.from_scene(sc)
+    # achieved basis weight: whole fibres, within half a fibre of the target
+    assert s["n_fibers"] == cfg.n_fibers
+    fibre_gsm = cfg.fiber_mass / cfg.area * 1e3
+    assert abs(s["basis_weight_gsm"] - 3.0) <= 0.5 * fibre_gsm + 1e-12
+    assert s["basis_weight_gsm"] == pytest.approx(s["n_fibers"] * fibre_gsm, rel=1e-12)
+    assert s["dimensionless_thickness"] * s["svf"] == pytest.approx(1.0, rel=1e-12)
+    assert s["porosity"] == pytest.approx(1.0 - s["svf"])
+    assert s["max_overlap_frac"] <= 0.01
+    assert s["thickness_um"] > 3.0
+    # measured fibre length: the chains are not stretched by more than 1 %
+    assert s["fiber_length_measured_um"] == pytest.approx(s["fiber_length_um"], rel=0.01)
+    # the SVF profile integrates to the solid volume
+    z, prof = res["profile/z_um"], res["profile/svf"]
+    dz = z[1] - z[0]
+    assert np.sum(prof) * dz == pytest.approx(s["svf"] * s["thickness_um"], rel=0.01)
+
+
+def test_overlap_measure_against_numpy():
+    sc, eng = engine({"domain.size_um": [40.0, 40.0]})
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng.deposit_fiber(line(cfg, (20e-6 - L / 2, 20e-6, 0), (1, 0, 0)))
+    # freeze a second chain by hand, sunk 10 % into the first at the crossing
+    pts = line(cfg, (20e-6, 20e-6 - L / 2, 0), (0, 1, 0))
+    pts[:, 2] = cfg.radius + 0.9 * cfg.diameter
+    eng.solver.state.assign(pts, np.zeros_like(pts))
+    eng.deposit.freeze(eng.solver.mobile())
+    a, b = chain(eng, 0), chain(eng, 1)
+    expect = 1 - capsule_gaps(a, b) / cfg.diameter
+    assert eng.deposit.max_overlap() == pytest.approx(expect, abs=2e-3)
+    assert expect == pytest.approx(0.1, abs=2e-3)
+
+
+def _energy(x, v, ks, r1, r2):
+    ke = 0.5 * np.sum(v * v)
+    l1 = np.linalg.norm(x[1:] - x[:-1], axis=1)
+    l2 = np.linalg.norm(x[2:] - x[:-2], axis=1)
+    return ke + 0.5 * ks * (np.sum((l1 - r1[:-1]) ** 2) + np.sum((l2 - r2[:-2]) ** 2))
+
+
+@pytest.mark.parametrize("safety, stable, swing", [(0.5, True, 0.35), (0.05, True, 0.04), (1.5, False, None)])
+def test_undamped_chain_energy_bounded_and_step_limit(safety, stable, swing):
+    """κ_d = 0, no field, far above everything: symplectic Euler keeps the energy bounded (its
+    swing shrinks with the step: first order) with no drift; above the stability limit it blows
+    up and the error word stops the run."""
+    sc, eng = engine({"fibers.damping_N_s_m_kg": 1e-30, "fibers.field_force_N_kg": 0.0,
+                      "fibers.spring_N_m_kg": 1e13})
+    cfg = eng.cfg
+    dt = cfg.dt / 0.5 * safety
+    eng.solver.dt = dt
+    eng.solver._graph_key = None
+    rng = np.random.default_rng(0)
+    x = line(cfg, (1e-6, 2e-6, 200e-6), (1, 0, 0))
+    v = rng.normal(scale=0.5, size=x.shape)
+    v -= v.mean(axis=0)
+    eng.solver.state.assign(x, v)
+    eng.solver.set_escape_height(1.0)
+    r1 = eng.model.rest1.numpy()
+    r2 = eng.model.rest2.numpy()
+    e0 = _energy(x, v, cfg.ks, r1, r2)
+    energies = []
+    if not stable:
+        with pytest.raises(SimulationError, match="NaN|unstable"):
+            for _ in range(200):
+                eng.solver.advance(100)
+        return
+    for _ in range(40):
+        eng.solver.advance(100)
+        energies.append(_energy(eng.solver.state.x.numpy(), eng.solver.state.v.numpy(), cfg.ks, r1, r2))
+    energies = np.array(energies) / e0
+    assert np.all(np.abs(energies - 1) < swing)
+    assert abs(energies[-10:].mean() - energies[:10].mean()) < 0.05  # no drift
+
+
+def test_bundled_ps_mat_small():
+    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [60.0, 60.0]})
+    s = wf.run(sc, device="cpu").summary
+    assert s["max_overlap_frac"] <= 0.01
+    assert s["dimensionless_thickness"] * s["svf"] == pytest.approx(1.0)
+    assert 0.5 < s["porosity"] < 1.0
+    assert s["n_unsettled"] == 0
