@@ -23,6 +23,7 @@ if not _os.path.isdir(_os.path.join(_here, "kernels")) and _os.path.isfile(
 ):
     __path__.append(_root)  # noqa: F821  (package __path__)
 
+from . import device as _device  # noqa: E402,F401  (quiets Warp before any kernel import)
 from .errors import BadInputError, SimulationError, WarpfiberError  # noqa: E402
 from .scene import Scene, load_scene, bundled_scenes  # noqa: E402
 from .results import Result, load_result  # noqa: E402

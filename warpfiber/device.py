@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import re
 
+import warp as _wp
+
 from .errors import BadInputError
 
+# Quiet before anything initializes Warp (a ``@wp.struct`` at import time does).
+_wp.config.quiet = True
 _initialized = False
 
 
