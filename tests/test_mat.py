@@ -206,3 +206,13 @@ def test_bundled_ps_mat_small():
     assert s["dimensionless_thickness"] * s["svf"] == pytest.approx(1.0)
     assert 0.5 < s["porosity"] < 1.0
     assert s["n_unsettled"] == 0
+
+
+def test_caliper_thickness_closed_form():
+    from warpfiber.analysis.structure import caliper_thickness, thickness_from_heightmap
+
+    h = np.zeros((8, 8))
+    h[0, 0] = 4.0  # one peak per 4x4 tile in two of the four tiles
+    h[5, 6] = 2.0
+    assert caliper_thickness(h, 1.0, 4.0) == pytest.approx((4.0 + 2.0) / 4)
+    assert thickness_from_heightmap(h) == pytest.approx(6.0 / 64)

@@ -4,6 +4,8 @@ Definitions (documented in README "Measurements"):
 - Top-surface height map h(x, y): the highest solid point above each cell centre of a square grid
   (cell ≈ d_f/2), 0 where the substrate is bare.
 - Thickness t = mean of h over the domain (the contract's "mean top-surface height").
+- Caliper thickness: mean over tiles of 10 d_f of the highest point per tile (the top envelope a
+  micrometer or the dissertation's "representative top beads" see); reported beside t.
 - SVF = V_solid / (A t) over the same control volume, porosity = 1 − SVF, so that the
   dimensionless thickness τ = t ρ / W satisfies τ × SVF = 1 for a single-material deposit
   (V_solid = W A / ρ).
@@ -53,6 +55,21 @@ def svf_profile(p0, p1, radius, area, dz, z_top=None):
 def thickness_from_heightmap(hmap) -> float:
     """Mean top-surface height (m) of a height map (m)."""
     return float(np.mean(hmap))
+
+
+def caliper_thickness(hmap, cell: float, tile: float) -> float:
+    """Mean over square tiles of side ≈ ``tile`` (m) of the highest point in each tile (m).
+
+    Mimics a micrometer anvil or the dissertation's "z of representative beads near the top
+    surface": the top envelope of the mat, not its mean surface height. ``cell`` is the height
+    map's cell size (m); tiles that do not fit whole are dropped at the high-index edge.
+    """
+    n = max(1, int(round(tile / cell)))
+    nx, ny = (hmap.shape[0] // n) * n, (hmap.shape[1] // n) * n
+    if nx == 0 or ny == 0:
+        return float(hmap.max())
+    h = hmap[:nx, :ny].reshape(nx // n, n, ny // n, n)
+    return float(h.max(axis=(1, 3)).mean())
 
 
 def deposit_measures(solid_volume, area, thickness, mass, density):

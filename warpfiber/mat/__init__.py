@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from ..analysis.structure import deposit_measures, svf_profile, thickness_from_heightmap
+from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
 from ..errors import NotAvailableError
 from ..progress import Progress
 from ..results import Result
@@ -151,6 +151,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "max_overlap_frac": dep.max_overlap(),
         "svf_fibers": meas["svf"],
         "thickness_max_um": float(h["hmap"].max()) * 1e6,
+        "thickness_caliper_um": caliper_thickness(h["hmap"], dep.hcell, 10 * cfg.diameter) * 1e6,
         "fiber_diameter_um": cfg.diameter * 1e6,
         "fiber_length_um": cfg.fiber_length * 1e6,
         "fiber_length_measured_um": float(np.mean(lengths)) * 1e6 if n_f else 0.0,
