@@ -103,6 +103,13 @@ def test_subprocess_cli_has_no_traceback(tmp_path):
     assert r.returncode == 0 and "ps-mat" in r.stdout
 
 
+def test_subprocess_json_is_the_only_stdout(tiny, tmp_path):
+    r = run_cli("run", str(tiny), "-o", str(tmp_path / "r.h5"), "--device", "cpu", "--quiet", "--json")
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert len(lines) == 1 and json.loads(lines[0])["n_fibers"] >= 1
+
+
 def test_atomic_write_failure_leaves_nothing(tmp_path, monkeypatch):
     sc = wf.Scene.from_toml(TINY)
     res = wf.Result({"kind": "mat"}, sc, {"beads/position_m": np.zeros((3, 3)), "bad": object()})

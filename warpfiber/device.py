@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import re
 
+import logging
+
 import warp as _wp
 
 from .errors import BadInputError
 
-# Quiet before anything initializes Warp (a ``@wp.struct`` at import time does).
-_wp.config.quiet = True
+# Quiet (no init banner or module-load lines on stdout, which carries --json) before anything
+# initializes Warp (a ``@wp.struct`` at import time does). Warp's own warnings still show.
+_wp.config.log_level = logging.WARNING
 _initialized = False
 
 
@@ -19,7 +22,6 @@ def init_warp():
     import warp as wp
 
     if not _initialized:
-        wp.config.quiet = True
         wp.init()
         _initialized = True
     return wp
