@@ -51,6 +51,7 @@ def test_roundtrip_toml(small_mat_toml):
     ("[scene]\nkind = 'mat'\n[domain]\nsize_um = [100, 100]\n[fibers]\nlength_um = 500\n",
      "fibers.length_um", "exceeds the shorter domain side"),
     ("[scene]\nkind = 'dust'\n[dust]\nshape = 'brick'\naspect_ratio = 1\n", "dust.aspect_ratio", "bricks"),
+    ("[scene]\nkind = 'mat'\n[domain]\nsize_um = [20, 100]\n", "domain.size_um", "at least 8 fibre diameters"),
 ])
 def test_bad_scenes_name_file_key_and_allowed(text, key, needle):
     with pytest.raises(BadInputError) as e:

@@ -30,10 +30,8 @@ class Deposit:
         # hash grid: cells of the query radius; dims only set the hash table size
         self.cell = query_radius  # measured: half this cell size is 3x slower on the CPU
         self.grid = wp.HashGrid(128, 128, 64, device=device, dtype=wp.float64)
-        self.grid_version = 0
-        self.nx = max(1, int(round(lx / hcell)))
-        self.ny = max(1, int(round(ly / hcell)))
         # one cell width for both axes: the map then covers lx exactly and ly to within one cell
+        self.nx = max(1, int(round(lx / hcell)))
         self.hcell = lx / self.nx
         self.ny = max(1, int(round(ly / self.hcell)))
         self.hmap = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=device)
@@ -61,7 +59,6 @@ class Deposit:
     def rebuild_grid(self):
         if self.n:
             self.grid.build(self.w[: self.n], self.cell)
-        self.grid_version += 1
 
     def freeze(self, mobile) -> int:
         """Append the mobile chains (a :class:`~warpfiber.mat.solver.ChainState` and topology) as

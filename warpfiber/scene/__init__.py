@@ -167,8 +167,8 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         if "domain" in t:
             lx, ly = t["domain"]["size_um"]
             d = f["diameter_um"]
-            if min(lx, ly) < 4 * d:
-                raise BadInputError(f"the domain must be at least 4 fibre diameters ({4 * d:g} µm) wide; got "
+            if min(lx, ly) < 8 * d:  # the contact reach (3.15 d) must stay under half the domain
+                raise BadInputError(f"the domain must be at least 8 fibre diameters ({8 * d:g} µm) wide; got "
                                     f"{lx:g} x {ly:g} µm", file=file, key="domain.size_um")
             if f["length_um"] > min(lx, ly):
                 raise BadInputError(
