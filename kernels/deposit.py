@@ -170,10 +170,11 @@ def project_contacts(
 
     Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
     images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
-    (``use_grid`` = 0, the brute-force oracle). ``n_frozen`` and ``z_max`` (escape height, m) are
-    device scalars so that a captured graph stays valid as the deposit grows; both paths keep exactly the elements whose first bead lies
-    within ``query_radius`` (minimum image), so they see the same contacts. Jacobi update: bead i
-    moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out, v_out.
+    (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
+    bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
+    and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
+    deposit grows. Jacobi update: bead i moves by its summed shares divided by max(1, summed
+    weights). Reads x, v; writes x_out, v_out.
     """
     i = wp.tid()
     xi = x[i]
@@ -319,16 +320,6 @@ def footprint_height(
             jy = ((iy % ny) + ny) % ny
             h = wp.max(h, hmap[jx, jy])
     wp.atomic_max(out, 0, h)
-
-
-@wp.kernel
-def place_at_height(x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64),
-                    floor_z: wp.array(dtype=wp.float32), gap: wp.float64, z_rel: wp.array(dtype=wp.float64)):
-    """Lift the mobile bodies so their lowest point is ``gap`` above ``floor_z[0]``:
-    z_i = floor + gap + r_i + z_rel[i] (``z_rel`` ≥ 0: the body's own relief)."""
-    i = wp.tid()
-    p = x[i]
-    x[i] = wp.vec3d(p[0], p[1], wp.float64(floor_z[0]) + gap + radius[i] + z_rel[i])
 
 
 @wp.kernel

@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import re
-
 import logging
+import re
 
 import warp as _wp
 
@@ -19,12 +18,10 @@ _initialized = False
 def init_warp():
     """Initialize Warp once, quietly; returns the ``warp`` module."""
     global _initialized
-    import warp as wp
-
     if not _initialized:
-        wp.init()
+        _wp.init()
         _initialized = True
-    return wp
+    return _wp
 
 
 def resolve_device(device: str | None = "auto") -> str:
