@@ -21,25 +21,18 @@ ERR_ESCAPED = 4
 ERR_CAPACITY = 8
 
 
-@wp.kernel
-def integrate_chains(
-    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-    first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
-    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
-    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
-):
-    """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains.
-
-    Bead i is joined to i±1 (rest length ``rest1[min]``) and i±2 (``rest2[min]``) within its chain;
-    ``accel_ext`` is the body force per mass (m/s²). Reads x, v; writes x_out, v_out.
-    """
-    i = wp.tid()
+@wp.func
+def chain_accel(i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+                rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
+                ks: wp.float64, kd: wp.float64):
+    """Acceleration (m/s²) of bead i from its Kelvin–Voigt bonds to i±1 (rest length
+    ``rest1[min]``) and i±2 (``rest2[min]``) within its chain."""
     f = first[i]
     l = last[i]
     xi = x[i]
     vi = v[i]
-    a = accel_ext
+    a = wp.vec3d(wp.float64(0.0), wp.float64(0.0), wp.float64(0.0))
     if i - 1 >= f:
         a = a + kelvin_voigt_accel(xi, x[i - 1], vi, v[i - 1], rest1[i - 1], ks, kd)
     if i + 1 <= l:
@@ -48,9 +41,24 @@ def integrate_chains(
         a = a + kelvin_voigt_accel(xi, x[i - 2], vi, v[i - 2], rest2[i - 2], ks, kd)
     if i + 2 <= l:
         a = a + kelvin_voigt_accel(xi, x[i + 2], vi, v[i + 2], rest2[i], ks, kd)
-    vn = vi + a * dt
+    return a
+
+
+@wp.kernel
+def integrate_chains(
+    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+    first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
+    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+):
+    """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains (:func:`chain_accel`);
+    ``accel_ext`` is the body force per mass (m/s²). Reads x, v; writes x_out, v_out."""
+    i = wp.tid()
+    a = accel_ext + chain_accel(i, x, v, first, last, rest1, rest2, ks, kd)
+    vn = v[i] + a * dt
     v_out[i] = vn
-    x_out[i] = xi + vn * dt
+    x_out[i] = x[i] + vn * dt
 
 
 @wp.func

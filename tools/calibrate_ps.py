@@ -1,29 +1,35 @@
 """Calibrate the PS spring constant: κ_s such that the simulated dimensionless thickness matches
 Eq. 2.15, τ = −1.75 d_f + 25, for d_f = 2–6 µm at a given κ_d (dissertation ch. 2.4).
 
-    python tools/calibrate_ps.py --kd 1e8 --d 2 3 4 6 --size-um 150 [--write]
+    python tools/calibrate_ps.py --scan --d 2 3 4 6 --ks 1e17 1e18 1e19 --jobs 14 --out scan.jsonl
+    python tools/calibrate_ps.py --d 2 3 4 6 --jobs 4 [--write]        # bisection per d_f
 
-For each d_f: bisection on log10 κ_s (τ rises with κ_s: stiffer fibres span more), each point a
-4 g/m² mat at 20 m/s, averaged over --seeds seeds. Prints a table, writes JSON to --out, and with
---write stores the points in warpfiber/mat/ps_calibration.json (the table "calibrated" uses).
+Each point is a 4 g/m² mat at 20 m/s on a square domain of ``--size-per-d`` fibre diameters (so
+every d_f has the same number of fibres, ~57, and the same sample-size error), averaged over
+``--seeds`` seeds. τ is measured with the caliper thickness (``thickness_caliper_um``: mean over
+10 d_f tiles of the highest point — a micrometer's view, what Eq. 2.15's data measured); the mean
+top-surface height τ is recorded too. Points run in parallel processes (``--jobs``); each finished
+point is appended to ``--out`` as one JSON line at once, so a killed scan keeps what it finished.
+With ``--write`` (bisection only) the result is stored in warpfiber/mat/ps_calibration.json, the
+table that ``fibers.spring_N_m_kg = "calibrated"`` interpolates.
 """
 
 import argparse
 import json
-import math
+import multiprocessing as mp
 import sys
 import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import warpfiber as wf  # noqa: E402
 from warpfiber.mat.calibration import TABLE, tau_experimental  # noqa: E402
 
 BASE = """
 [scene]
 kind = "mat"
-seed = 1
+seed = {seed}
 [domain]
 size_um = [{L}, {L}]
 [fibers]
@@ -36,56 +42,92 @@ damping_N_s_m_kg = {kd}
 """
 
 
-def tau(d, ks, kd, size, seeds, device):
-    vals = []
-    for seed in range(seeds):
-        sc = wf.Scene.from_toml(BASE.format(L=size, d=d, ks=ks, kd=kd)).with_overrides({"scene.seed": seed + 1})
-        vals.append(wf.run(sc, device=device).summary["dimensionless_thickness"])
-    return sum(vals) / len(vals)
+def point(d, ks, kd, size_per_d, seed, device="cpu"):
+    """One mat; returns its calibration row (τ by caliper and by mean height)."""
+    import warpfiber as wf
+
+    t0 = time.perf_counter()
+    sc = wf.Scene.from_toml(BASE.format(L=size_per_d * d, d=d, ks=ks, kd=kd, seed=seed))
+    s = wf.run(sc, device=device).summary
+    w = s["basis_weight_gsm"] * 1e-3
+    return {"d_um": d, "kd": kd, "ks": ks, "seed": seed, "size_um": size_per_d * d,
+            "tau": s["thickness_caliper_um"] * 1e-6 * 1050.0 / w,
+            "tau_mean_height": s["dimensionless_thickness"], "target": tau_experimental(d),
+            "n_fibers": s["n_fibers"], "n_unsettled": s["n_unsettled"], "max_overlap_frac": s["max_overlap_frac"],
+            "dt_s": s["dt_s"], "steps": s["steps"], "wall_s": time.perf_counter() - t0, "device": s["device"]}
+
+
+def run_points(jobs, points, out: Path, device):
+    rows = []
+    if jobs <= 1:
+        for p in points:
+            rows.append(_log(point(*p, device=device), out))
+        return rows
+    with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as ex:
+        futs = [ex.submit(point, *p, device=device) for p in points]
+        for f in as_completed(futs):
+            rows.append(_log(f.result(), out))
+    return rows
+
+
+def _log(row, out: Path):
+    with out.open("a") as fh:
+        fh.write(json.dumps(row) + "\n")
+    print(f"d={row['d_um']:g} um  ks={row['ks']:.3g}  seed={row['seed']}  tau={row['tau']:.2f} "
+          f"(mean-height {row['tau_mean_height']:.2f})  target={row['target']:.2f}  "
+          f"unsettled={row['n_unsettled']}  {row['wall_s']:.0f} s", flush=True)
+    return row
+
+
+def mean_tau(rows):
+    return sum(r["tau"] for r in rows) / len(rows)
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kd", type=float, default=1e8)
     ap.add_argument("--d", type=float, nargs="+", default=[2.0, 3.0, 4.0, 6.0])
-    ap.add_argument("--size-um", type=float, default=150.0)
+    ap.add_argument("--ks", type=float, nargs="+", default=[1e16, 1e17, 1e18, 1e19], help="scan grid")
+    ap.add_argument("--size-per-d", type=float, default=33.0, help="domain side / d_f")
     ap.add_argument("--seeds", type=int, default=1)
-    ap.add_argument("--lo", type=float, default=10.0, help="log10 κ_s lower bracket")
-    ap.add_argument("--hi", type=float, default=20.0, help="log10 κ_s upper bracket")
-    ap.add_argument("--iters", type=int, default=6)
-    ap.add_argument("--scan", action="store_true", help="only print τ on a grid of κ_s")
+    ap.add_argument("--lo", type=float, default=16.0, help="log10 κ_s lower bracket (bisection)")
+    ap.add_argument("--hi", type=float, default=20.0, help="log10 κ_s upper bracket (bisection)")
+    ap.add_argument("--iters", type=int, default=5)
+    ap.add_argument("--scan", action="store_true", help="τ on the --ks grid instead of bisection")
+    ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--device", default="cpu")
-    ap.add_argument("--out", default="calibration_ps.json")
+    ap.add_argument("--out", default="calibration_ps.jsonl")
     ap.add_argument("--write", action="store_true")
     a = ap.parse_args()
-    rows = []
-    for d in a.d:
-        target = tau_experimental(d)
-        if a.scan:
-            for e in range(int(a.lo), int(a.hi) + 1, 2):
-                t0 = time.perf_counter()
-                t = tau(d, 10.0 ** e, a.kd, a.size_um, a.seeds, a.device)
-                print(f"d={d:g} um  ks=1e{e}  tau={t:.2f}  target={target:.2f}  ({time.perf_counter() - t0:.0f} s)",
-                      flush=True)
-                rows.append({"d_um": d, "kd": a.kd, "ks": 10.0 ** e, "tau": t, "target": target})
-            continue
-        lo, hi = a.lo, a.hi
+    out = Path(a.out)
+    seeds = range(1, a.seeds + 1)
+    if a.scan:
+        rows = run_points(a.jobs, [(d, ks, a.kd, a.size_per_d, s) for d in a.d for ks in a.ks for s in seeds],
+                          out, a.device)
+        rows.sort(key=lambda r: (r["d_um"], r["ks"], r["seed"]))
+    else:
+        # bisection on log10 κ_s, all diameters (and seeds) of one iteration in parallel
+        br = {d: [a.lo, a.hi] for d in a.d}
         for _ in range(a.iters):
-            mid = 0.5 * (lo + hi)
-            t = tau(d, 10.0 ** mid, a.kd, a.size_um, a.seeds, a.device)
-            print(f"d={d:g} um  log10 ks={mid:.2f}  tau={t:.2f}  target={target:.2f}", flush=True)
-            lo, hi = (mid, hi) if t < target else (lo, mid)
-        ks = 10.0 ** (0.5 * (lo + hi))
-        rows.append({"d_um": d, "kd": a.kd, "ks": ks, "target": target,
-                     "tau": tau(d, ks, a.kd, a.size_um, a.seeds, a.device)})
-        print(f"d={d:g} um: ks = {ks:.3g}  tau = {rows[-1]['tau']:.2f} (target {target:.2f})", flush=True)
-    Path(a.out).write_text(json.dumps({"size_um": a.size_um, "seeds": a.seeds, "points": rows}, indent=1))
-    if a.write and not a.scan:
-        TABLE.write_text(json.dumps({"source": "tools/calibrate_ps.py", "size_um": a.size_um,
-                                     "seeds": a.seeds, "points": rows}, indent=1))
-    print(f"{'d_um':>6} {'kd':>10} {'ks':>10} {'tau':>7} {'target':>7}")
+            pts = [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s) for d in a.d for s in seeds]
+            res = run_points(a.jobs, pts, out, a.device)
+            for d in a.d:
+                t = mean_tau([r for r in res if r["d_um"] == d])
+                mid = 0.5 * sum(br[d])
+                br[d] = [mid, br[d][1]] if t < tau_experimental(d) else [br[d][0], mid]
+        final = run_points(a.jobs, [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s)
+                                    for d in a.d for s in seeds], out, a.device)
+        rows = []
+        for d in a.d:
+            rs = [r for r in final if r["d_um"] == d]
+            rows.append(rs[0] | {"tau": mean_tau(rs), "seeds": len(rs)})
+        if a.write:
+            TABLE.write_text(json.dumps({"source": "tools/calibrate_ps.py", "size_per_d": a.size_per_d,
+                                         "seeds": a.seeds, "thickness": "caliper", "points": rows}, indent=1))
+    print(f"{'d_um':>6} {'kd':>9} {'ks':>9} {'seed':>4} {'tau':>7} {'tau_mean':>8} {'target':>7} {'wall_s':>7}")
     for r in rows:
-        print(f"{r['d_um']:6g} {r['kd']:10.3g} {r['ks']:10.3g} {r['tau']:7.2f} {r['target']:7.2f}")
+        print(f"{r['d_um']:6g} {r['kd']:9.3g} {r['ks']:9.3g} {r['seed']:4d} {r['tau']:7.2f} "
+              f"{r['tau_mean_height']:8.2f} {r['target']:7.2f} {r['wall_s']:7.0f}")
 
 
 if __name__ == "__main__":

@@ -31,11 +31,17 @@ def main():
     rows = {}
     base = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": a.ks})
     small = base.with_overrides({"domain.size_um": [a.size_um, a.size_um]})
+    tiny = base.with_overrides({"domain.size_um": [30.0, 30.0], "fibers.basis_weight_gsm": 0.5})
     for dev in ("cpu", "cuda:0"):
-        for rep in range(2):  # second run is warm (kernels compiled)
-            s = wf.run(small, device=dev).summary
+        wf.run(tiny, device=dev)  # compile and load the kernels before timing
+        s = wf.run(small, device=dev).summary
         rows[f"small/{dev}"] = {k: s[k] for k in KEYS} | {"device": s["device"]}
         print(dev, json.dumps(rows[f"small/{dev}"]), flush=True)
+    from warpfiber.mat.bending import BendingTest
+    for dev in ("cpu", "cuda:0"):
+        r = BendingTest(420e-9, 10e-6, 5e18, 8e6, 1145.0, device=dev).deflect(0.2e-6)
+        rows[f"bending/{dev}"] = {"force_N": r.force, "steps": r.steps}
+        print("bending", dev, rows[f"bending/{dev}"], flush=True)
     for L in a.full_um:
         sc = base.with_overrides({"domain.size_um": [L, L]})
         t0 = time.perf_counter()
