@@ -85,7 +85,7 @@ def test_exit_codes_and_messages(tiny, tmp_path, capsys):
         f["x"] = 1
     assert main(["info", str(other)]) == 2
     assert "not a warpfiber result" in capsys.readouterr().err
-    assert main(["filter", "x.h5"]) == 1
+    assert main(["export", "x.h5", "--format", "stl", "-o", "x.stl"]) == 1
     assert "not available yet" in capsys.readouterr().err
     dust = tmp_path / "dust.toml"
     dust.write_text("[scene]\nkind = 'dust'\n")

@@ -28,6 +28,7 @@ from .errors import BadInputError, SimulationError, WarpfiberError  # noqa: E402
 from .scene import Scene, load_scene, bundled_scenes  # noqa: E402
 from .results import Result, load_result  # noqa: E402
 from .runner import run  # noqa: E402
+from .filtration import Media, filtration  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -40,4 +41,6 @@ __all__ = [
     "Result",
     "load_result",
     "run",
+    "Media",
+    "filtration",
 ]

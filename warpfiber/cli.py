@@ -17,7 +17,7 @@ from ._version import __version__
 from .errors import BadInputError, WarpfiberError
 
 # Commands whose implementation lands with a later issue: name -> issue number.
-NOT_YET = {"export": 8, "filter": 5, "bench": 9, "sweep": 11}
+NOT_YET = {"export": 8, "bench": 9, "sweep": 11}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,9 +52,25 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--format")
     e.add_argument("-o", "--output")
     e.add_argument("--voxel-um", type=float)
-    f = sub.add_parser("filter", help="filtration efficiency, pressure drop, figure of merit (issue 5)")
-    f.add_argument("result", nargs="?")
-    f.add_argument("--json", action="store_true")
+    f = sub.add_parser("filter", help="filtration efficiency, pressure drop and figure of merit of a mat",
+                       description="From a mat result file, or from --fiber-diameter-um, --svf and --thickness-um.")
+    f.add_argument("result", nargs="?", help="a mat result file (.h5)")
+    f.add_argument("--fiber-diameter-um", type=float)
+    f.add_argument("--svf", type=float, help="fibre solid volume fraction, in (0, 1)")
+    f.add_argument("--thickness-um", type=float)
+    f.add_argument("--velocity-cm-s", type=float, default=10.0, help="face velocity (default 10)")
+    f.add_argument("--particle-nm", default="10:5000",
+                   help='particle diameters: "lo:hi" (60 log-spaced), "lo:hi:n" or "a,b,c" (default 10:5000)')
+    f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf")
+    f.add_argument("--diffusion-guard", default="clamp", help="clamp (default: E_D <= 1) | none")
+    f.add_argument("--thickness", default="mean", help="from a result: mean (default) | caliper top envelope")
+    f.add_argument("--air-viscosity-Pa-s", type=float, default=1.81e-5)
+    f.add_argument("--mean-free-path-nm", type=float, default=66.5)
+    f.add_argument("--temperature-K", type=float, default=293.15)
+    f.add_argument("--particle-density-kg-m3", type=float, default=1000.0)
+    f.add_argument("--csv", help="also write the table to this CSV file")
+    f.add_argument("--plot", help="also plot efficiency and figure of merit (png/pdf/svg; needs matplotlib)")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
     b = sub.add_parser("bench", help="throughput and speed-against-error figures (issue 9)")
     b.add_argument("--device", default="auto")
     b.add_argument("--json", action="store_true")
@@ -113,13 +129,51 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
+def _cmd_filter(args) -> int:
+    from .filtration import Air, FiltrationModel, Media, filtration
+    from .results import load_result
+
+    given = [args.fiber_diameter_um, args.svf, args.thickness_um]
+    if args.result and any(g is not None for g in given):
+        raise BadInputError("give either a result file or --fiber-diameter-um/--svf/--thickness-um, not both")
+    if args.result:
+        obj = load_result(args.result, arrays=False)
+    elif all(g is not None for g in given):
+        obj = Media(args.fiber_diameter_um * 1e-6, args.svf, args.thickness_um * 1e-6)
+    else:
+        raise BadInputError("give a result file, or all of --fiber-diameter-um, --svf and --thickness-um")
+    air = Air(args.air_viscosity_Pa_s, args.mean_free_path_nm * 1e-9, args.temperature_K,
+              args.particle_density_kg_m3)
+    model = FiltrationModel(args.pressure_drop, args.diffusion_guard)
+    for path in (args.csv, args.plot):
+        if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
+            raise BadInputError("the output folder does not exist", file=path)
+    rep = filtration(obj, args.velocity_cm_s, args.particle_nm, air=air, model=model, thickness=args.thickness)
+    if args.csv:
+        rep.write_csv(args.csv)
+    if args.plot:
+        rep.plot(args.plot)
+    if args.json:
+        print(json.dumps(rep.to_json(), allow_nan=False))
+        return 0
+    m = rep.media
+    print(f"fibre diameter {m.fiber_diameter * 1e6:.4g} µm, fibre SVF {m.svf:.4g}, thickness "
+          f"{m.thickness * 1e6:.4g} µm, face velocity {args.velocity_cm_s:g} cm/s")
+    print(f"pressure drop {rep.pressure_drop:.4g} Pa ({model.pressure_drop}); most penetrating particle "
+          f"{rep.mpps * 1e9:.4g} nm")
+    print(f"{'d_p (nm)':>10} {'efficiency':>11} {'penetration':>12} {'FOM (1/Pa)':>11}")
+    for d, e, p_, q in zip(rep.particle, rep.efficiency, rep.penetration, rep.figure_of_merit):
+        print(f"{d * 1e9:10.4g} {e:11.5f} {p_:12.4e} {q:11.4g}")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     if args.command in NOT_YET:
         print(f"warpfiber {args.command}: not available yet in warpfiber {__version__} "
               f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
         return 1
-    handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes}[args.command]
+    handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter}[args.command]
     try:
         return handler(args)
     except WarpfiberError as e:

@@ -46,6 +46,7 @@ class Result:
         self.scene = scene
         self.arrays = dict(arrays or {})
         self.units = dict(units or {})
+        self.path: Path | None = None  # the file it was loaded from, if any
 
     def __getitem__(self, path: str) -> np.ndarray:
         return self.arrays[path]
@@ -54,13 +55,7 @@ class Result:
         """Write atomically: a temporary file in the same folder, then ``os.replace``."""
         import h5py
 
-        path = Path(path)
-        folder = path.parent if str(path.parent) else Path(".")
-        if not folder.is_dir():
-            raise BadInputError("the output folder does not exist", file=str(path))
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-        os.close(fd)
-        try:
+        def write(tmp):
             with h5py.File(tmp, "w") as f:
                 f.attrs["format"] = FORMAT
                 f.attrs["format_version"] = FORMAT_VERSION
@@ -74,17 +69,37 @@ class Result:
                                           if np.asarray(arr).size > 4096 else None)
                     if name in self.units:
                         ds.attrs["units"] = self.units[name]
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
-        return path
+
+        return atomic_write_via(path, write)
 
     def summary_json(self) -> str:
         return json.dumps(self.summary, sort_keys=False, allow_nan=False, default=str)
+
+
+def atomic_write_via(path: str | os.PathLike, write) -> Path:
+    """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``
+    (``os.replace``): readers see the old file or the complete new one, never a partial one."""
+    path = Path(path)
+    folder = path.parent if str(path.parent) else Path(".")
+    if not folder.is_dir():
+        raise BadInputError("the output folder does not exist", file=str(path))
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    """Write ``text`` (UTF-8) to ``path`` atomically (see :func:`atomic_write_via`)."""
+    return atomic_write_via(path, lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
 def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
@@ -119,4 +134,6 @@ def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
                     if "units" in obj.attrs:
                         units[name] = obj.attrs["units"]
             f.visititems(visit)
-    return Result(summary, scene, data, units)
+    res = Result(summary, scene, data, units)
+    res.path = path
+    return res
