@@ -140,19 +140,12 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
 
 
 @wp.func
-def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                   f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
-                   fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64):
+def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                    f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
+                    mu: wp.float64):
     """All of bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
-    frozen element k, whose first bead lies at displacement ``dw`` (minimum image) from bead i."""
+    the immobile capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image."""
     xi = x[i]
-    p0 = xi + dw
-    p1 = p0
-    kn = fz_next[k]
-    if kn >= 0:
-        p1 = p0 + (fz_x[kn] - fz_x[k])
-    rk = fz_r[k]
     if f == l:
         acc = capsule_contact(acc, xi, xi, v[i], v[i], 1, ri, p0, p1, rk, mu)
     else:
@@ -163,6 +156,21 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
     return acc
 
 
+@wp.func
+def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                   f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
+                   fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64):
+    """Bead i against frozen element k, whose first bead lies at displacement ``dw`` (minimum
+    image) from bead i."""
+    p0 = x[i] + dw
+    p1 = p0
+    kn = fz_next[k]
+    if kn >= 0:
+        p1 = p0 + (fz_x[kn] - fz_x[k])
+    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], mu)
+
+
 @wp.kernel
 def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
@@ -171,6 +179,7 @@ def project_contacts(
     fz_r: wp.array(dtype=wp.float64), n_frozen: wp.array(dtype=wp.int32),
     grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
     z_max: wp.array(dtype=wp.float64), mu: wp.float64,
+    sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -181,8 +190,10 @@ def project_contacts(
     (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
     bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
     and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
-    deposit grows. Jacobi update: bead i moves by its summed shares divided by max(1, summed
-    weights). Reads x, v; writes x_out, v_out.
+    deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
+    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Jacobi update:
+    bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
+    v_out.
     """
     i = wp.tid()
     xi = x[i]
@@ -213,6 +224,9 @@ def project_contacts(
             dw = min_image(fz_w[k] - q, lx, ly)
             if wp.dot(dw, dw) <= r2:
                 acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
+    for s in range(n_sp[0]):
+        c = xi + min_image(sp_x[s] - q, lx, ly)
+        acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], mu)
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale
     vn = v[i] + acc.dv * scale
@@ -270,24 +284,11 @@ def freeze_chain(
     fz_body[k] = body0  # one body per launch in the serial engine
 
 
-@wp.kernel
-def raster_height(
-    fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32), fz_r: wp.array(dtype=wp.float64),
-    offset: int, cell: wp.float64, nx: int, ny: int, hmap: wp.array2d(dtype=wp.float32),
-):
-    """Top-surface height map: ``hmap[ix, iy]`` = max z (m) of the solid above cell centre
-    ((ix + ½)·cell, (iy + ½)·cell), from frozen capsule ``offset + tid`` (periodic in x, y).
-
-    The capsule's axis is sampled at ≤ cell/2; each sample's sphere raises the cells whose centres
-    it covers to its top z + sqrt(r² − ρ²).
-    """
-    k = offset + wp.tid()
-    p0 = fz_x[k]
-    p1 = p0
-    kn = fz_next[k]
-    if kn >= 0:
-        p1 = fz_x[kn]
-    r = fz_r[k]
+@wp.func
+def raster_capsule(p0: wp.vec3d, p1: wp.vec3d, r: wp.float64, cell: wp.float64, nx: int, ny: int,
+                   hmap: wp.array2d(dtype=wp.float32)):
+    """Raise the height map to the top of capsule p0–p1 (radius r, m): its axis is sampled at
+    ≤ cell/2; each sample's sphere raises the cells whose centres it covers to z + sqrt(r² − ρ²)."""
     seg = wp.length(p1 - p0)
     ns = int(wp.ceil(seg / (wp.float64(0.5) * cell))) + 1
     reach = int(wp.ceil(r / cell)) + 1
@@ -308,6 +309,30 @@ def raster_height(
                     jx = ((ix % nx) + nx) % nx
                     jy = ((iy % ny) + ny) % ny
                     wp.atomic_max(hmap, jx, jy, wp.float32(z))
+
+
+@wp.kernel
+def raster_height(
+    fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32), fz_r: wp.array(dtype=wp.float64),
+    offset: int, cell: wp.float64, nx: int, ny: int, hmap: wp.array2d(dtype=wp.float32),
+):
+    """Top-surface height map: ``hmap[ix, iy]`` = max z (m) of the solid above cell centre
+    ((ix + ½)·cell, (iy + ½)·cell), from frozen capsule ``offset + tid`` (periodic in x, y)."""
+    k = offset + wp.tid()
+    p0 = fz_x[k]
+    p1 = p0
+    kn = fz_next[k]
+    if kn >= 0:
+        p1 = fz_x[kn]
+    raster_capsule(p0, p1, fz_r[k], cell, nx, ny, hmap)
+
+
+@wp.kernel
+def raster_spheres(sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), offset: int,
+                   cell: wp.float64, nx: int, ny: int, hmap: wp.array2d(dtype=wp.float32)):
+    """The height map raised over frozen sphere ``offset + tid``."""
+    k = offset + wp.tid()
+    raster_capsule(sp_x[k], sp_x[k], sp_r[k], cell, nx, ny, hmap)
 
 
 @wp.kernel

@@ -26,16 +26,26 @@ def _cyl_area_below(u, r):
     return r * r * np.arcsin(u / r) + u * np.sqrt(np.maximum(r * r - u * u, 0.0))
 
 
-def svf_profile(p0, p1, radius, area, dz, z_top=None):
+def _sphere_vol_below(u, r):
+    """Volume of a sphere of radius r below the plane at height u from its centre, up to a constant
+    (π (r² u − u³/3)); u is clipped to [−r, r]."""
+    u = np.clip(u, -r, r)
+    return np.pi * (r * r * u - u ** 3 / 3.0)
+
+
+def svf_profile(p0, p1, radius, area, dz, z_top=None, spheres=None):
     """SVF in slices of height ``dz`` (m) from z = 0.
 
     Args:
         p0, p1: (S, 3) segment end points (m). radius: (S,) m. area: domain area (m²).
+        spheres: optional (centre heights (P,) m, radii (P,) m) of whole spheres (exact slices).
     Returns (z_centres (B,) m, svf (B,)).
     """
     zc = 0.5 * (p0[:, 2] + p1[:, 2])
     length = np.linalg.norm(p1 - p0, axis=1)
     top = float(np.max(zc + radius)) if len(zc) else 0.0
+    if spheres is not None and len(spheres[0]):
+        top = max(top, float(np.max(spheres[0] + spheres[1])))
     top = max(top, z_top or 0.0)
     nb = max(1, int(np.ceil(top / dz)))
     vol = np.zeros(nb + 1)
@@ -48,6 +58,14 @@ def svf_profile(p0, p1, radius, area, dz, z_top=None):
         v = length * (_cyl_area_below(hi - zc, radius) - _cyl_area_below(lo - zc, radius))
         ok = (b >= 0) & (b <= nb) & (v > 0)
         np.add.at(vol, b[ok], v[ok])
+    if spheres is not None and len(spheres[0]):
+        sz, sr = np.asarray(spheres[0], float), np.asarray(spheres[1], float)
+        lo_s = np.floor((sz - sr) / dz).astype(np.int64)
+        for j in range(int(np.ceil(2 * sr.max() / dz)) + 2):
+            b = lo_s + j
+            v = _sphere_vol_below((b + 1) * dz - sz, sr) - _sphere_vol_below(b * dz - sz, sr)
+            ok = (b >= 0) & (b <= nb) & (v > 0)
+            np.add.at(vol, b[ok], v[ok])
     z = (np.arange(nb + 1) + 0.5) * dz
     return z[:nb], vol[:nb] / (area * dz)
 
@@ -72,16 +90,18 @@ def caliper_thickness(hmap, cell: float, tile: float) -> float:
     return float(h.max(axis=(1, 3)).mean())
 
 
-def deposit_measures(solid_volume, area, thickness, mass, density):
+def deposit_measures(solid_volume, area, thickness, mass):
     """SVF, porosity and dimensionless thickness over the area × thickness control volume.
 
-    Args: solid_volume m³, area m², thickness m, mass kg (deposited), density kg/m³.
+    Args: solid_volume m³, area m², thickness m, mass kg (deposited). The dimensionless thickness
+    is τ = t ρ / W with ρ = mass / solid volume (the mean density when spacers of another material
+    are present), so τ × SVF = 1 always.
     """
     svf = solid_volume / (area * thickness) if thickness > 0 else float("nan")
     basis_weight = mass / area
     return {
         "svf": svf,
         "porosity": 1.0 - svf,
-        "dimensionless_thickness": thickness * density / basis_weight,
+        "dimensionless_thickness": thickness * (mass / solid_volume) / basis_weight,
         "basis_weight_gsm": basis_weight * 1e3,
     }

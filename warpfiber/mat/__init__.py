@@ -101,12 +101,25 @@ class MatEngine:
         self.settle_steps.append(steps)
         self.deposit.freeze(self.solver.mobile())
 
-    def run(self, progress=False):
+    def drop_spacer(self):
+        """Release one spacer at a uniform random position; it freezes where it first touches."""
         cfg = self.cfg
-        with Progress(cfg.n_fibers, "fibre", enabled=progress, desc="depositing") as bar:
-            for _ in range(cfg.n_fibers):
+        x, y = self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))
+        self.deposit.drop_sphere(x, y, 0.5 * cfg.spacer_diameter)
+
+    def run(self, progress=False):
+        """Deposit ``n_fibers`` fibres; spacers are released in between, in proportion to their
+        share (after fibre i, round(n_spacers · (i + 1) / n_fibers) have been released)."""
+        cfg = self.cfg
+        n_f, n_s = cfg.n_fibers, cfg.n_spacers
+        with Progress(n_f, "fibre", enabled=progress, desc="depositing") as bar:
+            for i in range(n_f):
+                while self.deposit.n_sp < round(n_s * (i + 0.5) / n_f):
+                    self.drop_spacer()
                 self.deposit_one()
                 bar.update(1)
+            while self.deposit.n_sp < n_s:
+                self.drop_spacer()
 
 
 def run_mat(scene, device: str, progress: bool = False) -> Result:
@@ -114,8 +127,6 @@ def run_mat(scene, device: str, progress: bool = False) -> Result:
     cfg = MatConfig.from_scene(scene)
     if cfg.shape != "straight":
         raise NotAvailableError('curly fibres (fibers.shape = "curly") are not available yet (issue 4)')
-    if "spacers" in scene and scene["spacers"]["basis_weight_gsm"] > 0:
-        raise NotAvailableError("spacer particles are not available yet (issue 4)")
     t0 = time.perf_counter()
     eng = MatEngine(cfg, device)
     eng.run(progress)
@@ -126,16 +137,20 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
     dep = eng.deposit
     h = dep.numpy()
     x, nxt, r, body = h["x"], h["next"], h["r"], h["body"]
+    sp_x, sp_r = h["sp_x"], h["sp_r"]
     seg = nxt >= 0
     p0, p1 = x[seg], x[nxt[seg]]
-    n_f = dep.n_bodies
+    n_f, n_s = dep.n_bodies, dep.n_sp
     offsets = np.arange(n_f + 1, dtype=np.int64) * cfg.n_beads
     seg_len = np.linalg.norm(p1 - p0, axis=1)
     lengths = seg_len.reshape(n_f, cfg.n_segments).sum(axis=1)  # every fibre has n_segments segments
-    mass = n_f * cfg.fiber_mass
+    fiber_mass = n_f * cfg.fiber_mass
+    spacer_mass = n_s * cfg.spacer_mass
+    v_fib = fiber_mass / cfg.density
+    v_sp = spacer_mass / cfg.spacer_density if n_s else 0.0
     thickness = thickness_from_heightmap(h["hmap"])
-    meas = deposit_measures(mass / cfg.density, cfg.area, thickness, mass, cfg.density)
-    z, prof = svf_profile(p0, p1, r[seg], cfg.area, dz=0.25 * cfg.diameter)
+    meas = deposit_measures(v_fib + v_sp, cfg.area, thickness, fiber_mass + spacer_mass)
+    z, prof = svf_profile(p0, p1, r[seg], cfg.area, dz=0.25 * cfg.diameter, spheres=(sp_x[:, 2], sp_r))
     summary = {
         "steps": eng.solver.steps,
         "thickness_um": thickness * 1e6,
@@ -143,18 +158,21 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "porosity": meas["porosity"],
         "dimensionless_thickness": meas["dimensionless_thickness"],
         "basis_weight_gsm": meas["basis_weight_gsm"],
-        "target_basis_weight_gsm": cfg.basis_weight * 1e3,
+        "target_basis_weight_gsm": (cfg.basis_weight + cfg.spacer_basis_weight) * 1e3,
+        "fiber_basis_weight_gsm": fiber_mass / cfg.area * 1e3,
+        "spacer_basis_weight_gsm": spacer_mass / cfg.area * 1e3,
         "n_fibers": n_f,
-        "n_spacers": 0,
+        "n_spacers": n_s,
         "n_particles": 0,
-        "n_beads": int(dep.n),
+        "n_beads": int(dep.n) + n_s,
         "max_overlap_frac": dep.max_overlap(),
-        "svf_fibers": meas["svf"],
+        "svf_fibers": v_fib / (cfg.area * thickness) if thickness > 0 else float("nan"),
         "thickness_max_um": float(h["hmap"].max()) * 1e6,
         "thickness_caliper_um": caliper_thickness(h["hmap"], dep.hcell, 10 * cfg.diameter) * 1e6,
         "fiber_diameter_um": cfg.diameter * 1e6,
         "fiber_length_um": cfg.fiber_length * 1e6,
         "fiber_length_measured_um": float(np.mean(lengths)) * 1e6 if n_f else 0.0,
+        "spacer_diameter_um": cfg.spacer_diameter * 1e6,
         "spring_N_m_kg": cfg.ks,
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
@@ -166,11 +184,12 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "n_unsettled": eng.n_unsettled,
         "engine_s": wall,
     }
+    # spacers are stored as one-bead bodies after the fibres (bodies/kind says which is which)
     arrays = {
-        "beads/position_m": x,
-        "beads/radius_m": r,
-        "beads/body": body,
-        "bodies/kind": np.array([b"fiber"] * n_f, dtype="S8"),
+        "beads/position_m": np.concatenate([x, sp_x]) if n_s else x,
+        "beads/radius_m": np.concatenate([r, sp_r]) if n_s else r,
+        "beads/body": np.concatenate([body, n_f + np.arange(n_s, dtype=body.dtype)]) if n_s else body,
+        "bodies/kind": np.array([b"fiber"] * n_f + [b"spacer"] * n_s, dtype="S8"),
         "fibers/offsets": offsets,
         "fibers/length_m": lengths,
         "profile/z_um": z * 1e6,
@@ -178,5 +197,5 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "surface/height_m": h["hmap"].astype(np.float64),
         "domain/size_m": np.array([cfg.lx, cfg.ly]),
     }
-    units = {"beads/body": "fibre index", "surface/height_m": f"m, cells of {dep.hcell:.6g} m"}
+    units = {"beads/body": "body index", "surface/height_m": f"m, cells of {dep.hcell:.6g} m"}
     return Result(summary, scene, arrays, units)

@@ -53,6 +53,21 @@ class MatConfig:
     check_every: int
     seed: int
     shape: str
+    spacer_diameter: float = 0.0
+    spacer_density: float = 0.0
+    spacer_basis_weight: float = 0.0
+
+    @property
+    def spacer_mass(self) -> float:
+        """kg: one spacer sphere."""
+        return self.spacer_density * math.pi / 6.0 * self.spacer_diameter ** 3
+
+    @property
+    def n_spacers(self) -> int:
+        """Spacers needed for their basis weight (nearest whole number; 0 when none are asked)."""
+        if self.spacer_basis_weight <= 0:
+            return 0
+        return max(1, round(self.spacer_basis_weight * self.area / self.spacer_mass))
 
     @property
     def rest_window(self) -> float:
@@ -106,11 +121,19 @@ class MatConfig:
         dt = stable_dt(ks, kd, s["dt_safety"]) if dt_auto else s["dt_s"]
         v0 = f["velocity_m_s"]
         n_seg = max(2, round(length / d))
+        sp = scene["spacers"] if "spacers" in scene else None
+        spacer = {}
+        if sp is not None and sp["basis_weight_gsm"] > 0:
+            if sp["diameter_um"] * 1e-6 >= 0.5 * min(lx, ly):
+                raise BadInputError(f"spacers must be smaller than half the domain ({0.5e6 * min(lx, ly):g} µm)",
+                                    file=scene.source, key="spacers.diameter_um")
+            spacer = dict(spacer_diameter=sp["diameter_um"] * 1e-6, spacer_density=sp["density_kg_m3"],
+                          spacer_basis_weight=sp["basis_weight_gsm"] * 1e-3)
         return cls(
             lx=lx, ly=ly, diameter=d, density=f["density_kg_m3"], basis_weight=f["basis_weight_gsm"] * 1e-3,
             velocity=v0, ks=float(ks), kd=kd, fiber_length=length, n_segments=n_seg,
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
-            check_every=s["check_every"], seed=scene.seed, shape=f["shape"],
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], **spacer,
         )

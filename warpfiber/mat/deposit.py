@@ -10,7 +10,8 @@ from ..device import init_warp
 
 
 class Deposit:
-    """Frozen beads (capsule elements) of a periodic domain ``lx × ly`` (m), on ``device``.
+    """Frozen beads (capsule elements) and frozen spheres (spacers) of a periodic domain ``lx × ly``
+    (m), on ``device``.
 
     Capacity grows (arrays reallocated and copied) instead of truncating. ``query_radius`` (m) is
     the reach of a contact query: mobile segment length + both radii + frozen segment length.
@@ -35,6 +36,11 @@ class Deposit:
         self.hcell = lx / self.nx
         self.ny = max(1, int(round(ly / self.hcell)))
         self.hmap = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=device)
+        # frozen spheres larger than the contact reach (spacers): their own small arrays, checked by
+        # every mobile bead in a loop (they are few); the count is a device scalar for the graphs
+        self.n_sp = 0
+        self.n_sp_dev = wp.zeros(1, dtype=wp.int32, device=device)
+        self._alloc_spheres(16)
 
     def _alloc(self, cap: int):
         wp = self.wp
@@ -50,6 +56,49 @@ class Deposit:
         if old is not None and self.n:
             for new, o in zip((self.x, self.w, self.next, self.r, self.body), old):
                 wp.copy(new, o, count=self.n)
+
+    def _alloc_spheres(self, cap: int):
+        wp = self.wp
+        old = (self.sp_x, self.sp_r) if hasattr(self, "sp_x") else None
+        self.sp_capacity = cap
+        self.sp_x = wp.zeros(cap, dtype=wp.vec3d, device=self.device)
+        self.sp_r = wp.zeros(cap, dtype=wp.float64, device=self.device)
+        if old is not None and self.n_sp:
+            for new, o in zip((self.sp_x, self.sp_r), old):
+                wp.copy(new, o, count=self.n_sp)
+
+    @property
+    def layout_key(self):
+        """Changes whenever an array a captured graph points to is reallocated."""
+        return (self.capacity, self.sp_capacity)
+
+    def drop_sphere(self, x: float, y: float, radius: float) -> float:
+        """Drop a sphere (radius m) straight down the vertical through (x, y) (m, in the domain),
+        freeze it where it first touches the deposit, a frozen sphere or the substrate, and return
+        its centre height (m). Exact: the fall is a straight line, no time stepping."""
+        from ..kernels import spheres as KS
+
+        wp = self.wp
+        c = wp.vec3d(float(x), float(y), 0.0)
+        top = wp.full(1, float(radius), dtype=wp.float64, device=self.device)  # resting on the substrate
+        if self.n:
+            wp.launch(KS.drop_on_capsules, self.n, inputs=[c, float(radius), self.x, self.w, self.next, self.r,
+                                                           self.lx, self.ly], outputs=[top], device=self.device)
+        if self.n_sp:
+            wp.launch(KS.drop_on_spheres, self.n_sp, inputs=[c, float(radius), self.sp_x, self.sp_r, self.lx,
+                                                             self.ly], outputs=[top], device=self.device)
+        z = float(top.numpy()[0])
+        if self.n_sp + 1 > self.sp_capacity:
+            self._alloc_spheres(int(math.ceil(1.5 * self.sp_capacity)) + 1)
+        k = self.n_sp
+        self.sp_x[k:k + 1].assign(np.array([[x, y, z]], np.float64))
+        self.sp_r[k:k + 1].assign(np.array([radius], np.float64))
+        self.n_sp += 1
+        self.n_sp_dev.fill_(self.n_sp)
+        from ..kernels import deposit as K
+        wp.launch(K.raster_spheres, 1, inputs=[self.sp_x, self.sp_r, k, self.hcell, self.nx, self.ny],
+                  outputs=[self.hmap], device=self.device)
+        return z
 
     def reserve(self, extra: int):
         """Make room for ``extra`` more beads (grows by 1.5× at least)."""
@@ -84,13 +133,18 @@ class Deposit:
         """Largest overlap between non-bonded frozen elements, fraction of the contact distance."""
         from ..kernels import deposit as K
 
+        from ..kernels import spheres as KS
+
         wp = self.wp
-        if self.n < 2:
-            return 0.0
         out = wp.zeros(1, dtype=wp.float32, device=self.device)
-        wp.launch(K.measure_overlap, self.n,
-                  inputs=[self.x, self.w, self.next, self.r, self.body, self.grid.id, self.query_radius,
-                          self.lx, self.ly], outputs=[out], device=self.device)
+        if self.n >= 2:
+            wp.launch(K.measure_overlap, self.n,
+                      inputs=[self.x, self.w, self.next, self.r, self.body, self.grid.id, self.query_radius,
+                              self.lx, self.ly], outputs=[out], device=self.device)
+        if self.n_sp:
+            wp.launch(KS.sphere_overlap, self.n_sp, inputs=[self.sp_x, self.sp_r, self.n_sp, self.x, self.w,
+                                                            self.next, self.r, self.n, self.lx, self.ly],
+                      outputs=[out], device=self.device)
         return max(0.0, float(out.numpy()[0]))
 
     def numpy(self) -> dict:
@@ -99,4 +153,5 @@ class Deposit:
         return {
             "x": self.x.numpy()[:n], "next": self.next.numpy()[:n], "r": self.r.numpy()[:n],
             "body": self.body.numpy()[:n], "hmap": self.hmap.numpy(),
+            "sp_x": self.sp_x.numpy()[: self.n_sp], "sp_r": self.sp_r.numpy()[: self.n_sp],
         }

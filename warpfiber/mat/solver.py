@@ -126,7 +126,8 @@ class ChainSolver:
         m, s, t, d = self.model, self.state, self._tmp, self.deposit
         self.wp.launch(K.project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
-                               self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction],
+                               self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
+                               d.sp_x, d.sp_r, d.n_sp_dev],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
@@ -157,7 +158,7 @@ class ChainSolver:
         wp = self.wp
         # the graph holds array pointers and the grid id, which change only when the deposit's
         # capacity grows; counts and heights are read from device scalars
-        key = (n, self.deposit.capacity)
+        key = (n, self.deposit.layout_key)
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
         self.stats_pen.zero_()
