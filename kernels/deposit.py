@@ -171,6 +171,38 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
     return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], mu)
 
 
+@wp.func
+def bead_vs_own_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                        f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
+                        lx: wp.float64, ly: wp.float64, mu: wp.float64):
+    """Self-contact: bead i's capsules against the mobile segment j–j+1 of its own chain (minimum
+    image). Both sides move, so each takes half the correction, and velocities are relative to
+    the other segment's mean velocity."""
+    xi = x[i]
+    p0 = xi + min_image(x[j] - xi, lx, ly)
+    p1 = p0 + (x[j + 1] - x[j])
+    vs = wp.float64(0.5) * (v[j] + v[j + 1])
+    one = ContactSum()
+    one.dx = wp.vec3d()
+    one.dv = wp.vec3d()
+    one.w = wp.float64(0.0)
+    one.pen = wp.float64(0.0)
+    rk = radius[j]
+    if f == l:
+        one = capsule_contact(one, xi, xi, v[i] - vs, v[i] - vs, 1, ri, p0, p1, rk, mu)
+    else:
+        if i > f:
+            one = capsule_contact(one, x[i - 1], xi, v[i - 1] - vs, v[i] - vs, 0, ri, p0, p1, rk, mu)
+        if i < l:
+            one = capsule_contact(one, xi, x[i + 1], v[i] - vs, v[i + 1] - vs, 1, ri, p0, p1, rk, mu)
+    half = wp.float64(0.5)
+    acc.dx = acc.dx + half * one.dx
+    acc.dv = acc.dv + half * one.dv
+    acc.w = acc.w + half * one.w
+    acc.pen = wp.max(acc.pen, one.pen)
+    return acc
+
+
 @wp.kernel
 def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
@@ -180,6 +212,7 @@ def project_contacts(
     grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
     z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
+    self_nbr: wp.array2d(dtype=wp.int32), self_cnt: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -191,7 +224,9 @@ def project_contacts(
     bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
     and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
     deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
-    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Jacobi update:
+    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Self-contact
+    (curly fibres): bead i against the segments starting at ``self_nbr[i, :self_cnt[i]]`` of its
+    own chain (a list the host rebuilds every frame; ``self_cnt`` is all zero otherwise). Jacobi update:
     bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
     v_out.
     """
@@ -227,6 +262,8 @@ def project_contacts(
     for s in range(n_sp[0]):
         c = xi + min_image(sp_x[s] - q, lx, ly)
         acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], mu)
+    for m in range(self_cnt[i]):
+        acc = bead_vs_own_segment(acc, i, x, v, f, l, ri, self_nbr[i, m], radius, lx, ly, mu)
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale
     vn = v[i] + acc.dv * scale

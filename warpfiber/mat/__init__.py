@@ -14,26 +14,14 @@ import time
 import numpy as np
 
 from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
-from ..errors import NotAvailableError
 from ..progress import Progress
 from ..results import Result
 from .config import MatConfig
 from .deposit import Deposit
-from .solver import ChainModel, ChainSolver
+from .shapes import curly_fiber, straight_fiber
+from .solver import ChainModel, ChainSolver, SelfContactList
 
 INTEGRATOR = "symplectic-euler + non-penetration projection"
-
-
-def straight_fiber(cfg: MatConfig, rng: np.random.Generator) -> np.ndarray:
-    """(n_beads, 3) bead centres (m) of a straight horizontal fibre at a uniform random centre in
-    the domain and a uniform random in-plane angle in [0, π), z = 0 (lifted later)."""
-    c = rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))
-    theta = rng.uniform(0.0, math.pi)
-    s = (np.arange(cfg.n_beads) * cfg.bead_spacing - 0.5 * cfg.fiber_length)
-    pts = np.zeros((cfg.n_beads, 3))
-    pts[:, 0] = c[0] + s * math.cos(theta)
-    pts[:, 1] = c[1] + s * math.sin(theta)
-    return pts
 
 
 class MatEngine:
@@ -47,10 +35,16 @@ class MatEngine:
         self.query_radius = 1.05 * (seg + d + seg)
         cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
         self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
-        template = straight_fiber(cfg, np.random.default_rng(0))
+        self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber
+        template = self.shape(cfg, np.random.default_rng(0))
         self.model = ChainModel.from_polylines([template], [cfg.radius], device)
+        self_contact = None
+        if cfg.shape == "curly":  # only a curl can meet itself (straight fibres are shorter than the domain)
+            frame = cfg.check_every * cfg.dt
+            margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
+            self_contact = SelfContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
-                                  cfg.dt, cfg.contact_search, cfg.friction)
+                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact)
         self.rng = np.random.default_rng(cfg.seed)
         self.settle_steps = []
         self.max_pen = 0.0
@@ -71,18 +65,22 @@ class MatEngine:
         z0 = float(floor.numpy()[0])
         gap = 0.1 * cfg.diameter
         pts = pts.copy()
-        pts[:, 2] = z0 + gap + cfg.radius
+        pts[:, 2] = z0 + gap + cfg.radius + (pts[:, 2] - pts[:, 2].min())
         st.assign(pts, v)
         self.solver.set_escape_height(z0 + gap + cfg.radius + max(cfg.lx, cfg.ly))
 
     def deposit_one(self):
         """Deposit the next random fibre."""
-        self.deposit_fiber(straight_fiber(self.cfg, self.rng))
+        self.deposit_fiber(self.shape(self.cfg, self.rng))
 
     def deposit_fiber(self, pts: np.ndarray):
-        """Drop a fibre with horizontal centreline ``pts`` ((n_beads, 3), m; z is ignored) from just
-        above the deposit under it, integrate until it is at rest, and freeze it."""
+        """Drop a fibre with centreline ``pts`` ((n_beads, 3), m; z relative to its lowest point,
+        0 for a flat fibre) from just above the deposit under it, integrate until it is at rest, and
+        freeze it. The centreline is also the fibre's rest shape."""
         cfg = self.cfg
+        if cfg.shape == "curly":
+            self.model.set_rest_shape([pts])
+            self.solver.self_contact.reset()
         self._place(pts)
         max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
         rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
@@ -125,8 +123,6 @@ class MatEngine:
 def run_mat(scene, device: str, progress: bool = False) -> Result:
     """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`."""
     cfg = MatConfig.from_scene(scene)
-    if cfg.shape != "straight":
-        raise NotAvailableError('curly fibres (fibers.shape = "curly") are not available yet (issue 4)')
     t0 = time.perf_counter()
     eng = MatEngine(cfg, device)
     eng.run(progress)

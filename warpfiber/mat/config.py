@@ -53,6 +53,7 @@ class MatConfig:
     check_every: int
     seed: int
     shape: str
+    curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
     spacer_basis_weight: float = 0.0
@@ -108,8 +109,21 @@ class MatConfig:
         f, s = scene["fibers"], scene["solver"]
         lx, ly = (v * 1e-6 for v in scene["domain"]["size_um"])
         d = f["diameter_um"] * 1e-6
-        length = f["length_um"] * 1e-6 or (min(lx, ly) - 2 * d)
-        if length > min(lx, ly) - 2 * d + 1e-15:
+        curl = ()
+        if f["shape"] == "curly":
+            from .shapes import curve_length
+
+            c = scene["fibers.curl"]
+            curl = (c["R_um"] * 1e-6, c["r_um"] * 1e-6, c["a_um"] * 1e-6)
+            full = curve_length(*curl)
+            # a closed curve: one bead spacing short of the full period, so the ends do not meet
+            length = f["length_um"] * 1e-6 or full * (1.0 - 1.0 / max(3, round(full / d)))
+            if length > full * (1 + 1e-9):
+                raise BadInputError(f"a curly fibre can be at most one period of its curl long "
+                                    f"({full * 1e6:.4g} µm)", file=scene.source, key="fibers.length_um")
+        else:
+            length = f["length_um"] * 1e-6 or (min(lx, ly) - 2 * d)
+        if f["shape"] == "straight" and length > min(lx, ly) - 2 * d + 1e-15:
             raise BadInputError(f"fibre length must be at most the shorter domain side minus two diameters "
                                 f"({(min(lx, ly) - 2 * d) * 1e6:g} µm) so a fibre cannot touch its own "
                                 "periodic image", file=scene.source, key="fibers.length_um")
@@ -135,5 +149,5 @@ class MatConfig:
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
-            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], **spacer,
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], curl=curl, **spacer,
         )

@@ -60,6 +60,23 @@ class ChainModel:
         return cls(first, last, np.concatenate(r1), np.concatenate(r2), rad, device)
 
 
+    def set_rest_shape(self, chains):
+        """New rest lengths from polylines of the same layout (list of (m_i, 3) arrays, m), in
+        place: arrays captured in a graph stay valid."""
+        d1, d2 = [], []
+        for pts in chains:
+            m = len(pts)
+            a, b = np.zeros(m), np.zeros(m)
+            if m > 1:
+                a[:-1] = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
+            if m > 2:
+                b[:-2] = np.linalg.norm(pts[2:] - pts[:-2], axis=1)
+            d1.append(a)
+            d2.append(b)
+        self.rest1.assign(np.concatenate(d1))
+        self.rest2.assign(np.concatenate(d2))
+
+
 class ChainState:
     """Positions ``x`` (n, vec3d, m, unwrapped) and velocities ``v`` (n, vec3d, m/s)."""
 
@@ -81,6 +98,68 @@ class _Mobile:
         self.x, self.first, self.last, self.radius = state.x, model.first, model.last, model.radius
 
 
+class SelfContactList:
+    """Candidate segments of a chain's own beads for self-contact (curly fibres), rebuilt on the
+    host before every frame (Verlet list).
+
+    Bead i lists segment j–j+1 of its chain if j ∉ [i − 3, i + 2] (not sharing or next to one of
+    i's segments) and bead j is within ``list_radius`` (minimum image). ``list_radius`` = contact
+    reach + ``margin``: the list stays complete while no bead moves more than ``margin``/2 relative
+    to the chain's mean motion within a frame; that is checked at the next rebuild (SimulationError,
+    never a silent miss). Capacity per bead grows as needed (the graph is then re-captured).
+    """
+
+    def __init__(self, model: ChainModel, lx, ly, reach, margin, capacity=16):
+        wp = init_warp()
+        self.wp, self.model, self.lx, self.ly = wp, model, lx, ly
+        self.reach, self.margin = reach, margin
+        first = model.first.numpy()
+        last = model.last.numpy()
+        self._first, self._last = first, last
+        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=model.device)
+        self._alloc(capacity)
+        self._x_built = None
+
+    def _alloc(self, cap):
+        self.capacity = cap
+        self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
+        self.version = getattr(self, "version", 0) + 1
+
+    def rebuild(self, x: np.ndarray):
+        """Rebuild from positions ``x`` ((n, 3) m); first checks the previous list was valid."""
+        if self._x_built is not None:
+            disp = x - self._x_built
+            rel = np.linalg.norm(disp - disp.mean(axis=0), axis=1).max()
+            if 2.0 * rel > self.margin:
+                raise SimulationError(
+                    f"self-contact list went stale: a bead moved {rel * 1e6:.3g} µm relative to its fibre "
+                    f"within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
+        n = len(x)
+        d = x[None, :, :] - x[:, None, :]
+        d[..., 0] -= self.lx * np.round(d[..., 0] / self.lx)
+        d[..., 1] -= self.ly * np.round(d[..., 1] / self.ly)
+        r = self.reach + self.margin
+        near = np.einsum("ijk,ijk->ij", d, d) < r * r
+        idx = np.arange(n)
+        j, i = idx[None, :], idx[:, None]
+        near &= (j < self._last[:, None]) & (j >= self._first[:, None])  # segment j–j+1 of i's chain
+        near &= (j < i - 3) | (j > i + 2)
+        cnt = near.sum(axis=1)
+        if cnt.max(initial=0) > self.capacity:
+            self._alloc(int(cnt.max() * 1.5) + 1)
+        nbr = np.zeros((n, self.capacity), np.int32)
+        rows, cols = np.nonzero(near)
+        pos = np.concatenate([np.arange(c) for c in cnt]) if n else np.zeros(0, int)
+        nbr[rows, pos] = cols
+        self.nbr.assign(nbr)
+        self.cnt.assign(cnt.astype(np.int32))
+        self._x_built = x.copy()
+
+    def reset(self):
+        """Forget the previous positions (a new fibre was placed)."""
+        self._x_built = None
+
+
 class ChainSolver:
     """Integrates the mobile chains of ``model`` against a :class:`~warpfiber.mat.deposit.Deposit`.
 
@@ -90,7 +169,8 @@ class ChainSolver:
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
     """
 
-    def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5):
+    def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
+                 self_contact: SelfContactList | None = None):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -110,6 +190,10 @@ class ChainSolver:
         self._graph = None
         self._graph_key = None
         self.steps = 0
+        self.self_contact = self_contact
+        if self_contact is None:  # an empty list: the kernel's self-contact loop runs zero times
+            self._no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
+            self._no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
 
     # -- physics terms, in the order of a step -------------------------------------------------
     def _chain_term(self):
@@ -124,10 +208,12 @@ class ChainSolver:
         from ..kernels import deposit as K
 
         m, s, t, d = self.model, self.state, self._tmp, self.deposit
+        sc = self.self_contact
+        nbr, cnt = (sc.nbr, sc.cnt) if sc is not None else (self._no_nbr, self._no_cnt)
         self.wp.launch(K.project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
-                               d.sp_x, d.sp_r, d.n_sp_dev],
+                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
@@ -158,7 +244,9 @@ class ChainSolver:
         wp = self.wp
         # the graph holds array pointers and the grid id, which change only when the deposit's
         # capacity grows; counts and heights are read from device scalars
-        key = (n, self.deposit.layout_key)
+        if self.self_contact is not None:
+            self.self_contact.rebuild(self.state.x.numpy())
+        key = (n, self.deposit.layout_key, self.self_contact.version if self.self_contact else 0)
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
         self.stats_pen.zero_()

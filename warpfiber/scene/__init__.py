@@ -170,10 +170,11 @@ def _cross_checks(t: dict[str, dict], file) -> None:
             if min(lx, ly) < 8 * d:  # the contact reach (3.15 d) must stay under half the domain
                 raise BadInputError(f"the domain must be at least 8 fibre diameters ({8 * d:g} µm) wide; got "
                                     f"{lx:g} x {ly:g} µm", file=file, key="domain.size_um")
-            if f["length_um"] > min(lx, ly):
+            if f["shape"] == "straight" and f["length_um"] > min(lx, ly):
                 raise BadInputError(
-                    f"fibre length {f['length_um']:g} µm exceeds the shorter domain side {min(lx, ly):g} µm; "
-                    "a periodic fibre longer than the domain would overlap its own image",
+                    f"a straight fibre of {f['length_um']:g} µm exceeds the shorter domain side {min(lx, ly):g} µm; "
+                    "a periodic fibre longer than the domain would overlap its own image (curly fibres, "
+                    "which have self-contact, may be longer)",
                     file=file, key="fibers.length_um")
             if 0 < f["length_um"] < 3 * d:
                 raise BadInputError(f"a fibre needs at least 3 beads: length >= {3 * d:g} µm",

@@ -1,0 +1,111 @@
+"""Curly (epitrochoid) fibres (dissertation ch. 3): centreline, crossing stacking, self-contact."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.errors import SimulationError
+from warpfiber.mat import MatEngine
+from warpfiber.mat.config import MatConfig
+from warpfiber.mat.shapes import curve_length, epitrochoid, stack_crossings
+from warpfiber.mat.solver import ChainModel, SelfContactList
+
+# a quarter-scale dissertation curl (R, r, a = 15, 2.5, 4 µm) keeps the test fibre at ~240 beads
+CURLY = """
+[scene]
+kind = "mat"
+seed = 2
+[domain]
+size_um = [60.0, 60.0]
+[fibers]
+diameter_um = 0.8
+density_kg_m3 = 1145.0
+basis_weight_gsm = 0.2
+velocity_m_s = 5.0
+shape = "curly"
+spring_N_m_kg = 5e18
+damping_N_s_m_kg = 8e6
+[fibers.curl]
+R_um = 15.0
+r_um = 2.5
+a_um = 4.0
+"""
+
+
+def test_epitrochoid_closed_form():
+    # a = 0 is a circle of radius R + r; the curve closes after one turn for R/r = 6
+    xy, arc = epitrochoid(60e-6, 10e-6, 0.0)
+    assert arc[-1] == pytest.approx(2 * math.pi * 70e-6, rel=1e-6)
+    xy, arc = epitrochoid(60e-6, 10e-6, 16e-6)
+    np.testing.assert_allclose(xy[0], xy[-1], atol=1e-12)
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    assert r.max() == pytest.approx(86e-6, rel=1e-6) and r.min() == pytest.approx(54e-6, rel=1e-6)
+    assert curve_length(15e-6, 2.5e-6, 4e-6) == pytest.approx(curve_length(60e-6, 10e-6, 16e-6) / 4, rel=1e-9)
+
+
+def test_crossings_are_stacked_one_diameter_apart():
+    sc = wf.Scene.from_toml(CURLY)
+    cfg = MatConfig.from_scene(sc)
+    eng = MatEngine(cfg, "cpu")
+    pts = eng.shape(cfg, np.random.default_rng(7))
+    flat = pts.copy()
+    flat[:, 2] = 0
+    n = len(pts)
+    i, j = np.triu_indices(n, 4)
+    dflat = np.linalg.norm(flat[i] - flat[j], axis=1)
+    assert dflat.min() < 0.5 * cfg.diameter  # the planar curl does cross itself
+    d = np.linalg.norm(pts[i] - pts[j], axis=1)
+    assert d.min() >= cfg.diameter  # after stacking, no two non-bonded beads closer than d
+    assert np.all(np.abs(np.diff(pts[:, 2])) <= 0.25 * cfg.bead_spacing + 1e-15)  # gentle ramps
+
+
+def test_self_contact_list_against_brute_force_and_stale_check():
+    rng = np.random.default_rng(1)
+    pts = np.cumsum(rng.normal(size=(120, 3)) * 0.6e-6, axis=0)
+    model = ChainModel.from_polylines([pts], [0.4e-6], "cpu")
+    lst = SelfContactList(model, 1.0, 1.0, reach=2.4e-6, margin=1e-6, capacity=2)
+    lst.rebuild(pts)
+    cnt, nbr = lst.cnt.numpy(), lst.nbr.numpy()
+    assert lst.capacity >= cnt.max() > 2  # grew instead of truncating
+    for a in range(len(pts)):
+        ref = {b for b in range(len(pts) - 1) if (b < a - 3 or b > a + 2)
+               and np.linalg.norm(pts[b] - pts[a]) < 3.4e-6}
+        assert set(nbr[a, :cnt[a]]) == ref
+    moved = pts + 5e-6  # a rigid shift is fine
+    lst.rebuild(moved)
+    moved2 = moved.copy()
+    moved2[10] += 0.6e-6  # one bead moved more than margin/2 relative to the fibre
+    with pytest.raises(SimulationError, match="stale"):
+        lst.rebuild(moved2)
+
+
+def test_curly_fibre_lies_on_substrate_without_self_penetration():
+    sc = wf.Scene.from_toml(CURLY)
+    cfg = MatConfig.from_scene(sc)
+    eng = MatEngine(cfg, "cpu")
+    eng.deposit_one()
+    x = eng.deposit.numpy()["x"]
+    assert eng.n_unsettled == 0
+    assert eng.deposit.max_overlap() <= 0.01  # includes the fibre against itself
+    assert x[:, 2].min() == pytest.approx(cfg.radius, rel=1e-3)  # touches the substrate
+    assert x[:, 2].max() <= cfg.radius + cfg.diameter * 1.1  # crossings stacked one diameter up, no more
+    lengths = np.linalg.norm(np.diff(x, axis=0), axis=1)
+    np.testing.assert_allclose(lengths, eng.model.rest1.numpy()[:-1], rtol=0.01)  # barely strained
+
+
+def test_curly_length_validation():
+    with pytest.raises(wf.BadInputError, match="one period"):
+        MatConfig.from_scene(wf.Scene.from_toml(CURLY).with_overrides({"fibers.length_um": 500.0}))
+
+
+def test_bundled_pcl_curly_mat_small():
+    # two 150 µm arcs of the dissertation's curl (the full 774 µm curve costs ~90 s per fibre on a CPU)
+    sc = wf.load_scene("pcl-curly-mat").with_overrides({"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014})
+    s = wf.run(sc, device="cpu").summary
+    assert s["n_fibers"] == 2
+    assert s["max_overlap_frac"] <= 0.01
+    assert s["n_unsettled"] == 0
+    assert s["svf"] * s["dimensionless_thickness"] == pytest.approx(1.0)
+    assert s["thickness_max_um"] <= 4 * 0.8 + 0.4 + 1e-6  # two thin curls: at most a few diameters high

@@ -1,0 +1,123 @@
+"""Reproduce the dissertation's structure and filtration figures, next to its numbers.
+
+    python tools/figures.py fig2.11c [--size-um 1000] [--jobs 4]   # PS: τ, porosity vs d_f (4 g/m²)
+    python tools/figures.py fig3.9c  [--size-um 1000]              # curly PCL: τ, porosity vs d_f
+    python tools/figures.py fig4.6a  [--size-um 1000]              # spacers: τ, SVF vs d_s and W_s
+    python tools/figures.py fig4.7   [--size-um 1000]              # spacers: efficiency, FOM vs W_s
+    python tools/figures.py fig4.8   [--size-um 1000]              # spacers: τ, SVF vs W_s (d_s 40 µm)
+
+Every point is one mat (``--seeds`` seeds each) built from a bundled scene with overrides; points run
+in parallel processes (``--jobs``) and each finished point is appended to ``--out`` (JSON lines)
+at once. The table printed at the end puts the dissertation's values beside ours where its text
+gives them (it gives few numbers; the figures' curves are not in the text). Full size (1 mm²) is
+the dissertation's domain and takes hours on a CPU; ``--size-um`` makes quick, noisier versions.
+"""
+
+import argparse
+import json
+import multiprocessing as mp
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from warpfiber.mat.calibration import tau_experimental  # noqa: E402
+
+# what the dissertation's text states for each figure: {point label: {key: value}}
+REFERENCE = {
+    "fig2.11c": {"d_f=3": {"thickness_um": 78.4, "porosity": 0.947}},
+    "fig3.9c": {"d_f=0.8": {"thickness_um": 28.8, "porosity": 0.93}},
+    "fig4.6a": {"d_s=20,W_s=1": {"dimensionless_thickness": 19.4, "svf": 0.051},
+                "d_s=40,W_s=1": {"dimensionless_thickness": 21.9, "svf": 0.045}},
+    "fig4.7": {}, "fig4.8": {},
+}
+
+
+def points(fig):
+    """(label, bundled scene, overrides) of each point of a figure."""
+    if fig == "fig2.11c":
+        return [(f"d_f={d:g}", "ps-mat", {"fibers.diameter_um": d, "fibers.spring_N_m_kg": "calibrated"})
+                for d in (2.0, 3.0, 4.0, 5.0, 6.0)]
+    if fig == "fig3.9c":
+        return [(f"d_f={d:g}", "pcl-curly-mat", {"fibers.diameter_um": d}) for d in (0.4, 0.6, 0.8, 1.0, 1.2)]
+    if fig == "fig4.6a":
+        return [("d_s=0,W_s=0", "spacer-mat", {"spacers.basis_weight_gsm": 0.0, "fibers.basis_weight_gsm": 8.0})] + [
+            (f"d_s={ds:g},W_s={ws:g}", "spacer-mat",
+             {"spacers.diameter_um": ds, "spacers.basis_weight_gsm": ws, "fibers.basis_weight_gsm": 8.0 - ws})
+            for ds in (10.0, 20.0, 30.0, 40.0) for ws in (1.0, 2.0)]
+    if fig in ("fig4.7", "fig4.8"):
+        return [(f"d_s=40,W_s={ws:g}", "spacer-mat",
+                 {"spacers.diameter_um": 40.0, "spacers.basis_weight_gsm": ws, "fibers.basis_weight_gsm": 8.0 - ws})
+                for ws in (0.0, 1.0, 2.0, 3.0, 4.0)] + (
+            [("d_s=20,W_s=1", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": 1.0,
+                                             "fibers.basis_weight_gsm": 7.0})] if fig == "fig4.7" else [])
+    raise SystemExit(f"unknown figure {fig!r}; one of {', '.join(REFERENCE)}")
+
+
+def run_point(label, scene, overrides, size, seed, device):
+    import warpfiber as wf
+
+    t0 = time.perf_counter()
+    sc = wf.load_scene(scene).with_overrides({**overrides, "domain.size_um": [size, size], "scene.seed": seed})
+    res = wf.run(sc, device=device)
+    s = res.summary
+    row = {"label": label, "seed": seed, "size_um": size, "overrides": overrides,
+           **{k: s[k] for k in ("thickness_um", "thickness_caliper_um", "svf", "svf_fibers", "porosity",
+                                "dimensionless_thickness", "basis_weight_gsm", "n_fibers", "n_spacers",
+                                "max_overlap_frac", "n_unsettled", "spring_N_m_kg")}}
+    if scene == "ps-mat":
+        row["tau_eq_2_15"] = tau_experimental(overrides["fibers.diameter_um"])
+    if scene == "spacer-mat":
+        rep = wf.filtration(res, velocity_cm_s=10.0, particle_nm="10:5000:40")
+        row["pressure_drop_Pa"] = rep.pressure_drop
+        row["mpps_nm"] = rep.mpps * 1e9
+        row["efficiency"] = [float(e) for e in rep.efficiency]
+        row["figure_of_merit_per_Pa"] = [float(q) for q in rep.figure_of_merit]
+        row["particle_nm"] = [float(p) for p in rep.particle * 1e9]
+    row["wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("figure", choices=list(REFERENCE))
+    ap.add_argument("--size-um", type=float, default=1000.0)
+    ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--jobs", type=int, default=1)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--out", default=None, help="JSON lines (default: <figure>.jsonl)")
+    a = ap.parse_args()
+    out = Path(a.out or f"{a.figure}.jsonl")
+    todo = [(lab, sc, ov, a.size_um, seed, a.device) for lab, sc, ov in points(a.figure)
+            for seed in range(1, a.seeds + 1)]
+    rows = []
+    with ProcessPoolExecutor(max(1, a.jobs), mp_context=mp.get_context("spawn")) as ex:
+        for f in as_completed([ex.submit(run_point, *t) for t in todo]):
+            row = f.result()
+            with out.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+            rows.append(row)
+            print(f"{row['label']:<16} τ={row['dimensionless_thickness']:.2f} svf={row['svf']:.4f} "
+                  f"t={row['thickness_um']:.1f} µm  ({row['wall_s']:.0f} s)", flush=True)
+    ref = REFERENCE[a.figure]
+    keys = ["thickness_um", "dimensionless_thickness", "svf", "porosity"]
+    print(f"\n{a.figure}, {a.size_um:g} µm domain, {a.seeds} seed(s); 'diss.' = the dissertation's text")
+    print(f"{'point':<16}" + "".join(f"{k:>24}" for k in keys))
+    for lab, _, _ in points(a.figure):
+        rs = [r for r in rows if r["label"] == lab]
+        if not rs:
+            continue
+        cells = []
+        for k in keys:
+            mean = sum(r[k] for r in rs) / len(rs)
+            dis = ref.get(lab, {}).get(k)
+            cells.append(f"{mean:.4g}" + (f" (diss. {dis:g})" if dis is not None else ""))
+        extra = f"  Eq. 2.15 τ = {rs[0]['tau_eq_2_15']:.2f}" if "tau_eq_2_15" in rs[0] else ""
+        extra += f"  ΔP = {rs[0]['pressure_drop_Pa']:.3g} Pa" if "pressure_drop_Pa" in rs[0] else ""
+        print(f"{lab:<16}" + "".join(f"{c:>24}" for c in cells) + extra)
+
+
+if __name__ == "__main__":
+    main()
