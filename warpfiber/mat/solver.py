@@ -38,31 +38,10 @@ class ChainModel:
         self.rest2 = wp.array(np.asarray(rest2, np.float64), dtype=wp.float64, device=device)
         self.radius = wp.array(np.asarray(radius, np.float64), dtype=wp.float64, device=device)
 
-    @classmethod
-    def from_polylines(cls, chains, radii, device):
-        """Topology whose rest shape is the given polylines (list of (m_i, 3) arrays, m)."""
-        first, last, r1, r2, rad = [], [], [], [], []
-        off = 0
-        for pts, r in zip(chains, radii):
-            m = len(pts)
-            first += [off] * m
-            last += [off + m - 1] * m
-            d1 = np.zeros(m)
-            d2 = np.zeros(m)
-            if m > 1:
-                d1[:-1] = np.linalg.norm(pts[1:] - pts[:-1], axis=1)
-            if m > 2:
-                d2[:-2] = np.linalg.norm(pts[2:] - pts[:-2], axis=1)
-            r1.append(d1)
-            r2.append(d2)
-            rad += [r] * m
-            off += m
-        return cls(first, last, np.concatenate(r1), np.concatenate(r2), rad, device)
-
-
-    def set_rest_shape(self, chains):
-        """New rest lengths from polylines of the same layout (list of (m_i, 3) arrays, m), in
-        place: arrays captured in a graph stay valid."""
+    @staticmethod
+    def rest_lengths(chains):
+        """(rest1, rest2) (n,) m: bond lengths to the next and next-but-one bead of polylines laid
+        out chain after chain (zero where a chain ends)."""
         d1, d2 = [], []
         for pts in chains:
             m = len(pts)
@@ -73,8 +52,27 @@ class ChainModel:
                 b[:-2] = np.linalg.norm(pts[2:] - pts[:-2], axis=1)
             d1.append(a)
             d2.append(b)
-        self.rest1.assign(np.concatenate(d1))
-        self.rest2.assign(np.concatenate(d2))
+        return np.concatenate(d1), np.concatenate(d2)
+
+    @classmethod
+    def from_polylines(cls, chains, radii, device):
+        """Topology whose rest shape is the given polylines (list of (m_i, 3) arrays, m)."""
+        first, last, rad = [], [], []
+        off = 0
+        for pts, r in zip(chains, radii):
+            m = len(pts)
+            first += [off] * m
+            last += [off + m - 1] * m
+            rad += [r] * m
+            off += m
+        return cls(first, last, *cls.rest_lengths(chains), rad, device)
+
+    def set_rest_shape(self, chains):
+        """New rest lengths from polylines of the same layout (list of (m_i, 3) arrays, m), in
+        place: arrays captured in a graph stay valid."""
+        r1, r2 = self.rest_lengths(chains)
+        self.rest1.assign(r1)
+        self.rest2.assign(r2)
 
 
 class ChainState:
