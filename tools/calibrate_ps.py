@@ -3,6 +3,7 @@ Eq. 2.15, τ = −1.75 d_f + 25, for d_f = 2–6 µm at a given κ_d (dissertati
 
     python tools/calibrate_ps.py --scan --d 2 3 4 6 --ks 1e17 1e18 1e19 --jobs 14 --out scan.jsonl
     python tools/calibrate_ps.py --d 2 3 4 6 --jobs 4 [--write]        # bisection per d_f
+    python tools/calibrate_ps.py --from-scan scan.jsonl [--write]        # interpolate a finished scan
 
 Each point is a 4 g/m² mat at 20 m/s on a square domain of ``--size-per-d`` fibre diameters (so
 every d_f has the same number of fibres, ~57, and the same sample-size error), averaged over
@@ -10,8 +11,11 @@ every d_f has the same number of fibres, ~57, and the same sample-size error), a
 10 d_f tiles of the highest point — a micrometer's view, what Eq. 2.15's data measured); the mean
 top-surface height τ is recorded too. Points run in parallel processes (``--jobs``); each finished
 point is appended to ``--out`` as one JSON line at once, so a killed scan keeps what it finished.
-With ``--write`` (bisection only) the result is stored in warpfiber/mat/ps_calibration.json, the
-table that ``fibers.spring_N_m_kg = "calibrated"`` interpolates.
+``--from-scan`` reads such lines (any number of scans), and for each (d_f, κ_d) interpolates log κ_s
+linearly in τ between the two scanned points that bracket Eq. 2.15's target; a diameter whose scan
+does not bracket its target is reported and left out (never extrapolated). With ``--write``
+(bisection or --from-scan) the result is stored in warpfiber/mat/ps_calibration.json, the table
+that ``fibers.spring_N_m_kg = "calibrated"`` interpolates.
 """
 
 import argparse
@@ -83,6 +87,35 @@ def mean_tau(rows):
     return sum(r["tau"] for r in rows) / len(rows)
 
 
+def from_scan(paths):
+    """Calibration points from scan rows: per (d_f, κ_d), log κ_s interpolated between the
+    scanned points bracketing the target τ; returns (points, unbracketed diameters with why)."""
+    import math
+
+    rows = [json.loads(line) for p in paths for line in Path(p).read_text().splitlines() if line.strip()]
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["d_um"], r["kd"]), {}).setdefault(r["ks"], []).append(r)
+    points, missing = [], []
+    for (d, kd), by_ks in sorted(groups.items()):
+        target = tau_experimental(d)
+        curve = sorted((ks, mean_tau(rs), rs) for ks, rs in by_ks.items())
+        found = None
+        for (k0, t0, r0), (k1, t1, r1) in zip(curve, curve[1:]):
+            if (t0 - target) * (t1 - target) <= 0 and t0 != t1:
+                w = (target - t0) / (t1 - t0)
+                found = {"d_um": d, "kd": kd, "ks": 10 ** ((1 - w) * math.log10(k0) + w * math.log10(k1)),
+                         "target": target, "bracket_ks": [k0, k1], "bracket_tau": [t0, t1],
+                         "size_um": r0[0]["size_um"], "seeds": len(r0), "thickness": "caliper"}
+                break
+        if found:
+            points.append(found)
+        else:
+            taus = ", ".join(f"{ks:.0e}: {t:.2f}" for ks, t, _ in curve)
+            missing.append((d, kd, f"target τ = {target:.2f} not bracketed by the scan ({taus})"))
+    return points, missing
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--kd", type=float, default=1e8)
@@ -98,7 +131,22 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default="calibration_ps.jsonl")
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--from-scan", nargs="+", default=None, metavar="JSONL")
     a = ap.parse_args()
+    if a.from_scan:
+        pts, missing = from_scan(a.from_scan)
+        print(f"{'d_um':>6} {'kd':>9} {'ks':>10} {'target':>7}  bracket")
+        for p in pts:
+            print(f"{p['d_um']:6g} {p['kd']:9.3g} {p['ks']:10.3g} {p['target']:7.2f}  "
+                  f"κ_s {p['bracket_ks'][0]:.0e}–{p['bracket_ks'][1]:.0e}: τ {p['bracket_tau'][0]:.2f}–{p['bracket_tau'][1]:.2f}")
+        for d, kd, why in missing:
+            print(f"{d:6g} {kd:9.3g}   not calibrated: {why}")
+        if a.write and pts:
+            TABLE.write_text(json.dumps({"source": "tools/calibrate_ps.py --from-scan", "thickness": "caliper",
+                                         "points": pts, "not_calibrated": [
+                                             {"d_um": d, "kd": kd, "why": w} for d, kd, w in missing]}, indent=1))
+            print(f"wrote {TABLE}")
+        return
     out = Path(a.out)
     seeds = range(1, a.seeds + 1)
     if a.scan:
