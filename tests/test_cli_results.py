@@ -87,9 +87,9 @@ def test_exit_codes_and_messages(tiny, tmp_path, capsys):
     assert "not a warpfiber result" in capsys.readouterr().err
     assert main(["export", "x.h5", "--format", "stl", "-o", "x.stl"]) == 1
     assert "not available yet" in capsys.readouterr().err
-    dust = tmp_path / "dust.toml"
-    dust.write_text("[scene]\nkind = 'dust'\n")
-    assert main(["run", str(dust), "-o", str(tmp_path / "d.h5")]) == 1
+    jet = tmp_path / "jet.toml"
+    jet.write_text("[scene]\nkind = 'jet'\n")
+    assert main(["run", str(jet), "-o", str(tmp_path / "d.h5")]) == 1
     assert "not available yet" in capsys.readouterr().err
     assert not (tmp_path / "d.h5").exists()
 

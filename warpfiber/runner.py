@@ -25,8 +25,12 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False) -> Res
         from .mat import run_mat
 
         result = run_mat(scene, dev, progress=progress)
+    elif scene.kind == "dust":
+        from .dust import run_dust
+
+        result = run_dust(scene, dev, progress=progress)
     else:
-        issue = {"dust": 6, "jet": 7, "process": 7}[scene.kind]
+        issue = {"jet": 7, "process": 7}[scene.kind]
         raise NotAvailableError(f'scene kind "{scene.kind}" is not available yet (planned in issue {issue})')
     head = {
         "kind": scene.kind,
