@@ -5,6 +5,9 @@
     python tools/figures.py fig4.6a  [--size-um 1000]              # spacers: τ, SVF vs d_s and W_s
     python tools/figures.py fig4.7   [--size-um 1000]              # spacers: efficiency, FOM vs W_s
     python tools/figures.py fig4.8   [--size-um 1000]              # spacers: τ, SVF vs W_s (d_s 40 µm)
+    python tools/figures.py fig5     [--size-um 400]               # dust: SVF, τ vs shape, AR, legs (6 µm)
+    python tools/figures.py fig5.9   [--size-um 400]               # dust: SVF, τ vs mass diameter
+    python tools/figures.py dust-size                              # dust: SVF vs domain size (finite-size check)
 
 Every point is one mat (``--seeds`` seeds each) built from a bundled scene with overrides; points run
 in parallel processes (``--jobs``) and each finished point is appended to ``--out`` (JSON lines)
@@ -32,6 +35,9 @@ REFERENCE = {
     "fig4.6a": {"d_s=20,W_s=1": {"dimensionless_thickness": 19.4, "svf": 0.051},
                 "d_s=40,W_s=1": {"dimensionless_thickness": 21.9, "svf": 0.045}},
     "fig4.7": {}, "fig4.8": {},
+    # Figs. 5.4-5.5: 6 µm spheres, 40 g/m²
+    "fig5": {"brick AR2": {"svf": 0.1355, "thickness_um": 292.0}, "dandelion AR4 L3": {"svf": 0.0611, "thickness_um": 652.0}},
+    "fig5.9": {}, "dust-size": {},
 }
 
 
@@ -53,6 +59,19 @@ def points(fig):
                 for ws in (0.0, 1.0, 2.0, 3.0, 4.0)] + (
             [("d_s=20,W_s=1", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": 1.0,
                                              "fibers.basis_weight_gsm": 7.0})] if fig == "fig4.7" else [])
+    if fig == "fig5":
+        pts = [("sphere", "dust-brick", {"dust.shape": "sphere"})]
+        for ar in (2, 3, 4):
+            pts.append((f"spherocylinder AR{ar}", "dust-spherocylinder", {"dust.aspect_ratio": float(ar)}))
+            pts.append((f"brick AR{ar}", "dust-brick", {"dust.aspect_ratio": float(ar)}))
+            for legs in (2, 3):
+                pts.append((f"dandelion AR{ar} L{legs}", "dust-dandelion", {"dust.aspect_ratio": float(ar), "dust.legs": legs}))
+        return pts
+    if fig == "fig5.9":
+        return [(f"{shape} d_p={d:g}", f"dust-{shape}", {"dust.mass_diameter_um": d})
+                for shape in ("spherocylinder", "brick", "dandelion") for d in (3.0, 6.0, 9.0)]
+    if fig == "dust-size":
+        return [(f"brick L={L:g}", "dust-brick", {"domain.size_um": [L, L]}) for L in (100.0, 200.0, 400.0, 800.0)]
     raise SystemExit(f"unknown figure {fig!r}; one of {', '.join(REFERENCE)}")
 
 
@@ -60,13 +79,13 @@ def run_point(label, scene, overrides, size, seed, device):
     import warpfiber as wf
 
     t0 = time.perf_counter()
-    sc = wf.load_scene(scene).with_overrides({**overrides, "domain.size_um": [size, size], "scene.seed": seed})
+    sc = wf.load_scene(scene).with_overrides({"domain.size_um": [size, size], **overrides, "scene.seed": seed})
     res = wf.run(sc, device=device)
     s = res.summary
-    row = {"label": label, "seed": seed, "size_um": size, "overrides": overrides,
-           **{k: s[k] for k in ("thickness_um", "thickness_caliper_um", "svf", "svf_fibers", "porosity",
-                                "dimensionless_thickness", "basis_weight_gsm", "n_fibers", "n_spacers",
-                                "max_overlap_frac", "n_unsettled", "spring_N_m_kg")}}
+    row = {"label": label, "seed": seed, "size_um": sc["domain"]["size_um"][0], "overrides": overrides,
+           **{k: s.get(k) for k in ("thickness_um", "thickness_caliper_um", "svf", "svf_fibers", "svf_bulk",
+                                    "porosity", "dimensionless_thickness", "basis_weight_gsm", "n_fibers",
+                                    "n_spacers", "n_particles", "max_overlap_frac", "n_unsettled", "spring_N_m_kg")}}
     if scene == "ps-mat":
         row["tau_eq_2_15"] = tau_experimental(overrides["fibers.diameter_um"])
     if scene == "spacer-mat":
@@ -103,7 +122,10 @@ def main():
                   f"t={row['thickness_um']:.1f} µm  ({row['wall_s']:.0f} s)", flush=True)
     ref = REFERENCE[a.figure]
     keys = ["thickness_um", "dimensionless_thickness", "svf", "porosity"]
-    print(f"\n{a.figure}, {a.size_um:g} µm domain, {a.seeds} seed(s); 'diss.' = the dissertation's text")
+    if a.figure.startswith(("fig5", "dust")):
+        keys = ["thickness_um", "dimensionless_thickness", "svf", "svf_bulk"]
+    where = "domain size per point" if a.figure == "dust-size" else f"{a.size_um:g} µm domain"
+    print(f"\n{a.figure}, {where}, {a.seeds} seed(s); 'diss.' = the dissertation's text")
     print(f"{'point':<16}" + "".join(f"{k:>24}" for k in keys))
     for lab, _, _ in points(a.figure):
         rs = [r for r in rows if r["label"] == lab]
