@@ -200,8 +200,10 @@ def test_undamped_chain_energy_bounded_and_step_limit(safety, stable, swing):
 
 
 def test_bundled_ps_mat_small():
-    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [60.0, 60.0]})
+    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [40.0, 40.0], "fibers.basis_weight_gsm": 1.0})
     s = wf.run(sc, device="cpu").summary
+    from warpfiber.mat.calibration import load_table
+    assert s["spring_N_m_kg"] == pytest.approx(next(p["ks"] for p in load_table() if p["d_um"] == 3.0))
     assert s["max_overlap_frac"] <= 0.01
     assert s["dimensionless_thickness"] * s["svf"] == pytest.approx(1.0)
     assert 0.5 < s["porosity"] < 1.0
@@ -216,3 +218,20 @@ def test_caliper_thickness_closed_form():
     h[5, 6] = 2.0
     assert caliper_thickness(h, 1.0, 4.0) == pytest.approx((4.0 + 2.0) / 4)
     assert thickness_from_heightmap(h) == pytest.approx(6.0 / 64)
+
+
+def test_calibration_table_interpolates_and_refuses_outside():
+    from warpfiber.errors import BadInputError
+    from warpfiber.mat.calibration import load_table, ps_spring_constant
+
+    pts = {p["d_um"]: p["ks"] for p in load_table()}
+    assert ps_spring_constant(3.0, 1e8) == pytest.approx(pts[3.0])
+    mid = ps_spring_constant(3.5, 1e8)
+    assert mid == pytest.approx(math.sqrt(pts[3.0] * pts[4.0]))  # log-linear in d_f
+    for d, kd in ((2.0, 1e8), (7.0, 1e8), (3.0, 1e9)):
+        with pytest.raises(BadInputError, match="calibrated"):
+            ps_spring_constant(d, kd)
+    # each bundled point brackets Eq. 2.15's target between two scanned τ values
+    for p in load_table():
+        lo, hi = p["bracket_tau"]
+        assert min(lo, hi) <= p["target"] <= max(lo, hi)

@@ -57,8 +57,9 @@ def points(fig):
         return [(f"d_s=40,W_s={ws:g}", "spacer-mat",
                  {"spacers.diameter_um": 40.0, "spacers.basis_weight_gsm": ws, "fibers.basis_weight_gsm": 8.0 - ws})
                 for ws in (0.0, 1.0, 2.0, 3.0, 4.0)] + (
-            [("d_s=20,W_s=1", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": 1.0,
-                                             "fibers.basis_weight_gsm": 7.0})] if fig == "fig4.7" else [])
+            [(f"d_s=20,W_s={ws:g}", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": ws,
+                                                   "fibers.basis_weight_gsm": 8.0 - ws})
+             for ws in (1.0, 2.0)] if fig == "fig4.7" else [])
     if fig == "fig5":
         pts = [("sphere", "dust-brick", {"dust.shape": "sphere"})]
         for ar in (2, 3, 4):
@@ -107,10 +108,13 @@ def main():
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=None, help="JSON lines (default: <figure>.jsonl)")
+    ap.add_argument("--only", nargs="+", default=None, metavar="LABEL", help="run only these points")
     a = ap.parse_args()
     out = Path(a.out or f"{a.figure}.jsonl")
     todo = [(lab, sc, ov, a.size_um, seed, a.device) for lab, sc, ov in points(a.figure)
-            for seed in range(1, a.seeds + 1)]
+            if a.only is None or lab in a.only for seed in range(1, a.seeds + 1)]
+    if not todo:
+        raise SystemExit(f"no such points; {a.figure} has: {', '.join(p[0] for p in points(a.figure))}")
     rows = []
     with ProcessPoolExecutor(max(1, a.jobs), mp_context=mp.get_context("spawn")) as ex:
         for f in as_completed([ex.submit(run_point, *t) for t in todo]):

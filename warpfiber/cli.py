@@ -17,7 +17,7 @@ from ._version import __version__
 from .errors import BadInputError, WarpfiberError
 
 # Commands whose implementation lands with a later issue: name -> issue number.
-NOT_YET = {"export": 8, "bench": 9, "sweep": 11}
+NOT_YET = {"export": 8, "sweep": 11}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -71,10 +71,11 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--csv", help="also write the table to this CSV file")
     f.add_argument("--plot", help="also plot efficiency and figure of merit (png/pdf/svg; needs matplotlib)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
-    b = sub.add_parser("bench", help="throughput and speed-against-error figures (issue 9)")
+    b = sub.add_parser("bench", help="throughput and speed-against-error figures")
     b.add_argument("--device", default="auto")
-    b.add_argument("--json", action="store_true")
-    b.add_argument("--quick", action="store_true")
+    b.add_argument("--json", action="store_true", help="print one JSON object {cases: [...]}")
+    b.add_argument("--quick", action="store_true", help="small cases (about a minute on a laptop CPU)")
+    b.add_argument("-o", "--output", help="also write the JSON to this file")
     s = sub.add_parser("sweep", help="parameter sweep on a Dask cluster (issue 11)")
     s.add_argument("scene", nargs="?")
     return p
@@ -129,6 +130,24 @@ def _cmd_scenes(args) -> int:
     return 0
 
 
+def _cmd_bench(args) -> int:
+    from .bench import print_table, run_bench
+    from .device import resolve_device
+    from .results import atomic_write_text
+
+    if args.output and not (Path(args.output).parent if str(Path(args.output).parent) else Path(".")).is_dir():
+        raise BadInputError("the output folder does not exist", file=args.output)
+    rows = run_bench(resolve_device(args.device), quick=args.quick)
+    doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
+    if args.output:
+        atomic_write_text(args.output, doc)
+    if args.json:
+        print(doc)
+    else:
+        print_table(rows, sys.stdout)
+    return 0
+
+
 def _cmd_filter(args) -> int:
     from .filtration import Air, FiltrationModel, Media, filtration
     from .results import load_result
@@ -173,7 +192,8 @@ def main(argv=None) -> int:
         print(f"warpfiber {args.command}: not available yet in warpfiber {__version__} "
               f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
         return 1
-    handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter}[args.command]
+    handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
+               "bench": _cmd_bench}[args.command]
     try:
         return handler(args)
     except WarpfiberError as e:

@@ -1,0 +1,24 @@
+"""`warpfiber bench --quick --json`: the contract's row keys, and the errors it reports mean what they say."""
+
+import json
+
+from warpfiber.cli import main
+
+KEYS = {"case", "device", "variant", "wall_s", "throughput", "throughput_unit", "error", "error_metric"}
+
+
+def test_bench_quick_json(capsys, tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--json", "--device", "cpu", "-o", str(out)]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert json.loads(out.read_text()) == doc
+    rows = doc["cases"]
+    assert rows and all(KEYS <= set(r) for r in rows)
+    assert all(r["throughput"] > 0 and r["wall_s"] > 0 for r in rows)
+    by = {}
+    for r in rows:
+        by.setdefault(r["case"], []).append(r)
+    # the oracles agree exactly; halving the step shrinks the error against the converged reference
+    assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"])
+    e = [r["error"] for r in by["mat/crossing"]]
+    assert e[1] < e[0] < 0.05

@@ -1,0 +1,117 @@
+"""``warpfiber bench``: throughput and speed-against-error figures, measured in one run.
+
+Each case times the engine on a small, fixed problem and compares it with a converged or exact
+reference computed in the same run:
+- ``mat/crossing``: one fibre dropped across another at dt_safety 0.5 and 0.25 (the automatic step
+  is 0.5 × the stability bound) vs a dt_safety 0.0625 reference; error = largest bead-position
+  difference of the resting fibre / d_f. Throughput in bead-steps/s.
+- ``mat/contact-search``: a small mat with the hash grid vs the brute-force oracle; error = largest
+  bead-position difference / d_f (0 means identical deposits). Bead-steps/s.
+- ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
+  loop; error = largest sphere-position difference / d_p. Bodies/s.
+Quote ratios from one run (same device, same load).
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+MAT = """
+[scene]
+kind = "mat"
+seed = 11
+[domain]
+size_um = [{L}, {L}]
+[fibers]
+diameter_um = 3.0
+basis_weight_gsm = {w}
+spring_N_m_kg = {ks}
+damping_N_s_m_kg = 1e8
+[solver]
+dt_safety = {safety}
+contact_search = "{search}"
+"""
+
+
+def _crossing(device, safety, ks):
+    import warpfiber as wf
+    from .mat import MatEngine
+    from .mat.config import MatConfig
+
+    cfg = MatConfig.from_scene(wf.Scene.from_toml(MAT.format(L=60.0, w=1.0, ks=ks, safety=safety, search="grid")))
+    eng = MatEngine(cfg, device)
+    L = cfg.fiber_length
+    u = np.arange(cfg.n_beads) * cfg.bead_spacing
+    a = np.c_[30e-6 - L / 2 + u, np.full_like(u, 30e-6), np.zeros_like(u)]
+    b = np.c_[np.full_like(u, 30e-6), 30e-6 - L / 2 + u, np.zeros_like(u)]
+    eng.deposit_fiber(a)
+    t0 = time.perf_counter()
+    s0 = eng.solver.steps
+    eng.deposit_fiber(b)
+    wall = time.perf_counter() - t0
+    h = eng.deposit.numpy()
+    return h["x"][h["body"] == 1], wall, (eng.solver.steps - s0) * cfg.n_beads, cfg
+
+
+def _mat(device, search, L, w):
+    import warpfiber as wf
+
+    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=1e13, safety=0.5, search=search))
+    r = wf.run(sc, device=device)
+    s = r.summary
+    # one fibre in flight at a time: bead-steps = steps × beads per fibre
+    return r["beads/position_m"], s["engine_s"], s["steps"] * s["n_beads"] / max(1, s["n_fibers"])
+
+
+def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
+    """Rows of the contract's bench table (see module docstring)."""
+    from .device import device_name
+    from .dust import BallisticDust, DustConfig
+    import warpfiber as wf
+
+    dev = device_name(device)
+    rows = []
+    ks = 1e16
+    ref, _, _, cfg = _crossing(device, 0.0625, ks)
+    for safety in (0.5, 0.25):
+        x, wall, bead_steps, _ = _crossing(device, safety, ks)
+        rows.append({"case": "mat/crossing", "device": dev,
+                     "variant": f"symplectic Euler, dt_safety {safety} (κ_s {ks:.0e}, κ_d 1e8)",
+                     "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
+                     "error": float(np.abs(x - ref).max() / cfg.diameter),
+                     "error_metric": "max bead position difference / d_f vs dt_safety 0.0625"})
+    L, w = (50.0, 1.5) if quick else (100.0, 4.0)
+    xb, wall_b, bs_b = _mat(device, "brute", L, w)
+    xg, wall_g, bs_g = _mat(device, "grid", L, w)
+    for name, x, wall, bs in (("grid", xg, wall_g, bs_g), ("brute", xb, wall_b, bs_b)):
+        rows.append({"case": "mat/contact-search", "device": dev, "variant": f"{name} ({L:g} µm, {w:g} g/m²)",
+                     "wall_s": wall, "throughput": bs / max(wall, 1e-12),
+                     "throughput_unit": "bead-steps/s",
+                     "error": float(np.abs(xg - xb).max() / 3e-6),
+                     "error_metric": "max bead position difference / d_f, grid vs brute force"})
+    dust = DustConfig.from_scene(wf.Scene.from_toml(
+        f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{150.0 if quick else 300.0}, {150.0 if quick else 300.0}]\n"
+        "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\nbasis_weight_gsm=40.0\n"))
+    pos = {}
+    for search in ("grid", "brute"):
+        eng = BallisticDust(dust, device, search)
+        t0 = time.perf_counter()
+        eng.run()
+        wall = time.perf_counter() - t0
+        pos[search] = (eng.x.numpy()[: eng.n], wall, eng.n_bodies)
+    err = float(np.abs(pos["grid"][0] - pos["brute"][0]).max() / dust.diameter)
+    for search in ("grid", "brute"):
+        _, wall, nb = pos[search]
+        rows.append({"case": "dust/ballistic", "device": dev, "variant": f"bricks AR 2, {search} column search",
+                     "wall_s": wall, "throughput": nb / wall, "throughput_unit": "bodies/s", "error": err,
+                     "error_metric": "max sphere position difference / d_p, grid vs brute force"})
+    return rows
+
+
+def print_table(rows, out):
+    print(f"{'case':<20} {'variant':<52} {'wall_s':>8} {'throughput':>12} {'unit':<14} {'error':>9}", file=out)
+    for r in rows:
+        print(f"{r['case']:<20} {r['variant'][:52]:<52} {r['wall_s']:8.2f} {r['throughput']:12.4g} "
+              f"{r['throughput_unit']:<14} {r['error']:9.2e}", file=out)
