@@ -43,9 +43,13 @@ REFERENCE = {
 
 def points(fig):
     """(label, bundled scene, overrides) of each point of a figure."""
-    if fig == "fig2.11c":
+    if fig == "fig2.11c":  # the diameters the bundled PS calibration covers
+        from warpfiber.mat.calibration import load_table
+
+        ds = sorted({p["d_um"] for p in load_table()})
+        grid = [d for d in (2.0, 3.0, 4.0, 5.0, 6.0) if ds and ds[0] <= d <= ds[-1]]
         return [(f"d_f={d:g}", "ps-mat", {"fibers.diameter_um": d, "fibers.spring_N_m_kg": "calibrated"})
-                for d in (2.0, 3.0, 4.0, 5.0, 6.0)]
+                for d in grid]
     if fig == "fig3.9c":
         return [(f"d_f={d:g}", "pcl-curly-mat", {"fibers.diameter_um": d}) for d in (0.4, 0.6, 0.8, 1.0, 1.2)]
     if fig == "fig4.6a":
