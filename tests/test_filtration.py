@@ -150,3 +150,12 @@ def test_plot_written_atomically(tmp_path):
     filtration(REF).plot(out)
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert [p.name for p in tmp_path.iterdir()] == ["eff.png"]
+
+
+def test_guard_caps_interception_beyond_its_range():
+    # R = d_p/d_f = 1.67 at α = 0.14: Lee–Liu gives E_R > 1; the guard caps it, E_Σ stays in [0, 1]
+    dense = Media(3e-6, 0.14, 50e-6)
+    raw = filtration(dense, particle_nm=[5000], model=FiltrationModel(diffusion_guard="none")).mechanisms
+    assert raw["E_R"][0] > 1.0 and raw["E_sum"][0] > 1.0
+    m = filtration(dense, particle_nm=[5000]).mechanisms
+    assert m["E_R"][0] == 1.0 and m["E_sum"][0] == 1.0

@@ -73,8 +73,10 @@ DIFFUSION_GUARDS = ("clamp", "none")
 @dataclass(frozen=True)
 class FiltrationModel:
     """Which correlations are used. ``pressure_drop``: one of PRESSURE_DROP_MODELS;
-    ``diffusion_guard``: "clamp" caps E_D (and E_Σ) at 1 (Eq. 4.3 exceeds 1 for Pe ≲ 10), "none"
-    uses Eq. 4.3 as printed (then P may be meaningless for the smallest particles)."""
+    ``diffusion_guard``: "clamp" caps each single-fibre efficiency at 1 before the product rule
+    (Eq. 4.3's E_D exceeds 1 for Pe ≲ 10, and Lee–Liu's E_R for particles larger than about the
+    fibre at high SVF: both are outside the correlations' range), "none" uses them as printed
+    (then E_Σ may leave [0, 1] and P is meaningless there)."""
 
     pressure_drop: str = "kuwabara"
     diffusion_guard: str = "clamp"
@@ -205,10 +207,8 @@ def single_fiber_efficiencies(media: Media, velocity, particle, air: Air = Air()
     stk = air.particle_density_kg_m3 * dp ** 2 * cc * velocity / (18.0 * air.viscosity_Pa_s * df)
     ei = impaction_landahl_herrmann(stk)
     if model.diffusion_guard == "clamp":
-        ed = np.minimum(ed, 1.0)
+        ed, er, ei = np.minimum(ed, 1.0), np.minimum(er, 1.0), np.minimum(ei, 1.0)
     es = 1.0 - (1.0 - ed) * (1.0 - er) * (1.0 - ei)
-    if model.diffusion_guard == "clamp":
-        es = np.clip(es, 0.0, 1.0)
     return {"E_D": ed, "E_R": er, "E_I": ei, "E_sum": es, "Pe": pe, "Stk": stk, "Cc": cc}
 
 
