@@ -131,3 +131,9 @@ def test_bundled_spacer_mat_small():
     assert s["svf"] * s["dimensionless_thickness"] == pytest.approx(1.0)
     assert s["thickness_max_um"] >= 20.0 * (1 - 1e-6)  # a spacer's top, at least
     assert s["n_unsettled"] == 0
+
+
+def test_too_few_spacers_for_the_domain_is_a_clear_error():
+    sc = wf.Scene.from_toml(SPACER_MAT).with_overrides({"spacers.diameter_um": 25.0, "spacers.basis_weight_gsm": 0.5})
+    with pytest.raises(wf.BadInputError, match="domain of at least"):
+        MatConfig.from_scene(sc)
