@@ -78,6 +78,19 @@ def image_needed(q: wp.float64, s: int, radius: wp.float64, size: wp.float64):
     return ok
 
 
+@wp.func
+def image_ok(q: wp.vec3d, m: int, radius: wp.float64, lx: wp.float64, ly: wp.float64):
+    """Whether periodic image m (0..8: shifts (m // 3 − 1, m % 3 − 1) periods) of a query point
+    ``q`` in the domain reaches into [0, lx) × [0, ly) within ``radius``."""
+    return image_needed(q[0], m // 3 - 1, radius, lx) and image_needed(q[1], m % 3 - 1, radius, ly)
+
+
+@wp.func
+def image_shift(m: int, lx: wp.float64, ly: wp.float64):
+    """The in-plane shift (m) of periodic image m (see :func:`image_ok`)."""
+    return wp.vec3d(wp.float64(m // 3 - 1) * lx, wp.float64(m % 3 - 1) * ly, wp.float64(0.0))
+
+
 @wp.struct
 class ContactSum:
     """Jacobi accumulators of one bead's contact corrections."""
@@ -243,17 +256,15 @@ def project_contacts(
     q = wrap_xy(xi, lx, ly)
     r2 = query_radius * query_radius
     if use_grid == 1:
-        for sx in range(-1, 2):
-            if image_needed(q[0], sx, query_radius, lx):
-                for sy in range(-1, 2):
-                    if image_needed(q[1], sy, query_radius, ly):
-                        qs = q + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
-                        query = wp.hash_grid_query(grid, qs, query_radius)
-                        k = int(0)
-                        while wp.hash_grid_query_next(query, k):
-                            dw = fz_w[k] - qs
-                            if wp.dot(dw, dw) <= r2:
-                                acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
+        for m in range(9):  # the periodic images that reach into the domain
+            if image_ok(q, m, query_radius, lx, ly):
+                qs = q + image_shift(m, lx, ly)
+                query = wp.hash_grid_query(grid, qs, query_radius)
+                k = int(0)
+                while wp.hash_grid_query_next(query, k):
+                    dw = fz_w[k] - qs
+                    if wp.dot(dw, dw) <= r2:
+                        acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
     else:
         for k in range(n_frozen[0]):
             dw = min_image(fz_w[k] - q, lx, ly)
@@ -408,26 +419,24 @@ def measure_overlap(
         pk1 = fz_x[fz_next[k]]
     q = fz_w[k]
     worst = wp.float64(0.0)
-    for sx in range(-1, 2):
-        if image_needed(q[0], sx, query_radius, lx):
-            for sy in range(-1, 2):
-                if image_needed(q[1], sy, query_radius, ly):
-                    qs = q + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
-                    query = wp.hash_grid_query(grid, qs, query_radius)
-                    j = int(0)
-                    while wp.hash_grid_query_next(query, j):
-                        if j <= k:
-                            continue
-                        if fz_body[j] == fz_body[k] and j - k < 3:
-                            continue
-                        dw = fz_w[j] - qs
-                        if wp.dot(dw, dw) > query_radius * query_radius:
-                            continue
-                        pj0 = pk0 + dw
-                        pj1 = pj0
-                        if fz_next[j] >= 0:
-                            pj1 = pj0 + (fz_x[fz_next[j]] - fz_x[j])
-                        res = closest_segment_segment(pk0, pk1, pj0, pj1)
-                        rc = fz_r[k] + fz_r[j]
-                        worst = wp.max(worst, (rc - res[2]) / rc)
+    for m in range(9):  # the periodic images that reach into the domain
+        if image_ok(q, m, query_radius, lx, ly):
+            qs = q + image_shift(m, lx, ly)
+            query = wp.hash_grid_query(grid, qs, query_radius)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):
+                if j <= k:
+                    continue
+                if fz_body[j] == fz_body[k] and j - k < 3:
+                    continue
+                dw = fz_w[j] - qs
+                if wp.dot(dw, dw) > query_radius * query_radius:
+                    continue
+                pj0 = pk0 + dw
+                pj1 = pj0
+                if fz_next[j] >= 0:
+                    pj1 = pj0 + (fz_x[fz_next[j]] - fz_x[j])
+                res = closest_segment_segment(pk0, pk1, pj0, pj1)
+                rc = fz_r[k] + fz_r[j]
+                worst = wp.max(worst, (rc - res[2]) / rc)
     wp.atomic_max(out, 0, wp.float32(worst))

@@ -13,7 +13,7 @@ spheres frozen since the last grid build are checked in a loop (``recent`` range
 
 import warp as wp
 
-from .deposit import image_needed, wrap_xy
+from .deposit import image_ok, image_shift, wrap_xy
 from .laws import min_image
 
 
@@ -50,18 +50,16 @@ def body_rest_height(
     start = int(0)
     if use_grid == 1:
         start = n_grid
-        for sx in range(-1, 2):
-            if image_needed(p[0], sx, d, lx):
-                for sy in range(-1, 2):
-                    if image_needed(p[1], sy, d, ly):
-                        qs = p + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
-                        query = wp.hash_grid_query(grid, qs, d)
-                        j = int(0)
-                        while wp.hash_grid_query_next(query, j):
-                            q = fz_x[j]
-                            dw = col_w[j] - qs
-                            best = wp.max(best, rest_height(qs[0], qs[1], o[2], qs[0] + dw[0], qs[1] + dw[1],
-                                                            q[2], d))
+        for m in range(9):  # the periodic images that reach into the domain
+            if image_ok(p, m, d, lx, ly):
+                qs = p + image_shift(m, lx, ly)
+                query = wp.hash_grid_query(grid, qs, d)
+                j = int(0)
+                while wp.hash_grid_query_next(query, j):
+                    q = fz_x[j]
+                    dw = col_w[j] - qs
+                    best = wp.max(best, rest_height(qs[0], qs[1], o[2], qs[0] + dw[0], qs[1] + dw[1],
+                                                    q[2], d))
     for j in range(start, n_all):
         q = fz_x[j]
         dw = min_image(q - p, lx, ly)
@@ -88,14 +86,12 @@ def sphere_pair_overlap(x: wp.array(dtype=wp.vec3d), body: wp.array(dtype=wp.int
     k = wp.tid()
     q = x[k]
     worst = wp.float64(0.0)
-    for sx in range(-1, 2):
-        if image_needed(q[0], sx, d, lx):
-            for sy in range(-1, 2):
-                if image_needed(q[1], sy, d, ly):
-                    qs = q + wp.vec3d(wp.float64(sx) * lx, wp.float64(sy) * ly, wp.float64(0.0))
-                    query = wp.hash_grid_query(grid, qs, d)
-                    j = int(0)
-                    while wp.hash_grid_query_next(query, j):
-                        if body[j] != body[k]:
-                            worst = wp.max(worst, (d - wp.length(x[j] - qs)) / d)
+    for m in range(9):  # the periodic images that reach into the domain
+        if image_ok(q, m, d, lx, ly):
+            qs = q + image_shift(m, lx, ly)
+            query = wp.hash_grid_query(grid, qs, d)
+            j = int(0)
+            while wp.hash_grid_query_next(query, j):
+                if body[j] != body[k]:
+                    worst = wp.max(worst, (d - wp.length(x[j] - qs)) / d)
     wp.atomic_max(out, 0, wp.float32(worst))
