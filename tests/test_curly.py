@@ -9,7 +9,7 @@ import warpfiber as wf
 from warpfiber.errors import SimulationError
 from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
-from warpfiber.mat.shapes import curve_length, epitrochoid, stack_crossings
+from warpfiber.mat.shapes import curve_length, epitrochoid
 from warpfiber.mat.solver import ChainModel, SelfContactList
 
 # a quarter-scale dissertation curl (R, r, a = 15, 2.5, 4 µm) keeps the test fibre at ~240 beads

@@ -18,7 +18,6 @@ Reference medium: d_f = 3 µm, α = 0.05, t = 75 µm, U = 0.1 m/s, d_p = 300 nm,
 """
 
 import json
-import math
 
 import numpy as np
 import pytest

@@ -30,7 +30,6 @@ from .pressure_drop import PRESSURE_DROP_MODELS, pressure_drop
 from .single_fiber import (cunningham, diffusion_coefficient, diffusion_stechkina, impaction_landahl_herrmann,
                            interception_lee_liu, kuwabara)
 
-K_BOLTZMANN = 1.380649e-23  # J/K
 
 
 @dataclass(frozen=True)
