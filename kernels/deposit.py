@@ -155,17 +155,19 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
 @wp.func
 def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
                     f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
-                    mu: wp.float64):
+                    vk: wp.vec3d, mu: wp.float64):
     """All of bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
-    the immobile capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image."""
+    the capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image and moving at
+    ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it."""
     xi = x[i]
+    vi = v[i] - vk
     if f == l:
-        acc = capsule_contact(acc, xi, xi, v[i], v[i], 1, ri, p0, p1, rk, mu)
+        acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
     else:
         if i > f:
-            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1], v[i], 0, ri, p0, p1, rk, mu)
+            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1] - vk, vi, 0, ri, p0, p1, rk, mu)
         if i < l:
-            acc = capsule_contact(acc, xi, x[i + 1], v[i], v[i + 1], 1, ri, p0, p1, rk, mu)
+            acc = capsule_contact(acc, xi, x[i + 1], vi, v[i + 1] - vk, 1, ri, p0, p1, rk, mu)
     return acc
 
 
@@ -181,7 +183,7 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
     kn = fz_next[k]
     if kn >= 0:
         p1 = p0 + (fz_x[kn] - fz_x[k])
-    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], mu)
+    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu)
 
 
 @wp.func
@@ -200,14 +202,7 @@ def bead_vs_own_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v:
     one.dv = wp.vec3d()
     one.w = wp.float64(0.0)
     one.pen = wp.float64(0.0)
-    rk = radius[j]
-    if f == l:
-        one = capsule_contact(one, xi, xi, v[i] - vs, v[i] - vs, 1, ri, p0, p1, rk, mu)
-    else:
-        if i > f:
-            one = capsule_contact(one, x[i - 1], xi, v[i - 1] - vs, v[i] - vs, 0, ri, p0, p1, rk, mu)
-        if i < l:
-            one = capsule_contact(one, xi, x[i + 1], v[i] - vs, v[i + 1] - vs, 1, ri, p0, p1, rk, mu)
+    one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu)
     half = wp.float64(0.5)
     acc.dx = acc.dx + half * one.dx
     acc.dv = acc.dv + half * one.dv
@@ -272,7 +267,7 @@ def project_contacts(
                 acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
     for s in range(n_sp[0]):
         c = xi + min_image(sp_x[s] - q, lx, ly)
-        acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], mu)
+        acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
     for m in range(self_cnt[i]):
         acc = bead_vs_own_segment(acc, i, x, v, f, l, ri, self_nbr[i, m], radius, lx, ly, mu)
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))

@@ -11,10 +11,10 @@ import json
 import os
 import signal
 import sys
-from pathlib import Path
 
 from ._version import __version__
 from .errors import BadInputError, WarpfiberError
+from .results import check_output_folder
 
 # Commands whose implementation lands with a later issue: name -> issue number.
 NOT_YET = {"export": 8, "sweep": 11}
@@ -62,7 +62,8 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--particle-nm", default="10:5000",
                    help='particle diameters: "lo:hi" (60 log-spaced), "lo:hi:n" or "a,b,c" (default 10:5000)')
     f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf")
-    f.add_argument("--diffusion-guard", default="clamp", help="clamp (default: E_D <= 1) | none")
+    f.add_argument("--diffusion-guard", default="clamp",
+                   help="clamp (default: each single-fibre efficiency capped at 1) | none")
     f.add_argument("--thickness", default="mean", help="from a result: mean (default) | caliper top envelope")
     f.add_argument("--air-viscosity-Pa-s", type=float, default=1.81e-5)
     f.add_argument("--mean-free-path-nm", type=float, default=66.5)
@@ -97,9 +98,7 @@ def _cmd_run(args) -> int:
     if args.overrides:
         scene = scene.with_overrides(args.overrides)
     out = args.output or scene["output"]["path"] or f"{scene.name}.h5"
-    out_dir = Path(out).parent
-    if not out_dir.is_dir():  # fail before a long run, not after it
-        raise BadInputError("the output folder does not exist", file=out)
+    check_output_folder(out)  # fail before a long run, not after it
     result = run(scene, device=args.device, progress=not args.quiet)
     result.save(out)
     if not args.quiet:
@@ -135,8 +134,8 @@ def _cmd_bench(args) -> int:
     from .device import resolve_device
     from .results import atomic_write_text
 
-    if args.output and not (Path(args.output).parent if str(Path(args.output).parent) else Path(".")).is_dir():
-        raise BadInputError("the output folder does not exist", file=args.output)
+    if args.output:
+        check_output_folder(args.output)
     rows = run_bench(resolve_device(args.device), quick=args.quick)
     doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
     if args.output:
@@ -165,8 +164,8 @@ def _cmd_filter(args) -> int:
               args.particle_density_kg_m3)
     model = FiltrationModel(args.pressure_drop, args.diffusion_guard)
     for path in (args.csv, args.plot):
-        if path and not (Path(path).parent if str(Path(path).parent) else Path(".")).is_dir():
-            raise BadInputError("the output folder does not exist", file=path)
+        if path:
+            check_output_folder(path)
     rep = filtration(obj, args.velocity_cm_s, args.particle_nm, air=air, model=model, thickness=args.thickness)
     if args.csv:
         rep.write_csv(args.csv)

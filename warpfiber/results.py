@@ -76,14 +76,20 @@ class Result:
         return json.dumps(self.summary, sort_keys=False, allow_nan=False, default=str)
 
 
+def check_output_folder(path: str | os.PathLike) -> Path:
+    """``path`` as a Path; BadInputError (exit 2) if its folder does not exist. Commands call it
+    before long work so a typo fails at once, not after the run."""
+    path = Path(path)
+    if not (path.parent if str(path.parent) else Path(".")).is_dir():
+        raise BadInputError("the output folder does not exist", file=str(path))
+    return path
+
+
 def atomic_write_via(path: str | os.PathLike, write) -> Path:
     """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``
     (``os.replace``): readers see the old file or the complete new one, never a partial one."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise BadInputError("the output folder does not exist", file=str(path))
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    path = check_output_folder(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         write(tmp)

@@ -70,6 +70,14 @@ def svf_profile(p0, p1, radius, area, dz, z_top=None, spheres=None):
     return z[:nb], vol[:nb] / (area * dz)
 
 
+def height_map_cells(lx: float, ly: float, hcell: float):
+    """(nx, ny, cell): a square-celled height map of about ``hcell`` (m) that covers lx exactly and
+    ly to within one cell (one cell width for both axes)."""
+    nx = max(1, int(round(lx / hcell)))
+    cell = lx / nx
+    return nx, max(1, int(round(ly / cell))), cell
+
+
 def thickness_from_heightmap(hmap) -> float:
     """Mean top-surface height (m) of a height map (m)."""
     return float(np.mean(hmap))

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
+from ..analysis.structure import (caliper_thickness, deposit_measures, height_map_cells, svf_profile,
+                                  thickness_from_heightmap)
 from ..device import init_warp
 from ..errors import BadInputError, NotAvailableError
 from ..progress import Progress
@@ -145,9 +146,7 @@ class BallisticDust:
         from ..kernels import deposit as K
 
         wp, cfg = self.wp, self.cfg
-        nx = max(1, int(round(cfg.lx / hcell)))
-        cell = cfg.lx / nx
-        ny = max(1, int(round(cfg.ly / cell)))
+        nx, ny, cell = height_map_cells(cfg.lx, cfg.ly, hcell)
         hmap = wp.zeros((nx, ny), dtype=wp.float32, device=self.device)
         r = wp.full(max(1, self.n), 0.5 * cfg.diameter, dtype=wp.float64, device=self.device)
         if self.n:

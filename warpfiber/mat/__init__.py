@@ -107,7 +107,8 @@ class MatEngine:
 
     def run(self, progress=False):
         """Deposit ``n_fibers`` fibres; spacers are released in between, in proportion to their
-        share (after fibre i, round(n_spacers · (i + 1) / n_fibers) have been released)."""
+        share (before fibre i, round(n_spacers · (i + ½) / n_fibers) have been released, the rest
+        after the last fibre)."""
         cfg = self.cfg
         n_f, n_s = cfg.n_fibers, cfg.n_spacers
         with Progress(n_f, "fibre", enabled=progress, desc="depositing") as bar:

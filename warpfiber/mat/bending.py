@@ -112,10 +112,10 @@ class BendingTest:
         pin[self.mid, 2] = -delta
         self.x_pin.assign(pin)
         self.state.assign(x, np.zeros_like(x))
-        wp.load_module(KB, device=self.device)
-        if self._graph is None:
+        if self._graph is None:  # compile outside the capture
             from ..kernels import deposit as K
             wp.load_module(K, device=self.device)
+            wp.load_module(KB, device=self.device)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 self._chunk(chunk)
             self._graph = cap.graph

@@ -143,15 +143,7 @@ class MatConfig:
                                     file=scene.source, key="spacers.diameter_um")
             spacer = dict(spacer_diameter=sp["diameter_um"] * 1e-6, spacer_density=sp["density_kg_m3"],
                           spacer_basis_weight=sp["basis_weight_gsm"] * 1e-3)
-            m_sp = sp["density_kg_m3"] * math.pi / 6.0 * (sp["diameter_um"] * 1e-6) ** 3
-            expected = sp["basis_weight_gsm"] * 1e-3 * lx * ly / m_sp
-            if expected < 1.0:  # rounding to a whole sphere would miss the basis weight by > 50 %
-                side = math.sqrt(m_sp / (sp["basis_weight_gsm"] * 1e-3)) * 1e6
-                raise BadInputError(
-                    f"the domain holds only {expected:.2g} spacers of {sp['diameter_um']:g} µm at "
-                    f"{sp['basis_weight_gsm']:g} g/m²; use a domain of at least {side:.0f} µm square "
-                    "(better 2-3x that, for statistics)", file=scene.source, key="spacers.basis_weight_gsm")
-        return cls(
+        cfg = cls(
             lx=lx, ly=ly, diameter=d, density=f["density_kg_m3"], basis_weight=f["basis_weight_gsm"] * 1e-3,
             velocity=v0, ks=float(ks), kd=kd, fiber_length=length, n_segments=n_seg,
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
@@ -159,3 +151,12 @@ class MatConfig:
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], curl=curl, **spacer,
         )
+        if spacer:
+            expected = cfg.spacer_basis_weight * cfg.area / cfg.spacer_mass
+            if expected < 1.0:  # rounding to a whole sphere would miss the basis weight by > 50 %
+                side = math.sqrt(cfg.spacer_mass / cfg.spacer_basis_weight) * 1e6
+                raise BadInputError(
+                    f"the domain holds only {expected:.2g} spacers of {sp['diameter_um']:g} µm at "
+                    f"{sp['basis_weight_gsm']:g} g/m²; use a domain of at least {side:.0f} µm square "
+                    "(better 2-3x that, for statistics)", file=scene.source, key="spacers.basis_weight_gsm")
+        return cfg

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from ..analysis.structure import height_map_cells
 from ..device import init_warp
 
 
@@ -31,10 +32,7 @@ class Deposit:
         # hash grid: cells of the query radius; dims only set the hash table size
         self.cell = query_radius  # measured: half this cell size is 3x slower on the CPU
         self.grid = wp.HashGrid(128, 128, 64, device=device, dtype=wp.float64)
-        # one cell width for both axes: the map then covers lx exactly and ly to within one cell
-        self.nx = max(1, int(round(lx / hcell)))
-        self.hcell = lx / self.nx
-        self.ny = max(1, int(round(ly / self.hcell)))
+        self.nx, self.ny, self.hcell = height_map_cells(lx, ly, hcell)
         self.hmap = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=device)
         # frozen spheres larger than the contact reach (spacers): their own small arrays, checked by
         # every mobile bead in a loop (they are few); the count is a device scalar for the graphs
