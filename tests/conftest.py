@@ -8,6 +8,20 @@ def wp():
     return init_warp()
 
 
+# the smallest useful mat (40 µm, 2 g/m², ~13 fibres, about a second on one CPU core)
+TINY_MAT = """
+[scene]
+kind = "mat"
+seed = 5
+[domain]
+size_um = [40.0, 40.0]
+[fibers]
+diameter_um = 3.0
+basis_weight_gsm = 2.0
+spring_N_m_kg = 1e13
+damping_N_s_m_kg = 1e8
+"""
+
 SMALL_MAT = """
 [scene]
 kind = "mat"

@@ -14,18 +14,9 @@ import pytest
 import warpfiber as wf
 from warpfiber.cli import main
 
-TINY = """
-[scene]
-kind = "mat"
-seed = 5
-[domain]
-size_um = [40.0, 40.0]
-[fibers]
-diameter_um = 3.0
-basis_weight_gsm = 2.0
-spring_N_m_kg = 1e13
-damping_N_s_m_kg = 1e8
-"""
+from conftest import TINY_MAT
+
+TINY = TINY_MAT
 
 
 @pytest.fixture
@@ -85,7 +76,9 @@ def test_exit_codes_and_messages(tiny, tmp_path, capsys):
         f["x"] = 1
     assert main(["info", str(other)]) == 2
     assert "not a warpfiber result" in capsys.readouterr().err
-    assert main(["export", "x.h5", "--format", "stl", "-o", "x.stl"]) == 1
+    assert main(["export", str(tmp_path / "x.h5"), "-o", str(tmp_path / "x.stl")]) == 2
+    assert "no such result file" in capsys.readouterr().err
+    assert main(["sweep", "ps-mat"]) == 1
     assert "not available yet" in capsys.readouterr().err
     jet = tmp_path / "jet.toml"
     jet.write_text("[scene]\nkind = 'jet'\n")

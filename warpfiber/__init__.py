@@ -6,6 +6,7 @@ Public API (see ``shared/CONTRACT.md``)::
     scene = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [200, 200]})
     result = wf.run(scene, device="auto", progress=True)
     result.summary; result.save("out.h5"); wf.load_result("out.h5")
+    wf.export(result, "mat.stl")                     # or .obj .ply .vti .raw .xdmf .tiff
 """
 
 import os as _os
@@ -29,6 +30,7 @@ from .scene import Scene, load_scene, bundled_scenes  # noqa: E402
 from .results import Result, load_result  # noqa: E402
 from .runner import run  # noqa: E402
 from .filtration import Media, filtration  # noqa: E402
+from .export import export  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -43,4 +45,5 @@ __all__ = [
     "run",
     "Media",
     "filtration",
+    "export",
 ]

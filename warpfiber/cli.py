@@ -17,7 +17,7 @@ from .errors import BadInputError, WarpfiberError
 from .results import check_output_folder
 
 # Commands whose implementation lands with a later issue: name -> issue number.
-NOT_YET = {"export": 8, "sweep": 11}
+NOT_YET = {"sweep": 11}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -47,11 +47,26 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("scenes", help="list the bundled scenes")
 
-    e = sub.add_parser("export", help="geometry for CFD meshing and voxel solvers (issue 8)")
-    e.add_argument("result")
-    e.add_argument("--format")
-    e.add_argument("-o", "--output")
-    e.add_argument("--voxel-um", type=float)
+    e = sub.add_parser("export", help="geometry for CFD meshing and voxel solvers",
+                       description="One closed surface (stl, obj, ply) or a voxel volume (vti, raw, xdmf, "
+                                   "tiff) of the solids of a mat or dust result.")
+    e.add_argument("result", help="a mat or dust result file (.h5)")
+    e.add_argument("-o", "--output", required=True, help="file to write; the format follows its suffix")
+    e.add_argument("--format", help="stl | obj | ply | vti | raw | xdmf | tiff (default: from the suffix)")
+    e.add_argument("--voxel-um", type=float, help="voxel / mesh grid size in µm (default: the scene's "
+                   "output.voxel_um, else the thinnest solid's diameter / 4 for volumes, / 8 for meshes)")
+    e.add_argument("--units", default="um", help="coordinates written in um (default) or m")
+    e.add_argument("--box-um", help="clip to the box x0,y0,z0,x1,y1,z1 (µm); default the periodic tile")
+    e.add_argument("--no-periodic", action="store_true",
+                   help="do not fill the box with periodic images (solids as deposited, cut by the box)")
+    e.add_argument("--substrate-um", type=float, default=0.0, help="add the collector as a slab this thick")
+    e.add_argument("--split", action="store_true", help="one solid per body type (files NAME_fibers.stl, "
+                   "named solids in ASCII STL, labels in volumes)")
+    e.add_argument("--ascii", action="store_true", help="ASCII STL instead of binary")
+    e.add_argument("--device", default="auto", help="device for the distance field: auto | cpu | cuda:N")
+    e.add_argument("--slab-mb", type=float, default=256.0, help="memory bound of one slab (default 256 MB)")
+    e.add_argument("--json", action="store_true", help="print the export report as one JSON object")
+    e.add_argument("--quiet", action="store_true", help="no progress bar")
     f = sub.add_parser("filter", help="filtration efficiency, pressure drop and figure of merit of a mat",
                        description="From a mat result file, or from --fiber-diameter-um, --svf and --thickness-um.")
     f.add_argument("result", nargs="?", help="a mat result file (.h5)")
@@ -99,8 +114,19 @@ def _cmd_run(args) -> int:
         scene = scene.with_overrides(args.overrides)
     out = args.output or scene["output"]["path"] or f"{scene.name}.h5"
     check_output_folder(out)  # fail before a long run, not after it
+    mesh = scene["output"]["mesh"]
+    if mesh:
+        from .export import check_target
+
+        check_target(mesh)
     result = run(scene, device=args.device, progress=not args.quiet)
     result.save(out)
+    if mesh:
+        from .export import export
+
+        rep = export(result, mesh, device=args.device, progress=not args.quiet)
+        if not args.quiet:
+            print(f"exported {', '.join(rep['files'])} ({rep['wall_s']:.3g} s)", file=sys.stderr)
     if not args.quiet:
         _print_summary({**result.summary, "output": str(out)}, out=sys.stdout if not args.json else sys.stderr)
     if args.json:
@@ -144,6 +170,27 @@ def _cmd_bench(args) -> int:
         print(doc)
     else:
         print_table(rows, sys.stdout)
+    return 0
+
+
+def _cmd_export(args) -> int:
+    from .export import export
+
+    box = None
+    if args.box_um:
+        try:
+            box = [float(v) for v in args.box_um.split(",")]
+        except ValueError:
+            raise BadInputError(f'--box-um takes six numbers "x0,y0,z0,x1,y1,z1" (got "{args.box_um}")',
+                                key="--box-um") from None
+    rep = export(args.result, args.output, format=args.format, voxel_um=args.voxel_um, units=args.units,
+                 box_um=box, periodic=not args.no_periodic, substrate_um=args.substrate_um, split=args.split,
+                 ascii=args.ascii, device=args.device, slab_mb=args.slab_mb, progress=not args.quiet)
+    if args.json:
+        print(json.dumps(rep, allow_nan=False))
+    else:
+        _print_summary({k: (", ".join(map(str, v)) if isinstance(v, list) else v) for k, v in rep.items()
+                        if not isinstance(v, dict)})
     return 0
 
 
@@ -192,7 +239,7 @@ def main(argv=None) -> int:
               f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
         return 1
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
-               "bench": _cmd_bench}[args.command]
+               "bench": _cmd_bench, "export": _cmd_export}[args.command]
     try:
         return handler(args)
     except WarpfiberError as e:

@@ -85,12 +85,22 @@ def check_output_folder(path: str | os.PathLike) -> Path:
     return path
 
 
+def temp_beside(path: Path) -> str:
+    """An empty temporary file in ``path``'s folder (same file system, so ``os.replace`` is atomic),
+    with the permissions a plain ``open`` would give (mkstemp's are owner-only)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    os.close(fd)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    return tmp
+
+
 def atomic_write_via(path: str | os.PathLike, write) -> Path:
     """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``
     (``os.replace``): readers see the old file or the complete new one, never a partial one."""
     path = check_output_folder(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
+    tmp = temp_beside(path)
     try:
         write(tmp)
         os.replace(tmp, path)

@@ -147,8 +147,10 @@ SOLVER = {
 
 OUTPUT = {
     "path": Key(str, "", "result file; empty = <scene name>.h5 in the working directory"),
-    "mesh": Key(str, "", "also export a surface mesh to this path (format from the suffix)"),
-    "voxel_um": Key(float, 0.0, "voxel size for volume exports, µm; 0 = fibre diameter / 4", lo=0.0),
+    "mesh": Key(str, "", "also export the geometry to this path after the run (any export format, "
+                         "from the suffix: stl, obj, ply, vti, raw, xdmf, tiff)"),
+    "voxel_um": Key(float, 0.0, "voxel / mesh grid size for exports, µm; 0 = the thinnest solid's diameter "
+                               "/ 4 for volumes, / 8 for meshes", lo=0.0),
 }
 
 TABLES = {
