@@ -56,21 +56,26 @@ def splat_capsules(a: wp.array(dtype=wp.vec3), b: wp.array(dtype=wp.vec3), r: wp
 @wp.kernel
 def close_field(field: wp.array3d(dtype=float), k0: int, box_lo: wp.vec3, box_hi: wp.vec3,
                 substrate_top: float, with_solids: int, eps: float):
-    """Per node of a slab: union with the substrate (solid below grid height ``substrate_top``,
-    when ``substrate_top`` > −1e29), intersect with the export box (so the surface is closed by flat
-    caps on the box faces), and push values off the iso-level by ``eps`` (a node exactly on the
-    surface would give marching cubes zero-area triangles). ``with_solids = 0`` ignores the splatted
-    values (the substrate alone, for a separate substrate solid)."""
-    k, j, i = wp.tid()
-    p = wp.vec3(float(i), float(j), float(k + k0))
-    f = field[k, j, i]
-    if with_solids == 0:
-        f = float(1.0e30)
+    """Per row (k, j) of a slab, over i: union with the substrate (solid below grid height
+    ``substrate_top``, when ``substrate_top`` > −1e29), intersect with the export box (so the
+    surface is closed by flat caps on the box faces), and push values off the iso-level by ``eps``
+    (a node exactly on the surface would give marching cubes zero-area triangles).
+    ``with_solids = 0`` ignores the splatted values (the substrate alone, a separate solid).
+    A thread per row, not per node: on the CPU the per-thread cost would dominate."""
+    k, j = wp.tid()
+    y = float(j)
+    z = float(k + k0)
+    yz = wp.max(wp.max(box_lo[1] - y, y - box_hi[1]), wp.max(box_lo[2] - z, z - box_hi[2]))
     if substrate_top > -1.0e29:
-        f = wp.min(f, p[2] - substrate_top)
-    box = wp.max(wp.max(box_lo[0] - p[0], p[0] - box_hi[0]),
-                 wp.max(wp.max(box_lo[1] - p[1], p[1] - box_hi[1]), wp.max(box_lo[2] - p[2], p[2] - box_hi[2])))
-    f = wp.max(f, box)
-    if wp.abs(f) < eps:
-        f = eps
-    field[k, j, i] = f
+        sub = z - substrate_top
+    else:
+        sub = float(1.0e30)
+    for i in range(field.shape[2]):
+        x = float(i)
+        f = field[k, j, i]
+        if with_solids == 0:
+            f = float(1.0e30)
+        f = wp.max(wp.min(f, sub), wp.max(wp.max(box_lo[0] - x, x - box_hi[0]), yz))
+        if wp.abs(f) < eps:
+            f = eps
+        field[k, j, i] = f

@@ -138,7 +138,7 @@ class SDFField:
         box_lo = wp.vec3(0.5, 0.5, 0.5)
         box_hi = wp.vec3(g.n[0] + 0.5, g.n[1] + 0.5, g.n[2] + 0.5)
         sub = self.substrate_top if (substrate if substrate is not None else True) else -1.0e30
-        wp.launch(close_field, dim=(nk, nj, ni), inputs=[field, k0, box_lo, box_hi, sub, int(solids), EPS],
+        wp.launch(close_field, dim=(nk, nj), inputs=[field, k0, box_lo, box_hi, sub, int(solids), EPS],
                   device=self.device)
         return field.numpy()
 
