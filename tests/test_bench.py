@@ -22,3 +22,7 @@ def test_bench_quick_json(capsys, tmp_path):
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"])
     e = [r["error"] for r in by["mat/crossing"]]
     assert e[1] < e[0] < 0.05
+    # export: finer voxels approach the exact solid fraction; the d/8 mesh encloses the solid volume
+    vox = [r["error"] for r in by["export/voxels"]]
+    assert vox[-1] < vox[0] and vox[-1] < 0.01
+    assert by["export/mesh"][-1]["error"] < 0.02

@@ -28,36 +28,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def synthetic_mat(size_um, d_um, gsm, density, thickness_um, seed=0):
-    import warpfiber as wf
-    from warpfiber.results import Result
-
-    L, d = size_um * 1e-6, d_um * 1e-6
-    r = d / 2
-    total_len = gsm * 1e-3 * L * L / (density * np.pi * r * r)
-    n_f = max(1, int(round(total_len / L)))
-    n_b = int(round(L / d)) + 1
-    rng = np.random.default_rng(seed)
-    th = rng.uniform(0, np.pi, n_f)
-    c = rng.uniform(0, L, (n_f, 2))
-    z = rng.uniform(r, thickness_um * 1e-6 - r, n_f)
-    s = np.linspace(-L / 2, L / 2, n_b)
-    x = np.empty((n_f, n_b, 3))
-    x[:, :, 0] = c[:, :1] + np.cos(th)[:, None] * s
-    x[:, :, 1] = c[:, 1:] + np.sin(th)[:, None] * s
-    x[:, :, 2] = z[:, None]
-    x = x.reshape(-1, 3)
-    arrays = {"beads/position_m": x, "beads/radius_m": np.full(len(x), r),
-              "beads/body": np.repeat(np.arange(n_f), n_b), "bodies/kind": np.array([b"fiber"] * n_f, dtype="S8"),
-              "fibers/offsets": np.arange(n_f + 1) * n_b, "domain/size_m": np.array([L, L])}
-    scene = wf.Scene.from_toml(f'[scene]\nkind = "mat"\n[domain]\nsize_um = [{size_um}, {size_um}]\n'
-                               f'[fibers]\ndiameter_um = {d_um}\n')
-    return Result({"kind": "mat"}, scene, arrays)
-
-
 def _case(args):
     case, voxel_um, ns, folder, device = args
     import warpfiber as wf
+    from warpfiber.bench import synthetic_mat
 
     res = synthetic_mat(**ns)
     path = Path(folder) / f"bench.{case}"

@@ -7,6 +7,7 @@ Public API (see ``shared/CONTRACT.md``)::
     result = wf.run(scene, device="auto", progress=True)
     result.summary; result.save("out.h5"); wf.load_result("out.h5")
     wf.export(result, "mat.stl")                     # or .obj .ply .vti .raw .xdmf .tiff
+    table = wf.sweep("ps-mat", {"fibers.diameter_um": [2, 3, 4]}, "sweep-dir", seeds=3)
 """
 
 import os as _os
@@ -31,6 +32,7 @@ from .results import Result, load_result  # noqa: E402
 from .runner import run  # noqa: E402
 from .filtration import Media, filtration  # noqa: E402
 from .export import export  # noqa: E402
+from .sweep import sweep  # noqa: E402  (Dask is imported only when a sweep runs)
 
 __all__ = [
     "__version__",
@@ -46,4 +48,5 @@ __all__ = [
     "Media",
     "filtration",
     "export",
+    "sweep",
 ]

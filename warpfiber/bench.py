@@ -9,7 +9,11 @@ reference computed in the same run:
   bead-position difference / d_f (0 means identical deposits). Bead-steps/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
   loop; error = largest sphere-position difference / d_p. Bodies/s.
-Quote ratios from one run (same device, same load).
+- ``export/voxels``, ``export/mesh``: a small mat exported as a raw volume and a binary STL at
+  several voxel sizes; error = |voxel solid fraction or enclosed mesh volume / exact − 1| (the
+  exact solid volume of the tile). Voxels/s (distance-field nodes per second).
+Quote ratios from one run (same device, same load). ``tools/bench_export.py`` measures export at
+full size (1 mm², millions of beads).
 """
 
 from __future__ import annotations
@@ -107,7 +111,64 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
         rows.append({"case": "dust/ballistic", "device": dev, "variant": f"bricks AR 2, {search} column search",
                      "wall_s": wall, "throughput": nb / wall, "throughput_unit": "bodies/s", "error": err,
                      "error_metric": "max sphere position difference / d_p, grid vs brute force"})
+    rows += _export_rows(device, dev, quick)
     return rows
+
+
+def _export_rows(device, dev, quick):
+    import tempfile
+    from pathlib import Path
+
+    import warpfiber as wf
+
+    L = 40.0 if quick else 100.0
+    res = wf.run(wf.Scene.from_toml(MAT.format(L=L, w=2.0, ks=1e13, safety=0.5, search="grid")), device=device)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        wf.export(res, Path(tmp) / "warm.raw", device=device)  # compile the kernels outside the timing
+        for fmt, case, k_list in (("raw", "export/voxels", (2, 4, 8)), ("stl", "export/mesh", (4, 8))):
+            for k in k_list:
+                t0 = time.perf_counter()
+                rep = wf.export(res, Path(tmp) / f"b.{fmt}", voxel_um=3.0 / k, device=device)
+                wall = time.perf_counter() - t0
+                got = rep["voxel_solid_fraction"] if fmt == "raw" else rep["mesh_volume_um3"] / rep["solid_volume_um3"]
+                ref = rep["svf_exact"] if fmt == "raw" else 1.0
+                rows.append({"case": case, "device": dev, "variant": f"{fmt}, voxel d_f/{k} ({L:g} µm mat)",
+                             "wall_s": wall, "throughput": float(np.prod(rep["voxels"])) / wall,
+                             "throughput_unit": "voxels/s", "error": abs(got / ref - 1),
+                             "error_metric": "|voxel solid fraction or mesh volume / exact − 1|"})
+    return rows
+
+
+def synthetic_mat(size_um: float, d_um: float, gsm: float, density: float, thickness_um: float, seed: int = 0):
+    """A :class:`~warpfiber.Result` of straight fibres across the periodic tile at random in-plane
+    angles and uniform random heights in [r, thickness − r], with the bead count and total length of
+    a deposit of ``gsm`` g/m² (beads one diameter apart). Not a deposit (fibres overlap): a stand-in
+    of the right size for export and analysis benchmarks."""
+    import warpfiber as wf
+    from .results import Result
+
+    L, d = size_um * 1e-6, d_um * 1e-6
+    r = d / 2
+    total_len = gsm * 1e-3 * L * L / (density * np.pi * r * r)
+    n_f = max(1, int(round(total_len / L)))
+    n_b = int(round(L / d)) + 1
+    rng = np.random.default_rng(seed)
+    th = rng.uniform(0, np.pi, n_f)
+    c = rng.uniform(0, L, (n_f, 2))
+    z = rng.uniform(r, thickness_um * 1e-6 - r, n_f)
+    s = np.linspace(-L / 2, L / 2, n_b)
+    x = np.empty((n_f, n_b, 3))
+    x[:, :, 0] = c[:, :1] + np.cos(th)[:, None] * s
+    x[:, :, 1] = c[:, 1:] + np.sin(th)[:, None] * s
+    x[:, :, 2] = z[:, None]
+    x = x.reshape(-1, 3)
+    arrays = {"beads/position_m": x, "beads/radius_m": np.full(len(x), r),
+              "beads/body": np.repeat(np.arange(n_f), n_b), "bodies/kind": np.array([b"fiber"] * n_f, dtype="S8"),
+              "fibers/offsets": np.arange(n_f + 1) * n_b, "domain/size_m": np.array([L, L])}
+    scene = wf.Scene.from_toml(f'[scene]\nkind = "mat"\n[domain]\nsize_um = [{size_um}, {size_um}]\n'
+                               f'[fibers]\ndiameter_um = {d_um}\n')
+    return Result({"kind": "mat"}, scene, arrays)
 
 
 def print_table(rows, out):

@@ -17,7 +17,7 @@ from .errors import BadInputError, WarpfiberError
 from .results import check_output_folder
 
 # Commands whose implementation lands with a later issue: name -> issue number.
-NOT_YET = {"sweep": 11}
+NOT_YET: dict[str, int] = {}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -92,8 +92,26 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print one JSON object {cases: [...]}")
     b.add_argument("--quick", action="store_true", help="small cases (about a minute on a laptop CPU)")
     b.add_argument("-o", "--output", help="also write the JSON to this file")
-    s = sub.add_parser("sweep", help="parameter sweep on a Dask cluster (issue 11)")
-    s.add_argument("scene", nargs="?")
+    s = sub.add_parser("sweep", help="parameter sweep on a Dask cluster (local by default)",
+                       description="Run SCENE over the grid of --vary values (or the zipped lists), each "
+                                   "run a Dask task; DIR/sweep.csv gets a row per run; rerunning resumes.")
+    s.add_argument("scene", help="scene file or bundled name")
+    s.add_argument("--vary", action="append", default=[], metavar="KEY.PATH=V1,V2,...",
+                   help="values of one key (TOML each; a TOML array of values for values with commas); repeatable")
+    s.add_argument("--zip", action="store_true", help="pair the --vary lists element by element (same length)")
+    s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
+                   help="fixed override for every run; repeatable")
+    s.add_argument("--seeds", type=int, default=1, help="seeds per point: the scene's seed, +1, ... (default 1)")
+    s.add_argument("--scheduler", default="local", help="local (a LocalCluster here, default) or a scheduler address")
+    s.add_argument("--workers", type=int, help="local workers (default: one per GPU, else one per core)")
+    s.add_argument("--device", default="auto", help="auto (one GPU per worker where there are GPUs) | cpu | cuda:N")
+    s.add_argument("-o", "--output", required=True, metavar="DIR", help="sweep folder (created; resumed if present)")
+    s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    rp = sub.add_parser("report", help="plots of a sweep's summary keys against its varied keys (needs matplotlib)")
+    rp.add_argument("sweep_dir", metavar="DIR", help="a folder written by warpfiber sweep")
+    rp.add_argument("--keys", help="summary keys to plot, comma-separated (default: the main deposit keys)")
+    rp.add_argument("-o", "--output", help="report folder (default DIR/report)")
     return p
 
 
@@ -194,6 +212,30 @@ def _cmd_export(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from .sweep import sweep
+
+    res = sweep(args.scene, args.vary, args.output, seeds=args.seeds, sets=args.overrides, zip_lists=args.zip,
+                scheduler=args.scheduler, n_workers=args.workers, device=args.device, progress=not args.quiet)
+    if args.json:
+        print(json.dumps({"rows": res.rows, "csv": str(res.csv_path)}, default=str))
+    elif not args.quiet:
+        print(f"{len(res)} runs ({res.n_resumed} resumed, {res.n_failed} failed) -> {res.csv_path}")
+    for r in res.rows:
+        if r.get("status") == "failed":
+            print(f"warpfiber sweep: run {r['run']} failed: {r.get('error')}", file=sys.stderr)
+    return 1 if res.n_failed else 0
+
+
+def _cmd_report(args) -> int:
+    from .report import report
+
+    keys = [k.strip() for k in args.keys.split(",")] if args.keys else None
+    files = report(args.sweep_dir, keys=keys, out=args.output)
+    print(f"{len(files) - 1} plots and {files[-1]}")
+    return 0
+
+
 def _cmd_filter(args) -> int:
     from .filtration import Air, FiltrationModel, Media, filtration
     from .results import load_result
@@ -239,7 +281,8 @@ def main(argv=None) -> int:
               f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
         return 1
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
-               "bench": _cmd_bench, "export": _cmd_export}[args.command]
+               "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
+               "report": _cmd_report}[args.command]
     try:
         return handler(args)
     except WarpfiberError as e:

@@ -1,0 +1,287 @@
+"""Parameter sweeps on Dask distributed: ``wf.sweep`` and ``warpfiber sweep``.
+
+A sweep is a base scene, the keys to vary (a full grid, or lists zipped side by side), optional
+fixed overrides and a number of seeds. Every run is a validated scene, checked before anything
+starts (a bad value is exit 2 naming the key, as with ``--set``), named by the hash of its full
+scene text, and run as one Dask task: a ``LocalCluster`` of one-thread worker processes by default
+(one per core, or one per GPU where there are GPUs), or any scheduler address (e.g. a cluster
+started with dask-jobqueue on SLURM). Results go to ``DIR/runs/<id>.h5``; ``DIR/sweep.csv`` gets a
+row per run (run id, seed, the varied keys, status, then the summary keys) and is rewritten
+atomically as runs finish, so an interrupted sweep keeps its table. Running the same sweep again
+skips every run whose result file is there (same scene text = same id), so a sweep resumes, and a
+grid extended by new values runs only the new points. ``DIR/sweep.json`` records the plan.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import BadInputError, WarpfiberError
+from .scene import Scene, load_scene, parse_set
+
+STATUS_DONE, STATUS_RESUMED, STATUS_FAILED = "done", "resumed", "failed"
+
+
+def parse_vary(item: str) -> tuple[str, list]:
+    """``"fibers.diameter_um=2,3,4"`` -> ("fibers.diameter_um", [2, 3, 4]). Each value is read as
+    TOML (a bare word is a string); a right-hand side that is a TOML array of values
+    (``domain.size_um=[[100,100],[200,200]]``) gives its items, for values that contain commas."""
+    if "=" not in item:
+        raise BadInputError(f'--vary expects key.path=v1,v2,..., got "{item}"', key=item)
+    path, text = item.split("=", 1)
+    path, text = path.strip(), text.strip()
+    if text.startswith("[["):
+        _, values = parse_set(f"{path}={text}")
+        if not isinstance(values, list):
+            raise BadInputError(f'--vary {path}: "{text}" is not a TOML array of values', key=path)
+    else:
+        values = [parse_set(f"{path}={v}")[1] for v in text.split(",") if v.strip()]
+    if not values:
+        raise BadInputError(f"--vary {path}: no values given", key=path)
+    return path, values
+
+
+@dataclass(frozen=True)
+class Run:
+    """One point of a sweep: its ``overrides`` (varied keys and seed) and validated ``scene``."""
+
+    index: int
+    overrides: dict
+    scene: Scene
+    run_id: str = field(default="")
+
+    @property
+    def seed(self) -> int:
+        return self.scene.seed
+
+
+def plan(scene: Scene, vary: Mapping[str, list], seeds: int = 1, zip_lists: bool = False,
+         sets: Mapping[str, Any] | None = None) -> list[Run]:
+    """The runs of a sweep, each scene validated now (errors name the key and value)."""
+    if seeds < 1:
+        raise BadInputError(f"--seeds must be at least 1 (got {seeds})", key="--seeds")
+    if not vary:
+        raise BadInputError("a sweep needs at least one --vary key.path=v1,v2,...", key="--vary")
+    if sets:
+        scene = scene.with_overrides(dict(sets))
+    keys = list(vary)
+    if zip_lists:
+        lengths = {k: len(v) for k, v in vary.items()}
+        if len(set(lengths.values())) != 1:
+            raise BadInputError(f"--zip needs lists of one length; got {lengths}", key="--vary")
+        points = list(zip(*vary.values()))
+    else:
+        points = list(itertools.product(*vary.values()))
+    runs, seen = [], set()
+    for point in points:
+        for s in range(seeds):
+            ov = dict(zip(keys, point))
+            ov["scene.seed"] = scene.seed + s if "scene.seed" not in vary else ov["scene.seed"] + s
+            try:
+                sc = scene.with_overrides(ov)
+            except BadInputError as e:
+                raise BadInputError(f"sweep point {json.dumps(ov, default=str)}: {e}", key="--vary") from None
+            rid = hashlib.sha1(sc.to_toml().encode()).hexdigest()[:12]
+            if rid in seen:
+                continue  # the same scene twice (repeated values): run it once
+            seen.add(rid)
+            runs.append(Run(len(runs), ov, sc, rid))
+    return runs
+
+
+def _default_workers(n_runs: int) -> int:
+    from .device import init_warp
+
+    wp = init_warp()
+    n_gpu = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+    return max(1, min(n_runs, n_gpu or os.cpu_count() or 1))
+
+
+def _run_task(scene_toml: str, out_path: str, device: str) -> dict:
+    """One sweep run in a Dask worker: run, save atomically, return the summary (or the error)."""
+    import warpfiber as wf
+
+    try:
+        scene = wf.Scene.from_toml(scene_toml)
+        if device == "auto":
+            device = _worker_device()
+        result = wf.run(scene, device=device)
+        result.save(out_path)
+        return {"status": STATUS_DONE, **result.summary}
+    except WarpfiberError as e:
+        return {"status": STATUS_FAILED, "error": str(e)}
+
+
+def _worker_device() -> str:
+    """``cuda:k`` for the k-th worker of this machine (one GPU each) where there are GPUs; a worker
+    that sees one GPU (CUDA_VISIBLE_DEVICES set by a job scheduler) takes it; else ``cpu``."""
+    from .device import init_warp
+
+    wp = init_warp()
+    n = wp.get_cuda_device_count() if wp.is_cuda_available() else 0
+    if n == 0:
+        return "cpu"
+    try:
+        from distributed import get_worker
+
+        name = str(get_worker().name)
+        k = int(name) if name.isdigit() else int(hashlib.sha1(name.encode()).hexdigest(), 16)
+    except (ImportError, ValueError):
+        k = 0
+    return f"cuda:{k % n}"
+
+
+class SweepResult:
+    """The table of a sweep: ``rows`` (list of dicts, one per run, in plan order), ``columns``,
+    ``to_pandas()``, ``csv_path``; ``n_failed``, ``n_resumed``."""
+
+    def __init__(self, rows: list[dict], columns: list[str], csv_path: Path):
+        self.rows, self.columns, self.csv_path = rows, columns, csv_path
+
+    def __len__(self):
+        return len(self.rows)
+
+    def __iter__(self):
+        return iter(self.rows)
+
+    @property
+    def n_failed(self) -> int:
+        return sum(r.get("status") == STATUS_FAILED for r in self.rows)
+
+    @property
+    def n_resumed(self) -> int:
+        return sum(r.get("status") == STATUS_RESUMED for r in self.rows)
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.rows, columns=self.columns)
+
+
+def _csv_text(rows: list[dict], lead: list[str]) -> tuple[str, list[str]]:
+    cols = list(lead)
+    for r in rows:
+        cols.extend(k for k in r if k not in cols)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: (json.dumps(v) if isinstance(v, (list, dict)) else v) for k, v in r.items()})
+    return buf.getvalue(), cols
+
+
+def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike, *,
+          seeds: int = 1, sets: Mapping[str, Any] | list[str] | None = None, zip_lists: bool = False,
+          scheduler: str = "local", n_workers: int | None = None, device: str = "auto",
+          progress: bool = False) -> SweepResult:
+    """Run a parameter sweep (see the module docstring); returns its :class:`SweepResult`.
+
+    Args:
+        scene: base scene (a :class:`Scene`, path or bundled name).
+        vary: ``{"fibers.diameter_um": [2, 3, 4], ...}`` or ``["fibers.diameter_um=2,3,4", ...]``.
+        out: the sweep folder (created); resumed when it holds results of the same runs.
+        seeds: seeds per point (the scene's seed, +1, ...).
+        sets: fixed overrides for every run, like ``--set``.
+        zip_lists: pair the lists element by element instead of taking their grid.
+        scheduler: ``local`` (a LocalCluster on this machine) or a Dask scheduler address.
+        n_workers: local workers (default: one per GPU, else one per core; at most one per run).
+        device: ``auto`` (a GPU per worker where there are GPUs) | ``cpu`` | ``cuda:N``.
+    """
+    try:
+        from distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise BadInputError("sweeps need Dask distributed: pip install 'warpfiber[sweep]'") from None
+    from .progress import Progress
+    from .results import atomic_write_text, load_result
+
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    if isinstance(vary, (list, tuple)):
+        vary = dict(parse_vary(v) for v in vary)
+    if isinstance(sets, (list, tuple)):
+        sets = dict(parse_set(s) for s in sets)
+    runs = plan(scene, vary, seeds, zip_lists, sets)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise BadInputError("the sweep folder is a file", file=str(out))
+    if not out.parent.is_dir():
+        raise BadInputError("the folder to hold the sweep folder does not exist", file=str(out))
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    keys = list(vary)
+    atomic_write_text(out / "sweep.json", json.dumps({
+        "scene": scene.to_toml(), "vary": vary, "zip": zip_lists, "seeds": seeds, "sets": sets or {},
+        "runs": [{"run": r.run_id, "seed": r.seed, "overrides": r.overrides} for r in runs]},
+        indent=1, default=str))
+
+    rows: dict[int, dict] = {}
+    lead = ["run", "seed", *[k for k in keys if k != "scene.seed"], "status"]
+
+    def row_of(run: Run, summary: dict) -> dict:
+        return {"run": run.run_id, "seed": run.seed, **{k: run.overrides[k] for k in keys if k != "scene.seed"},
+                **summary}
+
+    def write_csv():
+        text, _ = _csv_text([rows[i] for i in sorted(rows)], lead)
+        atomic_write_text(out / "sweep.csv", text)
+
+    todo = []
+    for run in runs:
+        path = out / "runs" / f"{run.run_id}.h5"
+        if path.is_file():
+            try:
+                res = load_result(path, arrays=False)
+                if res.scene.to_toml() == run.scene.to_toml():
+                    rows[run.index] = row_of(run, {"status": STATUS_RESUMED, **res.summary})
+                    continue
+            except WarpfiberError:
+                pass  # unreadable: run it again
+        todo.append(run)
+    write_csv()
+    t0 = time.perf_counter()
+    if todo:
+        cluster = None
+        if scheduler == "local":
+            cluster = LocalCluster(n_workers=n_workers or _default_workers(len(todo)), threads_per_worker=1,
+                                   processes=True, dashboard_address=None)
+            client = Client(cluster)
+        else:
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError, ValueError) as e:
+                raise BadInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}", key="--scheduler") from None
+        futures = {}
+        try:
+            for run in todo:
+                f = client.submit(_run_task, run.scene.to_toml(), str(out / "runs" / f"{run.run_id}.h5"), device,
+                                  key=f"warpfiber-{run.run_id}", pure=False)
+                futures[f] = run
+            with Progress(len(todo), "run", enabled=progress, desc="sweep") as bar:
+                for f in as_completed(futures):
+                    run = futures[f]
+                    try:
+                        summary = f.result()
+                    except Exception as e:  # a crash inside the task, not a warpfiber error
+                        summary = {"status": STATUS_FAILED, "error": f"{type(e).__name__}: {e}"}
+                    rows[run.index] = row_of(run, summary)
+                    write_csv()
+                    bar.update(1)
+        finally:
+            for f in futures:
+                f.cancel()
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    text, cols = _csv_text([rows[i] for i in sorted(rows)], lead)
+    atomic_write_text(out / "sweep.csv", text)
+    res = SweepResult([rows[i] for i in sorted(rows)], cols, out / "sweep.csv")
+    res.wall_s = time.perf_counter() - t0
+    return res
