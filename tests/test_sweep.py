@@ -67,7 +67,7 @@ def test_sweep_2x2_table_resume_and_report(tmp_path):
     # an extended grid runs only the new points; an unreadable result is run again
     bad = out / "runs" / f"{rows[0]['run']}.h5"
     bad.write_bytes(b"truncated")
-    more = wf.sweep(BASE, {**VARY, "fibers.diameter_um": [2.5, 3.0, 3.5]}, out, n_workers=2, device="cpu")
+    more = wf.sweep(BASE, {**VARY, "fibers.diameter_um": [2.5, 3.0, 3.5]}, out, n_workers=2, device="cpu", batch=2)
     status = {r["run"]: r["status"] for r in more.rows}
     assert len(more) == 6 and list(status.values()).count("resumed") == 3 and status[rows[0]["run"]] == "done"
     pytest.importorskip("matplotlib")

@@ -105,6 +105,7 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--scheduler", default="local", help="local (a LocalCluster here, default) or a scheduler address")
     s.add_argument("--workers", type=int, help="local workers (default: one per GPU, else one per core)")
     s.add_argument("--device", default="auto", help="auto (one GPU per worker where there are GPUs) | cpu | cuda:N")
+    s.add_argument("--batch", type=int, default=1, help="runs per Dask task (default 1; more for many small scenes)")
     s.add_argument("-o", "--output", required=True, metavar="DIR", help="sweep folder (created; resumed if present)")
     s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -216,7 +217,8 @@ def _cmd_sweep(args) -> int:
     from .sweep import sweep
 
     res = sweep(args.scene, args.vary, args.output, seeds=args.seeds, sets=args.overrides, zip_lists=args.zip,
-                scheduler=args.scheduler, n_workers=args.workers, device=args.device, progress=not args.quiet)
+                scheduler=args.scheduler, n_workers=args.workers, device=args.device, batch=args.batch,
+                progress=not args.quiet)
     if args.json:
         print(json.dumps({"rows": res.rows, "csv": str(res.csv_path)}, default=str))
     elif not args.quiet:

@@ -106,19 +106,24 @@ def _default_workers(n_runs: int) -> int:
     return max(1, min(n_runs, n_gpu or os.cpu_count() or 1))
 
 
-def _run_task(scene_toml: str, out_path: str, device: str) -> dict:
-    """One sweep run in a Dask worker: run, save atomically, return the summary (or the error)."""
+def _run_task(jobs: list[tuple[str, str]], device: str) -> list[dict]:
+    """A Dask task: run each (scene TOML, result path) of ``jobs`` in turn on this worker, save
+    each atomically, return their summaries (or errors). Several runs per task (``batch``) spare
+    small scenes the per-task overhead; a capability with a batched engine (many jets in one launch,
+    issue 7) is where the batch will go to the device at once."""
     import warpfiber as wf
 
-    try:
-        scene = wf.Scene.from_toml(scene_toml)
-        if device == "auto":
-            device = _worker_device()
-        result = wf.run(scene, device=device)
-        result.save(out_path)
-        return {"status": STATUS_DONE, **result.summary}
-    except WarpfiberError as e:
-        return {"status": STATUS_FAILED, "error": str(e)}
+    if device == "auto":
+        device = _worker_device()
+    out = []
+    for scene_toml, out_path in jobs:
+        try:
+            result = wf.run(wf.Scene.from_toml(scene_toml), device=device)
+            result.save(out_path)
+            out.append({"status": STATUS_DONE, **result.summary})
+        except WarpfiberError as e:
+            out.append({"status": STATUS_FAILED, "error": str(e)})
+    return out
 
 
 def _worker_device() -> str:
@@ -181,7 +186,7 @@ def _csv_text(rows: list[dict], lead: list[str]) -> tuple[str, list[str]]:
 
 def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike, *,
           seeds: int = 1, sets: Mapping[str, Any] | list[str] | None = None, zip_lists: bool = False,
-          scheduler: str = "local", n_workers: int | None = None, device: str = "auto",
+          scheduler: str = "local", n_workers: int | None = None, device: str = "auto", batch: int = 1,
           progress: bool = False) -> SweepResult:
     """Run a parameter sweep (see the module docstring); returns its :class:`SweepResult`.
 
@@ -195,6 +200,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         scheduler: ``local`` (a LocalCluster on this machine) or a Dask scheduler address.
         n_workers: local workers (default: one per GPU, else one per core; at most one per run).
         device: ``auto`` (a GPU per worker where there are GPUs) | ``cpu`` | ``cuda:N``.
+        batch: runs per Dask task (default 1); more for many small scenes.
     """
     try:
         from distributed import Client, LocalCluster, as_completed
@@ -210,6 +216,8 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     if isinstance(sets, (list, tuple)):
         sets = dict(parse_set(s) for s in sets)
     runs = plan(scene, vary, seeds, zip_lists, sets)
+    if batch < 1:
+        raise BadInputError(f"--batch must be at least 1 (got {batch})", key="--batch")
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise BadInputError("the sweep folder is a file", file=str(out))
@@ -260,20 +268,22 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
                 raise BadInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}", key="--scheduler") from None
         futures = {}
         try:
-            for run in todo:
-                f = client.submit(_run_task, run.scene.to_toml(), str(out / "runs" / f"{run.run_id}.h5"), device,
-                                  key=f"warpfiber-{run.run_id}", pure=False)
-                futures[f] = run
+            for i in range(0, len(todo), batch):
+                group = todo[i:i + batch]
+                jobs = [(r.scene.to_toml(), str(out / "runs" / f"{r.run_id}.h5")) for r in group]
+                f = client.submit(_run_task, jobs, device, key=f"warpfiber-{group[0].run_id}-{len(group)}", pure=False)
+                futures[f] = group
             with Progress(len(todo), "run", enabled=progress, desc="sweep") as bar:
                 for f in as_completed(futures):
-                    run = futures[f]
+                    group = futures[f]
                     try:
-                        summary = f.result()
-                    except Exception as e:  # a crash inside the task, not a warpfiber error
-                        summary = {"status": STATUS_FAILED, "error": f"{type(e).__name__}: {e}"}
-                    rows[run.index] = row_of(run, summary)
+                        summaries = f.result()
+                    except Exception as e:  # a crash inside the task (a lost worker), not a warpfiber error
+                        summaries = [{"status": STATUS_FAILED, "error": f"{type(e).__name__}: {e}"}] * len(group)
+                    for run, summary in zip(group, summaries):
+                        rows[run.index] = row_of(run, summary)
                     write_csv()
-                    bar.update(1)
+                    bar.update(len(group))
         finally:
             for f in futures:
                 f.cancel()
