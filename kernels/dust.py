@@ -14,7 +14,8 @@ spheres frozen since the last grid build are checked in a loop (``recent`` range
 import warp as wp
 
 from .deposit import image_ok, image_shift, wrap_xy
-from .laws import min_image
+from .laws import kelvin_voigt_accel, min_image
+from .deposit import ERR_NAN, ERR_PENETRATION
 
 
 @wp.func
@@ -95,3 +96,125 @@ def sphere_pair_overlap(x: wp.array(dtype=wp.vec3d), body: wp.array(dtype=wp.int
                 if body[j] != body[k]:
                     worst = wp.max(worst, (d - wp.length(x[j] - qs)) / d)
     wp.atomic_max(out, 0, wp.float32(worst))
+
+
+# ---------------------------------------------------------------- dynamic mode (time-stepped reference)
+# Bodies in flight occupy slots of k spheres: sphere i belongs to slot i // k. ``state`` per slot:
+# 0 empty, 1 flying, 2 landed this frame (the host moves landed bodies into the frozen deposit at
+# the end of the frame). The step is RK4 (the dissertation's integrator) on every sphere with
+# Kelvin–Voigt bonds between all sphere pairs of a body, then the non-penetration correction.
+
+@wp.kernel
+def rk4_stage(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), kx_in: wp.array(dtype=wp.vec3d),
+              kv_in: wp.array(dtype=wp.vec3d), c: wp.float64, dt: wp.array(dtype=wp.float64),
+              off: wp.array(dtype=wp.vec3d), state: wp.array(dtype=wp.int32), k: int,
+              ks: wp.float64, kd: wp.float64, g: wp.vec3d,
+              kx_out: wp.array(dtype=wp.vec3d), kv_out: wp.array(dtype=wp.vec3d)):
+    """One RK4 stage: derivatives at (x + c·dt·kx_in, v + c·dt·kv_in). ``off`` are the spheres'
+    rest offsets in their body (their differences are the bond rest lengths); ``g`` the body force
+    per mass (m/s²); κ_s ``ks`` (s⁻²), κ_d ``kd`` (s⁻¹)."""
+    i = wp.tid()
+    b = i / k
+    if state[b] != 1:
+        kx_out[i] = wp.vec3d()
+        kv_out[i] = wp.vec3d()
+        return
+    h = c * dt[0]
+    xi = x[i] + h * kx_in[i]
+    vi = v[i] + h * kv_in[i]
+    a = g
+    for jj in range(k):
+        j = b * k + jj
+        if j != i:
+            a = a + kelvin_voigt_accel(xi, x[j] + h * kx_in[j], vi, v[j] + h * kv_in[j],
+                                       wp.length(off[i] - off[j]), ks, kd)
+    kx_out[i] = vi
+    kv_out[i] = a
+
+
+@wp.kernel
+def rk4_combine(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), dt: wp.array(dtype=wp.float64),
+                state: wp.array(dtype=wp.int32), k: int,
+                k1x: wp.array(dtype=wp.vec3d), k1v: wp.array(dtype=wp.vec3d), k2x: wp.array(dtype=wp.vec3d),
+                k2v: wp.array(dtype=wp.vec3d), k3x: wp.array(dtype=wp.vec3d), k3v: wp.array(dtype=wp.vec3d),
+                k4x: wp.array(dtype=wp.vec3d), k4v: wp.array(dtype=wp.vec3d), err: wp.array(dtype=wp.int32)):
+    """x, v += dt/6 (k1 + 2 k2 + 2 k3 + k4) for flying spheres; NaN sets ERR_NAN."""
+    i = wp.tid()
+    if state[i / k] != 1:
+        return
+    s = dt[0] / wp.float64(6.0)
+    two = wp.float64(2.0)
+    xn = x[i] + s * (k1x[i] + two * k2x[i] + two * k3x[i] + k4x[i])
+    vn = v[i] + s * (k1v[i] + two * k2v[i] + two * k3v[i] + k4v[i])
+    if not (wp.isfinite(xn) and wp.isfinite(vn)):
+        wp.atomic_or(err, 0, ERR_NAN)
+    x[i] = xn
+    v[i] = vn
+
+
+@wp.func
+def push_out(p: wp.vec3d, q: wp.vec3d, d: wp.float64, lx: wp.float64, ly: wp.float64):
+    """(p moved along the line of centres to distance d from q if closer (minimum image), overlap / d)."""
+    dv = min_image(p - q, lx, ly)
+    dist = wp.length(dv)
+    pen = wp.float64(0.0)
+    if dist < d and dist > wp.float64(0.0):
+        pen = (d - dist) / d
+        p = p + dv * ((d - dist) / dist)
+    return p, pen
+
+
+@wp.kernel
+def dynamic_contacts(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), state: wp.array(dtype=wp.int32),
+                     k: int, d: wp.float64, fz_x: wp.array(dtype=wp.vec3d), grid: wp.uint64, use_grid: int,
+                     n_grid: wp.array(dtype=wp.int32), n_all: wp.array(dtype=wp.int32), lx: wp.float64,
+                     ly: wp.float64, pen_tol: wp.float64, err: wp.array(dtype=wp.int32)):
+    """Non-penetration (dissertation ch. 5.3.2): a flying sphere closer than d to a frozen sphere is
+    moved apart along their line of centres to exactly d, one below z = d/2 is lifted onto the
+    substrate, and its body lands (state 2: it stops and the host freezes it). Frozen spheres come
+    from the 3-D ``grid`` (first ``n_grid``; periodic images near the edges) and a loop over
+    [n_grid, n_all); ``use_grid`` = 0 loops over all (the brute-force oracle). An overlap beyond
+    ``pen_tol`` · d in one step sets ERR_PENETRATION (the step is too long for the speed)."""
+    i = wp.tid()
+    b = i / k
+    if state[b] == 0:  # landed bodies are checked too: another sphere may have flagged the body first
+        return
+    p = x[i]
+    worst = wp.float64(0.0)
+    half = wp.float64(0.5) * d
+    if p[2] < half:
+        worst = (half - p[2]) / d
+        p = wp.vec3d(p[0], p[1], half)
+    pw = wrap_xy(p, lx, ly)
+    start = int(0)
+    if use_grid == 1:
+        start = n_grid[0]
+        for m in range(9):
+            if image_ok(pw, m, d, lx, ly):
+                qs = pw + image_shift(m, lx, ly)
+                query = wp.hash_grid_query(grid, qs, d)
+                j = int(0)
+                while wp.hash_grid_query_next(query, j):
+                    if j < start:
+                        p, pen = push_out(p, fz_x[j], d, lx, ly)
+                        worst = wp.max(worst, pen)
+    for j in range(start, n_all[0]):
+        p, pen = push_out(p, fz_x[j], d, lx, ly)
+        worst = wp.max(worst, pen)
+    if worst > wp.float64(0.0):
+        x[i] = p
+        state[b] = 2
+        if worst > pen_tol:
+            wp.atomic_or(err, 0, ERR_PENETRATION)
+
+
+@wp.kernel
+def stop_landed(v: wp.array(dtype=wp.vec3d), state: wp.array(dtype=wp.int32), k: int,
+                speed: wp.array(dtype=wp.float32)):
+    """Landed bodies stop (v = 0); ``speed[0]`` = max speed of the flying ones (zeroed by the host)."""
+    i = wp.tid()
+    s = state[i / k]
+    if s == 2:
+        v[i] = wp.vec3d()
+    elif s == 1:
+        wp.atomic_max(speed, 0, wp.float32(wp.length(v[i])))

@@ -123,3 +123,74 @@ def test_bundled_dust_scenes_small(name):
     assert s["svf"] * s["dimensionless_thickness"] == pytest.approx(1.0)
     assert abs(s["basis_weight_gsm"] - 40.0) <= 0.5 * cfg.density * cfg.body_volume / (cfg.lx * cfg.ly) * 1e3
     assert 0.01 < s["svf"] < 0.3  # a loose cake (first-contact sticking packs far below random close packing)
+
+
+# ---------------------------------------------------------------- dynamic (time-stepped) mode
+
+def dynamic_scene(w=6.0, flight=32, extra=None, size=60.0, shape="brick", seed=4):
+    sc = wf.Scene.from_toml(DUST.format(shape=shape, ar=2, legs=3, w=w).replace("seed = 3", f"seed = {seed}")
+                            .replace("[80.0, 80.0]", f"[{size}, {size}]"))
+    return sc.with_overrides({"dust.mode": "dynamic", "solver.bodies_in_flight": flight, **(extra or {})})
+
+
+def bodies(res):
+    """Sphere centres grouped by body id (release order), shape (n_bodies, k, 3)."""
+    x, b = res["beads/position_m"], res["beads/body"]
+    order = np.argsort(b, kind="stable")
+    k = res.summary["spheres_per_body"]
+    return x[order].reshape(-1, k, 3)
+
+
+def test_dynamic_matches_ballistic_body_by_body():
+    """Same seed, same bodies in the same order: the time-stepped deposit is the exact one up to the
+    contact discretization (a sphere moves 0.5 % of d_p per step), with 32 bodies in flight."""
+    dyn = wf.run(dynamic_scene(), device="cpu")
+    bal = wf.run(dynamic_scene().with_overrides({"dust.mode": "ballistic"}), device="cpu")
+    d = 6e-6
+    a, b = bodies(dyn), bodies(bal)
+    assert a.shape == b.shape
+    assert np.abs(a - b).max() < 0.05 * d
+    assert dyn.summary["max_overlap_frac"] <= 0.01
+    assert dyn.summary["thickness_um"] == pytest.approx(bal.summary["thickness_um"], rel=0.01)
+    assert dyn.summary["steps"] > 0 and dyn.summary["dt_max_s"] <= 0.005 * d / 10.0 * (1 + 1e-9)
+
+
+def test_dynamic_concurrency_does_not_change_the_deposit():
+    one = wf.run(dynamic_scene(w=3.0, flight=1), device="cpu")
+    many = wf.run(dynamic_scene(w=3.0, flight=64), device="cpu")
+    assert many.summary["bodies_in_flight"] > 1 and one.summary["bodies_in_flight"] == 1
+    assert np.abs(bodies(one) - bodies(many)).max() < 0.05 * 6e-6
+    assert many.summary["steps"] < one.summary["steps"]  # bodies fall side by side
+
+
+def test_dynamic_grid_matches_brute_force():
+    g = wf.run(dynamic_scene(w=3.0), device="cpu")
+    b = wf.run(dynamic_scene(w=3.0, extra={"solver.contact_search": "brute"}), device="cpu")
+    np.testing.assert_allclose(bodies(g), bodies(b), atol=1e-9 * 6e-6)
+
+
+def test_dynamic_body_rests_on_substrate_and_stiff_bonds_stay_stable():
+    from warpfiber.dust.dynamic import DynamicDust
+
+    # one dandelion on a bare substrate with the dissertation's bonds (3e20, 3e12): the automatic step
+    # follows the stiffness (far below its printed 0.003 µs), the body lands at its lowest sphere
+    sc = dynamic_scene(w=0.01, size=60.0, shape="dandelion",
+                       extra={"dust.spring_N_m_kg": 3e20, "dust.damping_N_s_m_kg": 3e12, "dust.velocity_m_s": 500.0})
+    cfg = DustConfig.from_scene(sc)
+    eng = DynamicDust(cfg, "cpu", in_flight=1, check_every=2000)
+    lam = 7 * 3e12 / 2 + math.sqrt((7 * 3e12 / 2) ** 2 + 7 * 3e20)
+    assert eng.dt_stable == pytest.approx(0.5 * 2.5 / lam)
+    eng.run()
+    x = eng.frozen.x.numpy()[: eng.frozen.n]
+    assert x[:, 2].min() == pytest.approx(0.5 * cfg.diameter, abs=1e-12)
+    rest = np.linalg.norm(cfg.template[:, None] - cfg.template[None], axis=2)
+    # the body fell rigidly (bonds unstretched), and only the landing correction moved a sphere
+    dd = x[:, None] - x[None]
+    dd[..., :2] -= np.round(dd[..., :2] / cfg.lx) * cfg.lx  # frozen centres are wrapped into the domain
+    assert np.abs(np.linalg.norm(dd, axis=2) - rest).max() < 1e-4 * cfg.diameter
+
+
+def test_dynamic_unstable_step_is_an_error_not_garbage():
+    sc = dynamic_scene(w=1.0, extra={"dust.spring_N_m_kg": 1e20, "solver.dt_s": 1e-9})
+    with pytest.raises(wf.SimulationError, match="NaN|overlapped"):
+        wf.run(sc, device="cpu")

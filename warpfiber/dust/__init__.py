@@ -7,8 +7,8 @@ contact with the substrate or the deposit, until the target basis weight.
 Mode ``ballistic`` (implemented): the body force and deposition velocity are vertical and equal for
 every sphere, so a body translates rigidly straight down until it first touches something; that
 contact is found exactly (:mod:`warpfiber.kernels.dust`), with no time stepping, so the deposition
-velocity and body force do not change the result. Mode ``dynamic`` (the dissertation's time-stepped
-mass–spring–damper reference) is not implemented yet.
+velocity and body force do not change the result. Mode ``dynamic`` (:mod:`.dynamic`) is the
+dissertation's time-stepped mass–spring–damper reference, many bodies in flight at once.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 from ..analysis.structure import (caliper_thickness, deposit_measures, height_map_cells, svf_profile,
                                   thickness_from_heightmap)
 from ..device import init_warp
-from ..errors import BadInputError, NotAvailableError
+from ..errors import BadInputError
 from ..progress import Progress
 from ..results import Result
 from .bodies import build_body, random_rotations, union_volume
@@ -44,6 +44,8 @@ class DustConfig:
     body_force: float
     mode: str
     seed: int
+    spring: float = 1e14  # dynamic mode: κ_s of the bonds (s⁻²)
+    damping: float = 1e6  # dynamic mode: κ_d of the bonds (s⁻¹)
 
     @property
     def template(self) -> np.ndarray:
@@ -65,7 +67,8 @@ class DustConfig:
         d = t["mass_diameter_um"] * 1e-6
         cfg = cls(lx=lx, ly=ly, diameter=d, density=t["density_kg_m3"], basis_weight=t["basis_weight_gsm"] * 1e-3,
                   shape=t["shape"], aspect_ratio=t["aspect_ratio"], legs=t["legs"], velocity=t["velocity_m_s"],
-                  body_force=t["body_force_N_kg"], mode=t["mode"], seed=scene.seed)
+                  body_force=t["body_force_N_kg"], mode=t["mode"], seed=scene.seed,
+                  spring=t["spring_N_m_kg"], damping=t["damping_N_s_m_kg"])
         extent = np.ptp(cfg.template, axis=0).max() + d
         if extent >= 0.5 * min(lx, ly):
             raise BadInputError(f"a body ({extent * 1e6:.3g} µm across) must be under half the domain "
@@ -157,13 +160,27 @@ class BallisticDust:
 
 def run_dust(scene, device: str, progress: bool = False) -> Result:
     cfg = DustConfig.from_scene(scene)
-    if cfg.mode != "ballistic":
-        raise NotAvailableError('dust.mode = "dynamic" (the time-stepped reference) is not available yet; '
-                                'use "ballistic" (exact first contact)')
+    search = scene.get("solver.contact_search", "grid")
     t0 = time.perf_counter()
-    eng = BallisticDust(cfg, device, scene["solver"]["contact_search"] if "solver" in scene else "grid")
-    eng.run(progress)
-    return _dust_result(scene, cfg, eng, time.perf_counter() - t0)
+    extra = {}
+    if cfg.mode == "dynamic":
+        from .dynamic import DynamicDust
+
+        dyn = DynamicDust(cfg, device, search, in_flight=scene.get("solver.bodies_in_flight", 256),
+                          check_every=scene.get("solver.check_every", 200), dt_safety=scene.get("solver.dt_safety", 0.5),
+                          dt_fixed=scene.get("solver.dt_s", 0.0))
+        dyn.run(progress)
+        eng = dyn.frozen
+        extra = {"steps": dyn.steps, "integrator": "RK4 + non-penetration correction", "dt_min_s": dyn.dt_min,
+                 "dt_max_s": dyn.dt_max, "bodies_in_flight": dyn.slots,
+                 "spring_N_m_kg": cfg.spring, "damping_N_s_m_kg": cfg.damping}
+    else:
+        eng = BallisticDust(cfg, device, search)
+        eng.run(progress)
+        extra = {"integrator": "exact first contact (no time step)"}
+    res = _dust_result(scene, cfg, eng, time.perf_counter() - t0)
+    res.summary.update(extra)
+    return res
 
 
 def bulk_svf(z, prof, thickness):

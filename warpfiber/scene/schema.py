@@ -109,7 +109,14 @@ DUST = {
     "basis_weight_gsm": _pos(40.0, "target basis weight of the cake, g/m²", hi=10000.0),
     "velocity_m_s": _pos(10.0, "deposition velocity, m/s", hi=500.0),
     "body_force_N_kg": Key(float, 0.04, "body force per unit mass, N/kg", lo=0.0, hi=1e12),
-    "mode": Key(str, "ballistic", "integrator", choices=("dynamic", "ballistic")),
+    "mode": Key(str, "ballistic", "ballistic: exact first contact, no time stepping; dynamic: every sphere "
+                "time-stepped (RK4) with bonds and the non-penetration correction (the dissertation's reference)",
+                choices=("dynamic", "ballistic")),
+    "spring_N_m_kg": Key(float, 1e14, "dynamic mode: κ_s of the bonds between a body's spheres, N/(m·kg) = s⁻² "
+                         "(a body falls rigidly, so its bonds carry no load; the dissertation's 3e20 is stable "
+                         "only at dt ≲ 1e-13 s)", lo=0.0, hi=1e24),
+    "damping_N_s_m_kg": Key(float, 1e6, "dynamic mode: κ_d of the bonds, N·s/(m·kg) = s⁻¹ (the dissertation's "
+                            "3e12 needs dt ≲ 5e-14 s in RK4)", lo=0.0, hi=1e16),
 }
 
 JET = {
@@ -143,6 +150,9 @@ SOLVER = {
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
+    "bodies_in_flight": Key(int, 256, "dust dynamic mode: bodies falling at once (1 = strictly one at a time); "
+                            "a body is released above every flying body whose column it shares, so none meet",
+                            lo=1, hi=1_000_000),
 }
 
 OUTPUT = {

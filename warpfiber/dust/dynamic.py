@@ -1,0 +1,280 @@
+"""Dust mode ``dynamic``: the time-stepped reference (dissertation ch. 5.2–5.3), many bodies in flight.
+
+Every sphere of every falling body is integrated with RK4 (the dissertation's scheme): Kelvin–Voigt
+bonds between all sphere pairs of a body (rest length = their distance in the body), the body
+force, the deposition velocity at release. After each step a sphere closer than d_p to a frozen
+sphere is moved apart along the line of centres to exactly d_p (or lifted onto the substrate), and
+its body stops and freezes (``kernels/dust.py``: ``rk4_stage``, ``rk4_combine``,
+``dynamic_contacts``).
+
+Concurrency: up to ``solver.bodies_in_flight`` bodies fall at once. A body is released above the
+deposit under its footprint and above every flying body whose footprint (bounding circle) overlaps
+its own, by more than one frame's travel. All bodies have the same acceleration, so a body never
+catches one released before it; bodies whose footprints do not overlap cannot touch. Hence the
+deposit is the one of strict one-at-a-time release in the same order (up to the O(v dt) contact
+discretization) — the benchmark ``tools/dust_modes.py`` measures it against ``bodies_in_flight = 1``.
+
+Time step: the smaller of the RK4 stability bound of the stiffest bond mode (a body of k spheres
+bonded pairwise has Laplacian eigenvalues up to k: |λ| ≤ kκ_d/2 + √((kκ_d/2)² + kκ_s), dt ≤
+``dt_safety`` · 2.5 / |λ|) and the contact resolution (a flying sphere moves at most 0.5 % of d_p
+per step), re-evaluated every frame from the fastest body.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..device import init_warp
+from ..errors import SimulationError
+from ..progress import Progress
+from .bodies import random_rotations
+
+STEP_FRAC = 0.005  # largest travel per step, fraction of d_p (the overlap a contact can start with)
+MAX_STEPS = 1e9  # a run needing more is refused with the reason (the bond constants)
+PEN_TOL = 0.1  # an overlap beyond this fraction of d_p in one step is an error (step too long)
+
+
+class DynamicDust:
+    """Time-stepped deposition (see module docstring). Frozen storage and measures are those of
+    :class:`~warpfiber.dust.BallisticDust` (``ballistic``), which it holds as ``self.frozen``."""
+
+    REBUILD = 0  # frozen spheres left to the per-step loop: rebuild the 3-D grid every frame that froze any
+
+    def __init__(self, cfg, device: str, search: str = "grid", in_flight: int = 256, check_every: int = 200,
+                 dt_safety: float = 0.5, dt_fixed: float = 0.0):
+        from . import BallisticDust
+
+        wp = init_warp()
+        self.wp, self.cfg, self.device = wp, cfg, device
+        self.frozen = BallisticDust(cfg, device, search)  # frozen spheres, overlap and height measures
+        self.k = k = self.frozen.k
+        self.slots = int(min(in_flight, cfg.n_bodies))
+        self.check_every = int(check_every)
+        n = self.slots * k
+        z = lambda: wp.zeros(n, dtype=wp.vec3d, device=device)  # noqa: E731
+        self.x, self.v, self.off = z(), z(), z()
+        self.kx = [z() for _ in range(4)]
+        self.kv = [z() for _ in range(4)]
+        self.state = wp.zeros(self.slots, dtype=wp.int32, device=device)
+        self.err = wp.zeros(1, dtype=wp.int32, device=device)
+        self.speed = wp.zeros(1, dtype=wp.float32, device=device)
+        self.dt = wp.zeros(1, dtype=wp.float64, device=device)
+        self.n_grid = wp.zeros(1, dtype=wp.int32, device=device)
+        self.n_all = wp.zeros(1, dtype=wp.int32, device=device)
+        self.grid = wp.HashGrid(128, 128, 64, device=device, dtype=wp.float64)
+        self.grid_n = 0
+        self.use_grid = 1 if search == "grid" else 0
+        self.g = wp.vec3d(0.0, 0.0, -float(cfg.body_force))
+        self.ks, self.kd = float(cfg.spring), float(cfg.damping)
+        lam = (k * self.kd / 2 + math.sqrt((k * self.kd / 2) ** 2 + k * self.ks)) if k > 1 else 0.0
+        self.dt_stable = dt_safety * 2.5 / lam if lam > 0 else math.inf
+        self.dt_fixed = float(dt_fixed)  # > 0: the user's step (solver.dt_s), not checked against stability
+        self.rng = np.random.default_rng(cfg.seed)
+        tmpl = cfg.template
+        self.radius = float(np.linalg.norm(tmpl, axis=1).max()) + 0.5 * cfg.diameter  # footprint / bounding
+        # host mirrors of the flying slots
+        self.slot_body = np.full(self.slots, -1)
+        self.slot_xy = np.zeros((self.slots, 2))
+        self.slot_z = np.zeros(self.slots)
+        self.released = 0
+        self.steps = 0
+        self.dt_min = math.inf
+        self.dt_max = 0.0
+        self.v_est = float(cfg.velocity)
+        # top-surface height map of the frozen deposit (host), cells of d/2, for release heights
+        self.hcell = 0.5 * cfg.diameter
+        self.hnx = max(1, round(cfg.lx / self.hcell))
+        self.hny = max(1, round(cfg.ly / self.hcell))
+        self.hmap = np.zeros((self.hnx, self.hny))
+        self._graph = None
+
+    # expose the frozen deposit like BallisticDust (for the result and measures)
+    @property
+    def x_frozen(self):
+        return self.frozen.x
+
+    @property
+    def n(self):
+        return self.frozen.n
+
+    @property
+    def n_bodies(self):
+        return self.frozen.n_bodies
+
+    def max_overlap(self):
+        return self.frozen.max_overlap()
+
+    def height_map(self, hcell):
+        return self.frozen.height_map(hcell)
+
+    # -- physics terms of one step, in order ---------------------------------------------------
+    def _integrate_term(self):
+        from ..kernels import dust as KD
+
+        wp, n = self.wp, self.slots * self.k
+        prev = (self.kx[3], self.kv[3])
+        for s, c in enumerate((0.0, 0.5, 0.5, 1.0)):
+            wp.launch(KD.rk4_stage, n, inputs=[self.x, self.v, prev[0], prev[1], c, self.dt, self.off, self.state,
+                                               self.k, self.ks, self.kd, self.g],
+                      outputs=[self.kx[s], self.kv[s]], device=self.device)
+            prev = (self.kx[s], self.kv[s])
+        wp.launch(KD.rk4_combine, n, inputs=[self.x, self.v, self.dt, self.state, self.k,
+                                             self.kx[0], self.kv[0], self.kx[1], self.kv[1], self.kx[2], self.kv[2],
+                                             self.kx[3], self.kv[3]], outputs=[self.err], device=self.device)
+
+    def _contact_term(self):
+        from ..kernels import dust as KD
+
+        cfg, fr = self.cfg, self.frozen
+        self.wp.launch(KD.dynamic_contacts, self.slots * self.k,
+                       inputs=[self.x, self.v, self.state, self.k, cfg.diameter, fr.x, self.grid.id, self.use_grid,
+                               self.n_grid, self.n_all, cfg.lx, cfg.ly, PEN_TOL],
+                       outputs=[self.err], device=self.device)
+        self.wp.launch(KD.stop_landed, self.slots * self.k, inputs=[self.v, self.state, self.k],
+                       outputs=[self.speed], device=self.device)
+
+    def step(self):
+        self._integrate_term()
+        self._contact_term()
+
+    def _advance(self):
+        from ..kernels import dust as KD
+
+        wp = self.wp
+        if self._graph is None:
+            wp.load_module(KD, device=self.device)
+            with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+                for _ in range(self.check_every):
+                    self.step()
+            self._graph = cap.graph
+        wp.capture_launch(self._graph)
+        self.steps += self.check_every
+
+    # -- frames -------------------------------------------------------------------------------
+    def _local_top(self, xy) -> float:
+        """Highest frozen point (m) within the footprint radius of (x, y) (periodic)."""
+        r = self.radius
+        ci = np.arange(math.floor((xy[0] - r) / self.hcell), math.ceil((xy[0] + r) / self.hcell) + 1)
+        cj = np.arange(math.floor((xy[1] - r) / self.hcell), math.ceil((xy[1] + r) / self.hcell) + 1)
+        return float(self.hmap.take(ci, axis=0, mode="wrap").take(cj, axis=1, mode="wrap").max())
+
+    def _release(self, state: np.ndarray, dt: float):
+        """Fill empty slots with new bodies (in release order), each above the deposit under it and
+        above every flying body whose footprint overlaps, by a frame's travel plus d_p."""
+        cfg = self.cfg
+        gap = cfg.diameter + self.check_every * dt * self.v_est * 1.5
+        lx, ly = cfg.lx, cfg.ly
+        x = v = off = None
+        flying = state == 1
+        for s in np.flatnonzero(state == 0):
+            if self.released >= cfg.n_bodies:
+                break
+            if x is None:
+                x, v, off = self.x.numpy(), self.v.numpy(), self.off.numpy()
+            xy = self.rng.uniform((0.0, 0.0), (lx, ly))
+            rot = random_rotations(self.rng, 1)[0]
+            o = cfg.template @ rot.T
+            z = self._local_top(xy) + self.radius + gap
+            if flying.any():
+                d = self.slot_xy[flying] - xy
+                d -= np.round(d / (lx, ly)) * (lx, ly)
+                near = np.hypot(d[:, 0], d[:, 1]) < 2 * self.radius
+                if near.any():
+                    zf = x[np.flatnonzero(flying)[near] * self.k + np.arange(self.k)[:, None], 2].max()
+                    z = max(z, zf + 2 * self.radius + gap)
+            sl = slice(s * self.k, (s + 1) * self.k)
+            x[sl] = np.c_[np.full(self.k, xy[0]), np.full(self.k, xy[1]), np.full(self.k, z)] + o
+            v[sl] = (0.0, 0.0, -cfg.velocity)
+            off[sl] = o
+            state[s] = 1
+            flying[s] = True
+            self.slot_xy[s] = xy
+            self.slot_body[s] = self.released
+            self.released += 1
+        if x is not None:
+            self.x.assign(x)
+            self.v.assign(v)
+            self.off.assign(off)
+            self.state.assign(state)
+
+    def _freeze_landed(self, state: np.ndarray):
+        """Move landed bodies into the frozen deposit (in slot order) and the height map."""
+        landed = np.flatnonzero(state == 2)
+        if not len(landed):
+            return state
+        wp, cfg, fr, k = self.wp, self.cfg, self.frozen, self.k
+        x = self.x.numpy()
+        idx = (landed[:, None] * k + np.arange(k)).ravel()
+        p = x[idx].copy()
+        p[:, 0] %= cfg.lx
+        p[:, 1] %= cfg.ly
+        n0, m, dev = fr.n, len(p), self.device
+        wp.copy(fr.x, wp.array(p, dtype=wp.vec3d, device=dev), dest_offset=n0, count=m)
+        wp.copy(fr.col, wp.array(np.c_[p[:, :2], np.zeros(m)], dtype=wp.vec3d, device=dev), dest_offset=n0, count=m)
+        wp.copy(fr.body, wp.array(np.repeat(self.slot_body[landed], k).astype(np.int32), dtype=wp.int32, device=dev),
+                dest_offset=n0, count=m)
+        fr.n += m
+        fr.n_bodies += len(landed)
+        self._raster(p)
+        state[landed] = 0
+        self.slot_body[landed] = -1
+        self.state.assign(state)
+        if fr.n - self.grid_n > self.REBUILD and self.use_grid:  # every step loops over the spheres since
+            self.grid.build(fr.x[: fr.n], cfg.diameter)
+            self.grid_n = fr.n
+        self.n_grid.fill_(self.grid_n)
+        self.n_all.fill_(fr.n)
+        return state
+
+    def _raster(self, p):
+        """Raise the host height map to the tops of spheres ``p`` (N, 3) (m)."""
+        r, c = 0.5 * self.cfg.diameter, self.hcell
+        span = int(math.ceil(r / c))
+        di, dj = np.meshgrid(np.arange(-span, span + 1), np.arange(-span, span + 1), indexing="ij")
+        for q in p:
+            i0, j0 = int(q[0] // c), int(q[1] // c)
+            cx = (i0 + di + 0.5) * c - q[0]
+            cy = (j0 + dj + 0.5) * c - q[1]
+            h2 = r * r - cx * cx - cy * cy
+            m = h2 >= 0
+            ii = (i0 + di[m]) % self.hnx
+            jj = (j0 + dj[m]) % self.hny
+            np.maximum.at(self.hmap, (ii, jj), q[2] + np.sqrt(h2[m]))
+
+    def run(self, progress=False):
+        cfg = self.cfg
+        state = np.zeros(self.slots, dtype=np.int32)
+        with Progress(cfg.n_bodies, "body", enabled=progress, desc="depositing (dynamic)") as bar:
+            while self.frozen.n_bodies < cfg.n_bodies:
+                dt = self.dt_fixed or min(self.dt_stable, STEP_FRAC * cfg.diameter / max(self.v_est, 1e-30))
+                self.dt.fill_(dt)
+                self.dt_min, self.dt_max = min(self.dt_min, dt), max(self.dt_max, dt)
+                self._release(state, dt)
+                self.speed.zero_()
+                before = self.frozen.n_bodies
+                self._advance()
+                err = int(self.err.numpy()[0])
+                if err:
+                    self._raise(err, dt)
+                # the fastest body sets the next frame's step (body force accelerates them)
+                v = float(self.speed.numpy()[0])
+                a = abs(cfg.body_force) * self.check_every * dt
+                self.v_est = max(cfg.velocity, v + a)
+                state = self._freeze_landed(self.state.numpy())
+                bar.update(self.frozen.n_bodies - before)
+                if self.steps > MAX_STEPS:
+                    raise SimulationError(f"dynamic dust: over {MAX_STEPS:.0e} steps without finishing; the step "
+                                          f"({dt:.3g} s) is far too small for these bond constants "
+                                          "(dust.spring_N_m_kg, dust.damping_N_s_m_kg)")
+
+    def _raise(self, err, dt):
+        from ..kernels import deposit as K
+
+        why = []
+        if err & K.ERR_NAN:
+            why.append("a sphere position or velocity became NaN: the step is unstable for these bond constants")
+        if err & K.ERR_PENETRATION:
+            why.append(f"a sphere overlapped a frozen one by more than {PEN_TOL:g} d_p in one step")
+        raise SimulationError("dynamic dust: " + "; ".join(why) + f" (dt = {dt:.3g} s, step {self.steps})")
