@@ -22,6 +22,8 @@ def test_bench_quick_json(capsys, tmp_path):
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"])
     e = [r["error"] for r in by["mat/crossing"]]
     assert e[1] < e[0] < 0.05
+    # dynamic and ballistic dust deposit the same bodies within the contact discretization
+    assert all(r["error"] < 0.05 for r in by["dust/modes"])
     # export: finer voxels approach the exact solid fraction; the d/8 mesh encloses the solid volume
     vox = [r["error"] for r in by["export/voxels"]]
     assert vox[-1] < vox[0] and vox[-1] < 0.01

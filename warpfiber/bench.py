@@ -9,6 +9,8 @@ reference computed in the same run:
   bead-position difference / d_f (0 means identical deposits). Bead-steps/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
   loop; error = largest sphere-position difference / d_p. Bodies/s.
+- ``dust/modes``: the same bricks (same seed) time-stepped with RK4 and by
+  exact first contact; error = largest displacement of a body between the two deposits / d_p.
 - ``export/voxels``, ``export/mesh``: a small mat exported as a raw volume and a binary STL at
   several voxel sizes; error = |voxel solid fraction or enclosed mesh volume / exact − 1| (the
   exact solid volume of the tile). Voxels/s (distance-field nodes per second).
@@ -111,7 +113,41 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
         rows.append({"case": "dust/ballistic", "device": dev, "variant": f"bricks AR 2, {search} column search",
                      "wall_s": wall, "throughput": nb / wall, "throughput_unit": "bodies/s", "error": err,
                      "error_metric": "max sphere position difference / d_p, grid vs brute force"})
+    rows += _dust_mode_rows(device, dev, quick)
     rows += _export_rows(device, dev, quick)
+    return rows
+
+
+def _dust_mode_rows(device, dev, quick):
+    """Dynamic (RK4 time stepping) vs ballistic (exact first contact): same seed, same bodies."""
+    import warpfiber as wf
+
+    L = 80.0 if quick else 200.0
+    base = wf.Scene.from_toml(
+        f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{L}, {L}]\n"
+        "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\n"
+        f"basis_weight_gsm={10.0 if quick else 40.0}\n")
+    out = {}
+    for mode in ("ballistic", "dynamic"):
+        t0 = time.perf_counter()
+        res = wf.run(base.with_overrides({"dust.mode": mode}), device=device)
+        out[mode] = (res, time.perf_counter() - t0)
+
+    def bodies(r):
+        o = np.argsort(r["beads/body"], kind="stable")
+        return r["beads/position_m"][o].reshape(-1, r.summary["spheres_per_body"], 3)
+
+    dd = bodies(out["dynamic"][0]) - bodies(out["ballistic"][0])
+    dd[..., :2] -= np.round(dd[..., :2] / (L * 1e-6)) * L * 1e-6
+    err = float(np.abs(dd).max() / 6e-6)
+    rows = []
+    for mode, (res, wall) in out.items():
+        s = res.summary
+        var = "exact first contact" if mode == "ballistic" else (
+            f"RK4 dt {s['dt_max_s']:.2g} s, {s['bodies_in_flight']} in flight")
+        rows.append({"case": "dust/modes", "device": dev, "variant": f"{mode}: bricks AR 2, {var}", "wall_s": wall,
+                     "throughput": s["n_particles"] / wall, "throughput_unit": "bodies/s", "error": err,
+                     "error_metric": "max body displacement / d_p, dynamic vs ballistic (same bodies)"})
     return rows
 
 

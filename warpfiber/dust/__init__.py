@@ -166,7 +166,9 @@ def run_dust(scene, device: str, progress: bool = False) -> Result:
     if cfg.mode == "dynamic":
         from .dynamic import DynamicDust
 
-        dyn = DynamicDust(cfg, device, search, in_flight=scene.get("solver.bodies_in_flight", 256),
+        # on the CPU all slots run on one thread, so concurrency only adds empty slots to each step
+        flight = scene.get("solver.bodies_in_flight", 0) or (1 if device == "cpu" else 1024)
+        dyn = DynamicDust(cfg, device, search, in_flight=flight,
                           check_every=scene.get("solver.check_every", 200), dt_safety=scene.get("solver.dt_safety", 0.5),
                           dt_fixed=scene.get("solver.dt_s", 0.0))
         dyn.run(progress)

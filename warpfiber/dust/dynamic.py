@@ -7,12 +7,14 @@ sphere is moved apart along the line of centres to exactly d_p (or lifted onto t
 its body stops and freezes (``kernels/dust.py``: ``rk4_stage``, ``rk4_combine``,
 ``dynamic_contacts``).
 
-Concurrency: up to ``solver.bodies_in_flight`` bodies fall at once. A body is released above the
-deposit under its footprint and above every flying body whose footprint (bounding circle) overlaps
-its own, by more than one frame's travel. All bodies have the same acceleration, so a body never
-catches one released before it; bodies whose footprints do not overlap cannot touch. Hence the
-deposit is the one of strict one-at-a-time release in the same order (up to the O(v dt) contact
-discretization) — the benchmark ``tools/dust_modes.py`` measures it against ``bodies_in_flight = 1``.
+Concurrency: up to ``solver.bodies_in_flight`` bodies fall at once, released in order just above
+the deposit under them. A body whose footprint (bounding circle, all orientations) overlaps a
+flying body's waits, and so does every later body: bodies in flight together never share a column,
+so they cannot touch, and bodies that could meet land in release order. Hence the deposit is the
+one of strict one-at-a-time release (up to the O(v dt) contact discretization); the benchmark
+``tools/dust_modes.py`` measures it against ``bodies_in_flight = 1``. (Releasing a body above an
+overlapping flying one instead is equally exact, but the stacked bodies fall far: on one CPU core
+it cost 16× the sphere-steps of one at a time.)
 
 Time step: the smaller of the RK4 stability bound of the stiffest bond mode (a body of k spheres
 bonded pairwise has Laplacian eigenvalues up to k: |λ| ≤ kκ_d/2 + √((kκ_d/2)² + kκ_s), dt ≤
@@ -79,6 +81,7 @@ class DynamicDust:
         self.slot_xy = np.zeros((self.slots, 2))
         self.slot_z = np.zeros(self.slots)
         self.released = 0
+        self._next = None  # the next body's (xy, rotation), drawn once: a body that waits keeps its draw
         self.steps = 0
         self.dt_min = math.inf
         self.dt_max = 0.0
@@ -160,30 +163,30 @@ class DynamicDust:
         cj = np.arange(math.floor((xy[1] - r) / self.hcell), math.ceil((xy[1] + r) / self.hcell) + 1)
         return float(self.hmap.take(ci, axis=0, mode="wrap").take(cj, axis=1, mode="wrap").max())
 
-    def _release(self, state: np.ndarray, dt: float):
-        """Fill empty slots with new bodies (in release order), each above the deposit under it and
-        above every flying body whose footprint overlaps, by a frame's travel plus d_p."""
+    def _release(self, state: np.ndarray):
+        """Fill empty slots with the next bodies in release order. A body whose footprint overlaps a
+        flying body's waits (and every body after it, so the order of bodies that could meet is
+        the one-at-a-time order): bodies in flight together never share a column."""
         cfg = self.cfg
-        gap = cfg.diameter + self.check_every * dt * self.v_est * 1.5
         lx, ly = cfg.lx, cfg.ly
         x = v = off = None
         flying = state == 1
         for s in np.flatnonzero(state == 0):
             if self.released >= cfg.n_bodies:
                 break
-            if x is None:
-                x, v, off = self.x.numpy(), self.v.numpy(), self.off.numpy()
-            xy = self.rng.uniform((0.0, 0.0), (lx, ly))
-            rot = random_rotations(self.rng, 1)[0]
-            o = cfg.template @ rot.T
-            z = self._local_top(xy) + self.radius + gap
+            if self._next is None:
+                self._next = (self.rng.uniform((0.0, 0.0), (lx, ly)), random_rotations(self.rng, 1)[0])
+            xy, rot = self._next
             if flying.any():
                 d = self.slot_xy[flying] - xy
                 d -= np.round(d / (lx, ly)) * (lx, ly)
-                near = np.hypot(d[:, 0], d[:, 1]) < 2 * self.radius
-                if near.any():
-                    zf = x[np.flatnonzero(flying)[near] * self.k + np.arange(self.k)[:, None], 2].max()
-                    z = max(z, zf + 2 * self.radius + gap)
+                if (np.hypot(d[:, 0], d[:, 1]) < 2 * self.radius).any():
+                    break
+            if x is None:
+                x, v, off = self.x.numpy(), self.v.numpy(), self.off.numpy()
+            self._next = None
+            o = cfg.template @ rot.T
+            z = self._local_top(xy) + self.radius + 0.5 * cfg.diameter  # clear of the deposit under it
             sl = slice(s * self.k, (s + 1) * self.k)
             x[sl] = np.c_[np.full(self.k, xy[0]), np.full(self.k, xy[1]), np.full(self.k, z)] + o
             v[sl] = (0.0, 0.0, -cfg.velocity)
@@ -251,7 +254,7 @@ class DynamicDust:
                 dt = self.dt_fixed or min(self.dt_stable, STEP_FRAC * cfg.diameter / max(self.v_est, 1e-30))
                 self.dt.fill_(dt)
                 self.dt_min, self.dt_max = min(self.dt_min, dt), max(self.dt_max, dt)
-                self._release(state, dt)
+                self._release(state)
                 self.speed.zero_()
                 before = self.frozen.n_bodies
                 self._advance()

@@ -150,9 +150,9 @@ SOLVER = {
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
-    "bodies_in_flight": Key(int, 256, "dust dynamic mode: bodies falling at once (1 = strictly one at a time); "
-                            "a body is released above every flying body whose column it shares, so none meet",
-                            lo=1, hi=1_000_000),
+    "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
+                            "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
+                            "together, so the deposit does not depend on it", lo=0, hi=1_000_000),
 }
 
 OUTPUT = {
