@@ -1,6 +1,6 @@
-"""CPU vs GPU on the same scene, and GPU throughput of the mat engine.
+"""CPU vs GPU on the same scenes, and GPU throughput (mat engine, dynamic dust, export).
 
-    python tools/gpu_check.py [--size-um 100] [--full-um 1000] [--out gpu_check.json]
+    python tools/gpu_check.py [--sections mat dust export] [--size-um 100] [--full-um 1000] [--out gpu_check.json]
 
 Runs a small mat on cpu and cuda:0 (same seed) and prints both summaries side by side: the
 algorithm is the same, but float rounding differs (FMA contraction, atomic order in the
@@ -13,6 +13,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
@@ -21,14 +23,84 @@ KEYS = ("thickness_um", "svf", "dimensionless_thickness", "basis_weight_gsm", "n
         "max_overlap_frac", "steps", "wall_s", "engine_s")
 
 
+def bodies(res):
+    o = np.argsort(res["beads/body"], kind="stable")
+    return res["beads/position_m"][o].reshape(-1, res.summary["spheres_per_body"], 3)
+
+
+def dust_section(rows, size_um):
+    """Dynamic dust: CPU (one in flight) vs GPU (1024 in flight), ballistic CPU vs GPU, same bodies."""
+    base = wf.load_scene("dust-brick").with_overrides({"domain.size_um": [size_um, size_um]})
+    out = {}
+    for mode, dev, fl in (("ballistic", "cpu", 1), ("ballistic", "cuda:0", 1), ("dynamic", "cpu", 1),
+                          ("dynamic", "cuda:0", 1), ("dynamic", "cuda:0", 1024)):
+        t0 = time.perf_counter()
+        res = wf.run(base.with_overrides({"dust.mode": mode, "solver.bodies_in_flight": fl}), device=dev)
+        out[(mode, dev, fl)] = res
+        s = res.summary
+        rows[f"dust{size_um:g}/{mode}/{dev}/x{fl}"] = r = {
+            "wall_s": time.perf_counter() - t0, "steps": s["steps"], "n_particles": s["n_particles"],
+            "thickness_um": s["thickness_um"], "svf": s["svf"], "svf_bulk": s["svf_bulk"],
+            "max_overlap_frac": s["max_overlap_frac"], "device": s["device"]}
+        print("dust", mode, dev, fl, json.dumps(r), flush=True)
+    ref = bodies(out[("ballistic", "cpu", 1)])
+    for key, res in out.items():
+        dd = bodies(res) - ref
+        dd[..., :2] -= np.round(dd[..., :2] / (size_um * 1e-6)) * size_um * 1e-6
+        rows[f"dust{size_um:g}/{key[0]}/{key[1]}/x{key[2]}"]["max_body_shift_vs_cpu_ballistic_d"] = float(
+            np.abs(dd).max() / 6e-6)
+        print("  shift vs cpu ballistic", key, float(np.abs(dd).max() / 6e-6), flush=True)
+
+
+def export_section(rows, tmp, full_um):
+    """The distance field is order-independent (atomic min): CPU and GPU volumes must be identical."""
+    from warpfiber.bench import synthetic_mat
+
+    res = synthetic_mat(150.0, 0.8, 2.0, 1145.0, 28.8)
+    files = {}
+    for dev in ("cpu", "cuda:0"):
+        wf.export(res, Path(tmp) / f"warm_{dev.replace(':', '')}.raw", device=dev)
+        t0 = time.perf_counter()
+        rep = wf.export(res, Path(tmp) / f"e_{dev.replace(':', '')}.raw", device=dev)
+        files[dev] = Path(rep["files"][0]).read_bytes()
+        rows[f"export150/{dev}"] = {"wall_s": time.perf_counter() - t0, "voxels": rep["voxels"],
+                                    "voxel_solid_fraction": rep["voxel_solid_fraction"]}
+        print("export", dev, rows[f"export150/{dev}"], flush=True)
+    rows["export150/identical"] = files["cpu"] == files["cuda:0"]
+    print("export cpu == gpu:", rows["export150/identical"], flush=True)
+    for L in full_um:
+        big = synthetic_mat(L, 0.8, 2.0, 1145.0, 28.8)
+        t0 = time.perf_counter()
+        rep = wf.export(big, Path(tmp) / "big.raw", device="cuda:0")
+        rows[f"export{L:g}/cuda:0"] = {"wall_s": time.perf_counter() - t0, "voxels": rep["voxels"],
+                                       "n_beads": len(big["beads/radius_m"])}
+        print("export big", rows[f"export{L:g}/cuda:0"], flush=True)
+        Path(rep["files"][0]).unlink()
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--size-um", type=float, default=100.0)
     ap.add_argument("--full-um", type=float, nargs="*", default=[300.0, 1000.0])
     ap.add_argument("--ks", type=float, default=1e17)
+    ap.add_argument("--sections", nargs="+", default=["mat", "dust", "export"], help="mat dust export")
+    ap.add_argument("--dust-um", type=float, default=150.0)
+    ap.add_argument("--export-um", type=float, nargs="*", default=[1000.0])
     ap.add_argument("--out", default="gpu_check.json")
     a = ap.parse_args()
     rows = {}
+    try:
+        if "dust" in a.sections:
+            dust_section(rows, a.dust_um)
+        if "export" in a.sections:
+            import tempfile
+
+            with tempfile.TemporaryDirectory() as tmp:
+                export_section(rows, tmp, a.export_um)
+    finally:
+        Path(a.out).write_text(json.dumps(rows, indent=1))
+    if "mat" not in a.sections:
+        return
     base = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": a.ks})
     small = base.with_overrides({"domain.size_um": [a.size_um, a.size_um]})
     tiny = base.with_overrides({"domain.size_um": [30.0, 30.0], "fibers.basis_weight_gsm": 0.5})

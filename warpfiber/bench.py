@@ -162,7 +162,12 @@ def _export_rows(device, dev, quick):
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         wf.export(res, Path(tmp) / "warm.raw", device=device)  # compile the kernels outside the timing
-        for fmt, case, k_list in (("raw", "export/voxels", (2, 4, 8)), ("stl", "export/mesh", (4, 8))):
+        try:
+            import skimage  # noqa: F401  (surface export's marching cubes; the export extra)
+            cases = (("raw", "export/voxels", (2, 4, 8)), ("stl", "export/mesh", (4, 8)))
+        except ImportError:
+            cases = (("raw", "export/voxels", (2, 4, 8)),)
+        for fmt, case, k_list in cases:
             for k in k_list:
                 t0 = time.perf_counter()
                 rep = wf.export(res, Path(tmp) / f"b.{fmt}", voxel_um=3.0 / k, device=device)
