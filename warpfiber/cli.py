@@ -40,6 +40,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a scene key (value read as TOML); repeatable")
     r.add_argument("--json", action="store_true", help="print the summary as one JSON line last")
     r.add_argument("--quiet", action="store_true", help="no progress bar, no table")
+    r.add_argument("--resume", action="store_true",
+                   help="continue from OUT.h5.ckpt, the checkpoint an interrupted run left (same scene)")
 
     i = sub.add_parser("info", help="the summary of a result file")
     i.add_argument("result")
@@ -138,8 +140,26 @@ def _cmd_run(args) -> int:
         from .export import check_target
 
         check_target(mesh)
-    result = run(scene, device=args.device, progress=not args.quiet)
+    from .checkpoint import checkpoint_path
+    from .runner import supports_checkpoints
+
+    ckpt = checkpoint_path(out)
+    if args.resume and not ckpt.is_file() and not args.quiet:
+        print(f"warpfiber run: no checkpoint {ckpt}; starting from the beginning", file=sys.stderr)
+    if ckpt.is_file() and not args.resume:
+        print(f"warpfiber run: replacing the checkpoint {ckpt} of an earlier run (use --resume to continue it)",
+              file=sys.stderr)
+    try:
+        result = run(scene, device=args.device, progress=not args.quiet, checkpoint=ckpt, resume=args.resume)
+    except KeyboardInterrupt:
+        if ckpt.is_file() and supports_checkpoints(scene):
+            print(f"warpfiber run: interrupted; checkpoint kept in {ckpt}: continue with the same command and "
+                  "--resume", file=sys.stderr)
+            return 130
+        raise
     result.save(out)
+    if ckpt.is_file():
+        ckpt.unlink()  # the result is safely saved
     if mesh:
         from .export import export
 

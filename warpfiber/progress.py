@@ -9,16 +9,17 @@ import time
 class Progress:
     """``with Progress(total, "fibres", enabled) as p: p.update(1)``."""
 
-    def __init__(self, total: int, unit: str, enabled: bool = True, desc: str = ""):
+    def __init__(self, total: int, unit: str, enabled: bool = True, desc: str = "", initial: int = 0):
         self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
         self._bar = None
-        self._n = 0
+        self._n = initial
         self._last = 0.0
         if enabled:
             try:
                 from tqdm import tqdm
 
-                self._bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, dynamic_ncols=True)
+                self._bar = tqdm(total=total, unit=unit, desc=desc, file=sys.stderr, dynamic_ncols=True,
+                                 initial=initial)
             except ImportError:
                 pass
 

@@ -11,24 +11,39 @@ from .results import Result
 from .scene import Scene, load_scene
 
 
-def run(scene: Scene | str, device: str = "auto", progress: bool = False) -> Result:
+def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkpoint=None,
+        resume: bool = False) -> Result:
     """Run a scene (a :class:`Scene`, a path or a bundled name) and return its :class:`Result`.
 
     The summary always holds ``kind``, ``scene``, ``seed``, ``device``, ``warpfiber_version``,
     ``wall_s`` and ``steps`` besides the capability's own keys.
+
+    ``checkpoint``: a path; mats and ballistic dust write their state there every
+    ``output.checkpoint_s`` seconds and when interrupted (:mod:`warpfiber.checkpoint`).
+    ``resume``: continue from that checkpoint if it exists (same scene; else start over). The
+    caller removes the checkpoint once the result is safely saved (``warpfiber run`` does).
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     dev = resolve_device(device)
     t0 = time.perf_counter()
+    ckpt, restore, resumed_from = None, None, None
+    if checkpoint is not None and supports_checkpoints(scene):
+        from .checkpoint import Checkpointer, load_checkpoint
+        from pathlib import Path
+
+        ckpt = Checkpointer(checkpoint, scene, dev, scene.get("output.checkpoint_s", 300.0))
+        if resume and Path(checkpoint).is_file():
+            meta, arrays, resumed_from = load_checkpoint(checkpoint, scene)
+            restore = (meta, arrays)
     if scene.kind == "mat":
         from .mat import run_mat
 
-        result = run_mat(scene, dev, progress=progress)
+        result = run_mat(scene, dev, progress=progress, checkpointer=ckpt, restore=restore)
     elif scene.kind == "dust":
         from .dust import run_dust
 
-        result = run_dust(scene, dev, progress=progress)
+        result = run_dust(scene, dev, progress=progress, checkpointer=ckpt, restore=restore)
     else:
         issue = {"jet": 7, "process": 7}[scene.kind]
         raise NotAvailableError(f'scene kind "{scene.kind}" is not available yet (planned in issue {issue})')
@@ -40,5 +55,13 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False) -> Res
         "warpfiber_version": __version__,
         "wall_s": round(time.perf_counter() - t0, 4),
     }
+    if restore is not None:
+        head["resumed_from_checkpoint"] = True
+        head["checkpoint_device"] = resumed_from
     result.summary = {**head, **result.summary}
     return result
+
+
+def supports_checkpoints(scene: Scene) -> bool:
+    """Mats and ballistic dust checkpoint; dynamic dust (bodies mid-fall) does not."""
+    return scene.kind == "mat" or (scene.kind == "dust" and scene.get("dust.mode") == "ballistic")

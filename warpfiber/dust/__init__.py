@@ -97,6 +97,8 @@ class BallisticDust:
         self.rng = np.random.default_rng(cfg.seed)
         self.offs = wp.zeros(self.k, dtype=wp.vec3d, device=device)
         self.top = wp.zeros(1, dtype=wp.float64, device=device)
+        self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
+        self._t0 = time.perf_counter()
 
     def drop(self, xy, rot) -> float:
         """Drop one body with rotation ``rot`` (3×3) and centre (x, y) = ``xy`` (m); returns the
@@ -125,11 +127,45 @@ class BallisticDust:
         cfg = self.cfg
         return self.drop(self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly)), random_rotations(self.rng, 1)[0])
 
-    def run(self, progress=False):
-        with Progress(self.cfg.n_bodies, "body", enabled=progress, desc="depositing") as bar:
-            for _ in range(self.cfg.n_bodies):
+    def run(self, progress=False, checkpointer=None):
+        """Drop the remaining bodies (all, or those after a restored snapshot); ``checkpointer.tick``
+        at every body boundary."""
+        from ..checkpoint import rng_state
+
+        with Progress(self.cfg.n_bodies, "body", enabled=progress, desc="depositing", initial=self.n_bodies) as bar:
+            while self.n_bodies < self.cfg.n_bodies:
+                self._boundary = (rng_state(self.rng), self.n, self.n_bodies)
+                if checkpointer is not None:
+                    checkpointer.tick(self)
                 self.drop_random()
                 bar.update(1)
+        self._boundary = (rng_state(self.rng), self.n, self.n_bodies)
+
+    # -- checkpoints (warpfiber.checkpoint) ---------------------------------------------------
+    def snapshot(self):
+        """(meta, arrays) at the last body boundary (a drop interrupted half-way is not in it)."""
+        rng, n, nb = getattr(self, "_boundary", (None, self.n, self.n_bodies))
+        if rng is None:
+            from ..checkpoint import rng_state
+
+            rng = rng_state(self.rng)
+        meta = {"rng": rng, "n": n, "n_bodies": nb, "n_grid": min(self.n_grid, n),
+                "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}
+        return meta, {"x": self.x.numpy()[:n], "col": self.col.numpy()[:n], "body": self.body.numpy()[:n]}
+
+    def restore(self, meta, arrays):
+        from ..checkpoint import set_rng_state
+
+        n = meta["n"]
+        if n:
+            self.x[:n].assign(arrays["x"])
+            self.col[:n].assign(arrays["col"])
+            self.body[:n].assign(arrays["body"])
+        self.n, self.n_bodies, self.n_grid = n, meta["n_bodies"], meta["n_grid"]
+        if self.n_grid:  # the grid exactly as it was: the same spheres in the grid, the rest in the loop
+            self.grid.build(self.col[: self.n_grid], self.cfg.diameter)
+        set_rng_state(self.rng, meta["rng"])
+        self.elapsed_s = meta["elapsed_s"]
 
     def max_overlap(self) -> float:
         """Largest overlap between spheres of different bodies, fraction of d_p."""
@@ -158,7 +194,9 @@ class BallisticDust:
         return hmap.numpy(), cell
 
 
-def run_dust(scene, device: str, progress: bool = False) -> Result:
+def run_dust(scene, device: str, progress: bool = False, checkpointer=None, restore=None) -> Result:
+    """Deposit a dust cake. ``restore``/``checkpointer``: ballistic mode only (warpfiber.checkpoint);
+    a dynamic run is not checkpointed (its bodies in flight would have to be saved mid-fall)."""
     cfg = DustConfig.from_scene(scene)
     search = scene.get("solver.contact_search", "grid")
     t0 = time.perf_counter()
@@ -178,8 +216,16 @@ def run_dust(scene, device: str, progress: bool = False) -> Result:
                  "spring_N_m_kg": cfg.spring, "damping_N_s_m_kg": cfg.damping}
     else:
         eng = BallisticDust(cfg, device, search)
-        eng.run(progress)
+        if restore is not None:
+            eng.restore(*restore)
+        try:
+            eng.run(progress, checkpointer)
+        except KeyboardInterrupt:
+            if checkpointer is not None:
+                checkpointer.save(eng)
+            raise
         extra = {"integrator": "exact first contact (no time step)"}
+        t0 -= eng.elapsed_s
     res = _dust_result(scene, cfg, eng, time.perf_counter() - t0)
     res.summary.update(extra)
     return res

@@ -49,6 +49,9 @@ class MatEngine:
         self.settle_steps = []
         self.max_pen = 0.0
         self.n_unsettled = 0
+        self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
+        self._t0 = time.perf_counter()
+        self._boundary = self._boundary_state()
 
     def _place(self, pts: np.ndarray):
         """Lift ``pts`` so the fibre's lowest point is a small gap above the deposit below it."""
@@ -105,29 +108,85 @@ class MatEngine:
         x, y = self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))
         self.deposit.drop_sphere(x, y, 0.5 * cfg.spacer_diameter)
 
-    def run(self, progress=False):
+    def run(self, progress=False, checkpointer=None):
         """Deposit ``n_fibers`` fibres; spacers are released in between, in proportion to their
         share (before fibre i, round(n_spacers · (i + ½) / n_fibers) have been released, the rest
-        after the last fibre)."""
+        after the last fibre). Continues from a restored snapshot; ``checkpointer.tick(self)`` is
+        called at every fibre boundary."""
         cfg = self.cfg
         n_f, n_s = cfg.n_fibers, cfg.n_spacers
-        with Progress(n_f, "fibre", enabled=progress, desc="depositing") as bar:
-            for i in range(n_f):
+        with Progress(n_f, "fibre", enabled=progress, desc="depositing", initial=self.deposit.n_bodies) as bar:
+            for i in range(self.deposit.n_bodies, n_f):
+                self._boundary = self._boundary_state()
+                if checkpointer is not None:
+                    checkpointer.tick(self)
                 while self.deposit.n_sp < round(n_s * (i + 0.5) / n_f):
                     self.drop_spacer()
                 self.deposit_one()
                 bar.update(1)
             while self.deposit.n_sp < n_s:
                 self.drop_spacer()
+        self._boundary = self._boundary_state()
+
+    # -- checkpoints (warpfiber.checkpoint) ---------------------------------------------------
+    def _boundary_state(self):
+        from ..checkpoint import rng_state
+
+        return {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
+                "max_pen": self.max_pen, "n_unsettled": self.n_unsettled}
+
+    def snapshot(self):
+        """(meta, arrays) of the last fibre boundary: the frozen deposit, the random generator's
+        state before the next fibre was drawn, and the counters."""
+        dep = self.deposit
+        n, m = dep.n, dep.n_sp
+        arrays = {"x": dep.x.numpy()[:n], "w": dep.w.numpy()[:n], "next": dep.next.numpy()[:n],
+                  "r": dep.r.numpy()[:n], "body": dep.body.numpy()[:n], "hmap": dep.hmap.numpy(),
+                  "sp_x": dep.sp_x.numpy()[:m], "sp_r": dep.sp_r.numpy()[:m]}
+        meta = {**self._boundary, "n": n, "n_bodies": dep.n_bodies, "n_sp": m,
+                "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}
+        return meta, arrays
+
+    def restore(self, meta, arrays):
+        from ..checkpoint import set_rng_state
+
+        wp, dep = self.solver.wp, self.deposit
+        n, m = meta["n"], meta["n_sp"]
+        dep.reserve(n)
+        for name in ("x", "w", "next", "r", "body"):
+            if n:
+                getattr(dep, name)[:n].assign(arrays[name])
+        dep.hmap.assign(arrays["hmap"])
+        if m > dep.sp_capacity:
+            dep._alloc_spheres(m)
+        if m:
+            dep.sp_x[:m].assign(arrays["sp_x"])
+            dep.sp_r[:m].assign(arrays["sp_r"])
+        dep.n, dep.n_bodies, dep.n_sp = n, meta["n_bodies"], m
+        dep.n_sp_dev.fill_(m)
+        dep.rebuild_grid()
+        set_rng_state(self.rng, meta["rng"])
+        self.solver.steps = meta["steps"]
+        self.settle_steps = list(meta["settle_steps"])
+        self.max_pen, self.n_unsettled = meta["max_pen"], meta["n_unsettled"]
+        self.elapsed_s = meta["elapsed_s"]
+        wp.synchronize_device(self.device)
 
 
-def run_mat(scene, device: str, progress: bool = False) -> Result:
-    """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`."""
+def run_mat(scene, device: str, progress: bool = False, checkpointer=None, restore=None) -> Result:
+    """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`. ``restore``:
+    (meta, arrays) of a checkpoint to continue from; ``checkpointer``: see warpfiber.checkpoint."""
     cfg = MatConfig.from_scene(scene)
-    t0 = time.perf_counter()
     eng = MatEngine(cfg, device)
-    eng.run(progress)
-    return _mat_result(scene, cfg, eng, time.perf_counter() - t0)
+    if restore is not None:
+        eng.restore(*restore)
+    try:
+        eng.run(progress, checkpointer)
+    except KeyboardInterrupt:
+        if checkpointer is not None:
+            checkpointer.save(eng)  # the last fibre boundary: only the fibre in flight is lost
+        raise
+    return _mat_result(scene, cfg, eng, eng.elapsed_s + time.perf_counter() - eng._t0)
 
 
 def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:

@@ -159,6 +159,8 @@ OUTPUT = {
     "path": Key(str, "", "result file; empty = <scene name>.h5 in the working directory"),
     "mesh": Key(str, "", "also export the geometry to this path after the run (any export format, "
                          "from the suffix: stl, obj, ply, vti, raw, xdmf, tiff)"),
+    "checkpoint_s": Key(float, 300.0, "wall seconds between checkpoints of a long run (<result>.ckpt, for "
+                        "`warpfiber run --resume`); 0 = at every fibre/body", lo=0.0),
     "voxel_um": Key(float, 0.0, "voxel / mesh grid size for exports, µm; 0 = the thinnest solid's diameter "
                                "/ 4 for volumes, / 8 for meshes", lo=0.0),
 }

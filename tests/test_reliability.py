@@ -1,0 +1,119 @@
+"""Long runs that survive: checkpoints, --resume after a kill or Ctrl-C (bit-identical on the CPU)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.checkpoint import checkpoint_path, load_checkpoint
+from warpfiber.cli import main
+
+from conftest import TINY_MAT
+
+MAT = wf.Scene.from_toml(TINY_MAT).with_overrides({"output.checkpoint_s": 0.0})
+DUST = wf.Scene.from_toml("""
+[scene]
+kind = "dust"
+seed = 7
+[domain]
+size_um = [80.0, 80.0]
+[dust]
+shape = "dandelion"
+aspect_ratio = 3
+basis_weight_gsm = 15.0
+[output]
+checkpoint_s = 0.0
+""")
+TIMING = {"wall_s", "engine_s", "resumed_from_checkpoint", "checkpoint_device"}
+
+
+def same_result(a, b):
+    for k in set(a.summary) | set(b.summary):
+        if k not in TIMING:
+            assert a.summary.get(k) == b.summary.get(k), k
+    assert set(a.arrays) == set(b.arrays)
+    for k in a.arrays:
+        np.testing.assert_array_equal(a.arrays[k], b.arrays[k], err_msg=k)
+
+
+def interrupt_after(monkeypatch, cls, method, n):
+    real = getattr(cls, method)
+    calls = []
+
+    def wrapped(self, *a, **kw):
+        calls.append(1)
+        if len(calls) > n:
+            raise KeyboardInterrupt
+        return real(self, *a, **kw)
+
+    monkeypatch.setattr(cls, method, wrapped)
+
+
+@pytest.mark.parametrize("kind", ["mat", "dust"])
+def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, monkeypatch):
+    from warpfiber.dust import BallisticDust
+    from warpfiber.mat import MatEngine
+
+    scene = MAT if kind == "mat" else DUST
+    ref = wf.run(scene, device="cpu")
+    ckpt = tmp_path / "r.h5.ckpt"
+    cls, method, n = (MatEngine, "deposit_one", 6) if kind == "mat" else (BallisticDust, "drop_random", 20)
+    with monkeypatch.context() as m:
+        interrupt_after(m, cls, method, n)
+        with pytest.raises(KeyboardInterrupt):
+            wf.run(scene, device="cpu", checkpoint=ckpt)
+    assert ckpt.is_file()
+    meta = load_checkpoint(ckpt, scene)[0]
+    assert meta["n_bodies"] == n  # the body in flight is lost, nothing before it
+    res = wf.run(scene, device="cpu", checkpoint=ckpt, resume=True)
+    assert res.summary["resumed_from_checkpoint"] is True
+    same_result(res, ref)
+
+
+def test_killed_run_resumes_from_the_command_line(tmp_path):
+    """`kill -9` a running `warpfiber run`; the same command with --resume gives the same result."""
+    toml = tmp_path / "s.toml"
+    toml.write_text(MAT.to_toml())
+    env = {**os.environ, "PYTHONPATH": str(Path(wf.__file__).parents[1])}
+    ref_out = tmp_path / "ref.h5"
+    assert main(["run", str(toml), "-o", str(ref_out), "--quiet", "--device", "cpu"]) == 0
+    out = tmp_path / "r.h5"
+    cmd = [sys.executable, "-m", "warpfiber", "run", str(toml), "-o", str(out), "--quiet", "--device", "cpu"]
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True)
+    ckpt = checkpoint_path(out)
+    t0 = time.time()
+    seen = 0
+    while time.time() - t0 < 120 and proc.poll() is None:
+        if ckpt.is_file():
+            seen += 1
+            if seen > 3:  # a few fibres in
+                break
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not out.exists() and ckpt.is_file(), "the run finished before it could be killed"
+    assert main(["run", str(toml), "-o", str(out), "--quiet", "--device", "cpu", "--resume"]) == 0
+    assert not ckpt.exists()  # removed once the result is saved
+    same_result(wf.load_result(out), wf.load_result(ref_out))
+
+
+def test_checkpoint_of_another_scene_is_refused(tmp_path, capsys):
+    ckpt = tmp_path / "r.h5.ckpt"
+    from warpfiber.mat import MatEngine
+
+    with pytest.MonkeyPatch.context() as m:
+        interrupt_after(m, MatEngine, "deposit_one", 2)
+        with pytest.raises(KeyboardInterrupt):
+            wf.run(MAT, device="cpu", checkpoint=ckpt)
+    other = MAT.with_overrides({"scene.seed": 6})
+    toml = tmp_path / "o.toml"
+    toml.write_text(other.to_toml())
+    assert main(["run", str(toml), "-o", str(tmp_path / "r.h5"), "--resume", "--quiet"]) == 2
+    assert "different scene" in capsys.readouterr().err
+    assert ckpt.is_file()  # nothing lost
