@@ -117,3 +117,23 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path, capsys):
     assert main(["run", str(toml), "-o", str(tmp_path / "r.h5"), "--resume", "--quiet"]) == 2
     assert "different scene" in capsys.readouterr().err
     assert ckpt.is_file()  # nothing lost
+
+
+def test_scene_too_big_for_memory_is_refused_up_front(capsys):
+    from warpfiber.memory import BYTES_PER_BEAD, estimate_bytes
+
+    big = wf.Scene.from_toml(TINY_MAT).with_overrides({"domain.size_um": [100000.0, 100000.0],
+                                                         "fibers.diameter_um": 0.2})
+    dev, _ = estimate_bytes(big)
+    from warpfiber.mat.config import MatConfig
+
+    cfg = MatConfig.from_scene(big)
+    assert dev >= cfg.n_fibers * cfg.n_beads * BYTES_PER_BEAD  # the estimate counts every bead
+    with pytest.raises(wf.BadInputError, match="GiB of cpu memory"):  # before allocating its 2.6e11 beads
+        wf.run(big, device="cpu")
+
+
+def test_infeasible_explicit_step_is_refused_with_the_reason():
+    sc = wf.Scene.from_toml(TINY_MAT).with_overrides({"fibers.spring_N_m_kg": 3e20, "fibers.damping_N_s_m_kg": 3e12})
+    with pytest.raises(wf.BadInputError, match="damping"):
+        wf.run(sc, device="cpu")

@@ -7,6 +7,7 @@ import time
 from ._version import __version__
 from .device import device_name, resolve_device
 from .errors import NotAvailableError
+from .memory import check_fits
 from .results import Result
 from .scene import Scene, load_scene
 
@@ -26,6 +27,7 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     dev = resolve_device(device)
+    check_fits(scene, dev)  # refuse up front, with the estimate, what would not fit
     t0 = time.perf_counter()
     ckpt, restore, resumed_from = None, None, None
     if checkpoint is not None and supports_checkpoints(scene):

@@ -13,6 +13,9 @@ from ..errors import BadInputError
 CHAIN_EIGEN_MAX = 6.25
 
 
+MAX_REST_STEPS = 2e7  # steps one fibre may need to come to rest before a scene is refused as infeasible
+
+
 def stable_dt(ks: float, kd: float, safety: float = 0.5) -> float:
     """Largest stable symplectic-Euler step for the Kelvin–Voigt chain, times ``safety`` (s).
 
@@ -151,6 +154,16 @@ class MatConfig:
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], curl=curl, **spacer,
         )
+        rest_steps = cfg.rest_window / cfg.dt
+        if rest_steps > MAX_REST_STEPS:
+            # explicit stepping at these constants cannot finish: say so now, not after days
+            raise BadInputError(
+                f"at κ_s = {cfg.ks:.3g} s⁻² and κ_d = {kd:.3g} s⁻¹ the stable step is {cfg.dt:.3g} s, so one "
+                f"fibre needs at least {rest_steps:.3g} steps to come to rest (the rest window 20 d_f / v): "
+                f"over the {MAX_REST_STEPS:.0e} this explicit engine accepts. The step is bounded by "
+                f"{'the damping (6.25 κ_d dt < 2)' if 6.25 * kd * cfg.dt > 0.5 else 'the stiffness'}; "
+                "lower fibers.damping_N_s_m_kg or spring_N_m_kg to values the explicit step can afford",
+                file=scene.source, key="fibers.damping_N_s_m_kg")
         if spacer:
             expected = cfg.spacer_basis_weight * cfg.area / cfg.spacer_mass
             if expected < 1.0:  # rounding to a whole sphere would miss the basis weight by > 50 %

@@ -1,0 +1,61 @@
+"""Memory a run needs, estimated before anything is allocated; a scene that would not fit is refused.
+
+Per frozen element (device arrays, float64 positions):
+- fibre bead: position and wrapped position (2 × 24 B), next-bead index (4), radius (8), body (4),
+  hash-grid entry (~16: point id, cell key, sorted copies) = 80 B;
+- dust sphere: position and column position (2 × 24), body (4), two hash grids (~32) = 84 B;
+plus fixed costs: the hash grids' tables (128 × 128 × 64 cells × 8 B = 8 MB each), the top-surface
+height map (cells of d/2, 4 B each), the incoming fibre / bodies in flight (small), and the host
+copies made for the result at the end (the arrays above once more, plus the HDF5 write buffers).
+"""
+
+from __future__ import annotations
+
+import math
+
+from .errors import BadInputError
+
+BYTES_PER_BEAD = 80
+BYTES_PER_SPHERE = 84
+GRID_TABLE = 128 * 128 * 64 * 8
+
+
+def estimate_bytes(scene) -> tuple[int, int]:
+    """(device bytes, host bytes) the run of ``scene`` needs (mat and dust; 0, 0 for others)."""
+    if scene.kind == "mat":
+        from .mat.config import MatConfig
+
+        cfg = MatConfig.from_scene(scene)
+        beads = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
+        hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
+        dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32
+        return dev, 2 * dev
+    if scene.kind == "dust":
+        from .dust import DustConfig
+
+        cfg = DustConfig.from_scene(scene)
+        spheres = cfg.n_bodies * len(cfg.template)
+        hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
+        dev = spheres * BYTES_PER_SPHERE + 2 * GRID_TABLE + hmap
+        return dev, 2 * dev
+    return 0, 0
+
+
+def check_fits(scene, device: str):
+    """BadInputError (exit 2) with the estimate if the run would not fit in the device's free memory
+    (or, for the host copies, the machine's available memory)."""
+    from .device import init_warp
+
+    wp = init_warp()
+    dev_bytes, host_bytes = estimate_bytes(scene)
+    d = wp.get_device(device)
+    free_dev = d.free_memory
+    free_host = wp.get_device("cpu").free_memory
+    need_host = host_bytes + (dev_bytes if d.is_cpu else 0)
+    for need, free, where in ((dev_bytes, free_dev, str(device)), (need_host, free_host, "host")):
+        if free and need > 0.9 * free:
+            raise BadInputError(
+                f"the run needs about {need / 2**30:.3g} GiB of {where} memory but {free / 2**30:.3g} GiB are "
+                f"free (estimate: {BYTES_PER_BEAD} B per fibre bead, {BYTES_PER_SPHERE} B per dust sphere, plus the "
+                "grids and height map; docs/reliability.md); use a smaller domain or basis weight",
+                file=scene.source, key="domain.size_um")
