@@ -9,7 +9,9 @@ KEYS = {"case", "device", "variant", "wall_s", "throughput", "throughput_unit", 
 
 def test_bench_quick_json(capsys, tmp_path):
     out = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--json", "--device", "cpu", "-o", str(out)]) == 0
+    plot = tmp_path / "bench.png"
+    assert main(["bench", "--quick", "--json", "--device", "cpu", "-o", str(out), "--plot", str(plot)]) == 0
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert json.loads(out.read_text()) == doc
     rows = doc["cases"]

@@ -217,3 +217,40 @@ def print_table(rows, out):
     for r in rows:
         print(f"{r['case']:<20} {r['variant'][:52]:<52} {r['wall_s']:8.2f} {r['throughput']:12.4g} "
               f"{r['throughput_unit']:<14} {r['error']:9.2e}", file=out)
+
+
+def plot_speed_vs_error(rows, path):
+    """One panel per case: throughput (log) against error (log), a labelled point per variant;
+    needs matplotlib (the ``plot`` extra). Rows with zero error (exact oracles) sit on the floor."""
+    from .errors import BadInputError
+    from .results import atomic_write_via
+
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise BadInputError("--plot needs matplotlib: pip install 'warpfiber[plot]'") from None
+    cases = list(dict.fromkeys(r["case"] for r in rows))
+    ncol = min(3, len(cases))
+    nrow = (len(cases) + ncol - 1) // ncol
+    fig, axes = plt.subplots(nrow, ncol, figsize=(4.8 * ncol, 3.6 * nrow), squeeze=False)
+    for ax, case in zip(axes.flat, cases):
+        rs = [r for r in rows if r["case"] == case]
+        floor = min([r["error"] for r in rs if r["error"] > 0] or [1e-16]) / 10
+        for r in rs:
+            e = max(r["error"], floor)
+            ax.scatter(e, r["throughput"])
+            ax.annotate(r["variant"][:28], (e, r["throughput"]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"{case} ({rs[0]['device']})", fontsize=8)
+        ax.set_xlabel(rs[0]["error_metric"][:60], fontsize=6)
+        ax.set_ylabel(rs[0]["throughput_unit"], fontsize=7)
+    for ax in list(axes.flat)[len(cases):]:
+        ax.axis("off")
+    fig.tight_layout()
+    atomic_write_via(path, lambda tmp: fig.savefig(tmp, dpi=120, format=str(path).rsplit(".", 1)[-1]))
+    plt.close(fig)
+

@@ -94,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print one JSON object {cases: [...]}")
     b.add_argument("--quick", action="store_true", help="small cases (about a minute on a laptop CPU)")
     b.add_argument("-o", "--output", help="also write the JSON to this file")
+    b.add_argument("--plot", help="also plot throughput against error per case (png/pdf/svg; needs matplotlib)")
     s = sub.add_parser("sweep", help="parameter sweep on a Dask cluster (local by default)",
                        description="Run SCENE over the grid of --vary values (or the zipped lists), each "
                                    "run a Dask task; DIR/sweep.csv gets a row per run; rerunning resumes.")
@@ -199,9 +200,14 @@ def _cmd_bench(args) -> int:
     from .device import resolve_device
     from .results import atomic_write_text
 
-    if args.output:
-        check_output_folder(args.output)
+    for path in (args.output, args.plot):
+        if path:
+            check_output_folder(path)
     rows = run_bench(resolve_device(args.device), quick=args.quick)
+    if args.plot:
+        from .bench import plot_speed_vs_error
+
+        plot_speed_vs_error(rows, args.plot)
     doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
     if args.output:
         atomic_write_text(args.output, doc)
