@@ -55,22 +55,29 @@ def interrupt_after(monkeypatch, cls, method, n):
     monkeypatch.setattr(cls, method, wrapped)
 
 
-@pytest.mark.parametrize("kind", ["mat", "dust"])
+@pytest.mark.parametrize("kind", ["mat", "dust", "dust-dynamic"])
 def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, monkeypatch):
     from warpfiber.dust import BallisticDust
+    from warpfiber.dust.dynamic import DynamicDust
     from warpfiber.mat import MatEngine
 
-    scene = MAT if kind == "mat" else DUST
+    scene = {"mat": MAT, "dust": DUST,
+             "dust-dynamic": DUST.with_overrides({"dust.mode": "dynamic", "dust.basis_weight_gsm": 5.0,
+                                                  "solver.bodies_in_flight": 4})}[kind]
     ref = wf.run(scene, device="cpu")
     ckpt = tmp_path / "r.h5.ckpt"
-    cls, method, n = (MatEngine, "deposit_one", 6) if kind == "mat" else (BallisticDust, "drop_random", 20)
+    cls, method, n = {"mat": (MatEngine, "deposit_one", 6), "dust": (BallisticDust, "drop_random", 20),
+                      "dust-dynamic": (DynamicDust, "_advance", 12)}[kind]
     with monkeypatch.context() as m:
         interrupt_after(m, cls, method, n)
         with pytest.raises(KeyboardInterrupt):
             wf.run(scene, device="cpu", checkpoint=ckpt)
     assert ckpt.is_file()
     meta = load_checkpoint(ckpt, scene)[0]
-    assert meta["n_bodies"] == n  # the body in flight is lost, nothing before it
+    if kind != "dust-dynamic":
+        assert meta["n_bodies"] == n  # the body in flight is lost, nothing before it
+    else:
+        assert meta["steps"] == n * scene["solver"]["check_every"]  # the frame in progress is lost
     res = wf.run(scene, device="cpu", checkpoint=ckpt, resume=True)
     assert res.summary["resumed_from_checkpoint"] is True
     same_result(res, ref)

@@ -1,8 +1,8 @@
 """Checkpoints of long runs: ``warpfiber run --resume`` continues an interrupted run.
 
-An engine that supports checkpoints (the fibre mat, ballistic dust) provides ``snapshot()`` ->
+An engine that supports checkpoints (the fibre mat, dust in both modes) provides ``snapshot()`` ->
 (meta, arrays) and ``restore(meta, arrays)``. A snapshot is taken at a body boundary (between two
-fibres or two dust bodies) with the random generator's state as it was at that boundary, so the
+fibres or two dust bodies; for time-stepped dust between two frames, bodies in flight included) with the random generator's state as it was at that boundary, so the
 resumed run draws the same bodies and, on the same device, ends bit for bit where the
 uninterrupted run would have (tested). :class:`Checkpointer` writes one atomically every
 ``output.checkpoint_s`` seconds of wall time, and once more when the run is interrupted (Ctrl-C:

@@ -19,7 +19,7 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
     The summary always holds ``kind``, ``scene``, ``seed``, ``device``, ``warpfiber_version``,
     ``wall_s`` and ``steps`` besides the capability's own keys.
 
-    ``checkpoint``: a path; mats and ballistic dust write their state there every
+    ``checkpoint``: a path; mats and dust write their state there every
     ``output.checkpoint_s`` seconds and when interrupted (:mod:`warpfiber.checkpoint`).
     ``resume``: continue from that checkpoint if it exists (same scene; else start over). The
     caller removes the checkpoint once the result is safely saved (``warpfiber run`` does).
@@ -65,5 +65,5 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
 
 
 def supports_checkpoints(scene: Scene) -> bool:
-    """Mats and ballistic dust checkpoint; dynamic dust (bodies mid-fall) does not."""
-    return scene.kind == "mat" or (scene.kind == "dust" and scene.get("dust.mode") == "ballistic")
+    """Mats and dust (both modes) checkpoint; jets are short and do not."""
+    return scene.kind in ("mat", "dust")

@@ -195,8 +195,8 @@ class BallisticDust:
 
 
 def run_dust(scene, device: str, progress: bool = False, checkpointer=None, restore=None) -> Result:
-    """Deposit a dust cake. ``restore``/``checkpointer``: ballistic mode only (warpfiber.checkpoint);
-    a dynamic run is not checkpointed (its bodies in flight would have to be saved mid-fall)."""
+    """Deposit a dust cake. ``restore``/``checkpointer``: see warpfiber.checkpoint (ballistic: at body
+    boundaries; dynamic: at frame boundaries, bodies in flight included)."""
     cfg = DustConfig.from_scene(scene)
     search = scene.get("solver.contact_search", "grid")
     t0 = time.perf_counter()
@@ -209,7 +209,15 @@ def run_dust(scene, device: str, progress: bool = False, checkpointer=None, rest
         dyn = DynamicDust(cfg, device, search, in_flight=flight,
                           check_every=scene.get("solver.check_every", 200), dt_safety=scene.get("solver.dt_safety", 0.5),
                           dt_fixed=scene.get("solver.dt_s", 0.0))
-        dyn.run(progress)
+        if restore is not None:
+            dyn.restore(*restore)
+        try:
+            dyn.run(progress, checkpointer)
+        except KeyboardInterrupt:
+            if checkpointer is not None and hasattr(dyn, "_boundary"):
+                checkpointer.save(dyn)
+            raise
+        t0 -= dyn.elapsed_s
         eng = dyn.frozen
         extra = {"steps": dyn.steps, "integrator": "RK4 + non-penetration correction", "dt_min_s": dyn.dt_min,
                  "dt_max_s": dyn.dt_max, "bodies_in_flight": dyn.slots,

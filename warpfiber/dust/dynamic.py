@@ -25,6 +25,7 @@ per step), re-evaluated every frame from the fastest body.
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 
@@ -92,6 +93,8 @@ class DynamicDust:
         self.hny = max(1, round(cfg.ly / self.hcell))
         self.hmap = np.zeros((self.hnx, self.hny))
         self._graph = None
+        self.elapsed_s = 0.0
+        self._t0 = time.perf_counter()
 
     # expose the frozen deposit like BallisticDust (for the result and measures)
     @property
@@ -246,11 +249,16 @@ class DynamicDust:
             jj = (j0 + dj[m]) % self.hny
             np.maximum.at(self.hmap, (ii, jj), q[2] + np.sqrt(h2[m]))
 
-    def run(self, progress=False):
+    def run(self, progress=False, checkpointer=None):
+        """Frames until every body is frozen; ``checkpointer.tick(self)`` at each frame boundary."""
         cfg = self.cfg
-        state = np.zeros(self.slots, dtype=np.int32)
-        with Progress(cfg.n_bodies, "body", enabled=progress, desc="depositing (dynamic)") as bar:
+        state = self.state.numpy()
+        with Progress(cfg.n_bodies, "body", enabled=progress, desc="depositing (dynamic)",
+                      initial=self.frozen.n_bodies) as bar:
             while self.frozen.n_bodies < cfg.n_bodies:
+                if checkpointer is not None:
+                    self._boundary = self._boundary_state()
+                    checkpointer.tick(self)
                 dt = self.dt_fixed or min(self.dt_stable, STEP_FRAC * cfg.diameter / max(self.v_est, 1e-30))
                 self.dt.fill_(dt)
                 self.dt_min, self.dt_max = min(self.dt_min, dt), max(self.dt_max, dt)
@@ -271,6 +279,52 @@ class DynamicDust:
                     raise SimulationError(f"dynamic dust: over {MAX_STEPS:.0e} steps without finishing; the step "
                                           f"({dt:.3g} s) is far too small for these bond constants "
                                           "(dust.spring_N_m_kg, dust.damping_N_s_m_kg)")
+
+    # -- checkpoints (warpfiber.checkpoint), at frame boundaries --------------------------------
+    _SCALARS = ("released", "steps", "dt_min", "dt_max", "v_est", "grid_n")
+
+    def _boundary_state(self):
+        """Host copies of everything a frame changes (the frozen spheres only grow: their count)."""
+        from ..checkpoint import rng_state
+
+        nxt = None if self._next is None else [self._next[0].tolist(), self._next[1].tolist()]
+        meta = {"rng": rng_state(self.rng), "next": nxt, "n": self.frozen.n, "n_bodies": self.frozen.n_bodies,
+                **{k: getattr(self, k) for k in self._SCALARS},
+                "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}
+        arrays = {"fly_x": self.x.numpy().copy(), "fly_v": self.v.numpy().copy(), "fly_off": self.off.numpy().copy(),
+                  "fly_state": self.state.numpy().copy(), "slot_body": self.slot_body.copy(),
+                  "slot_xy": self.slot_xy.copy(), "hmap": self.hmap.copy()}
+        return meta, arrays
+
+    def snapshot(self):
+        meta, arrays = self._boundary
+        n, fr = meta["n"], self.frozen
+        frozen = {"x": fr.x.numpy()[:n], "col": fr.col.numpy()[:n], "body": fr.body.numpy()[:n]}
+        return {**meta, "elapsed_s": meta["elapsed_s"]}, {**arrays, **frozen}
+
+    def restore(self, meta, arrays):
+        from ..checkpoint import set_rng_state
+
+        fr, n = self.frozen, meta["n"]
+        if n:
+            fr.x[:n].assign(arrays["x"])
+            fr.col[:n].assign(arrays["col"])
+            fr.body[:n].assign(arrays["body"])
+        fr.n, fr.n_bodies = n, meta["n_bodies"]
+        self.x.assign(arrays["fly_x"])
+        self.v.assign(arrays["fly_v"])
+        self.off.assign(arrays["fly_off"])
+        self.state.assign(arrays["fly_state"])
+        self.slot_body, self.slot_xy, self.hmap = arrays["slot_body"], arrays["slot_xy"], arrays["hmap"]
+        for k in self._SCALARS:
+            setattr(self, k, meta[k])
+        self._next = None if meta["next"] is None else (np.array(meta["next"][0]), np.array(meta["next"][1]))
+        set_rng_state(self.rng, meta["rng"])
+        if self.grid_n and self.use_grid:
+            self.grid.build(fr.x[: self.grid_n], self.cfg.diameter)
+        self.n_grid.fill_(self.grid_n)
+        self.n_all.fill_(n)
+        self.elapsed_s = meta["elapsed_s"]
 
     def _raise(self, err, dt):
         from ..kernels import deposit as K
