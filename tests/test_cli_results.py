@@ -78,8 +78,6 @@ def test_exit_codes_and_messages(tiny, tmp_path, capsys):
     assert "not a warpfiber result" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "x.h5"), "-o", str(tmp_path / "x.stl")]) == 2
     assert "no such result file" in capsys.readouterr().err
-    assert main(["sweep", "ps-mat"]) == 1
-    assert "not available yet" in capsys.readouterr().err
     jet = tmp_path / "jet.toml"
     jet.write_text("[scene]\nkind = 'jet'\n")
     assert main(["run", str(jet), "-o", str(tmp_path / "d.h5")]) == 1

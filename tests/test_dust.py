@@ -7,6 +7,7 @@ import pytest
 
 import warpfiber as wf
 from warpfiber.dust import BallisticDust, DustConfig
+from warpfiber.dust import spheres_by_body as bodies
 from warpfiber.dust.bodies import build_body, random_rotations, union_volume
 
 DUST = """
@@ -133,12 +134,6 @@ def dynamic_scene(w=6.0, flight=32, extra=None, size=60.0, shape="brick", seed=4
     return sc.with_overrides({"dust.mode": "dynamic", "solver.bodies_in_flight": flight, **(extra or {})})
 
 
-def bodies(res):
-    """Sphere centres grouped by body id (release order), shape (n_bodies, k, 3)."""
-    x, b = res["beads/position_m"], res["beads/body"]
-    order = np.argsort(b, kind="stable")
-    k = res.summary["spheres_per_body"]
-    return x[order].reshape(-1, k, 3)
 
 
 def test_dynamic_matches_ballistic_body_by_body():

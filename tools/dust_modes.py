@@ -23,14 +23,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 
-def bodies(res):
-    x, b = res["beads/position_m"], res["beads/body"]
-    o = np.argsort(b, kind="stable")
-    return x[o].reshape(-1, res.summary["spheres_per_body"], 3)
-
-
 def main():
     import warpfiber as wf
+    from warpfiber.dust import spheres_by_body as bodies
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--shapes", nargs="+", default=["brick"])

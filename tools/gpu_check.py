@@ -18,14 +18,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
+from warpfiber.dust import spheres_by_body as bodies  # noqa: E402
 
 KEYS = ("thickness_um", "svf", "dimensionless_thickness", "basis_weight_gsm", "n_fibers", "n_beads",
         "max_overlap_frac", "steps", "wall_s", "engine_s")
-
-
-def bodies(res):
-    o = np.argsort(res["beads/body"], kind="stable")
-    return res["beads/position_m"][o].reshape(-1, res.summary["spheres_per_body"], 3)
 
 
 def dust_section(rows, size_um):

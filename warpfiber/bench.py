@@ -133,11 +133,9 @@ def _dust_mode_rows(device, dev, quick):
         res = wf.run(base.with_overrides({"dust.mode": mode}), device=device)
         out[mode] = (res, time.perf_counter() - t0)
 
-    def bodies(r):
-        o = np.argsort(r["beads/body"], kind="stable")
-        return r["beads/position_m"][o].reshape(-1, r.summary["spheres_per_body"], 3)
+    from .dust import spheres_by_body
 
-    dd = bodies(out["dynamic"][0]) - bodies(out["ballistic"][0])
+    dd = spheres_by_body(out["dynamic"][0]) - spheres_by_body(out["ballistic"][0])
     dd[..., :2] -= np.round(dd[..., :2] / (L * 1e-6)) * L * 1e-6
     err = float(np.abs(dd).max() / 6e-6)
     rows = []

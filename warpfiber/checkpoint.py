@@ -97,3 +97,17 @@ def rng_state(rng: np.random.Generator) -> dict:
 
 def set_rng_state(rng: np.random.Generator, state: dict):
     rng.bit_generator.state = state
+
+
+def run_engine(engine, progress: bool, checkpointer: "Checkpointer | None", restore=None):
+    """``engine.restore(*restore)`` if given, then ``engine.run(progress, checkpointer)``; on Ctrl-C
+    the last boundary is saved before the interrupt goes on (the body or frame in flight is lost)."""
+    if restore is not None:
+        engine.restore(*restore)
+    try:
+        engine.run(progress, checkpointer)
+    except KeyboardInterrupt:
+        if checkpointer is not None and hasattr(engine, "_boundary"):
+            checkpointer.save(engine)
+        raise
+

@@ -197,6 +197,8 @@ class BallisticDust:
 def run_dust(scene, device: str, progress: bool = False, checkpointer=None, restore=None) -> Result:
     """Deposit a dust cake. ``restore``/``checkpointer``: see warpfiber.checkpoint (ballistic: at body
     boundaries; dynamic: at frame boundaries, bodies in flight included)."""
+    from ..checkpoint import run_engine
+
     cfg = DustConfig.from_scene(scene)
     search = scene.get("solver.contact_search", "grid")
     t0 = time.perf_counter()
@@ -209,14 +211,7 @@ def run_dust(scene, device: str, progress: bool = False, checkpointer=None, rest
         dyn = DynamicDust(cfg, device, search, in_flight=flight,
                           check_every=scene.get("solver.check_every", 200), dt_safety=scene.get("solver.dt_safety", 0.5),
                           dt_fixed=scene.get("solver.dt_s", 0.0))
-        if restore is not None:
-            dyn.restore(*restore)
-        try:
-            dyn.run(progress, checkpointer)
-        except KeyboardInterrupt:
-            if checkpointer is not None and hasattr(dyn, "_boundary"):
-                checkpointer.save(dyn)
-            raise
+        run_engine(dyn, progress, checkpointer, restore)
         t0 -= dyn.elapsed_s
         eng = dyn.frozen
         extra = {"steps": dyn.steps, "integrator": "RK4 + non-penetration correction", "dt_min_s": dyn.dt_min,
@@ -224,19 +219,19 @@ def run_dust(scene, device: str, progress: bool = False, checkpointer=None, rest
                  "spring_N_m_kg": cfg.spring, "damping_N_s_m_kg": cfg.damping}
     else:
         eng = BallisticDust(cfg, device, search)
-        if restore is not None:
-            eng.restore(*restore)
-        try:
-            eng.run(progress, checkpointer)
-        except KeyboardInterrupt:
-            if checkpointer is not None:
-                checkpointer.save(eng)
-            raise
+        run_engine(eng, progress, checkpointer, restore)
         extra = {"integrator": "exact first contact (no time step)"}
         t0 -= eng.elapsed_s
     res = _dust_result(scene, cfg, eng, time.perf_counter() - t0)
     res.summary.update(extra)
     return res
+
+
+def spheres_by_body(result) -> np.ndarray:
+    """Sphere centres (m) of a dust result grouped by body id (release order): (n_bodies, k, 3).
+    Two runs of one seed release the same bodies in the same order, whatever the mode."""
+    o = np.argsort(result["beads/body"], kind="stable")
+    return result["beads/position_m"][o].reshape(-1, result.summary["spheres_per_body"], 3)
 
 
 def bulk_svf(z, prof, thickness):

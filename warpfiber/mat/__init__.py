@@ -177,15 +177,10 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
     """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`. ``restore``:
     (meta, arrays) of a checkpoint to continue from; ``checkpointer``: see warpfiber.checkpoint."""
     cfg = MatConfig.from_scene(scene)
+    from ..checkpoint import run_engine
+
     eng = MatEngine(cfg, device)
-    if restore is not None:
-        eng.restore(*restore)
-    try:
-        eng.run(progress, checkpointer)
-    except KeyboardInterrupt:
-        if checkpointer is not None:
-            checkpointer.save(eng)  # the last fibre boundary: only the fibre in flight is lost
-        raise
+    run_engine(eng, progress, checkpointer, restore)
     return _mat_result(scene, cfg, eng, eng.elapsed_s + time.perf_counter() - eng._t0)
 
 
