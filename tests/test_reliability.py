@@ -144,3 +144,36 @@ def test_infeasible_explicit_step_is_refused_with_the_reason():
     sc = wf.Scene.from_toml(TINY_MAT).with_overrides({"fibers.spring_N_m_kg": 3e20, "fibers.damping_N_s_m_kg": 3e12})
     with pytest.raises(wf.BadInputError, match="damping"):
         wf.run(sc, device="cpu")
+
+
+# hard cases on small domains: each runs stably (no NaN, the error word clean, no interpenetration
+# beyond the 1 % tolerance, every fibre at rest) — the larger table is tools/stress.py (κ_s 3e20 on
+# fibres is there only: stable, but 20+ min even at 60 µm)
+HARD = {
+    "fast-impact-50m_s": ("ps-mat", {"fibers.velocity_m_s": 50.0}),
+    "thin-0.1um": ("ps-mat", {"fibers.diameter_um": 0.1, "domain.size_um": [3.0, 3.0]}),
+    "thick-10um": ("ps-mat", {"fibers.diameter_um": 10.0, "domain.size_um": [120.0, 120.0],
+                              "fibers.basis_weight_gsm": 6.0}),
+    "spacers-10x": ("spacer-mat", {"spacers.diameter_um": 30.0, "spacers.basis_weight_gsm": 2.0,
+                                   "fibers.basis_weight_gsm": 1.0, "fibers.spring_N_m_kg": 1e14,
+                                   "domain.size_um": [150.0, 150.0]}),
+}
+
+
+@pytest.mark.parametrize("name", list(HARD))
+def test_hard_mat_cases_run_stably(name):
+    scene, ov = HARD[name]
+    base = {"domain.size_um": [40.0, 40.0], "fibers.basis_weight_gsm": 1.0, "fibers.spring_N_m_kg": 1e17}
+    if scene == "spacer-mat":
+        base.pop("fibers.basis_weight_gsm")
+    s = wf.run(wf.load_scene(scene).with_overrides({**base, **ov}), device="cpu").summary
+    assert s["max_overlap_frac"] <= 0.01
+    assert s["n_unsettled"] == 0
+    assert np.isfinite(s["thickness_um"]) and s["thickness_um"] > 0
+
+
+def test_tall_dust_deposit():
+    s = wf.run(wf.load_scene("dust-brick").with_overrides({"dust.basis_weight_gsm": 100.0,
+                                                            "domain.size_um": [80.0, 80.0]}), device="cpu").summary
+    assert s["max_overlap_frac"] <= 1e-9
+    assert s["basis_weight_gsm"] == pytest.approx(100.0, rel=0.02)

@@ -13,6 +13,7 @@ from ..errors import BadInputError
 CHAIN_EIGEN_MAX = 6.25
 
 
+CONTACT_STEP_FRAC = 0.02  # largest travel of an arriving bead per automatic step, fraction of d_f
 MAX_REST_STEPS = 2e7  # steps one fibre may need to come to rest before a scene is refused as infeasible
 
 
@@ -135,8 +136,10 @@ class MatConfig:
         if ks == "calibrated":
             ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source)
         dt_auto = s["dt_s"] == 0.0
-        dt = stable_dt(ks, kd, s["dt_safety"]) if dt_auto else s["dt_s"]
         v0 = f["velocity_m_s"]
+        # stable for the springs, and short enough that an arriving bead moves at most
+        # CONTACT_STEP_FRAC d_f per step (thin, fast fibres: the contact projection must not jump)
+        dt = min(stable_dt(ks, kd, s["dt_safety"]), CONTACT_STEP_FRAC * d / v0) if dt_auto else s["dt_s"]
         n_seg = max(2, round(length / d))
         sp = scene["spacers"] if "spacers" in scene else None
         spacer = {}
