@@ -151,7 +151,11 @@ def test_infeasible_explicit_step_is_refused_with_the_reason():
 # fibres is there only: stable, but 20+ min even at 60 µm)
 HARD = {
     "fast-impact-50m_s": ("ps-mat", {"fibers.velocity_m_s": 50.0}),
-    "thin-0.1um": ("ps-mat", {"fibers.diameter_um": 0.1, "domain.size_um": [3.0, 3.0]}),
+    # the 3 µm case scaled to 0.1 µm at equal similarity groups (MatEngine._impact_hint): κ_s ∝ 1/d²,
+    # κ_d and the field pull ∝ 1/d
+    "thin-0.1um": ("ps-mat", {"fibers.diameter_um": 0.1, "domain.size_um": [3.0, 3.0], "fibers.spring_N_m_kg": 9e19,
+                              "fibers.damping_N_s_m_kg": 3e9, "fibers.field_force_N_kg": 3.3e6,
+                              "fibers.basis_weight_gsm": 0.03}),
     "thick-10um": ("ps-mat", {"fibers.diameter_um": 10.0, "domain.size_um": [120.0, 120.0],
                               "fibers.basis_weight_gsm": 6.0}),
     "spacers-10x": ("spacer-mat", {"spacers.diameter_um": 30.0, "spacers.basis_weight_gsm": 2.0,
@@ -170,6 +174,15 @@ def test_hard_mat_cases_run_stably(name):
     assert s["max_overlap_frac"] <= 0.01
     assert s["n_unsettled"] == 0
     assert np.isfinite(s["thickness_um"]) and s["thickness_um"] > 0
+
+
+def test_soft_thin_fibre_rebound_is_explained():
+    """0.1 µm fibres at the 3 µm fibres' constants rebound (high impact number, low damping, weak
+    pull): the run stops (error word: a bead left the domain) and says why and what to change."""
+    sc = wf.load_scene("ps-mat").with_overrides({"fibers.diameter_um": 0.1, "domain.size_um": [3.0, 3.0],
+                                                 "fibers.spring_N_m_kg": 1e17, "fibers.basis_weight_gsm": 1.0})
+    with pytest.raises(wf.SimulationError, match="similarity groups"):
+        wf.run(sc, device="cpu")
 
 
 def test_tall_dust_deposit():

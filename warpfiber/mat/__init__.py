@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
+from ..errors import SimulationError
 from ..progress import Progress
 from ..results import Result
 from .config import MatConfig
@@ -72,6 +73,22 @@ class MatEngine:
         st.assign(pts, v)
         self.solver.set_escape_height(z0 + gap + cfg.radius + max(cfg.lx, cfg.ly))
 
+    def _impact_hint(self) -> str:
+        """The similarity groups of an arriving fibre, for an error message: impact number
+        v / (d_f √κ_s) (arrival speed over the elastic wave speed across a bead), damping ratio
+        κ_d / (2 √κ_s), and pull number a d_f / v² (the field pull over the arrival's kinetic
+        scale). The bundled 3 µm PS mat (20 m/s, κ_s 1e17–2e19, κ_d 1e8, 1.1e5 N/kg) has 0.001–0.02,
+        0.01–0.16 and 8e-4; a case far outside rebounds (high impact, low damping) or is hardly
+        pulled back down (low pull) — thin fibres at the thick fibres' constants are all three."""
+        cfg = self.cfg
+        imp = cfg.velocity / (cfg.diameter * math.sqrt(cfg.ks))
+        zeta = cfg.kd / (2 * math.sqrt(cfg.ks))
+        pull = cfg.field_accel * cfg.diameter / cfg.velocity**2
+        return (f"; similarity groups of this fibre: impact v/(d_f √κ_s) = {imp:.2g}, damping κ_d/(2√κ_s) = "
+                f"{zeta:.2g}, pull a d_f/v² = {pull:.2g} (the bundled 3 µm PS mat: ≤ 0.02, ≥ 0.01, 8e-4). A "
+                "rebound means high impact, low damping or low pull: scale fibers.spring_N_m_kg ∝ 1/d_f², "
+                "fibers.damping_N_s_m_kg and fibers.field_force_N_kg ∝ 1/d_f to keep them")
+
     def deposit_one(self):
         """Deposit the next random fibre."""
         self.deposit_fiber(self.shape(self.cfg, self.rng))
@@ -90,7 +107,10 @@ class MatEngine:
         steps = 0
         still = 0  # steps since the fibre was first seen slower than the rest speed
         while True:
-            speed, pen = self.solver.advance(cfg.check_every)
+            try:
+                speed, pen = self.solver.advance(cfg.check_every)
+            except SimulationError as e:
+                raise SimulationError(f"{e}{self._impact_hint()}") from None
             steps += cfg.check_every
             self.max_pen = max(self.max_pen, pen)
             still = still + cfg.check_every if speed < cfg.rest_speed else 0
