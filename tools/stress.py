@@ -46,7 +46,8 @@ CASES = [
                                              "dust.mode": "dynamic"}, "100 g/m² of dandelions, time-stepped"),
     ("dust-stiff-bonds", "dust-brick", {"dust.mode": "dynamic", "dust.spring_N_m_kg": 3e20,
                                         "dust.damping_N_s_m_kg": 3e12, "dust.basis_weight_gsm": 0.5,
-                                        "domain.size_um": [60.0, 60.0]}, "dynamic dust with κ_s 3e20, κ_d 3e12"),
+                                        "dust.velocity_m_s": 500.0, "domain.size_um": [60.0, 60.0]},
+     "dynamic dust with κ_s 3e20, κ_d 3e12 (dt 5e-14 s; 500 m/s so the fall takes 1e5, not 1e7, steps)"),
     ("jet-25kV-5cm", "ps-mat", None, "jets at 25 kV and 5 cm: no jet engine yet (issue 7)"),
 ]
 
