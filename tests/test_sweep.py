@@ -115,3 +115,24 @@ def test_cli_sweep_bad_input(tmp_path, capsys):
     assert main(["sweep", str(toml), "-o", str(tmp_path / "s")]) == 2
     assert main(["report", str(tmp_path / "nothing")]) == 2
     assert "not a sweep folder" in capsys.readouterr().err
+
+
+def test_failed_run_is_a_row_and_the_rerun_retries_it(tmp_path, capsys):
+    """A run that fails inside the simulation gets status 'failed' with its message, the sweep exits
+    1, and rerunning the sweep runs that point again (the good one is resumed)."""
+    base = wf.load_scene("dust-brick").with_overrides({
+        "domain.size_um": [60.0, 60.0], "dust.basis_weight_gsm": 1.0, "dust.mode": "dynamic", "solver.dt_s": 1e-9})
+    toml = tmp_path / "d.toml"
+    toml.write_text(base.to_toml())
+    out = tmp_path / "sw"
+    args = ["sweep", str(toml), "--vary", "dust.spring_N_m_kg=1e14,1e20", "--workers", "1", "--device", "cpu",
+            "-o", str(out), "--quiet"]
+    assert main(args) == 1  # 1e20 at a forced 1e-9 s step is unstable: the error word stops it
+    err = capsys.readouterr().err
+    assert "failed" in err and ("NaN" in err or "overlapped" in err)
+    rows = {float(r["dust.spring_N_m_kg"]): r for r in read_csv(out / "sweep.csv")}
+    assert rows[1e14]["status"] == "done" and rows[1e20]["status"] == "failed"
+    assert "dynamic dust" in rows[1e20]["error"]
+    assert main(args) == 1
+    rows = {float(r["dust.spring_N_m_kg"]): r for r in read_csv(out / "sweep.csv")}
+    assert rows[1e14]["status"] == "resumed" and rows[1e20]["status"] == "failed"
