@@ -263,3 +263,14 @@ def test_run_writes_the_scene_mesh(tmp_path):
     (tmp_path / "b.toml").write_text(bad.to_toml())
     assert main(["run", str(tmp_path / "b.toml"), "-o", str(tmp_path / "b.h5"), "--quiet"]) == 2
     assert not (tmp_path / "b.h5").exists()  # refused before the run
+
+
+def test_non_square_tile_reports_exact_svf_only_when_it_tiles(tmp_path):
+    d = 3e-6
+    res = synthetic([straight(5e-6, 35e-6, 20e-6, 6e-6, d)])
+    res.arrays["domain/size_m"] = np.array([40e-6, 40.3e-6])  # 0.3 µm is not a whole number of d/4 voxels
+    rep = export(res, tmp_path / "n.raw")
+    assert rep["periodic_tile_exact"] is False and "svf_exact" not in rep
+    res.arrays["domain/size_m"] = np.array([40e-6, 40e-6 * 60 / 53])  # voxels of 40/53 µm (≈ d/4) span both
+    rep = export(res, tmp_path / "n.raw")
+    assert rep["periodic_tile_exact"] is True and rep["svf_exact"] > 0

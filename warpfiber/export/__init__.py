@@ -210,7 +210,9 @@ def export(result, path, *, format: str | None = None, voxel_um: float | None = 
         bar.close()
     for w in writers:
         report["files"].extend(getattr(w, "files", [str(w.path)]))
-    if box is None and periodic:
+    tile = abs(grid.n[1] * grid.h - solids.domain[1]) <= 1e-9 * solids.domain[1]  # y spans Ly exactly
+    report["periodic_tile_exact"] = box is None and periodic and tile
+    if report["periodic_tile_exact"]:
         v = sum(solids.volume.values()) + grid.n[0] * grid.n[1] * grid.h**2 * substrate_um * 1e-6
         report["solid_volume_um3"] = v * 1e18
         report["svf_exact"] = v / (grid.n_voxels * grid.h**3)

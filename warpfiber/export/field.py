@@ -52,7 +52,8 @@ class Grid:
 
 def make_grid(solids: Solids, voxel: float, box=None, substrate: float = 0.0) -> Grid:
     """The export grid. Default box: the periodic tile [0, Lx] × [0, Ly] (the voxel size is adjusted
-    by less than half a voxel so a whole number of voxels spans Lx, keeping the volume periodic),
+    by less than half a voxel so a whole number of voxels spans Lx, keeping the volume periodic; a
+    non-square tile whose Ly is not then a whole number of voxels is spanned to the nearest one),
     from the substrate's underside (−``substrate``) to one voxel above the highest solid. A given
     ``box`` (x0, y0, z0, x1, y1, z1 in m) keeps ``voxel`` and rounds each extent to whole voxels."""
     if not voxel > 0:
