@@ -35,7 +35,7 @@ CASES = [
     ("thick-fibres", "ps-mat", {**MAT, "fibers.diameter_um": 10.0, "domain.size_um": [200.0, 200.0],
                                 "fibers.basis_weight_gsm": 6.0}, "10 µm fibres"),
     ("tight-curls", "pcl-curly-mat", {"fibers.curl.R_um": 20.0, "fibers.curl.r_um": 8.0, "fibers.curl.a_um": 12.0,
-                                      "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 0.3},
+                                      "domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 0.1},
      "curly fibres with tight loops (R 20, r 8, a 12 µm)"),
     ("big-spacers", "spacer-mat", {"spacers.diameter_um": 30.0, "spacers.basis_weight_gsm": 2.0,
                                    "fibers.basis_weight_gsm": 2.0, "fibers.spring_N_m_kg": 1e14,
