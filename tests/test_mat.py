@@ -173,7 +173,9 @@ def test_undamped_chain_energy_bounded_and_step_limit(safety, stable, swing):
     sc, eng = engine({"fibers.damping_N_s_m_kg": 1e-30, "fibers.field_force_N_kg": 0.0,
                       "fibers.spring_N_m_kg": 1e13})
     cfg = eng.cfg
-    dt = cfg.dt / 0.5 * safety
+    from warpfiber.mat.config import stable_dt
+
+    dt = stable_dt(cfg.ks, cfg.kd, safety)  # the stiffness bound alone (cfg.dt may be contact-limited)
     eng.solver.dt = dt
     eng.solver._graph_key = None
     rng = np.random.default_rng(0)
