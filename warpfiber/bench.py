@@ -241,6 +241,8 @@ def plot_speed_vs_error(rows, path):
             e = max(r["error"], floor)
             ax.scatter(e, r["throughput"])
             ax.annotate(r["variant"][:28], (e, r["throughput"]), fontsize=6, xytext=(3, 3), textcoords="offset points")
+        es = [max(r["error"], floor) for r in rs]
+        ax.set_xlim(min(es) / 3, max(es) * 3)  # one error value (exact oracles): still a visible range
         ax.set_xscale("log")
         ax.set_yscale("log")
         ax.set_title(f"{case} ({rs[0]['device']})", fontsize=8)
