@@ -109,7 +109,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, help="local workers (default: one per GPU, else one per core)")
     s.add_argument("--device", default="auto", help="auto (one GPU per worker where there are GPUs) | cpu | cuda:N")
     s.add_argument("--batch", type=int, default=1, help="runs per Dask task (default 1; more for many small scenes)")
-    s.add_argument("-o", "--output", required=True, metavar="DIR", help="sweep folder (created; resumed if present)")
+    s.add_argument("-o", "--output", metavar="DIR",
+                   help="sweep folder (created; resumed if present; default <scene name>-sweep)")
     s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     rp = sub.add_parser("report", help="plots of a sweep's summary keys against its varied keys (needs matplotlib)")

@@ -184,7 +184,7 @@ def _csv_text(rows: list[dict], lead: list[str]) -> tuple[str, list[str]]:
     return buf.getvalue(), cols
 
 
-def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike, *,
+def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike | None = None, *,
           seeds: int = 1, sets: Mapping[str, Any] | list[str] | None = None, zip_lists: bool = False,
           scheduler: str = "local", n_workers: int | None = None, device: str = "auto", batch: int = 1,
           progress: bool = False) -> SweepResult:
@@ -193,7 +193,8 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     Args:
         scene: base scene (a :class:`Scene`, path or bundled name).
         vary: ``{"fibers.diameter_um": [2, 3, 4], ...}`` or ``["fibers.diameter_um=2,3,4", ...]``.
-        out: the sweep folder (created); resumed when it holds results of the same runs.
+        out: the sweep folder (created; default ``<scene name>-sweep``); resumed when it holds
+            results of the same runs.
         seeds: seeds per point (the scene's seed, +1, ...).
         sets: fixed overrides for every run, like ``--set``.
         zip_lists: pair the lists element by element instead of taking their grid.
@@ -216,6 +217,8 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     if isinstance(sets, (list, tuple)):
         sets = dict(parse_set(s) for s in sets)
     runs = plan(scene, vary, seeds, zip_lists, sets)
+    if out is None:
+        out = f"{scene.name}-sweep"
     if batch < 1:
         raise BadInputError(f"--batch must be at least 1 (got {batch})", key="--batch")
     out = Path(out)
