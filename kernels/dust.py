@@ -194,10 +194,9 @@ def dynamic_contacts(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), s
                 qs = pw + image_shift(m, lx, ly)
                 query = wp.hash_grid_query(grid, qs, d)
                 j = int(0)
-                while wp.hash_grid_query_next(query, j):
-                    if j < start:
-                        p, pen = push_out(p, fz_x[j], d, lx, ly)
-                        worst = wp.max(worst, pen)
+                while wp.hash_grid_query_next(query, j):  # the grid holds exactly the first n_grid
+                    p, pen = push_out(p, fz_x[j], d, lx, ly)
+                    worst = wp.max(worst, pen)
     for j in range(start, n_all[0]):
         p, pen = push_out(p, fz_x[j], d, lx, ly)
         worst = wp.max(worst, pen)

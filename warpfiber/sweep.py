@@ -240,9 +240,10 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         return {"run": run.run_id, "seed": run.seed, **{k: run.overrides[k] for k in keys if k != "scene.seed"},
                 **summary}
 
-    def write_csv():
-        text, _ = _csv_text([rows[i] for i in sorted(rows)], lead)
+    def write_csv() -> list[str]:
+        text, columns = _csv_text([rows[i] for i in sorted(rows)], lead)
         atomic_write_text(out / "sweep.csv", text)
+        return columns
 
     todo = []
     for run in runs:
@@ -256,7 +257,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
             except WarpfiberError:
                 pass  # unreadable: run it again
         todo.append(run)
-    write_csv()
+    cols = write_csv()
     t0 = time.perf_counter()
     if todo:
         cluster = None
@@ -285,7 +286,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
                         summaries = [{"status": STATUS_FAILED, "error": f"{type(e).__name__}: {e}"}] * len(group)
                     for run, summary in zip(group, summaries):
                         rows[run.index] = row_of(run, summary)
-                    write_csv()
+                    cols = write_csv()
                     bar.update(len(group))
         finally:
             for f in futures:
@@ -293,8 +294,6 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
             client.close()
             if cluster is not None:
                 cluster.close()
-    text, cols = _csv_text([rows[i] for i in sorted(rows)], lead)
-    atomic_write_text(out / "sweep.csv", text)
     res = SweepResult([rows[i] for i in sorted(rows)], cols, out / "sweep.csv")
     res.wall_s = time.perf_counter() - t0
     return res

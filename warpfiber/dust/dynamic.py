@@ -80,7 +80,6 @@ class DynamicDust:
         # host mirrors of the flying slots
         self.slot_body = np.full(self.slots, -1)
         self.slot_xy = np.zeros((self.slots, 2))
-        self.slot_z = np.zeros(self.slots)
         self.released = 0
         self._next = None  # the next body's (xy, rotation), drawn once: a body that waits keeps its draw
         self.steps = 0
@@ -95,25 +94,6 @@ class DynamicDust:
         self._graph = None
         self.elapsed_s = 0.0
         self._t0 = time.perf_counter()
-
-    # expose the frozen deposit like BallisticDust (for the result and measures)
-    @property
-    def x_frozen(self):
-        return self.frozen.x
-
-    @property
-    def n(self):
-        return self.frozen.n
-
-    @property
-    def n_bodies(self):
-        return self.frozen.n_bodies
-
-    def max_overlap(self):
-        return self.frozen.max_overlap()
-
-    def height_map(self, hcell):
-        return self.frozen.height_map(hcell)
 
     # -- physics terms of one step, in order ---------------------------------------------------
     def _integrate_term(self):
