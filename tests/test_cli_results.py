@@ -79,9 +79,9 @@ def test_exit_codes_and_messages(tiny, tmp_path, capsys):
     assert main(["export", str(tmp_path / "x.h5"), "-o", str(tmp_path / "x.stl")]) == 2
     assert "no such result file" in capsys.readouterr().err
     jet = tmp_path / "jet.toml"
-    jet.write_text("[scene]\nkind = 'jet'\n")
-    assert main(["run", str(jet), "-o", str(tmp_path / "d.h5")]) == 1
-    assert "not available yet" in capsys.readouterr().err
+    jet.write_text("[scene]\nkind = 'jet'\n[jet]\nviscosity_Pa_s = 'thick'\n")
+    assert main(["run", str(jet), "-o", str(tmp_path / "d.h5")]) == 2
+    assert "jet.viscosity_Pa_s" in capsys.readouterr().err
     assert not (tmp_path / "d.h5").exists()
 
 

@@ -46,9 +46,12 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
         from .dust import run_dust
 
         result = run_dust(scene, dev, progress=progress, checkpointer=ckpt, restore=restore)
+    elif scene.kind == "jet":
+        from .jet import run_jet
+
+        result = run_jet(scene, dev, progress=progress)
     else:
-        issue = {"jet": 7, "process": 7}[scene.kind]
-        raise NotAvailableError(f'scene kind "{scene.kind}" is not available yet (planned in issue {issue})')
+        raise NotAvailableError(f'scene kind "{scene.kind}" is not available yet (planned in issue 7)')
     head = {
         "kind": scene.kind,
         "scene": scene.name,

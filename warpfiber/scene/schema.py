@@ -132,8 +132,29 @@ JET = {
     "surface_tension_N_m": _pos(0.07, "surface tension α, N/m", hi=10.0),
     "perturbation_frequency_Hz": _pos(1e4, "nozzle perturbation frequency, Hz", hi=1e12),
     "perturbation_amplitude_um": Key(float, 10.0, "nozzle perturbation amplitude, µm", lo=0.0, hi=1e5),
-    "gravity": Key(bool, False, "include gravity"),
-    "evaporation": Key(bool, True, "include solvent evaporation"),
+    "gravity": Key(bool, False, "include gravity (the nozzle is above the collector)"),
+    "evaporation": Key(bool, True, "include solvent evaporation (Yarin 2001) and the rheology it changes"),
+    "vapor_diffusivity_m2_s": _pos(1e-5, "diffusivity D_a of the solvent vapour in air, m²/s", hi=1.0),
+    "vapor_excess": Key(float, 3e-4, "Δc: saturation minus far-field vapour density over the liquid solvent "
+                        "density (toluene/acetone 7:3 at 20 °C ≈ 3e-4)", lo=0.0, hi=1.0),
+    "air_kinematic_viscosity_m2_s": _pos(1.5e-5, "kinematic viscosity of air ν_air, m²/s", hi=1.0),
+    "air_drag": Key(bool, False, "include axial air friction (Ziabicki's correlation)"),
+    "air_density_kg_m3": _pos(1.2, "air density (air drag), kg/m³", hi=100.0),
+    "viscosity_B": Key(float, 7.0, "B in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 7)", lo=0.0, hi=100.0),
+    "viscosity_m": _pos(0.1, "m in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 0.1)", hi=10.0),
+    "solid_fraction": Key(float, 0.9, "polymer weight fraction at which evaporation stops (solidified)",
+                          lo=0.0, lo_open=True, hi=1.0),
+    "insert_length_um": Key(float, 0.0, "a bead is inserted at the nozzle when the newest one is this far from "
+                            "it, µm (the new one at half of it); 0 = 0.0005 × distance (the dissertation)", lo=0.0),
+    "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
+                          "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0),
+    "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
+                             hi=100.0),
+    "collect_ms": Key(float, 0.0, "keep spinning this long after the leading bead lands, ms (deposition "
+                      "points, whipping envelope on the collector)", lo=0.0),
+    "max_time_ms": _pos(200.0, "give up (error) if the leading bead has not landed by then, ms"),
+    "max_beads": Key(int, 20000, "bead capacity per jet (error if exceeded)", lo=4, hi=10_000_000),
+    "snapshot_ms": Key(float, 0.0, "interval of trajectory snapshots in /jet, ms; 0 = about 50 per flight", lo=0.0),
 }
 
 SOLVER = {
@@ -150,6 +171,9 @@ SOLVER = {
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
+    "integrator": Key(str, "rk4", "jets: classical RK4 on (x, v, σ) (the dissertation's), or symplectic Euler "
+                      "with the Maxwell stress integrated exactly (one force evaluation per step)",
+                      choices=("rk4", "symplectic")),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),

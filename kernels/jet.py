@@ -1,0 +1,371 @@
+"""Kernels of the electrospinning jet (Reneker–Yarin bead model; PHYSICS.md §1), SI units, float64.
+
+Layout: a batch of J independent jets, each a chain of up to C beads in row j of 2-D arrays
+(J, C). Bead 0 is the leading (oldest) bead, bead n−1 the newest, next to the nozzle. Segment i
+joins bead i to bead i+1 (to the fixed nozzle point for i = n−1), so bead i and "its" segment
+share an index. Per segment: solution volume V (m³), its volume at insertion V0 (m³; sets the
+charge and the polymer concentration c_p = c_p0 V0 / V), Maxwell stress σ (Pa), modulus G (Pa)
+and relaxation time θ (s); the cross-section is π a² = V / l (volume conservation). Beads carry
+half of each adjacent segment's mass and charge (``lump``); the nozzle carries half the top
+segment's charge (Reneker's charged fixed bead). Landed beads are frozen, grounded (no charge
+in the Coulomb sum) and keep anchoring the chain.
+"""
+
+import warp as wp
+
+EPS0 = wp.constant(wp.float64(8.8541878128e-12))
+PI = wp.constant(wp.float64(3.141592653589793))
+
+ERR_NAN = wp.constant(1)
+
+
+@wp.struct
+class JetParams:
+    """Per-jet constants (SI). ``nozzle``: nozzle point (m), the collector is z = 0.
+    ``field``: V₀/H (V/m); ``g``: gravity (m/s², 0 = off); ``alpha``: surface tension (N/m);
+    ``rho``: solution density (kg/m³); ``rho_q``: charge density (C/m³); evaporation (``evap`` 1/0):
+    ``diff`` vapour diffusivity D_a (m²/s), ``dc`` Δc (vapour excess over liquid density, 1),
+    ``nu_air`` (m²/s), ``cp0`` initial polymer fraction, ``cp_solid`` fraction where it stops,
+    ``mu0`` (Pa·s), ``theta0`` (s), ``vb``, ``vm``: μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; air drag
+    (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius."""
+
+    nozzle: wp.vec3d
+    field: wp.float64
+    g: wp.float64
+    alpha: wp.float64
+    rho: wp.float64
+    rho_q: wp.float64
+    evap: int
+    diff: wp.float64
+    dc: wp.float64
+    nu_air: wp.float64
+    cp0: wp.float64
+    cp_solid: wp.float64
+    mu0: wp.float64
+    theta0: wp.float64
+    vb: wp.float64
+    vm: wp.float64
+    rho_air: wp.float64
+    soft_scale: wp.float64
+
+
+# -- interaction laws ------------------------------------------------------------------------------
+@wp.func
+def maxwell_rate(sigma: wp.float64, ldot_over_l: wp.float64, G: wp.float64, theta: wp.float64):
+    """dσ/dt (Pa/s) of a Maxwell element: G (dl/dt)/l − σ/θ (PHYSICS.md §1; the dissertation's
+    Eq. 2.3 prints −θσ, a typo)."""
+    return G * ldot_over_l - sigma / theta
+
+
+@wp.func
+def coulomb_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.float64):
+    """Electric field (V/m) at xi of a point charge qk (C) at xk, softened: R² → R² + soft2 (m²)
+    so that beads of a jet crossing itself stay finite (JETSPIN softens with the bead radius)."""
+    d = xi - xk
+    r2 = wp.dot(d, d) + soft2
+    return qk / (wp.float64(4.0) * PI * EPS0 * r2 * wp.sqrt(r2)) * d
+
+
+@wp.func
+def curvature_vector(a: wp.vec3d, b: wp.vec3d, c: wp.vec3d):
+    """k·ĉ (1/m) at b of the circle through a, b, c: the curvature times the unit vector from b to
+    the circle's centre; zero for collinear points."""
+    u = a - b
+    w = c - b
+    n = wp.cross(u, w)
+    n2 = wp.dot(n, n)
+    uu = wp.dot(u, u)
+    ww = wp.dot(w, w)
+    out = wp.vec3d()
+    if n2 > wp.float64(1e-30) * uu * ww:
+        oc = wp.cross(uu * w - ww * u, n) / (wp.float64(2.0) * n2)  # centre − b
+        out = oc / wp.dot(oc, oc)
+    return out
+
+
+@wp.func
+def sherwood_rate(a: wp.float64, speed: wp.float64, l: wp.float64, p: JetParams):
+    """dV/dt (m³/s, ≤ 0) of a jet segment of radius a and length l (m) moving at ``speed`` (m/s):
+    −0.495 D_a Re^⅓ Sc^½ Δc π l with Re = 2 a |v| / ν_air, Sc = ν_air / D_a (Yarin 2001; the
+    dissertation's Eq. 2.10)."""
+    re = wp.float64(2.0) * a * speed / p.nu_air
+    sc = p.nu_air / p.diff
+    return -wp.float64(0.495) * p.diff * wp.pow(re, wp.float64(1.0) / wp.float64(3.0)) * wp.sqrt(sc) * p.dc * PI * l
+
+
+@wp.func
+def ziabicki_drag(vt: wp.float64, a: wp.float64, length: wp.float64, p: JetParams):
+    """Axial air friction (N, opposing vt, the speed along the jet, m/s) on a jet piece of radius a
+    and length ``length`` (m): 0.65 π ρ_air a v² (2 a |v| / ν_air)^−0.81 per length (Ziabicki's
+    correlation, as in Reneker et al. 2000)."""
+    s = wp.abs(vt)
+    out = wp.float64(0.0)
+    if s > wp.float64(0.0):
+        re = wp.float64(2.0) * a * s / p.nu_air
+        out = -wp.float64(0.65) * PI * p.rho_air * a * s * vt * wp.pow(re, wp.float64(-0.81)) * length
+    return out
+
+
+# -- state helpers ---------------------------------------------------------------------------------
+@wp.func
+def above(x: wp.array2d(dtype=wp.vec3d), k: wp.array2d(dtype=wp.vec3d), h: wp.float64, j: int, i: int,
+          n: int, nozzle: wp.vec3d):
+    """Stage position of the upper end of segment i: bead i+1, or the nozzle for the top segment."""
+    out = nozzle
+    if i + 1 < n:
+        out = x[j, i + 1] + h * k[j, i + 1]
+    return out
+
+
+# -- kernels ---------------------------------------------------------------------------------------
+@wp.kernel
+def rates(
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), sig: wp.array2d(dtype=wp.float64),
+    kx_in: wp.array2d(dtype=wp.vec3d), kv_in: wp.array2d(dtype=wp.vec3d), ks_in: wp.array2d(dtype=wp.float64),
+    c: wp.float64, dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    q_noz: wp.array(dtype=wp.float64), m: wp.array2d(dtype=wp.float64), q: wp.array2d(dtype=wp.float64),
+    vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
+    frozen: wp.array2d(dtype=wp.int32), soft: wp.array2d(dtype=wp.float64),
+    kx: wp.array2d(dtype=wp.vec3d), kv: wp.array2d(dtype=wp.vec3d), ks: wp.array2d(dtype=wp.float64),
+):
+    """Time derivatives (dx/dt, dv/dt, dσ/dt) at the stage point (x, v, σ) + c·dt·(kx_in, kv_in, ks_in).
+
+    Force on bead i (PHYSICS.md §1): the Maxwell tensions π a_i² σ_i t_i − π a_{i−1}² σ_{i−1} t_{i−1},
+    surface tension α π ā_i² k_i ĉ_i (curvature of r_{i−1}, r_i, r_{i+1}), the field −q_i E ẑ, the
+    Coulomb sum over the jet's other ungrounded beads and the nozzle charge (softened by the beads'
+    radii ``soft``, m), gravity and air drag where the jet's params ask. One thread per (jet, bead).
+    """
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n:
+        return
+    p = params[j]
+    h = c * dt[j]
+    xi = x[j, i] + h * kx_in[j, i]
+    vi = v[j, i] + h * kv_in[j, i]
+    si = sig[j, i] + h * ks_in[j, i]
+    xu = above(x, kx_in, h, j, i, n, p.nozzle)
+    vu = wp.vec3d()
+    if i + 1 < n:
+        vu = v[j, i + 1] + h * kv_in[j, i + 1]
+    d = xu - xi
+    l = wp.length(d)
+    t = d / l
+    ks[j, i] = maxwell_rate(si, wp.dot(vu - vi, t) / l, G[j, i], theta[j, i])
+    if frozen[j, i] != 0:
+        kx[j, i] = wp.vec3d()
+        kv[j, i] = wp.vec3d()
+        return
+    area = vol[j, i] / l
+    f = area * si * t
+    if i > 0:
+        xd = x[j, i - 1] + h * kx_in[j, i - 1]
+        dd = xi - xd
+        ld = wp.length(dd)
+        sd = sig[j, i - 1] + h * ks_in[j, i - 1]
+        area_d = vol[j, i - 1] / ld
+        f = f - area_d * sd * (dd / ld)
+        abar = wp.float64(0.5) * (wp.sqrt(area / PI) + wp.sqrt(area_d / PI))
+        f = f + p.alpha * PI * abar * abar * curvature_vector(xd, xi, xu)
+    qi = q[j, i]
+    f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
+    s2 = p.soft_scale * p.soft_scale
+    e = coulomb_field(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
+    for k in range(n):
+        if k != i and frozen[j, k] == 0:
+            sk = s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k])
+            e = e + coulomb_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], sk)
+    f = f + qi * e
+    if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
+        tt = t
+        share = wp.float64(0.5) * l
+        if i > 0:
+            tt = t + (xi - (x[j, i - 1] + h * kx_in[j, i - 1]))
+            tt = tt / wp.length(tt)
+            share = share + wp.float64(0.5) * wp.length(xi - (x[j, i - 1] + h * kx_in[j, i - 1]))
+        f = f + ziabicki_drag(wp.dot(vi, tt), wp.sqrt(area / PI), share, p) * tt
+    a = f / m[j, i] - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.g)
+    kx[j, i] = vi
+    kv[j, i] = a
+
+
+@wp.kernel
+def rk4_combine(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), frozen: wp.array2d(dtype=wp.int32),
+    k1x: wp.array2d(dtype=wp.vec3d), k1v: wp.array2d(dtype=wp.vec3d), k1s: wp.array2d(dtype=wp.float64),
+    k2x: wp.array2d(dtype=wp.vec3d), k2v: wp.array2d(dtype=wp.vec3d), k2s: wp.array2d(dtype=wp.float64),
+    k3x: wp.array2d(dtype=wp.vec3d), k3v: wp.array2d(dtype=wp.vec3d), k3s: wp.array2d(dtype=wp.float64),
+    k4x: wp.array2d(dtype=wp.vec3d), k4v: wp.array2d(dtype=wp.vec3d), k4s: wp.array2d(dtype=wp.float64),
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), sig: wp.array2d(dtype=wp.float64),
+    err: wp.array(dtype=wp.int32),
+):
+    """Classical RK4 update of (x, v, σ) from the four stages' derivatives (in place)."""
+    j, i = wp.tid()
+    if i >= n_b[j]:
+        return
+    w = dt[j] / wp.float64(6.0)
+    two = wp.float64(2.0)
+    s = sig[j, i] + w * (k1s[j, i] + two * k2s[j, i] + two * k3s[j, i] + k4s[j, i])
+    sig[j, i] = s
+    if frozen[j, i] == 0:
+        xn = x[j, i] + w * (k1x[j, i] + two * k2x[j, i] + two * k3x[j, i] + k4x[j, i])
+        vn = v[j, i] + w * (k1v[j, i] + two * k2v[j, i] + two * k3v[j, i] + k4v[j, i])
+        x[j, i] = xn
+        v[j, i] = vn
+        if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn)) and wp.isfinite(s)):
+            wp.atomic_or(err, j, ERR_NAN)
+
+
+@wp.kernel
+def symplectic_update(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), frozen: wp.array2d(dtype=wp.int32),
+    kv: wp.array2d(dtype=wp.vec3d), x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
+    x_old: wp.array2d(dtype=wp.vec3d), err: wp.array(dtype=wp.int32),
+):
+    """Symplectic Euler: v += dt·a, x += dt·v (new v); keeps the old positions for the stress."""
+    j, i = wp.tid()
+    if i >= n_b[j]:
+        return
+    x_old[j, i] = x[j, i]
+    if frozen[j, i] == 0:
+        vn = v[j, i] + dt[j] * kv[j, i]
+        xn = x[j, i] + dt[j] * vn
+        v[j, i] = vn
+        x[j, i] = xn
+        if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn))):
+            wp.atomic_or(err, j, ERR_NAN)
+
+
+@wp.kernel
+def maxwell_exact(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    x_old: wp.array2d(dtype=wp.vec3d), x: wp.array2d(dtype=wp.vec3d), G: wp.array2d(dtype=wp.float64),
+    theta: wp.array2d(dtype=wp.float64), sig: wp.array2d(dtype=wp.float64),
+):
+    """Stress over a step with ln l linear in time: the Maxwell element's exact solution,
+    σ ← σ e^{−h/θ} + G θ (ln(l₁/l₀)/h)(1 − e^{−h/θ}) (unconditionally stable in θ)."""
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n:
+        return
+    noz = params[j].nozzle
+    u0 = noz
+    u1 = noz
+    if i + 1 < n:
+        u0 = x_old[j, i + 1]
+        u1 = x[j, i + 1]
+    l0 = wp.length(u0 - x_old[j, i])
+    l1 = wp.length(u1 - x[j, i])
+    h = dt[j]
+    th = theta[j, i]
+    e = wp.exp(-h / th)
+    sig[j, i] = sig[j, i] * e + G[j, i] * th * (wp.log(l1 / l0) / h) * (wp.float64(1.0) - e)
+
+
+@wp.kernel
+def land(
+    t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
+    params: wp.array(dtype=JetParams), vol: wp.array2d(dtype=wp.float64),
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32),
+    land_t: wp.array2d(dtype=wp.float64), land_v: wp.array2d(dtype=wp.vec3d), land_a: wp.array2d(dtype=wp.float64),
+    envelope: wp.array(dtype=wp.float64),
+):
+    """Beads that reached the collector (z ≤ 0) freeze there; their landing time (s), velocity
+    (m/s) and local jet radius ā (m) are recorded. ``envelope``: the largest distance (m) of any
+    bead from the nozzle axis so far."""
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n:
+        return
+    xi = x[j, i]
+    noz = params[j].nozzle
+    wp.atomic_max(envelope, j, wp.sqrt((xi[0] - noz[0]) * (xi[0] - noz[0]) + (xi[1] - noz[1]) * (xi[1] - noz[1])))
+    if frozen[j, i] != 0 or xi[2] > wp.float64(0.0):
+        return
+    frozen[j, i] = 1
+    land_t[j, i] = t[j] + dt[j]
+    land_v[j, i] = v[j, i]
+    xu = noz
+    if i + 1 < n:
+        xu = x[j, i + 1]
+    a = wp.sqrt(vol[j, i] / (PI * wp.length(xu - xi)))
+    if i > 0:
+        a = wp.float64(0.5) * (a + wp.sqrt(vol[j, i - 1] / (PI * wp.length(xi - x[j, i - 1]))))
+    land_a[j, i] = a
+    x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
+    v[j, i] = wp.vec3d()
+
+
+@wp.kernel
+def clock(t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32)):
+    """Advance each running jet's time by its step (a finished jet has n = 0)."""
+    j = wp.tid()
+    if n_b[j] > 0:
+        t[j] = t[j] + dt[j]
+
+
+@wp.kernel
+def evaporate(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), vol0: wp.array2d(dtype=wp.float64),
+    vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
+):
+    """Solvent evaporation of each segment over one step (explicit: its time scale is ≫ dt), then the
+    concentration-dependent rheology (Yarin 2001): c_p = c_p0 V0/V, μ = μ₀ 10^{B (c_p^m − c_p0^m)},
+    θ = θ₀ c_p / c_p0, G = μ/θ. Stops at c_p = ``cp_solid`` (the fibre has solidified)."""
+    j, i = wp.tid()
+    n = n_b[j]
+    p = params[j]
+    if i >= n or p.evap == 0:
+        return
+    vmin = vol0[j, i] * p.cp0 / p.cp_solid
+    if vol[j, i] <= vmin:
+        return
+    xu = p.nozzle
+    vu = wp.vec3d()
+    if i + 1 < n:
+        xu = x[j, i + 1]
+        vu = v[j, i + 1]
+    l = wp.length(xu - x[j, i])
+    a = wp.sqrt(vol[j, i] / (PI * l))
+    speed = wp.length(wp.float64(0.5) * (v[j, i] + vu))
+    vn = wp.max(vmin, vol[j, i] + dt[j] * sherwood_rate(a, speed, l, p))
+    vol[j, i] = vn
+    cp = p.cp0 * vol0[j, i] / vn
+    mu = p.mu0 * wp.pow(wp.float64(10.0), p.vb * (wp.pow(cp, p.vm) - wp.pow(p.cp0, p.vm)))
+    th = p.theta0 * cp / p.cp0
+    theta[j, i] = th
+    G[j, i] = mu / th
+
+
+@wp.kernel
+def lump(
+    n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams), vol: wp.array2d(dtype=wp.float64),
+    vol0: wp.array2d(dtype=wp.float64), frozen: wp.array2d(dtype=wp.int32), x: wp.array2d(dtype=wp.vec3d),
+    m: wp.array2d(dtype=wp.float64), q: wp.array2d(dtype=wp.float64), soft: wp.array2d(dtype=wp.float64),
+    q_noz: wp.array(dtype=wp.float64),
+):
+    """Bead masses (kg) and charges (C) from their two segments: m_i = ρ (V_i + V_{i−1})/2,
+    q_i = ρ_q (V0_i + V0_{i−1})/2 (charge does not evaporate); landed beads are grounded (q = 0).
+    ``soft``: the bead's jet radius (m, Coulomb softening); ``q_noz``: half the top segment's charge."""
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n:
+        return
+    p = params[j]
+    half = wp.float64(0.5)
+    sv = vol[j, i]
+    sv0 = vol0[j, i]
+    if i > 0:
+        sv = sv + vol[j, i - 1]
+        sv0 = sv0 + vol0[j, i - 1]
+    m[j, i] = half * p.rho * sv
+    q[j, i] = half * p.rho_q * sv0
+    if frozen[j, i] != 0:
+        q[j, i] = wp.float64(0.0)
+    xu = p.nozzle
+    if i + 1 < n:
+        xu = x[j, i + 1]
+    soft[j, i] = wp.sqrt(vol[j, i] / (PI * wp.length(xu - x[j, i])))
+    if i == n - 1:
+        q_noz[j] = half * p.rho_q * vol0[j, i]

@@ -1,0 +1,277 @@
+"""The electrospinning jet: closed forms, conservation, the Coulomb sum against brute force, and
+the bundled jets (PHYSICS.md §1)."""
+
+import math
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.jet import JetBatch, JetConfig
+
+EPS0 = 8.8541878128e-12
+
+
+def base_cfg(**kw):
+    """A bare jet: no surface tension, evaporation, perturbation, softening, insertion or refinement."""
+    c = dict(voltage=1e3, distance=1.0, flow_rate=0.0, nozzle_radius=1e-4, cp0=0.2, density=1000.0,
+             charge_density=100.0, viscosity=6.0, relaxation_time=1e-3, surface_tension=0.0,
+             perturbation_frequency=0.0, perturbation_amplitude=0.0, gravity=0.0, evaporation=False,
+             vapor_diffusivity=1e-5, vapor_excess=3e-4, air_nu=1.5e-5, air_density=0.0, viscosity_B=7.0,
+             viscosity_m=0.1, solid_fraction=0.9, insert_length=1e-3, max_segment=math.inf, coulomb_softening=0.0,
+             collect_time=0.0, max_time=1.0, max_beads=1000, snapshot_interval=0.0, insertion=False)
+    c.update(kw)
+    return JetConfig(**c)
+
+
+def dumbbell_cfg(**kw):
+    """SI values whose dimensionless groups (Reneker 2000) are Q = F_ve = 12, V = 2, with L = 1 mm
+    and θ = 1 ms: one bead below a fixed charged nozzle bead (both carry half the segment's charge)."""
+    L, th, rho, a0 = 1e-3, 1e-3, 1000.0, 1e-4
+    G = 12 * rho * L**2 / (2 * th**2)  # F_ve = 2 G θ² / (ρ L²)
+    V = math.pi * a0**2 * L
+    rq = math.sqrt(12 * 8 * math.pi * EPS0 * rho * L**3 / (V * th**2))  # Q = ρ_q² V θ² / (8π ε₀ ρ L³)
+    E = 2 * rho * L / th**2 / rq  # V = ρ_q E θ² / (ρ L)
+    return base_cfg(voltage=E, distance=1.0, nozzle_radius=a0, density=rho, charge_density=rq,
+                    viscosity=G * th, relaxation_time=th, insert_length=L, **kw), L, G
+
+
+def run_fixed(b, dt, t_end, chunk=1000):
+    b.dt[:] = dt
+    b.d["dt"].assign(b.dt)
+    n = int(round(t_end / dt))
+    g = b._graph(min(chunk, n))
+    for _ in range(n // min(chunk, n)):
+        b.wp.capture_launch(g)
+
+
+@pytest.mark.parametrize("integrator,dt,tol", [("rk4", 1e-6, 2e-6), ("symplectic", 1e-7, 2e-4)])
+def test_dimensionless_dumbbell(integrator, dt, tol):
+    """l and σ at t/θ = 1, 2, 5, 10 against the values in PHYSICS.md (dl/dt = v,
+    dv/dt = V + Q/l² − F_ve σ/l, dσ/dt = v/l − σ from l = 1, v = σ = 0)."""
+    cfg, L, G = dumbbell_cfg(integrator=integrator)
+    ref = {1: (3.891967, 0.832576), 2: (7.697784, 0.720041), 5: (26.98853, 0.393812), 10: (95.85942, 0.215502)}
+    b = JetBatch([cfg], "cpu")
+    t = 0
+    for T, (l_ref, s_ref) in ref.items():
+        run_fixed(b, dt, (T - t) * 1e-3)
+        t = T
+        l = (1.0 - b.d["x"].numpy()[0, 0, 2]) / L
+        s = b.d["sig"].numpy()[0, 0] / G
+        assert l == pytest.approx(l_ref, rel=tol)
+        assert s == pytest.approx(s_ref, rel=tol, abs=tol)
+
+
+def test_symplectic_dumbbell_converges_first_order():
+    cfg, L, G = dumbbell_cfg(integrator="symplectic")
+    err = []
+    for dt in (4e-6, 1e-6):
+        b = JetBatch([cfg], "cpu")
+        run_fixed(b, dt, 2e-3)
+        err.append(abs((1.0 - b.d["x"].numpy()[0, 0, 2]) / L - 7.697784))
+    assert 2.5 < err[0] / err[1] < 6.0  # ~4 for a first-order scheme at 4x smaller dt
+
+
+def test_maxwell_relaxation_closed_form():
+    """A segment held at fixed length (its bead landed: frozen) relaxes as σ₀ e^{−t/θ}."""
+    for integ in ("rk4", "symplectic"):
+        cfg = base_cfg(integrator=integ)
+        b = JetBatch([cfg], "cpu")
+        b.h["frozen"][0, 0] = 2
+        b.h["sig"][0, 0] = 1e4
+        b._upload()
+        run_fixed(b, 2e-5, 2e-3, chunk=100)
+        assert b.d["sig"].numpy()[0, 0] == pytest.approx(1e4 * math.exp(-2.0), rel=1e-6)
+
+
+def test_maxwell_step_response_exact(wp):
+    """Stretching at a constant rate ε̇ (l = l₀ e^{ε̇t}) from rest: σ = G θ ε̇ (1 − e^{−t/θ}); the
+    symplectic path's exact update reproduces it to round-off at any step."""
+    from warpfiber.kernels import jet as K
+
+    cfg = base_cfg()
+    b = JetBatch([cfg], "cpu")
+    G, th, rate, h = cfg.modulus, cfg.relaxation_time, 50.0, 1e-4
+    noz = np.array([0.0, 0.0, 1.0])
+    l0 = 1e-3
+    x_old = wp.zeros((1, b.C), dtype=wp.vec3d)
+    x_new = wp.zeros((1, b.C), dtype=wp.vec3d)
+    b.d["dt"].assign(np.array([h]))
+    for k in range(30):
+        x_old.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * k * h)], (1, b.C, 1)))
+        x_new.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * (k + 1) * h)], (1, b.C, 1)))
+        wp.launch(K.maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
+                                                     b.d["theta"]], outputs=[b.d["sig"]], device="cpu")
+    t = 30 * h
+    assert b.d["sig"].numpy()[0, 0] == pytest.approx(G * th * rate * (1 - math.exp(-t / th)), rel=1e-10)
+
+
+def _curvature(wp, a, b, c):
+    from warpfiber.kernels.jet import curvature_vector
+
+    @wp.kernel
+    def k(a: wp.array(dtype=wp.vec3d), b: wp.array(dtype=wp.vec3d), c: wp.array(dtype=wp.vec3d),
+          out: wp.array(dtype=wp.vec3d)):
+        i = wp.tid()
+        out[i] = curvature_vector(a[i], b[i], c[i])
+
+    arr = [wp.array(np.asarray(p, np.float64), dtype=wp.vec3d) for p in (a, b, c)]
+    out = wp.zeros(len(a), dtype=wp.vec3d)
+    wp.launch(k, len(a), inputs=arr, outputs=[out])
+    return out.numpy()
+
+
+def test_curvature_on_a_circle(wp):
+    """Three points of a circle of radius R (random plane, centre, spacing): k ĉ = (centre − b)/R²."""
+    rng = np.random.default_rng(0)
+    n = 50
+    R = 10 ** rng.uniform(-6, -1, n)
+    centre = rng.normal(size=(n, 3)) * 1e-2
+    e1 = rng.normal(size=(n, 3))
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    e2 = np.cross(e1, rng.normal(size=(n, 3)))
+    e2 /= np.linalg.norm(e2, axis=1)[:, None]
+    t0, dt = rng.uniform(0, 2 * np.pi, n), rng.uniform(0.05, 1.0, n)
+    pts = [centre + R[:, None] * (np.cos(t)[:, None] * e1 + np.sin(t)[:, None] * e2) for t in (t0 - dt, t0, t0 + dt)]
+    kc = _curvature(wp, *pts)
+    want = (centre - pts[1]) / R[:, None] ** 2
+    np.testing.assert_allclose(kc, want, rtol=1e-6, atol=1e-9 * np.abs(want).max())
+    line = [np.array([[0, 0, 0.0]]), np.array([[0, 0, 1.0]]), np.array([[0, 0, 2.0]])]
+    assert np.all(_curvature(wp, *line) == 0.0)
+
+
+def test_coulomb_against_brute_force():
+    """The derivative kernel's Coulomb part (all else switched off) equals a numpy double loop over
+    random beads, with the nozzle charge and the softening by the beads' radii."""
+    rng = np.random.default_rng(3)
+    cfg = base_cfg(coulomb_softening=0.7, voltage=0.0, viscosity=1e-3)
+    b = JetBatch([cfg], "cpu")
+    n = 40
+    for _ in range(n - 1):
+        b._append_at_nozzle(0, 1e-3)
+    h = b.h
+    h["x"][0, :n] = rng.uniform(-1e-3, 1e-3, (n, 3)) + [0, 0, 0.5]
+    h["vol"][0, :n] = h["vol0"][0, :n] = rng.uniform(1e-12, 1e-11, n)
+    h["frozen"][0, 5] = 2  # a landed bead is grounded
+    b._upload()
+    b._rates(0.0, "z", "k0")
+    m, q, soft = (b.d[k].numpy()[0, :n] for k in ("m", "q", "soft"))
+    qn = float(b.d["q_noz"].numpy()[0])
+    acc = b.d["k0v"].numpy()[0, :n]
+    x = h["x"][0, :n]
+    noz = np.array([0, 0, 1.0])
+    s2 = 0.7**2
+    for i in range(n):
+        if i == 5:
+            continue
+        e = qn * (x[i] - noz) / (4 * np.pi * EPS0 * (np.sum((x[i] - noz) ** 2) + s2 * soft[i] ** 2) ** 1.5)
+        for k in range(n):
+            if k not in (i, 5):
+                r2 = np.sum((x[i] - x[k]) ** 2) + s2 * (soft[i] ** 2 + soft[k] ** 2)
+                e = e + q[k] * (x[i] - x[k]) / (4 * np.pi * EPS0 * r2**1.5)
+        # the Maxwell stress is zero and viscosity tiny: the only other force is none
+        np.testing.assert_allclose(acc[i], q[i] * e / m[i], rtol=1e-9)
+
+
+def _spin(cfg, frames, until=lambda b: False):
+    """Frames of one jet, stopping before it finishes (a finished jet is no longer updated)."""
+    b = JetBatch([cfg], "cpu")
+    for _ in range(frames):
+        b.frame()
+        assert not b.logs[0].done, "the jet landed: test fewer frames"
+        if until(b):
+            break
+    return b
+
+
+def _totals(b):
+    """(Σ V in flight, Σ m + the nozzle's half, Σ q + nozzle, ρ_q Σ V0, momentum Σ m v) of jet 0."""
+    n = int(b.n[0])
+    c = b.cfgs[0]
+    m, q = b.d["m"].numpy()[0, :n], b.d["q"].numpy()[0, :n]
+    V, V0 = b.h["vol"][0, :n], b.h["vol0"][0, :n]
+    grounded = b.h["frozen"][0, :n] != 0
+    q_all = q.sum() + float(b.d["q_noz"].numpy()[0]) + 0.5 * c.charge_density * (
+        V0[grounded] + np.concatenate([[0], V0[:-1]])[grounded]).sum()
+    return V.sum(), m.sum() + 0.5 * c.density * V[-1], q_all, c.charge_density * V0.sum(), \
+        (m[:, None] * b.h["v"][0, :n]).sum(0)
+
+
+PS = dict(voltage=11e3, distance=0.1, flow_rate=0.5e-6 / 3600, nozzle_radius=150e-6, cp0=0.25, density=1060.0,
+          charge_density=1000.0, viscosity=1000.0, relaxation_time=0.01, surface_tension=0.07,
+          perturbation_frequency=1591.5, perturbation_amplitude=10e-6, insert_length=100e-6, max_segment=4e-3,
+          coulomb_softening=1.0, insertion=True)
+
+
+def test_refinement_conserves_volume_mass_charge_momentum():
+    b = _spin(base_cfg(**PS), 200, until=lambda b: b.logs[0].refined > 5)
+    assert b.logs[0].refined > 5  # the jet has stretched past the refinement length
+    before = _totals(b)
+    c = b.cfgs[0]
+    b.cfgs[0] = c.with_(max_segment=0.3 * c.max_segment)
+    b._refine(0)
+    b._upload()
+    after = _totals(b)
+    assert b.logs[0].refined > 0
+    for x0, x1 in zip(before, after):
+        np.testing.assert_allclose(x1, x0, rtol=1e-12, atol=1e-30)
+
+
+def test_insertion_and_evaporation_bookkeeping():
+    """Fluid in flight + landed = fed − evaporated; charge never evaporates (Σ q = ρ_q Σ V0); the
+    polymer volume c_p V is conserved through evaporation; masses are the fluid's."""
+    cfg = base_cfg(**PS, evaporation=True, vapor_excess=3e-2)  # 100x the solvent's, to see it
+    b = _spin(cfg, 300, until=lambda b: b.logs[0].inserted > 5)
+    lg = b.logs[0]
+    n = int(b.n[0])
+    V, V0 = b.h["vol"][0, :n], b.h["vol0"][0, :n]
+    assert lg.inserted > 1 and V.sum() < V0.sum()  # fed, and evaporated
+    tot = _totals(b)
+    np.testing.assert_allclose(tot[2], tot[3], rtol=1e-12)  # charge follows the fed fluid only
+    np.testing.assert_allclose(tot[1], cfg.density * V.sum(), rtol=1e-12)
+    cp = cfg.cp0 * V0 / V
+    assert np.all(cp >= cfg.cp0 - 1e-15) and np.all(cp <= cfg.solid_fraction + 1e-12)
+    # nothing is lost except by landing (pruned beads' fluid is on the collector): with no landing yet
+    if not lg.landed_t:
+        np.testing.assert_allclose(V0.sum(), lg.fed_volume, rtol=1e-12)
+    # rheology follows the concentration: μ/μ₀ = 10^{B (c_p^m − c_p0^m)}, θ/θ₀ = c_p/c_p0
+    G, th = b.h["G"][0, :n], b.h["theta"][0, :n]
+    mu = G * th
+    np.testing.assert_allclose(th, cfg.relaxation_time * cp / cfg.cp0, rtol=1e-9)
+    np.testing.assert_allclose(mu, cfg.viscosity * 10 ** (cfg.viscosity_B * (cp**cfg.viscosity_m - cfg.cp0**cfg.viscosity_m)),
+                               rtol=1e-9)
+
+
+def test_straight_jet_stays_straight_and_perturbed_one_bends():
+    """Without the nozzle perturbation the jet stays on its axis (to round-off); with it the lateral
+    excursion grows far beyond the perturbation amplitude (the bending instability)."""
+    straight = _spin(base_cfg(**{**PS, "perturbation_amplitude": 0.0}), 150, until=lambda b: b.t[0] > 1e-4)
+    n = int(straight.n[0])
+    assert n > 10
+    assert np.abs(straight.h["x"][0, :n, :2]).max() < 1e-12
+    bent = _spin(base_cfg(**PS), 150, until=lambda b: b.t[0] > 1e-4)
+    m = int(bent.n[0])
+    r = np.hypot(*bent.h["x"][0, :m, :2].T)
+    assert r.max() > 20 * PS["perturbation_amplitude"]
+
+
+def test_bundled_ps_jet_coarse():
+    """ps-jet at a coarse resolution runs to the collector; physics checks: the leading bead lands
+    thinner than the nozzle, and sooner than the field alone could pull it there from rest (at 1 C/L
+    the jet's own charge pushes its tip: the Coulomb term is working)."""
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0})
+    res = wf.run(sc, device="cpu")
+    s = res.summary
+    assert s["kind"] == "jet" and s["n_landed"] >= 1
+    assert 0 < s["fiber_diameter_um"] < 300.0  # thinner than the 300 µm nozzle
+    cfg = JetConfig.from_scene(sc)
+    # the field alone would need √(2 H m / (q E)) from rest; Coulomb repulsion only shortens it
+    t_field = math.sqrt(2 * cfg.distance * cfg.density / (cfg.charge_density * cfg.field))
+    assert s["flight_time_ms"] * 1e-3 < t_field
+    assert res["jet/snapshots/offsets"][-1] == len(res["jet/snapshots/radius_m"])
+    assert np.all(np.isfinite(res["jet/snapshots/position_m"]))
+
+
+def test_pcl_jet_scene_validates():
+    cfg = JetConfig.from_scene(wf.load_scene("pcl-jet"))
+    assert cfg.distance == pytest.approx(0.15) and cfg.voltage == pytest.approx(14e3)

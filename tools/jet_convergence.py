@@ -1,0 +1,72 @@
+"""Resolution and time-step convergence of a jet's outputs (fibre diameter, deposition speed,
+flight time, envelope): the same scene at coarser and finer insertion length / refinement length,
+both integrators and two step safeties. Prints a table, appends JSON lines.
+
+    python tools/jet_convergence.py [--scene ps-jet] [--levels 200:8000 100:4000 50:2000]
+        [--safety 0.5 0.25] [--integrators rk4 symplectic] [--set KEY=VALUE ...] [--out docs/data/jet_convergence.jsonl]
+        [--max-wall 1200]
+
+A level ``I:S`` is jet.insert_length_um = I, jet.max_segment_um = S (µm). Each run is capped at
+``--max-wall`` seconds (reported as not finished).
+"""
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import warpfiber as wf  # noqa: E402
+from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
+
+KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm", "n_beads_max",
+        "steps")
+
+
+def one(scene, max_wall, device):
+    cfg = JetConfig.from_scene(scene)
+    b = JetBatch([cfg], device)
+    t0 = time.perf_counter()
+    while b.frame():
+        if time.perf_counter() - t0 > max_wall:
+            return {"finished": False, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
+                    "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
+    s = jet_summary(cfg, b.logs[0], int(b.n[0]))
+    return {"finished": True, "wall_s": time.perf_counter() - t0, **{k: s[k] for k in KEYS}}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", default="ps-jet")
+    ap.add_argument("--levels", nargs="+", default=["200:8000", "100:4000", "50:2000"])
+    ap.add_argument("--safety", type=float, nargs="+", default=[0.5])
+    ap.add_argument("--integrators", nargs="+", default=["rk4"])
+    ap.add_argument("--set", nargs="*", default=[])
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--max-wall", type=float, default=1200.0)
+    ap.add_argument("--out", default="docs/data/jet_convergence.jsonl")
+    a = ap.parse_args()
+    base = wf.load_scene(a.scene)
+    if a.set:
+        base = base.with_overrides(dict(kv.split("=", 1) for kv in a.set))
+    print(f"{'level':>12} {'integrator':>10} {'safety':>6} " + " ".join(f"{k:>24}" for k in KEYS) + "   wall_s")
+    for lev in a.levels:
+        ins, seg = (float(v) for v in lev.split(":"))
+        for integ in a.integrators:
+            for saf in a.safety:
+                sc = base.with_overrides({"jet.insert_length_um": ins, "jet.max_segment_um": seg,
+                                          "solver.integrator": integ, "solver.dt_safety": saf})
+                r = one(sc, a.max_wall, a.device)
+                row = {"scene": a.scene, "set": a.set, "insert_length_um": ins, "max_segment_um": seg,
+                       "integrator": integ, "dt_safety": saf, "device": a.device, **r}
+                with open(a.out, "a") as f:
+                    f.write(json.dumps(row) + "\n")
+                vals = " ".join(f"{r.get(k, float('nan')):>24.5g}" for k in KEYS) if r["finished"] else \
+                    f"  not finished: {r['simulated_ms']:.3g} ms simulated, tip at {r['tip_z_cm']:.3g} cm"
+                print(f"{lev:>12} {integ:>10} {saf:>6g} {vals}   {r['wall_s']:.1f}", flush=True)
+
+
+if __name__ == "__main__":
+    main()

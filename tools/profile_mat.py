@@ -1,0 +1,123 @@
+"""Where a mat step's time goes: graph replay vs each kernel vs host work, on one device.
+
+    python tools/profile_mat.py [--device cuda:0] [--size-um 100] [--ks 1e17] [--pre 20] [--out profile_mat.json]
+
+Deposits ``--pre`` fibres of a ps-mat (so the contact search has a deposit to search), places the
+next fibre and then times, synchronized, on that fibre: ``advance(check_every)`` (one replayed
+graph plus the frame's three readbacks), the same number of bare launches of each kernel of a step
+(``integrate_chains``, ``project_contacts`` with the hash grid, and with the grid skipped so only
+its substrate/spacer part runs), the readbacks alone, and a host profile (cProfile) of a whole fibre's
+``deposit_fiber``. Prints a table (µs per step) and writes JSON.
+"""
+
+import argparse
+import cProfile
+import io
+import json
+import pstats
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import warpfiber as wf  # noqa: E402
+from warpfiber.mat import MatConfig, MatEngine  # noqa: E402
+
+
+def timed(fn, n, wp, device):
+    wp.synchronize_device(device)
+    t0 = time.perf_counter()
+    fn()
+    wp.synchronize_device(device)
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--device", default="cuda:0")
+    ap.add_argument("--size-um", type=float, default=100.0)
+    ap.add_argument("--ks", type=float, default=1e17)
+    ap.add_argument("--pre", type=int, default=20)
+    ap.add_argument("--out", default="profile_mat.json")
+    a = ap.parse_args()
+    import warp as wp
+
+    from warpfiber.kernels import deposit as K
+
+    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [a.size_um, a.size_um],
+                                                "fibers.spring_N_m_kg": a.ks})
+    cfg = MatConfig.from_scene(sc)
+    eng = MatEngine(cfg, a.device)
+    for _ in range(a.pre):
+        eng.deposit_one()
+    s = eng.solver
+    n = cfg.check_every
+    pts = eng.shape(cfg, eng.rng)
+    eng._place(pts)
+    s.advance(n)  # capture
+    rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "check_every": n}
+    rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))
+
+    m, st, t, d = s.model, s.state, s._tmp, s.deposit
+
+    def chain():
+        for _ in range(n):
+            s._chain_term()
+
+    def contact():
+        for _ in range(n):
+            s._contact_term()
+
+    def contact_nogrid():
+        sc_ = s.self_contact
+        nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s._no_nbr, s._no_cnt)
+        zero = wp.zeros(1, dtype=wp.int32, device=a.device)
+        for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
+            wp.launch(K.project_contacts, m.n,
+                      inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
+                              0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
+                              nbr, cnt],
+                      outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
+
+    def readback():
+        for _ in range(3):
+            float(s.stats_speed.numpy()[0])
+
+    rows["launch_chain_us"] = min(timed(chain, n, wp, a.device) for _ in range(2))
+    rows["launch_contact_grid_us"] = min(timed(contact, n, wp, a.device) for _ in range(2))
+    rows["launch_contact_nogrid_us"] = min(timed(contact_nogrid, n, wp, a.device) for _ in range(2))
+    rows["readbacks_us_per_frame"] = min(timed(readback, 1, wp, a.device) for _ in range(5))
+    # candidates a bead sees: count with a host query of the frozen wrapped points
+    w = d.w.numpy()[: d.n]
+    x = st.x.numpy()
+    q = x.copy()
+    q[:, 0] %= d.lx
+    q[:, 1] %= d.ly
+    dd = w[None, :, :] - q[:, None, :]
+    dd[..., 0] -= d.lx * (dd[..., 0] / d.lx).round()
+    dd[..., 1] -= d.ly * (dd[..., 1] / d.ly).round()
+    r2 = (dd * dd).sum(-1)
+    rows["candidates_per_bead_in_radius"] = float((r2 <= d.query_radius**2).sum(1).mean())
+    rows["frozen_in_27_cells_per_bead"] = float((abs(dd) <= 1.5 * d.cell).all(-1).sum(1).mean())
+    pr = cProfile.Profile()
+    t0 = time.perf_counter()
+    pr.enable()
+    eng.deposit_one()
+    pr.disable()
+    fibre_s = time.perf_counter() - t0
+    rows["one_fibre_s"] = fibre_s
+    rows["one_fibre_steps"] = eng.settle_steps[-1]
+    rows["one_fibre_us_per_step"] = fibre_s / eng.settle_steps[-1] * 1e6
+    buf = io.StringIO()
+    pstats.Stats(pr, stream=buf).sort_stats("tottime").print_stats(12)
+    rows["host_profile"] = buf.getvalue()
+    for k, v in rows.items():
+        if k != "host_profile":
+            print(f"{k:34s} {v:.4g}" if isinstance(v, float) else f"{k:34s} {v}")
+    print(rows["host_profile"])
+    Path(a.out).write_text(json.dumps(rows, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,106 @@
+"""The electrospinning jet from needle to collector (Reneker–Yarin bead model, PHYSICS.md §1).
+
+- :mod:`.config` — the scene validated into frozen SI :class:`JetConfig`, and the stable step.
+- :mod:`.engine` — :class:`JetBatch`: many jets integrated in one launch, frame by frame.
+- :func:`run_jet` — a ``kind = "jet"`` scene to a :class:`~warpfiber.results.Result`.
+
+Outputs: the fibre diameter and deposition speed of the leading bead when it lands (the
+dissertation's definition), the time of flight, the whipping envelope (twice the largest distance
+of any bead from the nozzle axis), and with ``jet.collect_ms`` > 0 the statistics of every bead that
+landed in that window; ``/jet`` holds trajectory snapshots and the deposition points.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..results import Result
+from .config import JetConfig, stable_dt
+from .engine import JetBatch, JetLog
+
+__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays", "stable_dt"]
+
+
+def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
+    """Summary keys of one finished jet (contract: fiber_diameter_um, deposition_velocity_m_s,
+    flight_time_ms, envelope_diameter_cm, n_beads) plus diagnostics."""
+    f = lg.first_land
+    s = {
+        "fiber_diameter_um": 2e6 * f["radius"],
+        "deposition_velocity_m_s": f["speed"],
+        "flight_time_ms": 1e3 * f["t"],
+        "envelope_diameter_cm": 2e2 * lg.envelope,
+        "n_beads": int(n_final),
+        "n_beads_max": int(lg.max_n),
+        "n_inserted": int(lg.inserted),
+        "n_refined": int(lg.refined),
+        "n_landed": len(lg.landed_t),
+        "steps": int(lg.steps),
+        "simulated_ms": 1e3 * lg.t,
+        "landing_offset_cm": 1e2 * float(np.hypot(*f["x"])),
+        # the mass the jet drew from the nozzle over what the pump delivered in the same time
+        "feed_ratio": lg.fed_volume / (cfg.flow_rate * lg.t) if lg.t > 0 else 0.0,
+    }
+    if len(lg.landed_t) > 1:
+        a = np.array(lg.landed_a)
+        sp = np.linalg.norm(np.array(lg.landed_v), axis=1)
+        xy = np.array(lg.landed_x)
+        s["fiber_diameter_median_um"] = 2e6 * float(np.median(a))
+        s["deposition_velocity_median_m_s"] = float(np.median(sp))
+        s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
+    return s
+
+
+def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
+    """``/jet/...`` datasets (snapshots as CSR over beads; deposition points) and their units."""
+    snaps = lg.snaps
+    offs = np.cumsum([0] + [len(s[1]) for s in snaps]).astype(np.int64)
+    cat = (lambda i, w: np.concatenate([s[i] for s in snaps]) if snaps else np.zeros((0, w)))  # noqa: E731
+    arrays = {
+        "jet/snapshots/time_s": np.array([s[0] for s in snaps]),
+        "jet/snapshots/offsets": offs,
+        "jet/snapshots/position_m": cat(1, 3),
+        "jet/snapshots/radius_m": cat(2, 1).reshape(-1),
+        "jet/snapshots/stress_Pa": cat(3, 1).reshape(-1),
+        "jet/snapshots/velocity_m_s": cat(4, 3),
+        "jet/deposits/time_s": np.array(lg.landed_t),
+        "jet/deposits/position_m": np.array(lg.landed_x).reshape(-1, 2),
+        "jet/deposits/radius_m": np.array(lg.landed_a),
+        "jet/deposits/velocity_m_s": np.array(lg.landed_v).reshape(-1, 3),
+        "jet/deposits/bead_id": np.array(lg.landed_id, np.int64),
+    }
+    units = {"jet/snapshots/offsets": "CSR into the snapshot bead arrays (snapshot k: offsets[k]:offsets[k+1]);"
+                                      " bead 0 of a snapshot leads, the last is next to the nozzle",
+             "jet/snapshots/stress_Pa": "Pa, the Maxwell stress of the segment above each bead",
+             "jet/deposits/position_m": "m, (x, y) on the collector; the nozzle axis is x = y = 0",
+             "jet/deposits/bead_id": "insertion order (0 = the leading bead)"}
+    return arrays, units
+
+
+def run_jet(scene, device: str, progress: bool = False) -> Result:
+    """Spin one jet for ``scene`` on ``device``."""
+    from ..progress import Progress
+
+    cfg = JetConfig.from_scene(scene)
+    t0 = time.perf_counter()
+    batch = JetBatch([cfg], device)
+    with Progress(100, "% of the gap", enabled=progress, desc="spinning") as bar:
+        done = [0]
+
+        def tick(b):
+            z = b.h["x"][0, 0, 2] if b.logs[0].first_land is None else 0.0
+            pct = int(100 * (1 - z / cfg.distance))
+            if pct > done[0]:
+                bar.update(pct - done[0])
+                done[0] = pct
+
+        batch.run(tick)
+    lg = batch.logs[0]
+    summary = jet_summary(cfg, lg, int(batch.n[0]))
+    summary["engine_s"] = time.perf_counter() - t0
+    summary["integrator"] = cfg.integrator
+    arrays, units = jet_arrays(lg)
+    return Result(summary, scene, arrays, units)

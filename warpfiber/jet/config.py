@@ -1,0 +1,124 @@
+"""A jet scene validated into frozen SI configuration, and the stable time step of a jet state."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+EPS0 = 8.8541878128e-12
+
+
+@dataclass(frozen=True)
+class JetConfig:
+    """One electrospinning jet in SI units (from a scene's ``[jet]`` and ``[solver]`` tables).
+
+    Geometry: nozzle at (0, 0, ``distance``) m, collector z = 0, field ``voltage / distance`` V/m.
+    Material: solution ``density`` (kg/m³), ``charge_density`` (C/m³), ``viscosity`` μ₀ (Pa·s),
+    ``relaxation_time`` θ₀ (s), G₀ = μ₀/θ₀ (Pa), ``surface_tension`` α (N/m), initial polymer
+    fraction ``cp0``. Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
+    Q/(π a₀²) (m/s). Resolution: ``insert_length`` (m), ``max_segment`` (m; ∞ = no refinement).
+    """
+
+    voltage: float
+    distance: float
+    flow_rate: float
+    nozzle_radius: float
+    cp0: float
+    density: float
+    charge_density: float
+    viscosity: float
+    relaxation_time: float
+    surface_tension: float
+    perturbation_frequency: float
+    perturbation_amplitude: float
+    gravity: float
+    evaporation: bool
+    vapor_diffusivity: float
+    vapor_excess: float
+    air_nu: float
+    air_density: float  # 0 = no air drag
+    viscosity_B: float
+    viscosity_m: float
+    solid_fraction: float
+    insert_length: float
+    max_segment: float
+    coulomb_softening: float
+    collect_time: float
+    max_time: float
+    max_beads: int
+    snapshot_interval: float  # 0 = automatic
+    integrator: str = "rk4"
+    dt_fixed: float = 0.0  # 0 = automatic from the state's stiffness
+    dt_safety: float = 0.5
+    seed: int = 0
+    insertion: bool = True  # False: no new beads at the nozzle (closed-form tests)
+
+    @property
+    def field(self) -> float:
+        return self.voltage / self.distance
+
+    @property
+    def modulus(self) -> float:
+        return self.viscosity / self.relaxation_time
+
+    @property
+    def feed_speed(self) -> float:
+        return self.flow_rate / (math.pi * self.nozzle_radius**2)
+
+    def with_(self, **kw) -> "JetConfig":
+        return replace(self, **kw)
+
+    @classmethod
+    def from_scene(cls, scene) -> "JetConfig":
+        j, s = scene["jet"], scene["solver"]
+        h = j["distance_cm"] * 1e-2
+        ins = j["insert_length_um"] * 1e-6 or 5e-4 * h
+        seg = j["max_segment_um"]
+        max_seg = math.inf if seg < 0 else (seg * 1e-6 or 0.02 * h)
+        return cls(
+            voltage=j["voltage_kV"] * 1e3, distance=h, flow_rate=j["flow_rate_mL_h"] * 1e-6 / 3600.0,
+            nozzle_radius=j["nozzle_radius_um"] * 1e-6, cp0=j["concentration_wt"], density=j["density_kg_m3"],
+            charge_density=j["charge_density_C_L"] * 1e3, viscosity=j["viscosity_Pa_s"],
+            relaxation_time=j["relaxation_time_ms"] * 1e-3, surface_tension=j["surface_tension_N_m"],
+            perturbation_frequency=j["perturbation_frequency_Hz"], perturbation_amplitude=j["perturbation_amplitude_um"] * 1e-6,
+            gravity=9.81 if j["gravity"] else 0.0, evaporation=j["evaporation"],
+            vapor_diffusivity=j["vapor_diffusivity_m2_s"], vapor_excess=j["vapor_excess"],
+            air_nu=j["air_kinematic_viscosity_m2_s"], air_density=j["air_density_kg_m3"] if j["air_drag"] else 0.0,
+            viscosity_B=j["viscosity_B"], viscosity_m=j["viscosity_m"],
+            solid_fraction=max(j["solid_fraction"], j["concentration_wt"]), insert_length=ins, max_segment=max_seg,
+            coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
+            max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
+            integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
+        )
+
+
+# explicit stability limits of ω·dt for an undamped oscillator: symplectic Euler 2, RK4 2√2
+STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
+
+
+def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
+              q: np.ndarray, m: np.ndarray, nozzle: np.ndarray) -> float:
+    """Largest stable step (s) for one jet's current state, times ``dt_safety``.
+
+    ``x`` (n, 3) m bead positions, ``vol``/``G``/``theta`` (n,) per segment, ``q``/``m`` (n,) per
+    bead. The stiffest mode of each segment of length l between beads of mass m sets ω:
+    elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
+    two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
+    k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
+    """
+    up = np.vstack([x[1:], nozzle[None, :]])
+    l = np.linalg.norm(up - x, axis=1)
+    area = vol / l
+    m_seg = np.minimum(m, np.append(m[1:], m[-1]))  # lighter end of each segment
+    q_up = np.append(q[1:], q[-1])
+    k_el = G * area / l
+    k_c = 2.0 * np.abs(q * q_up) / (4 * math.pi * EPS0 * l**3)
+    k_st = 2.0 * cfg.surface_tension * area / l**2
+    w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
+    lim = STABILITY[cfg.integrator]
+    dt = lim / math.sqrt(float(w2.max()))
+    if cfg.integrator == "rk4":
+        dt = min(dt, 2.78 * float(theta.min()))
+    return cfg.dt_safety * dt

@@ -1,0 +1,360 @@
+"""The jet solver: a batch of independent jets integrated together, frame by frame.
+
+On the device, a frame is ``n`` steps replayed as one captured graph; each step is the ordered
+list of physics terms — (1) the derivatives of (x, v, σ) (Maxwell tension, surface tension, field,
+Coulomb, gravity, air drag) and the integrator update (RK4, or symplectic Euler with the exact
+Maxwell stress), (2) landing on the collector, (3) the clock, (4) solvent evaporation and the
+rheology it changes, (5) the beads' lumped masses and charges. Between frames the host inserts new
+beads at the nozzle, splits over-stretched segments (refinement), drops beads buried under later
+landed ones, records landings and snapshots, and picks each jet's next stable step from its state.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..device import init_warp
+from ..errors import SimulationError
+from .config import JetConfig, stable_dt
+
+# per-bead host arrays moved with the beads on insertion, refinement and pruning
+BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a")
+VEC = {"x", "v", "land_v"}
+
+
+@dataclass
+class JetLog:
+    """What one jet leaves behind: landings, snapshots and counters (SI)."""
+
+    landed_t: list = field(default_factory=list)
+    landed_x: list = field(default_factory=list)
+    landed_v: list = field(default_factory=list)
+    landed_a: list = field(default_factory=list)
+    landed_id: list = field(default_factory=list)
+    snaps: list = field(default_factory=list)  # (t, x, a, sigma, v)
+    first_land: dict | None = None
+    inserted: int = 0
+    refined: int = 0
+    max_n: int = 0
+    steps: int = 0
+    fed_volume: float = 0.0
+    fed_charge: float = 0.0
+    done: bool = False
+    t: float = 0.0
+    envelope: float = 0.0
+
+
+class JetBatch:
+    """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device."""
+
+    def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64):
+        wp = init_warp()
+        from ..kernels import jet as K
+
+        self.wp, self.K, self.device = wp, K, device
+        self.cfgs = list(cfgs)
+        self.J = len(cfgs)
+        if len({c.integrator for c in cfgs}) != 1:
+            raise ValueError("all jets of a batch must use the same integrator")
+        self.integrator = cfgs[0].integrator
+        self.evaporating = any(c.evaporation for c in cfgs)
+        self.rng = [np.random.default_rng(c.seed) for c in cfgs]
+        self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
+        params = []
+        for c, noz in zip(cfgs, self.nozzle):
+            p = K.JetParams()
+            p.nozzle = wp.vec3d(*noz)
+            p.field, p.g, p.alpha = c.field, c.gravity, c.surface_tension
+            p.rho, p.rho_q = c.density, c.charge_density
+            p.evap = 1 if c.evaporation else 0
+            p.diff, p.dc, p.nu_air = c.vapor_diffusivity, c.vapor_excess, c.air_nu
+            p.cp0, p.cp_solid = c.cp0, c.solid_fraction
+            p.mu0, p.theta0, p.vb, p.vm = c.viscosity, c.relaxation_time, c.viscosity_B, c.viscosity_m
+            p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
+            params.append(p)
+        self.params = wp.array(params, dtype=K.JetParams, device=device)
+        self.logs = [JetLog() for _ in cfgs]
+        self.next_id = np.zeros(self.J, np.int64)
+        self.n = np.zeros(self.J, np.int64)
+        self.t = np.zeros(self.J)
+        self.dt = np.zeros(self.J)
+        self.next_snap = np.zeros(self.J)
+        self._alloc(capacity)
+        self._graphs = {}
+        for j, c in enumerate(cfgs):  # the first segment: one bead an insertion length below the nozzle
+            self._append_at_nozzle(j, c.insert_length)
+        self._upload()
+
+    # -- storage ---------------------------------------------------------------------------------
+    def _alloc(self, cap: int):
+        old = getattr(self, "h", None)
+        self.C = cap
+        h = {}
+        for k in BEAD:
+            shape = (self.J, cap, 3) if k in VEC else (self.J, cap)
+            dtype = np.int32 if k == "frozen" else np.float64
+            h[k] = np.zeros(shape, dtype)
+        h["id"] = np.full((self.J, cap), -1, np.int64)
+        if old is not None:
+            c0 = old["x"].shape[1]
+            for k in h:
+                h[k][:, :c0] = old[k]
+        self.h = h
+        wp = self.wp
+        vec = lambda: wp.zeros((self.J, cap), dtype=wp.vec3d, device=self.device)  # noqa: E731
+        f64 = lambda: wp.zeros((self.J, cap), dtype=wp.float64, device=self.device)  # noqa: E731
+        d = {k: (vec() if k in VEC else f64()) for k in BEAD if k != "frozen"}
+        d["frozen"] = wp.zeros((self.J, cap), dtype=wp.int32, device=self.device)
+        for k in ("m", "q", "soft", "x_old"):
+            d[k] = vec() if k == "x_old" else f64()
+        for s in range(4):
+            d[f"k{s}x"], d[f"k{s}v"], d[f"k{s}s"] = vec(), vec(), f64()
+        d["zx"], d["zv"], d["zs"] = vec(), vec(), f64()  # zero stage increments
+        for k in ("t", "dt", "q_noz", "envelope"):
+            d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
+        d["n"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
+        d["err"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
+        self.d = d
+        self._graphs = {}
+
+    def _upload(self):
+        for k in BEAD:
+            self.d[k].assign(np.ascontiguousarray(self.h[k]))
+        running = np.array([0 if lg.done else n for lg, n in zip(self.logs, self.n)], np.int32)
+        self.d["n"].assign(running)
+        self.d["t"].assign(self.t)
+        self.d["envelope"].assign(np.array([lg.envelope for lg in self.logs]))
+        self._launch_lump()
+
+    def _download(self):
+        for k in BEAD:
+            self.h[k][...] = self.d[k].numpy()
+        self.t[:] = self.d["t"].numpy()
+        env = self.d["envelope"].numpy()
+        for j, lg in enumerate(self.logs):
+            lg.envelope = float(env[j])
+        return self.d["err"].numpy()
+
+    # -- host operations between frames -----------------------------------------------------------
+    def _insert(self, j: int, i: int, vals: dict):
+        """Insert a bead before index i of jet j (host arrays), moving the rest up."""
+        n = int(self.n[j])
+        if n + 1 > self.C:
+            self._alloc(2 * self.C)
+        h = self.h
+        for k in list(BEAD) + ["id"]:
+            h[k][j, i + 1:n + 1] = h[k][j, i:n].copy()
+            h[k][j, i] = vals.get(k, 0)
+        h["id"][j, i] = self.next_id[j]
+        self.next_id[j] += 1
+        self.n[j] = n + 1
+        self.logs[j].max_n = max(self.logs[j].max_n, n + 1)
+
+    def _append_at_nozzle(self, j: int, depth: float):
+        """A new newest bead at ``depth`` below the nozzle, displaced by the nozzle perturbation; its
+        segment to the nozzle is new fluid at the nozzle radius (volume π a₀² l)."""
+        c = self.cfgs[j]
+        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
+        A = c.perturbation_amplitude
+        pos = self.nozzle[j] + np.array([A * math.cos(w), A * math.sin(w), -depth])
+        l = float(np.linalg.norm(self.nozzle[j] - pos))
+        vol = math.pi * c.nozzle_radius**2 * l
+        self._insert(j, int(self.n[j]), {"x": pos, "v": np.array([0.0, 0.0, -c.feed_speed]), "vol": vol,
+                                         "vol0": vol, "G": c.modulus, "theta": c.relaxation_time})
+        lg = self.logs[j]
+        lg.inserted += 1
+        lg.fed_volume += vol
+        lg.fed_charge += vol * c.charge_density
+
+    def _refine(self, j: int):
+        """Split every segment longer than max_segment at the Catmull–Rom midpoint of its ends;
+        each half keeps half the volume (and charge), the stress and the rheology; the new bead moves
+        at the mean velocity of the ends, so lumped mass, charge and momentum are conserved."""
+        c, h = self.cfgs[j], self.h
+        if not math.isfinite(c.max_segment):
+            return
+        n = int(self.n[j])
+        x = h["x"][j, :n]
+        up = np.vstack([x[1:], self.nozzle[j][None]])
+        long = np.nonzero(np.linalg.norm(up - x, axis=1) > c.max_segment)[0]
+        long = long[(long < n - 1) & (h["frozen"][j, long] == 0)]  # the nozzle segment grows into insertions
+        for i in long[::-1]:  # from the top down, so lower indices stay valid
+            x = h["x"][j]
+            p0 = x[i - 1] if i > 0 else 2 * x[i] - x[i + 1]
+            p3 = x[i + 2] if i + 2 < self.n[j] else self.nozzle[j]
+            mid = (-p0 + 9 * x[i] + 9 * x[i + 1] - p3) / 16.0
+            half = {k: h[k][j, i] * 0.5 for k in ("vol", "vol0")}
+            vals = {"x": mid, "v": 0.5 * (h["v"][j, i] + h["v"][j, i + 1]), "sig": h["sig"][j, i],
+                    "G": h["G"][j, i], "theta": h["theta"][j, i], **half}
+            h["vol"][j, i] *= 0.5
+            h["vol0"][j, i] *= 0.5
+            self._insert(j, int(i) + 1, vals)
+            self.logs[j].refined += 1
+
+    def _prune(self, j: int):
+        """Beads landed under a later landed bead carry no force any more (grounded, fixed, their
+        segment ends on a fixed bead): drop all of the landed prefix but its last bead."""
+        fr = self.h["frozen"][j, : self.n[j]]
+        k = int(np.argmin(fr != 0)) if (fr == 0).any() else len(fr)
+        drop = k - 1
+        if drop <= 0:
+            return
+        n = int(self.n[j])
+        for key in list(BEAD) + ["id"]:
+            a = self.h[key]
+            a[j, : n - drop] = a[j, drop:n].copy()
+        self.n[j] = n - drop
+
+    def _record_landings(self, j: int):
+        h, lg = self.h, self.logs[j]
+        new = np.nonzero(h["frozen"][j, : self.n[j]] == 1)[0]
+        for i in new:
+            lg.landed_t.append(float(h["land_t"][j, i]))
+            lg.landed_x.append(h["x"][j, i, :2].copy())
+            lg.landed_v.append(h["land_v"][j, i].copy())
+            lg.landed_a.append(float(h["land_a"][j, i]))
+            lg.landed_id.append(int(h["id"][j, i]))
+            if h["id"][j, i] == 0:
+                lg.first_land = {"t": float(h["land_t"][j, i]), "speed": float(np.linalg.norm(h["land_v"][j, i])),
+                                 "radius": float(h["land_a"][j, i]), "x": h["x"][j, i, :2].copy()}
+            h["frozen"][j, i] = 2  # logged
+
+    def snapshot(self, j: int):
+        """(x (n,3) m, a (n,) m jet radius at each bead, σ (n,) Pa of the segment above, v (n,3)) of jet j."""
+        h, n = self.h, int(self.n[j])
+        x = h["x"][j, :n]
+        up = np.vstack([x[1:], self.nozzle[j][None]])
+        l = np.linalg.norm(up - x, axis=1)
+        a_seg = np.sqrt(h["vol"][j, :n] / (math.pi * l))
+        a = a_seg.copy()
+        a[1:] = 0.5 * (a_seg[1:] + a_seg[:-1])
+        return x.copy(), a, h["sig"][j, :n].copy(), h["v"][j, :n].copy()
+
+    # -- device ----------------------------------------------------------------------------------
+    def _launch_lump(self):
+        d, K = self.d, self.K
+        self.wp.launch(K.lump, (self.J, self.C), inputs=[d["n"], self.params, d["vol"], d["vol0"], d["frozen"],
+                                                         d["x"]], outputs=[d["m"], d["q"], d["soft"], d["q_noz"]],
+                       device=self.device)
+
+    def _rates(self, c, kin, kout):
+        d, K = self.d, self.K
+        self.wp.launch(K.rates, (self.J, self.C), inputs=[
+            d["x"], d["v"], d["sig"], d[kin + "x"], d[kin + "v"], d[kin + "s"], c, d["dt"], d["n"], self.params,
+            d["q_noz"], d["m"], d["q"], d["vol"], d["G"], d["theta"], d["frozen"], d["soft"]],
+            outputs=[d[kout + "x"], d[kout + "v"], d[kout + "s"]], device=self.device)
+
+    def step(self):
+        """One time step of every running jet (the ordered physics terms)."""
+        wp, d, K, dim = self.wp, self.d, self.K, (self.J, self.C)
+        if self.integrator == "rk4":
+            self._rates(0.0, "z", "k0")
+            self._rates(0.5, "k0", "k1")
+            self._rates(0.5, "k1", "k2")
+            self._rates(1.0, "k2", "k3")
+            wp.launch(K.rk4_combine, dim, inputs=[d["dt"], d["n"], d["frozen"]] + [
+                d[f"k{s}{c}"] for s in range(4) for c in "xvs"], outputs=[d["x"], d["v"], d["sig"], d["err"]],
+                device=self.device)
+        else:
+            self._rates(0.0, "z", "k0")
+            wp.launch(K.symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
+                      outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
+            wp.launch(K.maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
+                                                    d["theta"]], outputs=[d["sig"]], device=self.device)
+        wp.launch(K.land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"]],
+                  outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["envelope"]],
+                  device=self.device)
+        wp.launch(K.clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
+        if self.evaporating:
+            wp.launch(K.evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
+                      outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
+        self._launch_lump()
+
+    def _graph(self, n: int):
+        key = (n, self.C)
+        g = self._graphs.get(key)
+        if g is None:
+            wp = self.wp
+            wp.load_module(self.K, device=self.device)
+            with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+                for _ in range(n):
+                    self.step()
+            g = self._graphs[key] = cap.graph
+        return g
+
+    # -- frames ----------------------------------------------------------------------------------
+    def _choose_steps(self):
+        """Per-jet stable steps from the current state; the frame length keeps the newest bead's
+        travel per frame under a tenth of the insertion length (insertion happens between frames)."""
+        h, m, q = self.h, self.d["m"].numpy(), self.d["q"].numpy()
+        steps = 256
+        for j, c in enumerate(self.cfgs):
+            if self.logs[j].done:
+                continue
+            n = int(self.n[j])
+            if c.dt_fixed > 0:
+                self.dt[j] = c.dt_fixed
+            else:
+                self.dt[j] = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n],
+                                       q[j, :n], m[j, :n], self.nozzle[j])
+            vtop = float(np.linalg.norm(h["v"][j, n - 1]))
+            if vtop > 0 and c.insertion:
+                steps = min(steps, max(1, int(0.1 * c.insert_length / (vtop * self.dt[j]))))
+        self.d["dt"].assign(self.dt)
+        return 1 << (max(1, steps).bit_length() - 1)  # a power of two: few graphs to capture
+
+    def frame(self) -> bool:
+        """Advance every running jet by one frame; returns True while any jet still runs."""
+        steps = self._choose_steps()
+        self.wp.capture_launch(self._graph(steps))
+        err = self._download()
+        for j, c in enumerate(self.cfgs):
+            lg = self.logs[j]
+            if lg.done:
+                continue
+            lg.steps += steps
+            if err[j]:
+                raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
+                                      f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "
+                                      "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
+            self._record_landings(j)
+            self._prune(j)
+            n = int(self.n[j])
+            if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+                self._append_at_nozzle(j, 0.5 * c.insert_length)
+            self._refine(j)
+            if self.n[j] > c.max_beads:
+                raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
+                                      f"t = {self.t[j] * 1e3:.4g} ms; raise it or coarsen jet.max_segment_um / "
+                                      "jet.insert_length_um")
+            if self.t[j] >= self.next_snap[j]:
+                lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
+                self.next_snap[j] = self.t[j] + self._snap_interval(j)
+            if lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time:
+                lg.done = True
+                lg.t = float(self.t[j])
+                lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
+            elif self.t[j] > c.max_time:
+                raise SimulationError(
+                    f"jet {j}: the leading bead did not reach the collector within jet.max_time_ms = "
+                    f"{c.max_time * 1e3:g} ms (it is at z = {self.h['x'][j, 0, 2] * 1e2:.3g} cm of "
+                    f"{c.distance * 1e2:g} cm); the field may be too weak for this viscosity, or raise max_time_ms")
+        self._upload()
+        return not all(lg.done for lg in self.logs)
+
+    def _snap_interval(self, j):
+        c = self.cfgs[j]
+        if c.snapshot_interval > 0:
+            return c.snapshot_interval
+        # about 50 snapshots over a flight, from the free-fall time under the field alone
+        a = c.charge_density * c.field / c.density
+        return math.sqrt(2 * c.distance / a) / 50.0
+
+    def run(self, progress=None):
+        while self.frame():
+            if progress is not None:
+                progress(self)
+        return self.logs
