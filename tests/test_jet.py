@@ -275,3 +275,36 @@ def test_bundled_ps_jet_coarse():
 def test_pcl_jet_scene_validates():
     cfg = JetConfig.from_scene(wf.load_scene("pcl-jet"))
     assert cfg.distance == pytest.approx(0.15) and cfg.voltage == pytest.approx(14e3)
+
+
+def test_bundled_pcl_jet_coarse():
+    sc = wf.load_scene("pcl-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0})
+    s = wf.run(sc, device="cpu").summary
+    assert 0 < s["fiber_diameter_um"] < 300.0 and s["deposition_velocity_m_s"] > 0
+    assert s["envelope_diameter_cm"] > 2e2 * 10e-6  # wider than the nozzle perturbation
+
+
+def test_bundled_ps_process_small(tmp_path):
+    """The jet's landing diameter becomes the mat's fibre diameter; the result holds both."""
+    sc = wf.load_scene("ps-process").with_overrides({
+        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [120.0, 120.0],
+        "fibers.basis_weight_gsm": 2.0, "fibers.spring_N_m_kg": 1e13})
+    res = wf.run(sc, device="cpu")
+    s = res.summary
+    assert s["kind"] == "process"
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_um"])
+    # the deposited beads have the jet's radius
+    assert np.allclose(res["beads/radius_m"], 0.5e-6 * s["fiber_diameter_um"])
+    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05 and s["mat_velocity_m_s"] == 20.0
+    assert "jet/deposits/time_s" in res.arrays
+    res.save(tmp_path / "p.h5")
+    back = wf.load_result(tmp_path / "p.h5")
+    assert back.summary["flight_time_ms"] == pytest.approx(s["flight_time_ms"])
+
+
+def test_process_mat_errors_name_the_jet():
+    """A mat that cannot take the jet's numbers says so, naming the key and the jet's values."""
+    sc = wf.load_scene("ps-process").with_overrides({
+        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [40.0, 40.0]})
+    with pytest.raises(wf.BadInputError, match="jet's fibre diameter"):
+        wf.run(sc, device="cpu")

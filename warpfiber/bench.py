@@ -14,6 +14,10 @@ reference computed in the same run:
 - ``export/voxels``, ``export/mesh``: a small mat exported as a raw volume and a binary STL at
   several voxel sizes; error = |voxel solid fraction or enclosed mesh volume / exact − 1| (the
   exact solid volume of the tile). Voxels/s (distance-field nodes per second).
+- ``jet/single``: ps-jet at a coarse resolution, RK4 and symplectic Euler at two step safeties;
+  error = relative landing-diameter difference to RK4 at dt_safety 0.125. Coulomb pairs/s.
+- ``jet/batch``: jets at 10-25 kV integrated in one launch vs the same jets one at a time; error =
+  largest relative diameter difference (0: batching does not change a jet). Jets/s.
 Quote ratios from one run (same device, same load). ``tools/bench_export.py`` measures export at
 full size (1 mm², millions of beads).
 """
@@ -115,6 +119,51 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                      "error_metric": "max sphere position difference / d_p, grid vs brute force"})
     rows += _dust_mode_rows(device, dev, quick)
     rows += _export_rows(device, dev, quick)
+    rows += _jet_rows(device, dev, quick)
+    return rows
+
+
+def _jet_rows(device, dev, quick):
+    """One ps-jet (coarse resolution) per integrator and step safety vs an RK4 run at a quarter of
+    the automatic step; and a batch of jets in one launch vs the same jets one at a time."""
+    import warpfiber as wf
+    from .jet import JetBatch, JetConfig, jet_summary
+
+    level = {"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0} if quick else \
+        {"jet.insert_length_um": 100.0, "jet.max_segment_um": 4000.0}
+    base = wf.load_scene("ps-jet").with_overrides(level)
+
+    def spin(cfgs):
+        t0 = time.perf_counter()
+        b = JetBatch(cfgs, device)
+        b.run()
+        return [jet_summary(c, lg, int(n)) for c, lg, n in zip(cfgs, b.logs, b.n)], time.perf_counter() - t0
+
+    ref = spin([JetConfig.from_scene(base).with_(dt_safety=0.125)])[0][0]
+    rows = []
+    for integ in ("rk4", "symplectic"):
+        for saf in (0.5, 0.25):
+            (s,), wall = spin([JetConfig.from_scene(base).with_(integrator=integ, dt_safety=saf)])
+            rows.append({"case": "jet/single", "device": dev, "variant": f"ps-jet {level['jet.insert_length_um']:g} µm "
+                         f"insertion, {integ}, dt_safety {saf}", "wall_s": wall,
+                         "throughput": s["coulomb_pairs"] / wall, "throughput_unit": "Coulomb pairs/s",
+                         "error": abs(s["fiber_diameter_um"] / ref["fiber_diameter_um"] - 1),
+                         "error_metric": "|d_f / d_f(RK4, dt_safety 0.125) − 1|"})
+    n_jets = 8 if quick else 64
+    cfgs = [JetConfig.from_scene(base.with_overrides({"jet.voltage_kV": 10.0 + 15.0 * k / (n_jets - 1)}))
+            for k in range(n_jets)]
+    together, wall_b = spin(cfgs)
+    n_one = min(n_jets, 4)
+    alone, wall_1 = [], 0.0
+    for c in cfgs[:n_one]:
+        (s,), w = spin([c])
+        alone.append(s)
+        wall_1 += w
+    err = max(abs(a["fiber_diameter_um"] / b["fiber_diameter_um"] - 1) for a, b in zip(alone, together))
+    for name, wall, n in (("batch", wall_b, n_jets), ("one at a time", wall_1, n_one)):
+        rows.append({"case": "jet/batch", "device": dev, "variant": f"{n} ps-jets 10-25 kV, {name}", "wall_s": wall,
+                     "throughput": n / wall, "throughput_unit": "jets/s", "error": err,
+                     "error_metric": "max |d_f batch / d_f alone − 1| (same jets)"})
     return rows
 
 

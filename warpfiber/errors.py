@@ -18,6 +18,7 @@ class BadInputError(WarpfiberError):
     def __init__(self, message, file=None, key=None):
         self.file = file
         self.key = key
+        self.message = message
         where = []
         if file:
             where.append(str(file))

@@ -50,8 +50,12 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
         from .jet import run_jet
 
         result = run_jet(scene, dev, progress=progress)
+    elif scene.kind == "process":
+        from .process import run_process
+
+        result = run_process(scene, dev, progress=progress)
     else:
-        raise NotAvailableError(f'scene kind "{scene.kind}" is not available yet (planned in issue 7)')
+        raise NotAvailableError(f'scene kind "{scene.kind}" is not available')
     head = {
         "kind": scene.kind,
         "scene": scene.name,

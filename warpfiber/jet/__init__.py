@@ -18,10 +18,10 @@ import time
 import numpy as np
 
 from ..results import Result
-from .config import JetConfig, stable_dt
+from .config import JetConfig
 from .engine import JetBatch, JetLog
 
-__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays", "stable_dt"]
+__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays"]
 
 
 def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
@@ -39,6 +39,7 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "n_refined": int(lg.refined),
         "n_landed": len(lg.landed_t),
         "steps": int(lg.steps),
+        "coulomb_pairs": int(lg.pairs),
         "simulated_ms": 1e3 * lg.t,
         "landing_offset_cm": 1e2 * float(np.hypot(*f["x"])),
         # the mass the jet drew from the nozzle over what the pump delivered in the same time

@@ -40,6 +40,7 @@ class JetLog:
     refined: int = 0
     max_n: int = 0
     steps: int = 0
+    pairs: int = 0  # Coulomb pair evaluations (n² per derivative evaluation)
     fed_volume: float = 0.0
     fed_charge: float = 0.0
     done: bool = False
@@ -309,6 +310,7 @@ class JetBatch:
     def frame(self) -> bool:
         """Advance every running jet by one frame; returns True while any jet still runs."""
         steps = self._choose_steps()
+        n_start = [int(n) for n in self.n]
         self.wp.capture_launch(self._graph(steps))
         err = self._download()
         for j, c in enumerate(self.cfgs):
@@ -316,6 +318,7 @@ class JetBatch:
             if lg.done:
                 continue
             lg.steps += steps
+            lg.pairs += steps * n_start[j] ** 2 * (4 if self.integrator == "rk4" else 1)
             if err[j]:
                 raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
                                       f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "

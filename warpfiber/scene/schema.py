@@ -157,6 +157,13 @@ JET = {
     "snapshot_ms": Key(float, 0.0, "interval of trajectory snapshots in /jet, ms; 0 = about 50 per flight", lo=0.0),
 }
 
+PROCESS = {
+    "diameter_from_jet": Key(bool, True, "the mat's fibre diameter is the jet's landing diameter "
+                             "(else fibers.diameter_um)"),
+    "velocity_from_jet": Key(bool, True, "the mat's deposition velocity is the jet's landing speed "
+                             "(else fibers.velocity_m_s)"),
+}
+
 SOLVER = {
     "dt_s": Key(float, 0.0, "time step, s; 0 = automatic from the stiffness and damping "
                 "(recommended: kappa_s h^2 + 2 kappa_d h < 4 for each chain mode, times dt_safety)", lo=0.0, hi=1.0),
@@ -197,6 +204,7 @@ TABLES = {
     "spacers": SPACERS,
     "dust": DUST,
     "jet": JET,
+    "process": PROCESS,
     "solver": SOLVER,
     "output": OUTPUT,
 }
@@ -205,8 +213,8 @@ KIND_TABLES = {
     "mat": ("scene", "domain", "fibers", "fibers.curl", "spacers", "solver", "output"),
     "dust": ("scene", "domain", "dust", "solver", "output"),
     "jet": ("scene", "jet", "solver", "output"),
-    "process": ("scene", "jet", "domain", "fibers", "solver", "output"),
+    "process": ("scene", "jet", "process", "domain", "fibers", "fibers.curl", "spacers", "solver", "output"),
 }
 
 # Tables a scene of that kind may leave out (filled with defaults when relevant).
-OPTIONAL_TABLES = {"domain", "fibers.curl", "spacers", "solver", "output"}
+OPTIONAL_TABLES = {"domain", "fibers.curl", "spacers", "process", "solver", "output"}

@@ -1,0 +1,56 @@
+"""``kind = "process"``: a jet whose landing diameter and speed feed a mat (dissertation Figs. 2.13,
+3.11): from voltage and distance to thickness and porosity in one run.
+
+The jet runs first (``[jet]``, the jet keys of ``[solver]``); the mat scene is the process scene's
+``[domain]``, ``[fibers]`` (with ``diameter_um`` / ``velocity_m_s`` replaced by the jet's values where
+``[process]`` says so), ``[spacers]``, ``[solver]`` and ``[output]``, validated as a ``mat`` scene,
+so every mat check (domain size against the diameter, the calibration's range, the step budget)
+applies to the jet's numbers and names the key that came from the jet.
+"""
+
+from __future__ import annotations
+
+from .errors import BadInputError, SimulationError
+from .results import Result
+from .scene import Scene
+
+
+def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
+    """The mat scene a process scene deposits, given its jet's summary."""
+    t = {k: dict(v) for k, v in scene.tables.items() if k not in ("jet", "process")}
+    t["scene"]["kind"] = "mat"
+    pr = scene["process"]
+    if pr["diameter_from_jet"]:
+        t["fibers"]["diameter_um"] = float(jet_summary["fiber_diameter_um"])
+    if pr["velocity_from_jet"]:
+        t["fibers"]["velocity_m_s"] = float(jet_summary["deposition_velocity_m_s"])
+    try:
+        return Scene.from_dict(t, scene.source, scene.name)
+    except BadInputError as e:
+        raise BadInputError(f"{e.message} (the mat of this process scene, with the jet's fibre diameter "
+                            f"{jet_summary['fiber_diameter_um']:.3g} µm and landing speed "
+                            f"{jet_summary['deposition_velocity_m_s']:.3g} m/s)", file=scene.source, key=e.key) from None
+
+
+def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
+    from .jet import run_jet
+    from .mat import run_mat
+
+    jet_t = {k: dict(scene.tables[k]) for k in ("scene", "jet", "solver", "output")}
+    jet_t["scene"]["kind"] = "jet"
+    jet = run_jet(Scene.from_dict(jet_t, scene.source, scene.name), device, progress=progress)
+    mat_scene = mat_scene_of(scene, jet.summary)
+    try:
+        mat = run_mat(mat_scene, device, progress=progress)
+    except SimulationError as e:
+        raise SimulationError(f"{e} (the mat of this process scene: fibres of the jet's "
+                              f"{mat_scene['fibers']['diameter_um']:.3g} µm at "
+                              f"{mat_scene['fibers']['velocity_m_s']:.3g} m/s; see [process])") from None
+    js = {k: v for k, v in jet.summary.items() if k not in ("steps", "engine_s", "n_beads", "integrator")}
+    js["jet_integrator"] = jet.summary["integrator"]
+    js["jet_steps"] = jet.summary["steps"]
+    js["jet_n_beads"] = jet.summary["n_beads"]
+    js["jet_engine_s"] = jet.summary["engine_s"]
+    summary = {**mat.summary, **js, "mat_fiber_diameter_um": mat_scene["fibers"]["diameter_um"],
+               "mat_velocity_m_s": mat_scene["fibers"]["velocity_m_s"]}
+    return Result(summary, scene, {**mat.arrays, **jet.arrays}, {**mat.units, **jet.units})
