@@ -171,7 +171,8 @@ class JetBatch:
         lg.fed_charge += vol * c.charge_density
 
     def _refine(self, j: int):
-        """Split every segment longer than max_segment at the Catmull–Rom midpoint of its ends;
+        """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
+        the chord where neighbouring segments differ much in length, and can then split again);
         each half keeps half the volume (and charge), the stress and the rheology; the new bead moves
         at the mean velocity of the ends, so lumped mass, charge and momentum are conserved."""
         c, h = self.cfgs[j], self.h
@@ -184,9 +185,7 @@ class JetBatch:
         long = long[(long < n - 1) & (h["frozen"][j, long] == 0)]  # the nozzle segment grows into insertions
         for i in long[::-1]:  # from the top down, so lower indices stay valid
             x = h["x"][j]
-            p0 = x[i - 1] if i > 0 else 2 * x[i] - x[i + 1]
-            p3 = x[i + 2] if i + 2 < self.n[j] else self.nozzle[j]
-            mid = (-p0 + 9 * x[i] + 9 * x[i + 1] - p3) / 16.0
+            mid = 0.5 * (x[i] + x[i + 1])
             half = {k: h[k][j, i] * 0.5 for k in ("vol", "vol0")}
             vals = {"x": mid, "v": 0.5 * (h["v"][j, i] + h["v"][j, i + 1]), "sig": h["sig"][j, i],
                     "G": h["G"][j, i], "theta": h["theta"][j, i], **half}
