@@ -308,3 +308,13 @@ def test_process_mat_errors_name_the_jet():
         "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [40.0, 40.0]})
     with pytest.raises(wf.BadInputError, match="jet's fibre diameter"):
         wf.run(sc, device="cpu")
+
+
+def test_bead_pushed_past_the_nozzle_is_an_error():
+    """A body force pointing up (a stand-in for any push back towards the needle) drives the jet past
+    the nozzle: a clear error, not a jet silently flying into the needle."""
+    cfg = base_cfg(**PS, gravity=-1e7)
+    b = JetBatch([cfg], "cpu")
+    with pytest.raises(wf.SimulationError, match="past the nozzle"):
+        for _ in range(5000):
+            b.frame()

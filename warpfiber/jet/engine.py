@@ -322,6 +322,12 @@ class JetBatch:
                 raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
                                       f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "
                                       "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
+            n = int(self.n[j])
+            if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
+                raise SimulationError(
+                    f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms (the jet's "
+                    "own charge outweighs its tension and the field at this resolution); lower "
+                    "jet.charge_density_C_L or coarsen jet.insert_length_um")
             self._record_landings(j)
             self._prune(j)
             n = int(self.n[j])
