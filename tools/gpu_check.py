@@ -1,6 +1,6 @@
-"""CPU vs GPU on the same scenes, and GPU throughput (mat engine, dynamic dust, export).
+"""CPU vs GPU on the same scenes, and GPU throughput (mat engine, dynamic dust, export, jets).
 
-    python tools/gpu_check.py [--sections mat dust export] [--size-um 100] [--full-um 1000] [--out gpu_check.json]
+    python tools/gpu_check.py [--sections mat dust export jet] [--size-um 100] [--full-um 1000] [--out gpu_check.json]
 
 Runs a small mat on cpu and cuda:0 (same seed) and prints both summaries side by side: the
 algorithm is the same, but float rounding differs (FMA contraction, atomic order in the
@@ -48,6 +48,32 @@ def dust_section(rows, size_um):
         print("  shift vs cpu ballistic", key, float(np.abs(dd).max() / 6e-6), flush=True)
 
 
+def jet_section(rows):
+    """A jet on cpu and cuda:0 before the bending instability (no perturbation, 40 frames: the same
+    arithmetic up to FMA contraction), then a batch of 64 ps-jets on the GPU vs one at a time."""
+    from warpfiber.bench import _jet_rows
+    from warpfiber.jet import JetBatch, JetConfig
+
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0,
+                                                 "jet.perturbation_amplitude_um": 0.0})
+    cfg = JetConfig.from_scene(sc)
+    out = {}
+    for dev in ("cpu", "cuda:0"):
+        b = JetBatch([cfg], dev)
+        for _ in range(40):
+            b.frame()
+        out[dev] = (b.h["x"][0, : b.n[0]].copy(), float(b.t[0]))
+    (xc, tc), (xg, tg) = out["cpu"], out["cuda:0"]
+    same = xc.shape == xg.shape
+    rows["jet/cpu_vs_gpu"] = {"same_bead_count": bool(same), "t_cpu": tc, "t_gpu": tg,
+                              "max_dx_m": float(abs(xc - xg).max()) if same else None}
+    print("jet cpu vs gpu", rows["jet/cpu_vs_gpu"], flush=True)
+    for r in _jet_rows("cuda:0", "cuda:0", False):
+        rows[f"{r['case']}/{r['variant']}"] = r
+        print(r["case"], r["variant"], round(r["wall_s"], 2), f"{r['throughput']:.3g}", r["throughput_unit"],
+              f"{r['error']:.3g}", flush=True)
+
+
 def export_section(rows, tmp, full_um):
     """The distance field is order-independent (atomic min): CPU and GPU volumes must be identical."""
     from warpfiber.bench import synthetic_mat
@@ -79,13 +105,15 @@ def main():
     ap.add_argument("--size-um", type=float, default=100.0)
     ap.add_argument("--full-um", type=float, nargs="*", default=[300.0, 1000.0])
     ap.add_argument("--ks", type=float, default=1e17)
-    ap.add_argument("--sections", nargs="+", default=["mat", "dust", "export"], help="mat dust export")
+    ap.add_argument("--sections", nargs="+", default=["mat", "dust", "export", "jet"], help="mat dust export jet")
     ap.add_argument("--dust-um", type=float, default=150.0)
     ap.add_argument("--export-um", type=float, nargs="*", default=[1000.0])
     ap.add_argument("--out", default="gpu_check.json")
     a = ap.parse_args()
     rows = {}
     try:
+        if "jet" in a.sections:
+            jet_section(rows)
         if "dust" in a.sections:
             dust_section(rows, a.dust_um)
         if "export" in a.sections:
