@@ -12,7 +12,6 @@ landed in that window; ``/jet`` holds trajectory snapshots and the deposition po
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
