@@ -108,6 +108,21 @@ def ziabicki_drag(vt: wp.float64, a: wp.float64, length: wp.float64, p: JetParam
 
 # -- state helpers ---------------------------------------------------------------------------------
 @wp.func
+def top(x: wp.array2d(dtype=wp.vec3d), j: int, i: int, n: int, nozzle: wp.vec3d):
+    """Upper end of segment i of jet j: bead i+1, or the nozzle for the top segment."""
+    out = nozzle
+    if i + 1 < n:
+        out = x[j, i + 1]
+    return out
+
+
+@wp.func
+def jet_radius(vol: wp.float64, l: wp.float64):
+    """Radius a (m) of a segment of volume ``vol`` (m³) and length l (m): π a² l = V."""
+    return wp.sqrt(vol / (PI * l))
+
+
+@wp.func
 def above(x: wp.array2d(dtype=wp.vec3d), k: wp.array2d(dtype=wp.vec3d), h: wp.float64, j: int, i: int,
           n: int, nozzle: wp.vec3d):
     """Stage position of the upper end of segment i: bead i+1, or the nozzle for the top segment."""
@@ -249,13 +264,8 @@ def maxwell_exact(
     if i >= n:
         return
     noz = params[j].nozzle
-    u0 = noz
-    u1 = noz
-    if i + 1 < n:
-        u0 = x_old[j, i + 1]
-        u1 = x[j, i + 1]
-    l0 = wp.length(u0 - x_old[j, i])
-    l1 = wp.length(u1 - x[j, i])
+    l0 = wp.length(top(x_old, j, i, n, noz) - x_old[j, i])
+    l1 = wp.length(top(x, j, i, n, noz) - x[j, i])
     h = dt[j]
     th = theta[j, i]
     e = wp.exp(-h / th)
@@ -285,12 +295,9 @@ def land(
     frozen[j, i] = 1
     land_t[j, i] = t[j] + dt[j]
     land_v[j, i] = v[j, i]
-    xu = noz
-    if i + 1 < n:
-        xu = x[j, i + 1]
-    a = wp.sqrt(vol[j, i] / (PI * wp.length(xu - xi)))
+    a = jet_radius(vol[j, i], wp.length(top(x, j, i, n, noz) - xi))
     if i > 0:
-        a = wp.float64(0.5) * (a + wp.sqrt(vol[j, i - 1] / (PI * wp.length(xi - x[j, i - 1]))))
+        a = wp.float64(0.5) * (a + jet_radius(vol[j, i - 1], wp.length(xi - x[j, i - 1])))
     land_a[j, i] = a
     x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
     v[j, i] = wp.vec3d()
@@ -321,13 +328,11 @@ def evaporate(
     vmin = vol0[j, i] * p.cp0 / p.cp_solid
     if vol[j, i] <= vmin:
         return
-    xu = p.nozzle
     vu = wp.vec3d()
     if i + 1 < n:
-        xu = x[j, i + 1]
         vu = v[j, i + 1]
-    l = wp.length(xu - x[j, i])
-    a = wp.sqrt(vol[j, i] / (PI * l))
+    l = wp.length(top(x, j, i, n, p.nozzle) - x[j, i])
+    a = jet_radius(vol[j, i], l)
     speed = wp.length(wp.float64(0.5) * (v[j, i] + vu))
     vn = wp.max(vmin, vol[j, i] + dt[j] * sherwood_rate(a, speed, l, p))
     vol[j, i] = vn
@@ -363,9 +368,6 @@ def lump(
     q[j, i] = half * p.rho_q * sv0
     if frozen[j, i] != 0:
         q[j, i] = wp.float64(0.0)
-    xu = p.nozzle
-    if i + 1 < n:
-        xu = x[j, i + 1]
-    soft[j, i] = wp.sqrt(vol[j, i] / (PI * wp.length(xu - x[j, i])))
+    soft[j, i] = jet_radius(vol[j, i], wp.length(top(x, j, i, n, p.nozzle) - x[j, i]))
     if i == n - 1:
         q_noz[j] = half * p.rho_q * vol0[j, i]

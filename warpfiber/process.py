@@ -46,11 +46,8 @@ def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
         raise SimulationError(f"{e} (the mat of this process scene: fibres of the jet's "
                               f"{mat_scene['fibers']['diameter_um']:.3g} µm at "
                               f"{mat_scene['fibers']['velocity_m_s']:.3g} m/s; see [process])") from None
-    js = {k: v for k, v in jet.summary.items() if k not in ("steps", "engine_s", "n_beads", "integrator")}
-    js["jet_integrator"] = jet.summary["integrator"]
-    js["jet_steps"] = jet.summary["steps"]
-    js["jet_n_beads"] = jet.summary["n_beads"]
-    js["jet_engine_s"] = jet.summary["engine_s"]
+    clash = ("steps", "engine_s", "n_beads", "integrator")  # the mat's own keys keep these names
+    js = {(f"jet_{k}" if k in clash else k): v for k, v in jet.summary.items()}
     summary = {**mat.summary, **js, "mat_fiber_diameter_um": mat_scene["fibers"]["diameter_um"],
                "mat_velocity_m_s": mat_scene["fibers"]["velocity_m_s"]}
     return Result(summary, scene, {**mat.arrays, **jet.arrays}, {**mat.units, **jet.units})

@@ -98,6 +98,12 @@ class JetConfig:
 STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
 
 
+def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
+    """(n,) m: length of each segment of a jet with beads ``x`` ((n, 3) m, leading bead first); the
+    last segment ends at the nozzle."""
+    return np.linalg.norm(np.vstack([x[1:], nozzle[None, :]]) - x, axis=1)
+
+
 def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
               q: np.ndarray, m: np.ndarray, nozzle: np.ndarray) -> float:
     """Largest stable step (s) for one jet's current state, times ``dt_safety``.
@@ -108,8 +114,7 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
     k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
     """
-    up = np.vstack([x[1:], nozzle[None, :]])
-    l = np.linalg.norm(up - x, axis=1)
+    l = segment_lengths(x, nozzle)
     area = vol / l
     m_seg = np.minimum(m, np.append(m[1:], m[-1]))  # lighter end of each segment
     q_up = np.append(q[1:], q[-1])

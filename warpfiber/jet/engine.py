@@ -18,7 +18,7 @@ import numpy as np
 
 from ..device import init_warp
 from ..errors import SimulationError
-from .config import JetConfig, stable_dt
+from .config import JetConfig, segment_lengths, stable_dt
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a")
@@ -42,7 +42,6 @@ class JetLog:
     steps: int = 0
     pairs: int = 0  # Coulomb pair evaluations (n² per derivative evaluation)
     fed_volume: float = 0.0
-    fed_charge: float = 0.0
     done: bool = False
     t: float = 0.0
     envelope: float = 0.0
@@ -62,7 +61,6 @@ class JetBatch:
             raise ValueError("all jets of a batch must use the same integrator")
         self.integrator = cfgs[0].integrator
         self.evaporating = any(c.evaporation for c in cfgs)
-        self.rng = [np.random.default_rng(c.seed) for c in cfgs]
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
         params = []
         for c, noz in zip(cfgs, self.nozzle):
@@ -84,7 +82,6 @@ class JetBatch:
         self.dt = np.zeros(self.J)
         self.next_snap = np.zeros(self.J)
         self._alloc(capacity)
-        self._graphs = {}
         for j, c in enumerate(cfgs):  # the first segment: one bead an insertion length below the nozzle
             self._append_at_nozzle(j, c.insert_length)
         self._upload()
@@ -168,7 +165,6 @@ class JetBatch:
         lg = self.logs[j]
         lg.inserted += 1
         lg.fed_volume += vol
-        lg.fed_charge += vol * c.charge_density
 
     def _refine(self, j: int):
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
@@ -179,9 +175,7 @@ class JetBatch:
         if not math.isfinite(c.max_segment):
             return
         n = int(self.n[j])
-        x = h["x"][j, :n]
-        up = np.vstack([x[1:], self.nozzle[j][None]])
-        long = np.nonzero(np.linalg.norm(up - x, axis=1) > c.max_segment)[0]
+        long = np.nonzero(segment_lengths(h["x"][j, :n], self.nozzle[j]) > c.max_segment)[0]
         long = long[(long < n - 1) & (h["frozen"][j, long] == 0)]  # the nozzle segment grows into insertions
         for i in long[::-1]:  # from the top down, so lower indices stay valid
             x = h["x"][j]
@@ -226,9 +220,7 @@ class JetBatch:
         """(x (n,3) m, a (n,) m jet radius at each bead, σ (n,) Pa of the segment above, v (n,3)) of jet j."""
         h, n = self.h, int(self.n[j])
         x = h["x"][j, :n]
-        up = np.vstack([x[1:], self.nozzle[j][None]])
-        l = np.linalg.norm(up - x, axis=1)
-        a_seg = np.sqrt(h["vol"][j, :n] / (math.pi * l))
+        a_seg = np.sqrt(h["vol"][j, :n] / (math.pi * segment_lengths(x, self.nozzle[j])))
         a = a_seg.copy()
         a[1:] = 0.5 * (a_seg[1:] + a_seg[:-1])
         return x.copy(), a, h["sig"][j, :n].copy(), h["v"][j, :n].copy()
