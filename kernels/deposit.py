@@ -435,3 +435,110 @@ def measure_overlap(
                 rc = fz_r[k] + fz_r[j]
                 worst = wp.max(worst, (rc - res[2]) / rc)
     wp.atomic_max(out, 0, wp.float32(worst))
+
+
+# -- linearly implicit (backward) Euler for the Kelvin–Voigt chains ----------------------------
+
+
+@wp.func
+def bond_block(xi: wp.vec3d, xj: wp.vec3d, rest: wp.float64, ks: wp.float64, kd: wp.float64, h: wp.float64):
+    """The 3×3 block h²·K + h·κ_d·I that bond i–j adds to the implicit system (dimensionless):
+    K = κ_s [n nᵀ + max(0, 1 − l_r/l)(I − n nᵀ)] is the spring's stiffness (s⁻²) with the
+    geometric part of a compressed bond dropped, so the matrix stays positive definite (Baraff &
+    Witkin 1998)."""
+    d = xi - xj
+    l = wp.length(d)
+    eye = wp.identity(n=3, dtype=wp.float64)
+    if l <= wp.float64(0.0):
+        return (h * h * ks + h * kd) * eye
+    n = d / l
+    nn = wp.outer(n, n)
+    geo = wp.max(wp.float64(0.0), wp.float64(1.0) - rest / l)
+    return h * h * ks * (nn + geo * (eye - nn)) + h * kd * eye
+
+
+@wp.kernel
+def implicit_chains(
+    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), starts: wp.array(dtype=wp.int32),
+    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
+    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    fac_p: wp.array(dtype=wp.mat33d), fac_q: wp.array(dtype=wp.mat33d), fac_dinv: wp.array(dtype=wp.mat33d),
+    fac_y: wp.array(dtype=wp.vec3d),
+    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+):
+    """One linearly implicit Euler step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1).
+
+    Solves (I + h κ_d L + h² K) v' = v + h (f_s(x) + a_ext) for the new velocities (L: the chain's
+    1st+2nd-neighbour Laplacian, K: the bonds' stiffness at x, f_s: the spring accelerations at x;
+    per unit mass), then x' = x + h v'. Unconditionally stable for the linear chain, so the step is
+    set by the contacts, not the stiffest bond. The matrix is block-pentadiagonal (3×3 blocks D_i,
+    A_{i+1,i} = −B1_i, A_{i+2,i} = −B2_i): block LDLᵀ in one sweep down the chain, D̃_i = D_i −
+    P_{i−1} D̃_{i−1} P_{i−1}ᵀ − Q_{i−2} D̃_{i−2} Q_{i−2}ᵀ, P_i = (−B1_i − Q_{i−1} D̃_{i−1} P_{i−1}ᵀ) D̃_i⁻¹,
+    Q_i = −B2_i D̃_i⁻¹, with the forward substitution alongside, then one sweep back. O(m), serial
+    in one thread; the factors (per bead) live in ``fac_*`` (scratch of N)."""
+    c = wp.tid()
+    s0 = starts[c]
+    m = starts[c + 1] - s0
+    h = dt
+    zero = wp.float64(0.0)
+    eye = wp.identity(n=3, dtype=wp.float64)
+    O = wp.mat33d()
+    o = wp.vec3d()
+    # values of the previous one or two beads, carried down the sweep
+    p1 = O  # P_{i-1}
+    q1 = O  # Q_{i-1}
+    q2 = O  # Q_{i-2}
+    dt1 = O  # D̃_{i-1}
+    dt2 = O  # D̃_{i-2}
+    y1 = o
+    y2 = o
+    b1p = O  # B1_{i-1}: bond (i-1, i)
+    b2p = O  # B2_{i-1}: bond (i-1, i+1)
+    b2pp = O  # B2_{i-2}: bond (i-2, i)
+    f1p = o  # spring accel on bead i-1 from bond (i-1, i)
+    f2p = o  # on bead i-1 from bond (i-1, i+1)
+    f2pp = o  # on bead i-2 from bond (i-2, i)
+    for i in range(m):
+        xi = x[s0 + i]
+        bb1 = O
+        bb2 = O
+        f1 = o
+        f2 = o
+        if i + 1 < m:
+            bb1 = bond_block(xi, x[s0 + i + 1], rest1[s0 + i], ks, kd, h)
+            f1 = kelvin_voigt_accel(xi, x[s0 + i + 1], o, o, rest1[s0 + i], ks, zero)
+        if i + 2 < m:
+            bb2 = bond_block(xi, x[s0 + i + 2], rest2[s0 + i], ks, kd, h)
+            f2 = kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero)
+        dti = eye + b1p + b2pp + bb1 + bb2 - p1 * dt1 * wp.transpose(p1) - q2 * dt2 * wp.transpose(q2)
+        dinv = wp.inverse(dti)
+        b = v[s0 + i] + h * (accel_ext + f1 + f2 - f1p - f2pp)
+        yi = b - p1 * y1 - q2 * y2
+        pi = (-bb1 - q1 * dt1 * wp.transpose(p1)) * dinv
+        qi = -bb2 * dinv
+        fac_p[s0 + i] = pi
+        fac_q[s0 + i] = qi
+        fac_dinv[s0 + i] = dinv
+        fac_y[s0 + i] = yi
+        q2 = q1
+        q1 = qi
+        p1 = pi
+        dt2 = dt1
+        dt1 = dti
+        y2 = y1
+        y1 = yi
+        b1p = bb1
+        b2pp = b2p
+        b2p = bb2
+        f2pp = f2p
+        f2p = f2
+        f1p = f1
+    u1 = o  # v'_{i+1}
+    u2 = o  # v'_{i+2}
+    for k in range(m):
+        j = s0 + m - 1 - k
+        ui = fac_dinv[j] * fac_y[j] - wp.transpose(fac_p[j]) * u1 - wp.transpose(fac_q[j]) * u2
+        v_out[j] = ui
+        x_out[j] = x[j] + ui * dt
+        u2 = u1
+        u1 = ui

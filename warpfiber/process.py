@@ -20,6 +20,7 @@ def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
     t = {k: dict(v) for k, v in scene.tables.items() if k not in ("jet", "process")}
     t["scene"]["kind"] = "mat"
     pr = scene["process"]
+    t["solver"]["integrator"] = pr["mat_integrator"]
     if pr["diameter_from_jet"]:
         t["fibers"]["diameter_um"] = float(jet_summary["fiber_diameter_um"])
     if pr["velocity_from_jet"]:

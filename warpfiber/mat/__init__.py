@@ -22,7 +22,8 @@ from .deposit import Deposit
 from .shapes import curly_fiber, straight_fiber
 from .solver import ChainModel, ChainSolver, SelfContactList
 
-INTEGRATOR = "symplectic-euler + non-penetration projection"
+INTEGRATOR = {"symplectic": "symplectic-euler + non-penetration projection",
+              "implicit": "linearly-implicit-euler + non-penetration projection"}
 
 
 class MatEngine:
@@ -45,7 +46,7 @@ class MatEngine:
             margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
             self_contact = SelfContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
-                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact)
+                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact, cfg.integrator)
         self.rng = np.random.default_rng(cfg.seed)
         self.settle_steps = []
         self.max_pen = 0.0
@@ -248,7 +249,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
-        "integrator": INTEGRATOR,
+        "integrator": INTEGRATOR[cfg.integrator],
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,

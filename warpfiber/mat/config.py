@@ -57,6 +57,7 @@ class MatConfig:
     check_every: int
     seed: int
     shape: str
+    integrator: str = "symplectic"  # or "implicit" (see ChainSolver)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
@@ -137,9 +138,16 @@ class MatConfig:
             ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source)
         dt_auto = s["dt_s"] == 0.0
         v0 = f["velocity_m_s"]
-        # stable for the springs, and short enough that an arriving bead moves at most
-        # CONTACT_STEP_FRAC d_f per step (thin, fast fibres: the contact projection must not jump)
-        dt = min(stable_dt(ks, kd, s["dt_safety"]), CONTACT_STEP_FRAC * d / v0) if dt_auto else s["dt_s"]
+        integrator = s["integrator"]
+        # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
+        # fibres: the contact projection must not jump), and for the explicit scheme stable for the
+        # springs; the implicit one is stable at any step (the contacts bound it)
+        dt_contact = CONTACT_STEP_FRAC * d / v0
+        if integrator == "implicit":
+            dt = dt_contact * s["dt_safety"] / 0.5  # dt_safety scales it like the explicit step (0.5 = default)
+        else:
+            dt = min(stable_dt(ks, kd, s["dt_safety"]), dt_contact)
+        dt = dt if dt_auto else s["dt_s"]
         n_seg = max(2, round(length / d))
         sp = scene["spacers"] if "spacers" in scene else None
         spacer = {}
@@ -155,7 +163,8 @@ class MatConfig:
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
-            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], curl=curl, **spacer,
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator, curl=curl,
+            **spacer,
         )
         rest_steps = cfg.rest_window / cfg.dt
         if rest_steps > MAX_REST_STEPS:

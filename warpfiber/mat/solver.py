@@ -5,7 +5,9 @@
 - :class:`ChainState` — what the integrator changes: positions and velocities (float64: at
   mm-scale coordinates and sub-ns steps a float32 position could not move).
 - :class:`ChainSolver` — ``step`` is the ordered list of physics terms: (1) Kelvin–Voigt chain
-  forces + body force, symplectic Euler; (2) non-penetration against deposit and substrate.
+  forces + body force, integrated by symplectic Euler (explicit, the step bounded by the stiffest
+  bond) or linearly implicit Euler (one banded solve per chain, the step bounded by the contacts);
+  (2) non-penetration against deposit and substrate.
   ``advance(n)`` replays ``n`` steps captured as one graph (CPU and CUDA), then reads the
   frame's statistics and error word once.
 """
@@ -37,6 +39,10 @@ class ChainModel:
         self.rest1 = wp.array(np.asarray(rest1, np.float64), dtype=wp.float64, device=device)
         self.rest2 = wp.array(np.asarray(rest2, np.float64), dtype=wp.float64, device=device)
         self.radius = wp.array(np.asarray(radius, np.float64), dtype=wp.float64, device=device)
+        heads = np.flatnonzero(np.asarray(first) == np.arange(self.n))
+        #: (n_chains + 1,) int32: first bead of each chain, then n (the implicit solve's chains)
+        self.starts = wp.array(np.append(heads, self.n).astype(np.int32), dtype=wp.int32, device=device)
+        self.n_chains = len(heads)
 
     @staticmethod
     def rest_lengths(chains):
@@ -165,10 +171,11 @@ class ChainSolver:
         ks, kd: normalized spring (s⁻²) and damping (s⁻¹) constants.
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
+        integrator: "symplectic" (explicit) or "implicit" (linearly implicit Euler).
     """
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
-                 self_contact: SelfContactList | None = None):
+                 self_contact: SelfContactList | None = None, integrator: str = "symplectic"):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -179,6 +186,12 @@ class ChainSolver:
         self.use_grid = 1 if contact_search == "grid" else 0
         self.state = ChainState(model.n, self.device)  # result of every step
         self._tmp = ChainState(model.n, self.device)  # after the chain term, before contacts
+        if integrator not in ("symplectic", "implicit"):
+            raise ValueError(f"unknown chain integrator {integrator!r}")
+        self.integrator = integrator
+        if integrator == "implicit":  # the block-LDLᵀ factors, per bead
+            self._fac = [wp.zeros(model.n, dtype=wp.mat33d, device=self.device) for _ in range(3)]
+            self._fac.append(wp.zeros(model.n, dtype=wp.vec3d, device=self.device))
         self.stats_speed = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
@@ -198,6 +211,11 @@ class ChainSolver:
         from ..kernels import deposit as K
 
         m, s, t = self.model, self.state, self._tmp
+        if self.integrator == "implicit":
+            self.wp.launch(K.implicit_chains, m.n_chains,
+                           inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
+                                   *self._fac], outputs=[t.x, t.v], device=self.device)
+            return
         self.wp.launch(K.integrate_chains, m.n,
                        inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt],
                        outputs=[t.x, t.v], device=self.device)

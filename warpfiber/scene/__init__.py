@@ -22,7 +22,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from ..errors import BadInputError
-from .schema import KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
+from .schema import INTEGRATORS, KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
 
 __all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "to_toml"]
 
@@ -158,6 +158,15 @@ def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
 
 def _cross_checks(t: dict[str, dict], file) -> None:
     """Checks that involve several keys."""
+    kind = t["scene"]["kind"]
+    if "solver" in t and kind in INTEGRATORS:
+        allowed = INTEGRATORS[kind]
+        integ = t["solver"]["integrator"]
+        if integ == "auto":
+            t["solver"]["integrator"] = allowed[0]
+        elif integ not in allowed:
+            raise BadInputError(f'a {kind} scene integrates with one of {", ".join(map(repr, ("auto",) + allowed))}'
+                                f' ("auto" = {allowed[0]!r}); got {integ!r}', file=file, key="solver.integrator")
     if "fibers" in t:
         f = t["fibers"]
         if f["shape"] == "curly" and "fibers.curl" not in t:

@@ -162,7 +162,13 @@ PROCESS = {
                              "(else fibers.diameter_um)"),
     "velocity_from_jet": Key(bool, True, "the mat's deposition velocity is the jet's landing speed "
                              "(else fibers.velocity_m_s)"),
+    "mat_integrator": Key(str, "auto", "the mat's integrator (solver.integrator is the jet's)",
+                          choices=("auto", "symplectic", "implicit")),
 }
+
+#: solver.integrator values each kind accepts; the first is what "auto" means
+INTEGRATORS = {"jet": ("rk4", "symplectic"), "process": ("rk4", "symplectic"),
+               "mat": ("symplectic", "implicit"), "dust": ("rk4",)}
 
 SOLVER = {
     "dt_s": Key(float, 0.0, "time step, s; 0 = automatic from the stiffness and damping "
@@ -178,9 +184,12 @@ SOLVER = {
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
-    "integrator": Key(str, "rk4", "jets: classical RK4 on (x, v, σ) (the dissertation's), or symplectic Euler "
-                      "with the Maxwell stress integrated exactly (one force evaluation per step)",
-                      choices=("rk4", "symplectic")),
+    "integrator": Key(str, "auto", "time integrator: jets rk4 (classical RK4 on (x, v, σ), the dissertation's; "
+                      "the default) or symplectic (Euler, the Maxwell stress integrated exactly, one force "
+                      "evaluation per step); mats symplectic (explicit Euler, step bounded by the stiffest "
+                      "bond; the default) or implicit (linearly implicit Euler, one banded solve per fibre "
+                      "and step, step bounded by the contacts); auto = the kind's default",
+                      choices=("auto", "rk4", "symplectic", "implicit")),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),

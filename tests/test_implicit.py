@@ -1,0 +1,180 @@
+"""The mats' linearly implicit Euler integrator (kernels/deposit.py: implicit_chains)."""
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.errors import BadInputError
+from warpfiber.mat import MatEngine
+from warpfiber.mat.config import MatConfig, stable_dt
+from warpfiber.mat.solver import ChainModel, ChainSolver
+
+from test_mat import BASE, capsule_gaps, line
+
+
+def _solver(chains, ks, kd, dt, accel=(0.0, 0.0, 0.0)):
+    """An implicit ChainSolver over ``chains`` (their rest shape) with an empty deposit, far above it."""
+    from warpfiber.mat.deposit import Deposit
+
+    model = ChainModel.from_polylines(chains, [1.5e-6] * len(chains), "cpu")
+    dep = Deposit(1e-3, 1e-3, 16, 20e-6, 1.5e-6, "cpu")
+    sol = ChainSolver(model, dep, ks, kd, accel, dt, integrator="implicit")
+    sol.set_escape_height(1.0)
+    return model, sol
+
+
+def _dense_step(x, v, rest1, rest2, bounds, ks, kd, h, g):
+    """Numpy twin: assemble (I + h κ_d L + h² K) densely per chain and solve for v'."""
+    out = np.zeros_like(v)
+    for s0, s1 in bounds:
+        m = s1 - s0
+        A = np.eye(3 * m)
+        b = (v[s0:s1] + h * np.asarray(g)).reshape(-1).copy()
+        for i in range(m):
+            for off, rest in ((1, rest1), (2, rest2)):
+                j = i + off
+                if j >= m:
+                    continue
+                d = x[s0 + i] - x[s0 + j]
+                L = np.linalg.norm(d)
+                n = d / L
+                K = ks * (np.outer(n, n) + max(0.0, 1 - rest[s0 + i] / L) * (np.eye(3) - np.outer(n, n)))
+                B = h * h * K + h * kd * np.eye(3)
+                I, J = slice(3 * i, 3 * i + 3), slice(3 * j, 3 * j + 3)
+                A[I, I] += B
+                A[J, J] += B
+                A[I, J] -= B
+                A[J, I] -= B
+                f = -ks * (L - rest[s0 + i]) * n
+                b[I] += h * f
+                b[J] -= h * f
+        out[s0:s1] = np.linalg.solve(A, b).reshape(m, 3)
+    return out
+
+
+def test_banded_solve_matches_dense_numpy_solve(wp):
+    """Two chains of different lengths, bent, stretched and compressed, random velocities: one
+    implicit step equals the dense solve of the same linear system (the band storage, the
+    Cholesky and the chain boundaries are right)."""
+    rng = np.random.default_rng(3)
+    chains = []
+    for m in (7, 12):
+        t = np.arange(m) * 3e-6
+        chains.append(np.stack([t, 4e-6 * np.sin(t / 8e-6), 1e-4 + 0 * t], axis=1))
+    ks, kd, h, g = 1e17, 1e8, 3e-9, (0.0, 0.0, -1.1e5)
+    model, sol = _solver(chains, ks, kd, h, g)
+    x = np.concatenate(chains) + rng.normal(scale=0.3e-6, size=(19, 3))  # off the rest shape
+    v = rng.normal(scale=2.0, size=(19, 3))
+    sol.state.assign(x, v)
+    sol._chain_term()
+    got = sol._tmp.v.numpy()
+    want = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19)], ks, kd, h, g)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
+    np.testing.assert_allclose(sol._tmp.x.numpy(), x + h * want, rtol=1e-12, atol=1e-18)
+
+
+@pytest.mark.parametrize("omega_h", [0.1, 100.0])
+def test_axial_dumbbell_follows_the_backward_euler_map(wp, omega_h):
+    """Two beads oscillating along their bond: the spring is linear in the bond length there, so
+    the linearized step is exactly backward Euler on u'' = −ω² u − c u' (ω² = 2 κ_s, c = 2 κ_d):
+    (1 + hc + h²ω²) w' = w − hω² u, u' = u + h w'. At ω h = 100 (200× the explicit limit) the
+    amplitude decays instead of blowing up."""
+    ks, kd = 1e16, 1e6
+    w2, c = 2 * ks, 2 * kd
+    h = omega_h / np.sqrt(w2)
+    rest = 3e-6
+    chains = [np.array([[0.0, 0.0, 1e-4], [rest, 0.0, 1e-4]])]
+    model, sol = _solver(chains, ks, kd, h)
+    u0, w0 = 0.05 * rest, 3.0
+    x = chains[0].copy()
+    x[1, 0] += u0
+    v = np.array([[-0.5 * w0, 0, 0], [0.5 * w0, 0, 0]])
+    sol.state.assign(x, v)
+    n = 50
+    sol.advance(n)
+    xs, vs = sol.state.x.numpy(), sol.state.v.numpy()
+    u, w = u0, w0
+    for _ in range(n):
+        w = (w - h * w2 * u) / (1 + h * c + h * h * w2)
+        u = u + h * w
+    assert xs[1, 0] - xs[0, 0] - rest == pytest.approx(u, rel=1e-8, abs=1e-12 * rest)
+    assert vs[1, 0] - vs[0, 0] == pytest.approx(w, rel=1e-8, abs=1e-9)
+    np.testing.assert_allclose(xs[:, 1:], x[:, 1:], atol=1e-15)  # stays on its axis
+    if omega_h > 2:
+        assert abs(u) < 1e-3 * u0  # decayed (an explicit step this long would explode)
+
+
+def test_undamped_chain_energy_never_grows_at_a_long_step(wp):
+    """κ_d = 0 and a step 20× the explicit limit: backward Euler only dissipates — the chain's
+    energy (kinetic + elastic) decreases from frame to frame and stays finite."""
+    ks = 1e15
+    h = 20 * stable_dt(ks, 0.0, 1.0)
+    chains = [line_chain(24)]
+    model, sol = _solver(chains, ks, 0.0, h)
+    rng = np.random.default_rng(0)
+    v = rng.normal(scale=0.5, size=chains[0].shape)
+    sol.state.assign(chains[0], v - v.mean(axis=0))
+    r1, r2 = model.rest1.numpy(), model.rest2.numpy()
+
+    def energy():
+        x, v = sol.state.x.numpy(), sol.state.v.numpy()
+        l1 = np.linalg.norm(x[1:] - x[:-1], axis=1)
+        l2 = np.linalg.norm(x[2:] - x[:-2], axis=1)
+        return 0.5 * np.sum(v * v) + 0.5 * ks * (np.sum((l1 - r1[:-1]) ** 2) + np.sum((l2 - r2[:-2]) ** 2))
+
+    e = [energy()]
+    for _ in range(20):
+        sol.advance(10)
+        e.append(energy())
+    e = np.array(e)
+    assert np.all(np.isfinite(e))
+    assert np.all(np.diff(e) <= 1e-12 * e[0])
+    assert e[-1] < 0.5 * e[0]
+
+
+def line_chain(m, spacing=3e-6):
+    return np.stack([np.arange(m) * spacing, np.zeros(m), np.full(m, 1e-4)], axis=1)
+
+
+def test_implicit_step_is_set_by_the_contacts_not_the_stiffness():
+    stiff = wf.Scene.from_toml(BASE).with_overrides({"fibers.spring_N_m_kg": 2e19, "solver.integrator": "implicit"})
+    cfg = MatConfig.from_scene(stiff)
+    assert cfg.dt == pytest.approx(0.02 * cfg.diameter / cfg.velocity)
+    explicit = MatConfig.from_scene(stiff.with_overrides({"solver.integrator": "symplectic"}))
+    assert explicit.dt < cfg.dt / 30  # the explicit step at 2e19 is bounded by the bonds
+
+
+def _crossing(integ, safety, rest=1e-3):
+    """A fibre dropped across another (κ_s 1e12); returns (mean height of its ends, m; engine)."""
+    sc = wf.Scene.from_toml(BASE).with_overrides({"fibers.spring_N_m_kg": 1e12, "solver.integrator": integ,
+                                                  "solver.dt_safety": safety, "solver.rest_speed_frac": rest})
+    eng = MatEngine(MatConfig.from_scene(sc), "cpu")
+    L = eng.cfg.fiber_length
+    eng.deposit_fiber(line(eng.cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.deposit_fiber(line(eng.cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    h = eng.deposit.numpy()
+    a, b = h["x"][h["body"] == 0], h["x"][h["body"] == 1]
+    assert capsule_gaps(a, b) >= eng.cfg.diameter * (1 - 0.01)
+    assert eng.deposit.max_overlap() <= 0.01
+    return b[[0, -1], 2].mean(), eng
+
+
+def test_implicit_drape_converges_to_the_explicit_one():
+    """The crossing fibre is frozen mid-sag (rest test 1e-3 v), so its shape depends on the
+    transient: the implicit run converges to the explicit reference at first order in the step;
+    left to settle (rest test 1e-4 v) both reach the same equilibrium (the ends on the substrate)."""
+    ref, _ = _crossing("symplectic", 0.1)
+    err = {s: abs(_crossing("implicit", s)[0] - ref) for s in (0.5, 0.1)}
+    assert err[0.1] < err[0.5] / 3
+    assert err[0.1] < 0.05 * 3e-6
+    for integ in ("symplectic", "implicit"):
+        ends, eng = _crossing(integ, 0.5, rest=1e-4)
+        assert ends == pytest.approx(eng.cfg.radius, rel=1e-3)
+
+
+@pytest.mark.parametrize("kind, integ", [("mat", "rk4"), ("jet", "implicit")])
+def test_integrator_not_for_this_kind_is_refused(kind, integ):
+    text = BASE if kind == "mat" else '[scene]\nkind = "jet"\n'
+    with pytest.raises(BadInputError, match="solver.integrator") as e:
+        wf.Scene.from_toml(text).with_overrides({"solver.integrator": integ})
+    assert "auto" in str(e.value)
