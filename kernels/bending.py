@@ -9,6 +9,9 @@ import warp as wp
 
 from .deposit import chain_accel
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.kernel
 def hold_pinned(pinned: wp.array(dtype=wp.int32), x_pin: wp.array(dtype=wp.vec3d),

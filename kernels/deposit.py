@@ -15,6 +15,9 @@ import warp as wp
 
 from .laws import closest_segment_segment, kelvin_voigt_accel, min_image
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 ERR_NAN = 1
 ERR_PENETRATION = 2
 ERR_ESCAPED = 4

@@ -17,6 +17,9 @@ from .deposit import image_ok, image_shift, wrap_xy
 from .laws import kelvin_voigt_accel, min_image
 from .deposit import ERR_NAN, ERR_PENETRATION
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def rest_height(px: wp.float64, py: wp.float64, oz: wp.float64, qx: wp.float64, qy: wp.float64, qz: wp.float64,

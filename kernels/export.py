@@ -11,6 +11,9 @@ below 1e-2 of a node spacing.
 
 import warp as wp
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def capsule_sdf(p: wp.vec3, a: wp.vec3, b: wp.vec3, r: float):

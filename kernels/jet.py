@@ -13,6 +13,9 @@ in the Coulomb sum) and keep anchoring the chain.
 
 import warp as wp
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 EPS0 = wp.constant(wp.float64(8.8541878128e-12))
 PI = wp.constant(wp.float64(3.141592653589793))
 

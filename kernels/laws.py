@@ -7,6 +7,9 @@
 
 import warp as wp
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def kelvin_voigt_accel(xi: wp.vec3d, xj: wp.vec3d, vi: wp.vec3d, vj: wp.vec3d,

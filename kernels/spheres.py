@@ -9,6 +9,9 @@ import warp as wp
 
 from .laws import closest_segment_segment, min_image
 
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
 
 @wp.func
 def touch_height(cx: wp.float64, cy: wp.float64, R: wp.float64, p0: wp.vec3d, p1: wp.vec3d):

@@ -43,32 +43,37 @@ basis_weight_gsm = 4.0
 velocity_m_s = 20.0
 spring_N_m_kg = {ks}
 damping_N_s_m_kg = {kd}
+[solver]
+integrator = "{integrator}"
+dt_safety = {safety}
 """
 
 
-def point(d, ks, kd, size_per_d, seed, device="cpu"):
+def point(d, ks, kd, size_per_d, seed, device="cpu", integrator="symplectic", safety=0.5):
     """One mat; returns its calibration row (τ by caliper and by mean height)."""
     import warpfiber as wf
 
     t0 = time.perf_counter()
-    sc = wf.Scene.from_toml(BASE.format(L=size_per_d * d, d=d, ks=ks, kd=kd, seed=seed))
+    sc = wf.Scene.from_toml(BASE.format(L=size_per_d * d, d=d, ks=ks, kd=kd, seed=seed, integrator=integrator,
+                                        safety=safety))
     s = wf.run(sc, device=device).summary
     w = s["basis_weight_gsm"] * 1e-3
     return {"d_um": d, "kd": kd, "ks": ks, "seed": seed, "size_um": size_per_d * d,
             "tau": s["thickness_caliper_um"] * 1e-6 * 1050.0 / w,
             "tau_mean_height": s["dimensionless_thickness"], "target": tau_experimental(d),
             "n_fibers": s["n_fibers"], "n_unsettled": s["n_unsettled"], "max_overlap_frac": s["max_overlap_frac"],
-            "dt_s": s["dt_s"], "steps": s["steps"], "wall_s": time.perf_counter() - t0, "device": s["device"]}
+            "dt_s": s["dt_s"], "steps": s["steps"], "wall_s": time.perf_counter() - t0, "device": s["device"],
+            "integrator": integrator, "dt_safety": safety}
 
 
-def run_points(jobs, points, out: Path, device):
+def run_points(jobs, points, out: Path, device, integrator="symplectic", safety=0.5):
     rows = []
     if jobs <= 1:
         for p in points:
-            rows.append(_log(point(*p, device=device), out))
+            rows.append(_log(point(*p, device=device, integrator=integrator, safety=safety), out))
         return rows
     with ProcessPoolExecutor(jobs, mp_context=mp.get_context("spawn")) as ex:
-        futs = [ex.submit(point, *p, device=device) for p in points]
+        futs = [ex.submit(point, *p, device=device, integrator=integrator, safety=safety) for p in points]
         for f in as_completed(futs):
             rows.append(_log(f.result(), out))
     return rows
@@ -106,7 +111,9 @@ def from_scan(paths):
                 w = (target - t0) / (t1 - t0)
                 found = {"d_um": d, "kd": kd, "ks": 10 ** ((1 - w) * math.log10(k0) + w * math.log10(k1)),
                          "target": target, "bracket_ks": [k0, k1], "bracket_tau": [t0, t1],
-                         "size_um": r0[0]["size_um"], "seeds": len(r0), "thickness": "caliper"}
+                         "size_um": r0[0]["size_um"], "seeds": len(r0), "thickness": "caliper",
+                         "integrator": r0[0].get("integrator", "symplectic"),
+                         "dt_safety": r0[0].get("dt_safety", 0.5)}
                 break
         if found:
             points.append(found)
@@ -131,6 +138,8 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default="calibration_ps.jsonl")
     ap.add_argument("--write", action="store_true")
+    ap.add_argument("--integrator", default="symplectic", choices=("symplectic", "implicit"))
+    ap.add_argument("--dt-safety", type=float, default=0.5)
     ap.add_argument("--from-scan", nargs="+", default=None, metavar="JSONL")
     a = ap.parse_args()
     if a.from_scan:
@@ -151,20 +160,20 @@ def main():
     seeds = range(1, a.seeds + 1)
     if a.scan:
         rows = run_points(a.jobs, [(d, ks, a.kd, a.size_per_d, s) for d in a.d for ks in a.ks for s in seeds],
-                          out, a.device)
+                          out, a.device, a.integrator, a.dt_safety)
         rows.sort(key=lambda r: (r["d_um"], r["ks"], r["seed"]))
     else:
         # bisection on log10 κ_s, all diameters (and seeds) of one iteration in parallel
         br = {d: [a.lo, a.hi] for d in a.d}
         for _ in range(a.iters):
             pts = [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s) for d in a.d for s in seeds]
-            res = run_points(a.jobs, pts, out, a.device)
+            res = run_points(a.jobs, pts, out, a.device, a.integrator, a.dt_safety)
             for d in a.d:
                 t = mean_tau([r for r in res if r["d_um"] == d])
                 mid = 0.5 * sum(br[d])
                 br[d] = [mid, br[d][1]] if t < tau_experimental(d) else [br[d][0], mid]
         final = run_points(a.jobs, [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s)
-                                    for d in a.d for s in seeds], out, a.device)
+                                    for d in a.d for s in seeds], out, a.device, a.integrator, a.dt_safety)
         rows = []
         for d in a.d:
             rs = [r for r in final if r["d_um"] == d]

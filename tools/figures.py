@@ -80,14 +80,17 @@ def points(fig):
     raise SystemExit(f"unknown figure {fig!r}; one of {', '.join(REFERENCE)}")
 
 
-def run_point(label, scene, overrides, size, seed, device):
+def run_point(label, scene, overrides, size, seed, device, extra=()):
     import warpfiber as wf
+    from warpfiber.scene import parse_set
 
     t0 = time.perf_counter()
-    sc = wf.load_scene(scene).with_overrides({"domain.size_um": [size, size], **overrides, "scene.seed": seed})
+    sc = wf.load_scene(scene).with_overrides({"domain.size_um": [size, size], **overrides, "scene.seed": seed,
+                                              **dict(parse_set(e) for e in extra)})
     res = wf.run(sc, device=device)
     s = res.summary
     row = {"label": label, "seed": seed, "size_um": sc["domain"]["size_um"][0], "overrides": overrides,
+           "set": list(extra), "integrator": s.get("integrator"), "steps": s.get("steps"),
            **{k: s.get(k) for k in ("thickness_um", "thickness_caliper_um", "svf", "svf_fibers", "svf_bulk",
                                     "porosity", "dimensionless_thickness", "basis_weight_gsm", "n_fibers",
                                     "n_spacers", "n_particles", "max_overlap_frac", "n_unsettled", "spring_N_m_kg")}}
@@ -113,9 +116,11 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--out", default=None, help="JSON lines (default: <figure>.jsonl)")
     ap.add_argument("--only", nargs="+", default=None, metavar="LABEL", help="run only these points")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
+                    help="overrides for every point, e.g. solver.integrator=implicit")
     a = ap.parse_args()
     out = Path(a.out or f"{a.figure}.jsonl")
-    todo = [(lab, sc, ov, a.size_um, seed, a.device) for lab, sc, ov in points(a.figure)
+    todo = [(lab, sc, ov, a.size_um, seed, a.device, tuple(a.set)) for lab, sc, ov in points(a.figure)
             if a.only is None or lab in a.only for seed in range(1, a.seeds + 1)]
     if not todo:
         raise SystemExit(f"no such points; {a.figure} has: {', '.join(p[0] for p in points(a.figure))}")

@@ -2,9 +2,11 @@
 
 Each case times the engine on a small, fixed problem and compares it with a converged or exact
 reference computed in the same run:
-- ``mat/crossing``: one fibre dropped across another at dt_safety 0.5 and 0.25 (the automatic step
-  is 0.5 × the stability bound) vs a dt_safety 0.0625 reference; error = largest bead-position
-  difference of the resting fibre / d_f. Throughput in bead-steps/s.
+- ``mat/crossing``: one fibre dropped across another, symplectic (explicit) and linearly implicit
+  Euler at dt_safety 0.5 and 0.25 (the automatic explicit step is 0.5 × the stability bound) vs a
+  symplectic dt_safety 0.0625 reference; error = largest bead-position difference of the resting
+  fibre / d_f. κ_s 1e16 (both steps contact-bound) and, without --quick, 1e18 (the explicit step
+  bound by the bonds). Throughput in bead-steps/s; the wall time is what to compare.
 - ``mat/contact-search``: a small mat with the hash grid vs the brute-force oracle; error = largest
   bead-position difference / d_f (0 means identical deposits). Bead-steps/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
@@ -42,15 +44,17 @@ damping_N_s_m_kg = 1e8
 [solver]
 dt_safety = {safety}
 contact_search = "{search}"
+integrator = "{integ}"
 """
 
 
-def _crossing(device, safety, ks):
+def _crossing(device, safety, ks, integ="symplectic"):
     import warpfiber as wf
     from .mat import MatEngine
     from .mat.config import MatConfig
 
-    cfg = MatConfig.from_scene(wf.Scene.from_toml(MAT.format(L=60.0, w=1.0, ks=ks, safety=safety, search="grid")))
+    cfg = MatConfig.from_scene(wf.Scene.from_toml(MAT.format(L=60.0, w=1.0, ks=ks, safety=safety, search="grid",
+                                                             integ=integ)))
     eng = MatEngine(cfg, device)
     L = cfg.fiber_length
     u = np.arange(cfg.n_beads) * cfg.bead_spacing
@@ -68,7 +72,7 @@ def _crossing(device, safety, ks):
 def _mat(device, search, L, w):
     import warpfiber as wf
 
-    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=1e13, safety=0.5, search=search))
+    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=1e13, safety=0.5, search=search, integ="symplectic"))
     r = wf.run(sc, device=device)
     s = r.summary
     # one fibre in flight at a time: bead-steps = steps × beads per fibre
@@ -83,15 +87,16 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
 
     dev = device_name(device)
     rows = []
-    ks = 1e16
-    ref, _, _, cfg = _crossing(device, 0.0625, ks)
-    for safety in (0.5, 0.25):
-        x, wall, bead_steps, _ = _crossing(device, safety, ks)
-        rows.append({"case": "mat/crossing", "device": dev,
-                     "variant": f"symplectic Euler, dt_safety {safety} (κ_s {ks:.0e}, κ_d 1e8)",
-                     "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
-                     "error": float(np.abs(x - ref).max() / cfg.diameter),
-                     "error_metric": "max bead position difference / d_f vs dt_safety 0.0625"})
+    for ks in (1e16,) if quick else (1e16, 1e18):
+        ref, _, _, cfg = _crossing(device, 0.0625, ks)
+        for integ in ("symplectic", "implicit"):
+            for safety in (0.5, 0.25):
+                x, wall, bead_steps, c = _crossing(device, safety, ks, integ)
+                rows.append({"case": "mat/crossing", "device": dev,
+                             "variant": f"{integ} Euler, dt_safety {safety}, dt {c.dt:.2g} s (κ_s {ks:.0e}, κ_d 1e8)",
+                             "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
+                             "error": float(np.abs(x - ref).max() / cfg.diameter),
+                             "error_metric": "max bead position difference / d_f vs symplectic dt_safety 0.0625"})
     L, w = (50.0, 1.5) if quick else (100.0, 4.0)
     xb, wall_b, bs_b = _mat(device, "brute", L, w)
     xg, wall_g, bs_g = _mat(device, "grid", L, w)
@@ -205,7 +210,7 @@ def _export_rows(device, dev, quick):
     import warpfiber as wf
 
     L = 40.0 if quick else 100.0
-    res = wf.run(wf.Scene.from_toml(MAT.format(L=L, w=2.0, ks=1e13, safety=0.5, search="grid")), device=device)
+    res = wf.run(wf.Scene.from_toml(MAT.format(L=L, w=2.0, ks=1e13, safety=0.5, search="grid", integ="symplectic")), device=device)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         wf.export(res, Path(tmp) / "warm.raw", device=device)  # compile the kernels outside the timing
