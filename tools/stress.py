@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -48,15 +49,25 @@ CASES = [
                                         "dust.damping_N_s_m_kg": 3e12, "dust.basis_weight_gsm": 0.5,
                                         "dust.velocity_m_s": 500.0, "domain.size_um": [60.0, 60.0]},
      "dynamic dust with κ_s 3e20, κ_d 3e12 (dt 5e-14 s; 500 m/s so the fall takes 1e5, not 1e7, steps)"),
-    ("jet-25kV-5cm", "ps-mat", None, "jets at 25 kV and 5 cm: no jet engine yet (issue 7)"),
+    ("jet-25kV-5cm", "ps-jet", {"jet.voltage_kV": 25.0, "jet.distance_cm": 5.0}, "ps-jet at 25 kV and 5 cm"),
+    # the same hard mats with the linearly implicit integrator (step bound by the contacts)
+    ("stiff-springs-imp", "ps-mat", {**MAT, "fibers.spring_N_m_kg": 3e20, "domain.size_um": [60.0, 60.0],
+                                     "solver.integrator": "implicit"}, "κ_s 3e20, implicit"),
+    ("stiff-damping-imp", "ps-mat", {**MAT, "fibers.spring_N_m_kg": 3e20, "fibers.damping_N_s_m_kg": 3e12,
+                                     "domain.size_um": [60.0, 60.0], "solver.integrator": "implicit"},
+     "κ_s 3e20, κ_d 3e12, implicit (the damping is implicit too)"),
+    ("tight-curls-imp", "pcl-curly-mat", {"fibers.curl.R_um": 20.0, "fibers.curl.r_um": 8.0,
+                                          "fibers.curl.a_um": 12.0, "domain.size_um": [100.0, 100.0],
+                                          "fibers.basis_weight_gsm": 0.1, "solver.integrator": "implicit"},
+     "tight curls, implicit"),
+    ("fast-impact-imp", "ps-mat", {**MAT, "fibers.velocity_m_s": 50.0, "domain.size_um": [60.0, 60.0],
+                                   "solver.integrator": "implicit"}, "50 m/s deposition, implicit"),
 ]
 
 
 def run_case(name, scene, overrides, scale):
     import warpfiber as wf
 
-    if overrides is None:
-        return {"outcome": "not available", "message": "kind = jet is not implemented yet"}
     ov = dict(overrides)
     if "domain.size_um" in ov:
         ov["domain.size_um"] = [v * scale for v in ov["domain.size_um"]]
@@ -68,6 +79,11 @@ def run_case(name, scene, overrides, scale):
         return {"outcome": "refused (exit 2)", "message": str(e), "wall_s": time.perf_counter() - t0}
     except wf.SimulationError as e:
         return {"outcome": "error (exit 1)", "message": str(e), "wall_s": time.perf_counter() - t0}
+    if sc["scene"]["kind"] == "jet":
+        ok = all(math.isfinite(s[k]) and s[k] > 0 for k in ("fiber_diameter_um", "deposition_velocity_m_s"))
+        return {"outcome": "ok" if ok else "BAD", "dt_s": None, "wall_s": time.perf_counter() - t0,
+                "message": f"d_f {s['fiber_diameter_um']:.3g} µm, {s['deposition_velocity_m_s']:.3g} m/s, "
+                           f"flight {s['flight_time_ms']:.3g} ms, {s['n_beads']} beads"}
     ok = s["max_overlap_frac"] <= 0.01
     return {"outcome": "ok" if ok else "OVERLAP", "max_overlap_frac": s["max_overlap_frac"],
             "dt_s": s.get("dt_s") or s.get("dt_max_s"), "n_unsettled": s.get("n_unsettled"),
