@@ -178,3 +178,14 @@ def test_integrator_not_for_this_kind_is_refused(kind, integ):
     with pytest.raises(BadInputError, match="solver.integrator") as e:
         wf.Scene.from_toml(text).with_overrides({"solver.integrator": integ})
     assert "auto" in str(e.value)
+
+
+def test_process_scene_passes_its_mat_integrator():
+    from warpfiber.process import mat_scene_of
+
+    sc = wf.load_scene("ps-process").with_overrides({"process.mat_integrator": "implicit"})
+    assert sc["solver"]["integrator"] == "rk4"  # the jet's ("auto")
+    mat = mat_scene_of(sc, {"fiber_diameter_um": 3.0, "deposition_velocity_m_s": 20.0})
+    assert mat["solver"]["integrator"] == "implicit"
+    assert mat_scene_of(wf.load_scene("ps-process"), {"fiber_diameter_um": 3.0, "deposition_velocity_m_s": 20.0}
+                        )["solver"]["integrator"] == "symplectic"
