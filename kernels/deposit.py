@@ -464,18 +464,20 @@ def bond_block(xi: wp.vec3d, xj: wp.vec3d, rest: wp.float64, ks: wp.float64, kd:
 def implicit_chains(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), starts: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
-    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64, theta: wp.float64,
     fac_p: wp.array(dtype=wp.mat33d), fac_q: wp.array(dtype=wp.mat33d), fac_dinv: wp.array(dtype=wp.mat33d),
     fac_y: wp.array(dtype=wp.vec3d),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
-    """One linearly implicit Euler step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1).
+    """One linearly implicit θ-step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1).
 
-    Solves (I + h κ_d L + h² K) v' = v + h (f_s(x) + a_ext) for the new velocities (L: the chain's
-    1st+2nd-neighbour Laplacian, K: the bonds' stiffness at x, f_s: the spring accelerations at x;
-    per unit mass), then x' = x + h v'. Unconditionally stable for the linear chain, so the step is
-    set by the contacts, not the stiffest bond. The matrix is block-pentadiagonal (3×3 blocks D_i,
-    A_{i+1,i} = −B1_i, A_{i+2,i} = −B2_i): block LDLᵀ in one sweep down the chain, D̃_i = D_i −
+    The θ-method on (x, v), x' = x + h (v + θΔ), v' = v + Δ, with the acceleration at the new
+    state linearized (K: the bonds' stiffness at x, κ_d L: the dampers, per unit mass):
+    (I + θh κ_d L + θ²h² K) Δ = h a(x, v) − θh² K v. θ = 1 is backward Euler (L-stable, first
+    order); θ → ½ is second order but leaves the stiffest modes ringing (|amplification| →
+    (1 − θ)/θ); stable for θ ≥ ½ at any step, so the step is set by the contacts, not the
+    stiffest bond. The matrix is block-pentadiagonal (3×3 blocks D_i, A_{i+1,i} = −B1_i,
+    A_{i+2,i} = −B2_i, B = bond_block at θh): block LDLᵀ in one sweep down the chain, D̃_i = D_i −
     P_{i−1} D̃_{i−1} P_{i−1}ᵀ − Q_{i−2} D̃_{i−2} Q_{i−2}ᵀ, P_i = (−B1_i − Q_{i−1} D̃_{i−1} P_{i−1}ᵀ) D̃_i⁻¹,
     Q_i = −B2_i D̃_i⁻¹, with the forward substitution alongside, then one sweep back. O(m), serial
     in one thread; the factors (per bead) live in ``fac_*`` (scratch of N)."""
@@ -483,6 +485,8 @@ def implicit_chains(
     s0 = starts[c]
     m = starts[c + 1] - s0
     h = dt
+    ht = theta * dt
+    inv_t = wp.float64(1.0) / theta
     zero = wp.float64(0.0)
     eye = wp.identity(n=3, dtype=wp.float64)
     O = wp.mat33d()
@@ -498,24 +502,26 @@ def implicit_chains(
     b1p = O  # B1_{i-1}: bond (i-1, i)
     b2p = O  # B2_{i-1}: bond (i-1, i+1)
     b2pp = O  # B2_{i-2}: bond (i-2, i)
-    f1p = o  # spring accel on bead i-1 from bond (i-1, i)
-    f2p = o  # on bead i-1 from bond (i-1, i+1)
-    f2pp = o  # on bead i-2 from bond (i-2, i)
+    r1p = o  # right-hand side share of bead i-1 from bond (i-1, i) (bead i gets minus it)
+    r2p = o  # of bead i-1 from bond (i-1, i+1)
+    r2pp = o  # of bead i-2 from bond (i-2, i)
     for i in range(m):
         xi = x[s0 + i]
+        vi = v[s0 + i]
         bb1 = O
         bb2 = O
-        f1 = o
-        f2 = o
+        r1 = o
+        r2 = o
+        # a bond's share of the right-hand side: h (spring + damper) − θh² K Δv = h f_s − B Δv / θ
         if i + 1 < m:
-            bb1 = bond_block(xi, x[s0 + i + 1], rest1[s0 + i], ks, kd, h)
-            f1 = kelvin_voigt_accel(xi, x[s0 + i + 1], o, o, rest1[s0 + i], ks, zero)
+            bb1 = bond_block(xi, x[s0 + i + 1], rest1[s0 + i], ks, kd, ht)
+            r1 = h * kelvin_voigt_accel(xi, x[s0 + i + 1], o, o, rest1[s0 + i], ks, zero) - inv_t * (bb1 * (vi - v[s0 + i + 1]))
         if i + 2 < m:
-            bb2 = bond_block(xi, x[s0 + i + 2], rest2[s0 + i], ks, kd, h)
-            f2 = kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero)
+            bb2 = bond_block(xi, x[s0 + i + 2], rest2[s0 + i], ks, kd, ht)
+            r2 = h * kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero) - inv_t * (bb2 * (vi - v[s0 + i + 2]))
         dti = eye + b1p + b2pp + bb1 + bb2 - p1 * dt1 * wp.transpose(p1) - q2 * dt2 * wp.transpose(q2)
         dinv = wp.inverse(dti)
-        b = v[s0 + i] + h * (accel_ext + f1 + f2 - f1p - f2pp)
+        b = h * accel_ext + r1 + r2 - r1p - r2pp
         yi = b - p1 * y1 - q2 * y2
         pi = (-bb1 - q1 * dt1 * wp.transpose(p1)) * dinv
         qi = -bb2 * dinv
@@ -533,15 +539,15 @@ def implicit_chains(
         b1p = bb1
         b2pp = b2p
         b2p = bb2
-        f2pp = f2p
-        f2p = f2
-        f1p = f1
-    u1 = o  # v'_{i+1}
-    u2 = o  # v'_{i+2}
+        r2pp = r2p
+        r2p = r2
+        r1p = r1
+    u1 = o  # Δ_{i+1}
+    u2 = o  # Δ_{i+2}
     for k in range(m):
         j = s0 + m - 1 - k
         ui = fac_dinv[j] * fac_y[j] - wp.transpose(fac_p[j]) * u1 - wp.transpose(fac_q[j]) * u2
-        v_out[j] = ui
-        x_out[j] = x[j] + ui * dt
+        v_out[j] = v[j] + ui
+        x_out[j] = x[j] + (v[j] + theta * ui) * dt
         u2 = u1
         u1 = ui

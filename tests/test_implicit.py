@@ -12,24 +12,28 @@ from warpfiber.mat.solver import ChainModel, ChainSolver
 from test_mat import BASE, capsule_gaps, line
 
 
-def _solver(chains, ks, kd, dt, accel=(0.0, 0.0, 0.0)):
+def _solver(chains, ks, kd, dt, accel=(0.0, 0.0, 0.0), theta=1.0):
     """An implicit ChainSolver over ``chains`` (their rest shape) with an empty deposit, far above it."""
     from warpfiber.mat.deposit import Deposit
 
     model = ChainModel.from_polylines(chains, [1.5e-6] * len(chains), "cpu")
     dep = Deposit(1e-3, 1e-3, 16, 20e-6, 1.5e-6, "cpu")
-    sol = ChainSolver(model, dep, ks, kd, accel, dt, integrator="implicit")
+    sol = ChainSolver(model, dep, ks, kd, accel, dt, integrator="implicit", theta=theta)
     sol.set_escape_height(1.0)
     return model, sol
 
 
-def _dense_step(x, v, rest1, rest2, bounds, ks, kd, h, g):
-    """Numpy twin: assemble (I + h κ_d L + h² K) densely per chain and solve for v'."""
+def _dense_step(x, v, rest1, rest2, bounds, ks, kd, h, g, theta=1.0):
+    """Numpy twin of the θ-step: assemble M = I + θh κ_d L + θ²h² K densely per chain, solve
+    M Δ = h a(x, v) − θh² K v, and return v' = v + Δ (and x' = x + h (v + θΔ))."""
     out = np.zeros_like(v)
+    xo = np.zeros_like(x)
     for s0, s1 in bounds:
         m = s1 - s0
         A = np.eye(3 * m)
-        b = (v[s0:s1] + h * np.asarray(g)).reshape(-1).copy()
+        Kfull = np.zeros((3 * m, 3 * m))
+        Lfull = np.zeros((3 * m, 3 * m))
+        f = np.zeros(3 * m)
         for i in range(m):
             for off, rest in ((1, rest1), (2, rest2)):
                 j = i + off
@@ -39,20 +43,26 @@ def _dense_step(x, v, rest1, rest2, bounds, ks, kd, h, g):
                 L = np.linalg.norm(d)
                 n = d / L
                 K = ks * (np.outer(n, n) + max(0.0, 1 - rest[s0 + i] / L) * (np.eye(3) - np.outer(n, n)))
-                B = h * h * K + h * kd * np.eye(3)
                 I, J = slice(3 * i, 3 * i + 3), slice(3 * j, 3 * j + 3)
-                A[I, I] += B
-                A[J, J] += B
-                A[I, J] -= B
-                A[J, I] -= B
-                f = -ks * (L - rest[s0 + i]) * n
-                b[I] += h * f
-                b[J] -= h * f
-        out[s0:s1] = np.linalg.solve(A, b).reshape(m, 3)
-    return out
+                for M, blk in ((Kfull, K), (Lfull, np.eye(3))):
+                    M[I, I] += blk
+                    M[J, J] += blk
+                    M[I, J] -= blk
+                    M[J, I] -= blk
+                fs = -ks * (L - rest[s0 + i]) * n
+                f[I] += fs
+                f[J] -= fs
+        A = np.eye(3 * m) + theta * h * kd * Lfull + theta**2 * h * h * Kfull
+        vv = v[s0:s1].reshape(-1)
+        acc = f + np.tile(g, m) - kd * Lfull @ vv
+        delta = np.linalg.solve(A, h * acc - theta * h * h * Kfull @ vv)
+        out[s0:s1] = (vv + delta).reshape(m, 3)
+        xo[s0:s1] = x[s0:s1] + h * (vv + theta * delta).reshape(m, 3)
+    return out, xo
 
 
-def test_banded_solve_matches_dense_numpy_solve(wp):
+@pytest.mark.parametrize("theta", [1.0, 0.6])
+def test_banded_solve_matches_dense_numpy_solve(wp, theta):
     """Two chains of different lengths, bent, stretched and compressed, random velocities: one
     implicit step equals the dense solve of the same linear system (the band storage, the
     Cholesky and the chain boundaries are right)."""
@@ -62,29 +72,33 @@ def test_banded_solve_matches_dense_numpy_solve(wp):
         t = np.arange(m) * 3e-6
         chains.append(np.stack([t, 4e-6 * np.sin(t / 8e-6), 1e-4 + 0 * t], axis=1))
     ks, kd, h, g = 1e17, 1e8, 3e-9, (0.0, 0.0, -1.1e5)
-    model, sol = _solver(chains, ks, kd, h, g)
+    model, sol = _solver(chains, ks, kd, h, g, theta)
     x = np.concatenate(chains) + rng.normal(scale=0.3e-6, size=(19, 3))  # off the rest shape
     v = rng.normal(scale=2.0, size=(19, 3))
     sol.state.assign(x, v)
     sol._chain_term()
     got = sol._tmp.v.numpy()
-    want = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19)], ks, kd, h, g)
+    want, want_x = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19)], ks, kd, h, g,
+                               theta)
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
-    np.testing.assert_allclose(sol._tmp.x.numpy(), x + h * want, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(sol._tmp.x.numpy(), want_x, rtol=1e-12, atol=1e-18)
+    if theta == 1.0:  # backward Euler: x' = x + h v'
+        np.testing.assert_allclose(want_x, x + h * want, rtol=1e-12, atol=1e-18)
 
 
-@pytest.mark.parametrize("omega_h", [0.1, 100.0])
-def test_axial_dumbbell_follows_the_backward_euler_map(wp, omega_h):
+@pytest.mark.parametrize("omega_h, theta", [(0.1, 1.0), (100.0, 1.0), (0.1, 0.6), (100.0, 0.6)])
+def test_axial_dumbbell_follows_the_theta_map(wp, omega_h, theta):
     """Two beads oscillating along their bond: the spring is linear in the bond length there, so
-    the linearized step is exactly backward Euler on u'' = −ω² u − c u' (ω² = 2 κ_s, c = 2 κ_d):
-    (1 + hc + h²ω²) w' = w − hω² u, u' = u + h w'. At ω h = 100 (200× the explicit limit) the
-    amplitude decays instead of blowing up."""
+    the linearized step is exactly the θ-method on u'' = −ω² u − c u' (ω² = 2 κ_s, c = 2 κ_d):
+    (1 + θhc + θ²h²ω²) Δ = h(−ω² u − c w) − θh²ω² w, w' = w + Δ, u' = u + h (w + θΔ) (θ = 1:
+    backward Euler). At ω h = 100 (200× the explicit limit) the amplitude decays instead of
+    blowing up."""
     ks, kd = 1e16, 1e6
     w2, c = 2 * ks, 2 * kd
     h = omega_h / np.sqrt(w2)
     rest = 3e-6
     chains = [np.array([[0.0, 0.0, 1e-4], [rest, 0.0, 1e-4]])]
-    model, sol = _solver(chains, ks, kd, h)
+    model, sol = _solver(chains, ks, kd, h, theta=theta)
     u0, w0 = 0.05 * rest, 3.0
     x = chains[0].copy()
     x[1, 0] += u0
@@ -95,8 +109,8 @@ def test_axial_dumbbell_follows_the_backward_euler_map(wp, omega_h):
     xs, vs = sol.state.x.numpy(), sol.state.v.numpy()
     u, w = u0, w0
     for _ in range(n):
-        w = (w - h * w2 * u) / (1 + h * c + h * h * w2)
-        u = u + h * w
+        d = (h * (-w2 * u - c * w) - theta * h * h * w2 * w) / (1 + theta * h * c + theta**2 * h * h * w2)
+        u, w = u + h * (w + theta * d), w + d
     assert xs[1, 0] - xs[0, 0] - rest == pytest.approx(u, rel=1e-8, abs=1e-12 * rest)
     assert vs[1, 0] - vs[0, 0] == pytest.approx(w, rel=1e-8, abs=1e-9)
     np.testing.assert_allclose(xs[:, 1:], x[:, 1:], atol=1e-15)  # stays on its axis
@@ -144,10 +158,11 @@ def test_implicit_step_is_set_by_the_contacts_not_the_stiffness():
     assert explicit.dt < cfg.dt / 30  # the explicit step at 2e19 is bounded by the bonds
 
 
-def _crossing(integ, safety, rest=1e-3):
+def _crossing(integ, safety, rest=1e-3, theta=1.0):
     """A fibre dropped across another (κ_s 1e12); returns (mean height of its ends, m; engine)."""
     sc = wf.Scene.from_toml(BASE).with_overrides({"fibers.spring_N_m_kg": 1e12, "solver.integrator": integ,
-                                                  "solver.dt_safety": safety, "solver.rest_speed_frac": rest})
+                                                  "solver.dt_safety": safety, "solver.rest_speed_frac": rest,
+                                                  "solver.implicit_theta": theta})
     eng = MatEngine(MatConfig.from_scene(sc), "cpu")
     L = eng.cfg.fiber_length
     eng.deposit_fiber(line(eng.cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
@@ -167,6 +182,7 @@ def test_implicit_drape_converges_to_the_explicit_one():
     err = {s: abs(_crossing("implicit", s)[0] - ref) for s in (0.5, 0.1)}
     assert err[0.1] < err[0.5] / 3
     assert err[0.1] < 0.05 * 3e-6
+    assert abs(_crossing("implicit", 0.5, theta=0.6)[0] - ref) < 0.8 * err[0.5]  # less numerical damping
     for integ in ("symplectic", "implicit"):
         ends, eng = _crossing(integ, 0.5, rest=1e-4)
         assert ends == pytest.approx(eng.cfg.radius, rel=1e-3)

@@ -46,7 +46,8 @@ class MatEngine:
             margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
             self_contact = SelfContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
-                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact, cfg.integrator)
+                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact, cfg.integrator,
+                                  cfg.theta)
         self.rng = np.random.default_rng(cfg.seed)
         self.settle_steps = []
         self.max_pen = 0.0
@@ -249,7 +250,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
-        "integrator": INTEGRATOR[cfg.integrator],
+        "integrator": INTEGRATOR[cfg.integrator] + (f" (θ = {cfg.theta:g})" if cfg.integrator == "implicit" else ""),
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,

@@ -58,6 +58,7 @@ class MatConfig:
     seed: int
     shape: str
     integrator: str = "symplectic"  # or "implicit" (see ChainSolver)
+    theta: float = 1.0  # the implicit θ-method's θ
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
@@ -163,7 +164,7 @@ class MatConfig:
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
-            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator, curl=curl,
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator, theta=s["implicit_theta"], curl=curl,
             **spacer,
         )
         rest_steps = cfg.rest_window / cfg.dt

@@ -171,11 +171,12 @@ class ChainSolver:
         ks, kd: normalized spring (s⁻²) and damping (s⁻¹) constants.
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
-        integrator: "symplectic" (explicit) or "implicit" (linearly implicit Euler).
+        integrator: "symplectic" (explicit) or "implicit" (linearly implicit θ-method; ``theta`` in
+        [½, 1], 1 = backward Euler).
     """
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
-                 self_contact: SelfContactList | None = None, integrator: str = "symplectic"):
+                 self_contact: SelfContactList | None = None, integrator: str = "symplectic", theta: float = 1.0):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -189,6 +190,7 @@ class ChainSolver:
         if integrator not in ("symplectic", "implicit"):
             raise ValueError(f"unknown chain integrator {integrator!r}")
         self.integrator = integrator
+        self.theta = float(theta)
         if integrator == "implicit":  # the block-LDLᵀ factors, per bead
             self._fac = [wp.zeros(model.n, dtype=wp.mat33d, device=self.device) for _ in range(3)]
             self._fac.append(wp.zeros(model.n, dtype=wp.vec3d, device=self.device))
@@ -214,7 +216,7 @@ class ChainSolver:
         if self.integrator == "implicit":
             self.wp.launch(K.implicit_chains, m.n_chains,
                            inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
-                                   *self._fac], outputs=[t.x, t.v], device=self.device)
+                                   self.theta, *self._fac], outputs=[t.x, t.v], device=self.device)
             return
         self.wp.launch(K.integrate_chains, m.n,
                        inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt],

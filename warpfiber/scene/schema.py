@@ -190,6 +190,10 @@ SOLVER = {
                       "bond; the default) or implicit (linearly implicit Euler, one banded solve per fibre "
                       "and step, step bounded by the contacts); auto = the kind's default",
                       choices=("auto", "rk4", "symplectic", "implicit")),
+    "implicit_theta": Key(float, 1.0, "mats, integrator = implicit: θ of the linearly implicit θ-method "
+                          "(1 = backward Euler, the most dissipative and robust; towards 0.5 less numerical damping: "
+                          "0.6 roughly halves a frozen drape's step error, measured in docs/performance.md)",
+                          lo=0.5, hi=1.0),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),
