@@ -140,6 +140,26 @@ def test_scene_too_big_for_memory_is_refused_up_front(capsys):
         wf.run(big, device="cpu")
 
 
+def test_jet_and_process_memory_is_estimated_and_checked():
+    from warpfiber.device import init_warp
+    from warpfiber.memory import BYTES_PER_JET_SLOT, HOST_BYTES_PER_JET_SLOT, estimate_bytes
+
+    jet = wf.load_scene("ps-jet").with_overrides({"jet.max_beads": 10_000_000})
+    dev, host = estimate_bytes(jet)
+    assert dev == 10_000_000 * BYTES_PER_JET_SLOT and host == 10_000_000 * HOST_BYTES_PER_JET_SLOT
+    proc = wf.load_scene("ps-process")
+    pd, ph = estimate_bytes(proc)
+    from warpfiber.process import jet_scene_of
+
+    jd, jh = estimate_bytes(jet_scene_of(proc))
+    assert pd >= jd > 0 and ph > jh  # the jet's and the mat's
+    free = init_warp().get_device("cpu").free_memory
+    if not free or host < free:
+        pytest.skip("this machine has the memory for a 1e7-bead jet")
+    with pytest.raises(wf.BadInputError, match="jet.max_beads"):
+        wf.run(jet, device="cpu")
+
+
 def test_infeasible_explicit_step_is_refused_with_the_reason():
     sc = wf.Scene.from_toml(TINY_MAT).with_overrides({"fibers.spring_N_m_kg": 3e20, "fibers.damping_N_s_m_kg": 3e12})
     with pytest.raises(wf.BadInputError, match="damping"):

@@ -7,6 +7,13 @@ Per frozen element (device arrays, float64 positions):
 plus fixed costs: the hash grids' tables (128 × 128 × 64 cells × 8 B = 8 MB each), the top-surface
 height map (cells of d/2, 4 B each), the incoming fibre / bodies in flight (small), and the host
 copies made for the result at the end (the arrays above once more, plus the HDF5 write buffers).
+
+Per jet bead slot (up to ``jet.max_beads``, the capacity a jet may grow to): state, rheology and
+landing records (132 B), lumped mass/charge/softening and the previous position (48), four RK4
+stages and a zero stage (280) = 460 B on the device; the host mirror (140 B) and the trajectory
+snapshots (~64 B per bead per snapshot, ~50 snapshots a flight). A process scene needs its jet's
+and its mat's; the mat is estimated at ``fibers.diameter_um`` (the jet's diameter is not known
+before the jet has run).
 """
 
 from __future__ import annotations
@@ -18,10 +25,12 @@ from .errors import BadInputError
 BYTES_PER_BEAD = 80
 BYTES_PER_SPHERE = 84
 GRID_TABLE = 128 * 128 * 64 * 8
+BYTES_PER_JET_SLOT = 460
+HOST_BYTES_PER_JET_SLOT = 140 + 64 * 51
 
 
 def estimate_bytes(scene) -> tuple[int, int]:
-    """(device bytes, host bytes) the run of ``scene`` needs (mat and dust; 0, 0 for others)."""
+    """(device bytes, host bytes) the run of ``scene`` needs."""
     if scene.kind == "mat":
         from .mat.config import MatConfig
 
@@ -38,7 +47,19 @@ def estimate_bytes(scene) -> tuple[int, int]:
         hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
         dev = spheres * BYTES_PER_SPHERE + 2 * GRID_TABLE + hmap
         return dev, 2 * dev
+    if scene.kind == "jet":
+        slots = scene["jet"]["max_beads"]
+        return slots * BYTES_PER_JET_SLOT, slots * HOST_BYTES_PER_JET_SLOT
+    if scene.kind == "process":
+        from .process import jet_scene_of, mat_scene_of
+
+        f = scene["fibers"]
+        jd, jh = estimate_bytes(jet_scene_of(scene))
+        md, mh = estimate_bytes(mat_scene_of(scene, {"fiber_diameter_um": f["diameter_um"],
+                                                     "deposition_velocity_m_s": f["velocity_m_s"]}))
+        return max(jd, md), jh + mh
     return 0, 0
+
 
 
 def check_fits(scene, device: str):
@@ -57,5 +78,6 @@ def check_fits(scene, device: str):
             raise BadInputError(
                 f"the run needs about {need / 2**30:.3g} GiB of {where} memory but {free / 2**30:.3g} GiB are "
                 f"free (estimate: {BYTES_PER_BEAD} B per fibre bead, {BYTES_PER_SPHERE} B per dust sphere, plus the "
-                "grids and height map; docs/reliability.md); use a smaller domain or basis weight",
-                file=scene.source, key="domain.size_um")
+                f"grids and height map, {BYTES_PER_JET_SLOT} B per jet bead slot; docs/reliability.md); "
+                + ("lower jet.max_beads" if scene.kind == "jet" else "use a smaller domain or basis weight"),
+                file=scene.source, key="jet.max_beads" if scene.kind == "jet" else "domain.size_um")

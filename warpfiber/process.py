@@ -33,13 +33,18 @@ def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
                             f"{jet_summary['deposition_velocity_m_s']:.3g} m/s)", file=scene.source, key=e.key) from None
 
 
+def jet_scene_of(scene: Scene) -> Scene:
+    """The jet scene a process scene spins first."""
+    t = {k: dict(scene.tables[k]) for k in ("scene", "jet", "solver", "output")}
+    t["scene"]["kind"] = "jet"
+    return Scene.from_dict(t, scene.source, scene.name)
+
+
 def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
     from .jet import run_jet
     from .mat import run_mat
 
-    jet_t = {k: dict(scene.tables[k]) for k in ("scene", "jet", "solver", "output")}
-    jet_t["scene"]["kind"] = "jet"
-    jet = run_jet(Scene.from_dict(jet_t, scene.source, scene.name), device, progress=progress)
+    jet = run_jet(jet_scene_of(scene), device, progress=progress)
     mat_scene = mat_scene_of(scene, jet.summary)
     try:
         mat = run_mat(mat_scene, device, progress=progress)

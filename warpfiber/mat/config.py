@@ -175,7 +175,8 @@ class MatConfig:
                 f"fibre needs at least {rest_steps:.3g} steps to come to rest (the rest window 20 d_f / v): "
                 f"over the {MAX_REST_STEPS:.0e} this explicit engine accepts. The step is bounded by "
                 f"{'the damping (6.25 κ_d dt < 2)' if 6.25 * kd * cfg.dt > 0.5 else 'the stiffness'}; "
-                "lower fibers.damping_N_s_m_kg or spring_N_m_kg to values the explicit step can afford",
+                "lower fibers.damping_N_s_m_kg or spring_N_m_kg to values the explicit step can afford, or use "
+                'solver.integrator = "implicit" (its step is set by the contacts, not the bonds)',
                 file=scene.source, key="fibers.damping_N_s_m_kg")
         if spacer:
             expected = cfg.spacer_basis_weight * cfg.area / cfg.spacer_mass
