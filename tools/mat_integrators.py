@@ -1,9 +1,9 @@
 """Mat engine: explicit (symplectic Euler) vs linearly implicit Euler, speed against error.
 
     python tools/mat_integrators.py                                   # ps-mat, calibrated κ_s, 60 µm, 3 seeds, CPU
-    python tools/mat_integrators.py --size-um 100 --seeds 5 --variants symplectic@0.5 implicit@0.5 implicit@0.25
+    python tools/mat_integrators.py --size-um 100 --seeds 5 --variants symplectic@0.5 implicit@0.5 implicit@0.25@0.6
 
-Each variant (integrator @ dt_safety) deposits the same scene at each seed. The deposit is chaotic
+Each variant (integrator @ dt_safety [@ implicit θ]) deposits the same scene at each seed. The deposit is chaotic
 (a grazing contact decided the other way changes every fibre after it), so variants are compared by
 their statistics over seeds: mean ± sd of thickness (height-map mean and caliper), SVF, steps and
 wall time, and the difference of the means from the reference variant (the first) in units of its
@@ -46,11 +46,11 @@ def main():
         {"domain.size_um": [a.size_um, a.size_um], **dict(parse_set(s) for s in a.set)})
     runs = {}
     for v in a.variants:
-        integ, _, saf = v.partition("@")
+        integ, saf, theta = (v.split("@") + ["0.5", "1.0"])[:3]
         runs[v] = []
         for seed in range(1, a.seeds + 1):
             sc = base.with_overrides({"scene.seed": seed, "solver.integrator": integ,
-                                      "solver.dt_safety": float(saf or 0.5)})
+                                      "solver.dt_safety": float(saf), "solver.implicit_theta": float(theta)})
             t0 = time.perf_counter()
             s = wf.run(sc, device=a.device).summary
             runs[v].append({**{k: s[k] for k in KEYS}, "dt_s": s["dt_s"], "wall_s": time.perf_counter() - t0})

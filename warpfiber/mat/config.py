@@ -164,8 +164,8 @@ class MatConfig:
             field_accel=f["field_force_N_kg"], friction=f["friction"], dt=dt, dt_auto=dt_auto,
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
-            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator, theta=s["implicit_theta"], curl=curl,
-            **spacer,
+            check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator,
+            theta=s["implicit_theta"], curl=curl, **spacer,
         )
         rest_steps = cfg.rest_window / cfg.dt
         if rest_steps > MAX_REST_STEPS:

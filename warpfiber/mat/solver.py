@@ -6,7 +6,8 @@
   mm-scale coordinates and sub-ns steps a float32 position could not move).
 - :class:`ChainSolver` — ``step`` is the ordered list of physics terms: (1) Kelvin–Voigt chain
   forces + body force, integrated by symplectic Euler (explicit, the step bounded by the stiffest
-  bond) or linearly implicit Euler (one banded solve per chain, the step bounded by the contacts);
+  bond) or the linearly implicit θ-method (one block-LDLᵀ sweep per chain, the step bounded by
+  the contacts);
   (2) non-penetration against deposit and substrate.
   ``advance(n)`` replays ``n`` steps captured as one graph (CPU and CUDA), then reads the
   frame's statistics and error word once.

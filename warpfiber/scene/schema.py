@@ -173,7 +173,9 @@ INTEGRATORS = {"jet": ("rk4", "symplectic"), "process": ("rk4", "symplectic"),
 SOLVER = {
     "dt_s": Key(float, 0.0, "time step, s; 0 = automatic from the stiffness and damping "
                 "(recommended: kappa_s h^2 + 2 kappa_d h < 4 for each chain mode, times dt_safety)", lo=0.0, hi=1.0),
-    "dt_safety": Key(float, 0.5, "fraction of the stability limit used by the automatic step", lo=0.0, lo_open=True, hi=1.0),
+    "dt_safety": Key(float, 0.5, "fraction of the stability limit used by the automatic step (mats with the "
+                     "implicit integrator: the contact bound 0.02 d_f / v times dt_safety / 0.5)",
+                     lo=0.0, lo_open=True, hi=1.0),
     "contact_search": Key(str, "grid", "contact candidates from a hash grid or a brute-force "
                           "loop over every frozen segment (the test oracle)", choices=("grid", "brute")),
     "rest_speed_frac": Key(float, 1e-3, "an incoming fibre freezes once every bead has stayed slower than "
@@ -187,7 +189,7 @@ SOLVER = {
     "integrator": Key(str, "auto", "time integrator: jets rk4 (classical RK4 on (x, v, σ), the dissertation's; "
                       "the default) or symplectic (Euler, the Maxwell stress integrated exactly, one force "
                       "evaluation per step); mats symplectic (explicit Euler, step bounded by the stiffest "
-                      "bond; the default) or implicit (linearly implicit Euler, one banded solve per fibre "
+                      "bond; the default) or implicit (linearly implicit θ-method, one block-LDLᵀ sweep per fibre "
                       "and step, step bounded by the contacts); auto = the kind's default",
                       choices=("auto", "rk4", "symplectic", "implicit")),
     "implicit_theta": Key(float, 1.0, "mats, integrator = implicit: θ of the linearly implicit θ-method "
