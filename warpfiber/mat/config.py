@@ -58,7 +58,7 @@ class MatConfig:
     seed: int
     shape: str
     integrator: str = "symplectic"  # or "implicit" (see ChainSolver)
-    theta: float = 1.0  # the implicit θ-method's θ
+    theta: float = 0.6  # the implicit θ-method's θ (solver.implicit_theta)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0

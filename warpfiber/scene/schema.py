@@ -192,9 +192,9 @@ SOLVER = {
                       "bond; the default) or implicit (linearly implicit θ-method, one block-LDLᵀ sweep per fibre "
                       "and step, step bounded by the contacts); auto = the kind's default",
                       choices=("auto", "rk4", "symplectic", "implicit")),
-    "implicit_theta": Key(float, 1.0, "mats, integrator = implicit: θ of the linearly implicit θ-method "
-                          "(1 = backward Euler, the most dissipative and robust; towards 0.5 less numerical damping: "
-                          "0.6 roughly halves a frozen drape's step error, measured in docs/performance.md)",
+    "implicit_theta": Key(float, 0.6, "mats, integrator = implicit: θ of the linearly implicit θ-method "
+                          "(1 = backward Euler, the most dissipative; towards 0.5 less numerical damping: 0.6 halves "
+                          "the thickness bias of 1 and ran every hard case stably; docs/performance.md)",
                           lo=0.5, hi=1.0),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
