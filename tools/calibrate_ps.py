@@ -63,7 +63,7 @@ def point(d, ks, kd, size_per_d, seed, device="cpu", integrator="symplectic", sa
             "tau_mean_height": s["dimensionless_thickness"], "target": tau_experimental(d),
             "n_fibers": s["n_fibers"], "n_unsettled": s["n_unsettled"], "max_overlap_frac": s["max_overlap_frac"],
             "dt_s": s["dt_s"], "steps": s["steps"], "wall_s": time.perf_counter() - t0, "device": s["device"],
-            "integrator": integrator, "dt_safety": safety}
+            "integrator": integrator, "dt_safety": safety, "integrator_label": s["integrator"]}
 
 
 def run_points(jobs, points, out: Path, device, integrator="symplectic", safety=0.5):
