@@ -44,8 +44,11 @@ def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
     from .jet import run_jet
     from .mat import run_mat
 
+    from .memory import check_fits
+
     jet = run_jet(jet_scene_of(scene), device, progress=progress)
     mat_scene = mat_scene_of(scene, jet.summary)
+    check_fits(mat_scene, device)  # at the jet's diameter (the up-front check used fibers.diameter_um)
     try:
         mat = run_mat(mat_scene, device, progress=progress)
     except SimulationError as e:
