@@ -114,3 +114,18 @@ def test_stable_dt_is_on_the_jury_boundary(ks, kd):
         rho = max(abs(np.linalg.eigvals(M)))
         assert (rho < 1.0) == stable, (hh / h, rho)
     assert stable_dt(ks, kd) == pytest.approx(0.5 * h)
+
+
+def test_every_kernel_module_is_forward_only(wp):
+    """Adjoint code is never used and made the CUDA compile of the deposit module 13x slower
+    (134 s vs 10 s for sm_90): every kernel module must switch it off."""
+    import importlib
+    import pkgutil
+
+    import warpfiber.kernels as pkg
+
+    names = [m.name for m in pkgutil.iter_modules(pkg.__path__)]
+    assert {"deposit", "jet", "dust"} <= set(names)
+    for name in names:
+        mod = importlib.import_module(f"warpfiber.kernels.{name}")
+        assert wp.get_module(mod.__name__).options["enable_backward"] is False, name
