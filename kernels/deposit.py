@@ -515,10 +515,12 @@ def implicit_chains(
         # a bond's share of the right-hand side: h (spring + damper) − θh² K Δv = h f_s − B Δv / θ
         if i + 1 < m:
             bb1 = bond_block(xi, x[s0 + i + 1], rest1[s0 + i], ks, kd, ht)
-            r1 = h * kelvin_voigt_accel(xi, x[s0 + i + 1], o, o, rest1[s0 + i], ks, zero) - inv_t * (bb1 * (vi - v[s0 + i + 1]))
+            r1 = h * kelvin_voigt_accel(xi, x[s0 + i + 1], o, o, rest1[s0 + i], ks, zero)
+            r1 = r1 - inv_t * (bb1 * (vi - v[s0 + i + 1]))
         if i + 2 < m:
             bb2 = bond_block(xi, x[s0 + i + 2], rest2[s0 + i], ks, kd, ht)
-            r2 = h * kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero) - inv_t * (bb2 * (vi - v[s0 + i + 2]))
+            r2 = h * kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero)
+            r2 = r2 - inv_t * (bb2 * (vi - v[s0 + i + 2]))
         dti = eye + b1p + b2pp + bb1 + bb2 - p1 * dt1 * wp.transpose(p1) - q2 * dt2 * wp.transpose(q2)
         dinv = wp.inverse(dti)
         b = h * accel_ext + r1 + r2 - r1p - r2pp
