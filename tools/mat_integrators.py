@@ -3,7 +3,8 @@
     python tools/mat_integrators.py                                   # ps-mat, calibrated κ_s, 60 µm, 3 seeds, CPU
     python tools/mat_integrators.py --size-um 100 --seeds 5 --variants symplectic@0.5 implicit@0.5 implicit@0.25@0.6
 
-Each variant (integrator @ dt_safety [@ implicit θ]) deposits the same scene at each seed. The deposit is chaotic
+Each variant (integrator @ dt_safety [@ implicit θ; 1 = backward Euler when left out, so the
+recorded runs of docs/performance.md keep their meaning]) deposits the same scene at each seed. The deposit is chaotic
 (a grazing contact decided the other way changes every fibre after it), so variants are compared by
 their statistics over seeds: mean ± sd of thickness (height-map mean and caliper), SVF, steps and
 wall time, and the difference of the means from the reference variant (the first) in units of its

@@ -93,7 +93,8 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
             for safety in (0.5, 0.25):
                 x, wall, bead_steps, c = _crossing(device, safety, ks, integ)
                 rows.append({"case": "mat/crossing", "device": dev,
-                             "variant": f"{integ} Euler, dt_safety {safety}, dt {c.dt:.2g} s (κ_s {ks:.0e}, κ_d 1e8)",
+                             "variant": f"{'symplectic Euler' if integ == 'symplectic' else f'implicit θ {c.theta:g}'}, "
+                                        f"dt_safety {safety}, dt {c.dt:.2g} s (κ_s {ks:.0e}, κ_d 1e8)",
                              "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
                              "error": float(np.abs(x - ref).max() / cfg.diameter),
                              "error_metric": "max bead position difference / d_f vs symplectic dt_safety 0.0625"})

@@ -61,7 +61,6 @@ def estimate_bytes(scene) -> tuple[int, int]:
     return 0, 0
 
 
-
 def check_fits(scene, device: str):
     """BadInputError (exit 2) with the estimate if the run would not fit in the device's free memory
     (or, for the host copies, the machine's available memory)."""

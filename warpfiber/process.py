@@ -43,7 +43,6 @@ def jet_scene_of(scene: Scene) -> Scene:
 def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
     from .jet import run_jet
     from .mat import run_mat
-
     from .memory import check_fits
 
     jet = run_jet(jet_scene_of(scene), device, progress=progress)

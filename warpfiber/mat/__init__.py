@@ -23,7 +23,7 @@ from .shapes import curly_fiber, straight_fiber
 from .solver import ChainModel, ChainSolver, SelfContactList
 
 INTEGRATOR = {"symplectic": "symplectic-euler + non-penetration projection",
-              "implicit": "linearly-implicit-euler + non-penetration projection"}
+              "implicit": "linearly-implicit-theta (θ = {theta:g}) + non-penetration projection"}
 
 
 class MatEngine:
@@ -250,7 +250,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
-        "integrator": INTEGRATOR[cfg.integrator] + (f" (θ = {cfg.theta:g})" if cfg.integrator == "implicit" else ""),
+        "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,
