@@ -53,11 +53,17 @@ def integrate_chains(
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
     ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
     """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains (:func:`chain_accel`);
-    ``accel_ext`` is the body force per mass (m/s²). Reads x, v; writes x_out, v_out."""
+    ``accel_ext`` is the body force per mass (m/s²). Beads of chains with ``chain_on[chain[i]]``
+    = 0 (idle slots) are copied unchanged. Reads x, v; writes x_out, v_out."""
     i = wp.tid()
+    if chain_on[chain[i]] == 0:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        return
     a = accel_ext + chain_accel(i, x, v, first, last, rest1, rest2, ks, kd)
     vn = v[i] + a * dt
     v_out[i] = vn
@@ -190,12 +196,12 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
 
 
 @wp.func
-def bead_vs_own_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                        f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
-                        lx: wp.float64, ly: wp.float64, mu: wp.float64):
-    """Self-contact: bead i's capsules against the mobile segment j–j+1 of its own chain (minimum
-    image). Both sides move, so each takes half the correction, and velocities are relative to
-    the other segment's mean velocity."""
+def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                           f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
+                           lx: wp.float64, ly: wp.float64, mu: wp.float64):
+    """Bead i's capsules against the mobile segment j–j+1 (of its own chain — a curl meeting
+    itself — or of another fibre in flight; minimum image). Both sides move, so each takes half
+    the correction, and velocities are relative to the other segment's mean velocity."""
     xi = x[i]
     p0 = xi + min_image(x[j] - xi, lx, ly)
     p1 = p0 + (x[j + 1] - x[j])
@@ -223,7 +229,8 @@ def project_contacts(
     grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
     z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
-    self_nbr: wp.array2d(dtype=wp.int32), self_cnt: wp.array(dtype=wp.int32),
+    mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
+    chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -235,13 +242,18 @@ def project_contacts(
     bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
     and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
     deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
-    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Self-contact
-    (curly fibres): bead i against the segments starting at ``self_nbr[i, :self_cnt[i]]`` of its
-    own chain (a list the host rebuilds every frame; ``self_cnt`` is all zero otherwise). Jacobi update:
+    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Mobile contacts
+    (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
+    starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
+    zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
     bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
     v_out.
     """
     i = wp.tid()
+    if chain_on[chain[i]] == 0:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        return
     xi = x[i]
     ri = radius[i]
     f = first[i]
@@ -271,8 +283,8 @@ def project_contacts(
     for s in range(n_sp[0]):
         c = xi + min_image(sp_x[s] - q, lx, ly)
         acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
-    for m in range(self_cnt[i]):
-        acc = bead_vs_own_segment(acc, i, x, v, f, l, ri, self_nbr[i, m], radius, lx, ly, mu)
+    for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
+        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, mob_nbr[i, m], radius, lx, ly, mu)
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale
     vn = v[i] + acc.dv * scale
@@ -298,28 +310,31 @@ def project_contacts(
 
 
 @wp.kernel
-def max_speed(v: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.float32)):
-    """out[0] = max over beads of |v| (m/s); out must be zeroed first."""
+def chain_max_speed(v: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32),
+                    out: wp.array(dtype=wp.float32)):
+    """out[c] = max over the beads of chain c of |v| (m/s); out (n_chains,) must be zeroed first."""
     i = wp.tid()
-    wp.atomic_max(out, 0, wp.float32(wp.length(v[i])))
+    wp.atomic_max(out, chain[i], wp.float32(wp.length(v[i])))
 
 
 @wp.kernel
 def freeze_chain(
     x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-    radius: wp.array(dtype=wp.float64), body0: int, offset: int, lx: wp.float64, ly: wp.float64,
+    radius: wp.array(dtype=wp.float64), body0: int, src: int, offset: int, lx: wp.float64, ly: wp.float64,
     fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
     fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
 ):
-    """Append mobile bead i (chains laid out contiguously) to the frozen deposit at ``offset + i``.
+    """Append mobile bead i = ``src + tid`` (whole chains, laid out contiguously) to the frozen
+    deposit at ``offset + tid``, as body ``body0``.
 
     Each chain is shifted by a whole number of periods so that its first bead lies in the domain
     (the chain itself stays continuous); ``fz_w`` gets the wrapped copy for the hash grid.
     """
-    i = wp.tid()
+    t = wp.tid()
+    i = src + t
     x0 = x[first[i]]
     shift = wp.vec3d(lx * wp.floor(x0[0] / lx), ly * wp.floor(x0[1] / ly), wp.float64(0.0))
-    k = offset + i
+    k = offset + t
     fz_x[k] = x[i] - shift
     fz_w[k] = wrap_xy(x[i], lx, ly)
     fz_r[k] = radius[i]
@@ -327,7 +342,7 @@ def freeze_chain(
         fz_next[k] = k + 1
     else:
         fz_next[k] = -1
-    fz_body[k] = body0  # one body per launch in the serial engine
+    fz_body[k] = body0
 
 
 @wp.func
@@ -402,6 +417,103 @@ def footprint_height(
 
 
 @wp.kernel
+def mobile_footprint_height(
+    x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64), chain: wp.array(dtype=wp.int32),
+    chain_on: wp.array(dtype=wp.int32), a0: int, a1: int, n: int, lx: wp.float64, ly: wp.float64,
+    out: wp.array(dtype=wp.float32),
+):
+    """out[0] = highest top (m) of the other fibres in flight under the discs of beads
+    ``a0 + tid`` (< a1): every bead j outside [a0, a1) of an active chain whose disc overlaps
+    (minimum image, in plane). Brute force over the ``n`` mobile beads: runs once per placement."""
+    i = a0 + wp.tid()
+    p = x[i]
+    h = wp.float32(0.0)
+    for j in range(n):
+        if (j < a0 or j >= a1) and chain_on[chain[j]] != 0:
+            d = min_image(x[j] - p, lx, ly)
+            rc = radius[i] + radius[j]
+            if d[0] * d[0] + d[1] * d[1] < rc * rc:
+                h = wp.max(h, wp.float32(x[j][2] + radius[j]))
+    wp.atomic_max(out, 0, h)
+
+
+@wp.kernel
+def column_blocked(
+    x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64), chain: wp.array(dtype=wp.int32),
+    chain_on: wp.array(dtype=wp.int32), c: wp.vec3d, rs: wp.float64, lx: wp.float64, ly: wp.float64,
+    out: wp.array(dtype=wp.int32),
+):
+    """out[0] = 1 if mobile bead ``tid`` (of an active chain) lies in the vertical column of a sphere
+    of radius ``rs`` (m) at in-plane position ``c`` (m): a spacer released there now could meet it."""
+    j = wp.tid()
+    if chain_on[chain[j]] != 0:
+        d = min_image(x[j] - c, lx, ly)
+        rc = rs + radius[j]
+        if d[0] * d[0] + d[1] * d[1] < rc * rc:
+            out[0] = 1
+
+
+@wp.kernel
+def wrap_points(x: wp.array(dtype=wp.vec3d), lx: wp.float64, ly: wp.float64, out: wp.array(dtype=wp.vec3d)):
+    """out = x folded into the domain in plane (the hash grid's points)."""
+    i = wp.tid()
+    out[i] = wrap_xy(x[i], lx, ly)
+
+
+@wp.func
+def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32)):
+    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain and,
+    in i's own chain, shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2])."""
+    ok = j < last[j] and chain_on[chain[j]] != 0
+    if ok and first[j] == first[i]:
+        ok = j < i - 3 or j > i + 2
+    return ok
+
+
+@wp.kernel
+def build_mobile_list(
+    x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
+    last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
+    grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int, lx: wp.float64, ly: wp.float64,
+    nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
+):
+    """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the segments j–j+1 (see
+    :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m, minimum image) of
+    bead i. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
+    images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
+    mobile beads (0, the test oracle): the same set, in another order. ``cnt[i]`` is the true
+    count even where it exceeds the capacity ``nbr.shape[1]`` (the host then grows it and builds
+    again: never a silent truncation). Idle chains get empty lists."""
+    i = wp.tid()
+    c = int(0)
+    if chain_on[chain[i]] != 0:
+        cap = nbr.shape[1]
+        q = xw[i]
+        r2 = list_radius * list_radius
+        if use_grid == 1:
+            for m in range(9):
+                if image_ok(q, m, list_radius, lx, ly):
+                    qs = q + image_shift(m, lx, ly)
+                    query = wp.hash_grid_query(grid, qs, list_radius)
+                    j = int(0)
+                    while wp.hash_grid_query_next(query, j):
+                        dw = xw[j] - qs
+                        if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
+                            if c < cap:
+                                nbr[i, c] = j
+                            c += 1
+        else:
+            for j in range(n):
+                dw = min_image(xw[j] - q, lx, ly)
+                if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
+                    if c < cap:
+                        nbr[i, c] = j
+                    c += 1
+    cnt[i] = c
+
+
+@wp.kernel
 def measure_overlap(
     fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
     fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
@@ -466,10 +578,11 @@ def implicit_chains(
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
     ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64, theta: wp.float64,
     fac_p: wp.array(dtype=wp.mat33d), fac_q: wp.array(dtype=wp.mat33d), fac_dinv: wp.array(dtype=wp.mat33d),
-    fac_y: wp.array(dtype=wp.vec3d),
+    fac_y: wp.array(dtype=wp.vec3d), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
-    """One linearly implicit θ-step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1).
+    """One linearly implicit θ-step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1;
+    copied unchanged if ``chain_on[tid]`` is 0).
 
     The θ-method on (x, v), x' = x + h (v + θΔ), v' = v + Δ, with the acceleration at the new
     state linearized (K: the bonds' stiffness at x, κ_d L: the dampers, per unit mass):
@@ -484,6 +597,11 @@ def implicit_chains(
     c = wp.tid()
     s0 = starts[c]
     m = starts[c + 1] - s0
+    if chain_on[c] == 0:  # an idle slot: copied unchanged
+        for i in range(m):
+            x_out[s0 + i] = x[s0 + i]
+            v_out[s0 + i] = v[s0 + i]
+        return
     h = dt
     ht = theta * dt
     inv_t = wp.float64(1.0) / theta

@@ -10,7 +10,7 @@ from warpfiber.errors import SimulationError
 from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
 from warpfiber.mat.shapes import curve_length, epitrochoid
-from warpfiber.mat.solver import ChainModel, SelfContactList
+from warpfiber.mat.solver import ChainModel, MobileContactList
 
 # a quarter-scale dissertation curl (R, r, a = 15, 2.5, 4 µm) keeps the test fibre at ~240 beads
 CURLY = """
@@ -61,24 +61,42 @@ def test_crossings_are_stacked_one_diameter_apart():
     assert np.all(np.abs(np.diff(pts[:, 2])) <= 0.25 * cfg.bead_spacing + 1e-15)  # gentle ramps
 
 
-def test_self_contact_list_against_brute_force_and_stale_check():
+@pytest.mark.parametrize("search", ["grid", "brute"])
+def test_mobile_contact_list_against_numpy_and_stale_check(search):
+    """The device-built Verlet list (two random-walk chains in a periodic 20 µm box, one idle
+    third chain) equals a numpy brute-force reference, grows instead of truncating, and a bead
+    moving more than margin/2 relative to the others within a frame is an error."""
+    wp = pytest.importorskip("warp")
     rng = np.random.default_rng(1)
-    pts = np.cumsum(rng.normal(size=(120, 3)) * 0.6e-6, axis=0)
-    model = ChainModel.from_polylines([pts], [0.4e-6], "cpu")
-    lst = SelfContactList(model, 1.0, 1.0, reach=2.4e-6, margin=1e-6, capacity=2)
-    lst.rebuild(pts)
+    chains = [np.cumsum(rng.normal(size=(60, 3)) * 0.6e-6, axis=0) + rng.uniform(0, 20e-6, 3) for _ in range(3)]
+    model = ChainModel.from_polylines(chains, [0.4e-6] * 3, "cpu")
+    lx = ly = 20e-6
+    lst = MobileContactList(model, lx, ly, reach=2.4e-6, margin=1e-6, capacity=2, search=search)
+    on = np.array([1, 1, 0], np.int32)
+    pts = np.concatenate(chains)
+    x_dev = wp.array(pts, dtype=wp.vec3d, device="cpu")
+    lst.rebuild(x_dev, pts, wp.array(on, dtype=wp.int32, device="cpu"))
     cnt, nbr = lst.cnt.numpy(), lst.nbr.numpy()
     assert lst.capacity >= cnt.max() > 2  # grew instead of truncating
+    first, last = model.first.numpy(), model.last.numpy()
+    active = np.repeat(on, 60) != 0
     for a in range(len(pts)):
-        ref = {b for b in range(len(pts) - 1) if (b < a - 3 or b > a + 2)
-               and np.linalg.norm(pts[b] - pts[a]) < 3.4e-6}
+        ref = set()
+        if active[a]:
+            for b in range(len(pts)):
+                d = pts[b] - pts[a]
+                d[:2] -= np.array([lx, ly]) * np.round(d[:2] / np.array([lx, ly]))
+                own = first[b] == first[a]
+                if (active[b] and b < last[b] and np.linalg.norm(d) <= 3.4e-6
+                        and (not own or b < a - 3 or b > a + 2)):
+                    ref.add(b)
         assert set(nbr[a, :cnt[a]]) == ref
-    moved = pts + 5e-6  # a rigid shift is fine
-    lst.rebuild(moved)
-    moved2 = moved.copy()
-    moved2[10] += 0.6e-6  # one bead moved more than margin/2 relative to the fibre
+    assert any(first[b] != first[a] for a in range(len(pts)) for b in nbr[a, :cnt[a]])  # other chains listed
+    lst.check(pts + 5e-6, active)  # a rigid shift of everything is fine
+    moved = pts.copy()
+    moved[10] += 0.6e-6  # one bead moved more than margin/2 relative to the rest
     with pytest.raises(SimulationError, match="stale"):
-        lst.rebuild(moved2)
+        lst.check(moved, active)
 
 
 def test_curly_fibre_lies_on_substrate_without_self_penetration():

@@ -55,26 +55,32 @@ def interrupt_after(monkeypatch, cls, method, n):
     monkeypatch.setattr(cls, method, wrapped)
 
 
-@pytest.mark.parametrize("kind", ["mat", "dust", "dust-dynamic"])
+@pytest.mark.parametrize("kind", ["mat", "mat-concurrent", "dust", "dust-dynamic"])
 def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, monkeypatch):
     from warpfiber.dust import BallisticDust
     from warpfiber.dust.dynamic import DynamicDust
     from warpfiber.mat import MatEngine
 
-    scene = {"mat": MAT, "dust": DUST,
+    scene = {"mat": MAT, "dust": DUST, "mat-concurrent": MAT.with_overrides({"solver.fibers_in_flight": 3}),
              "dust-dynamic": DUST.with_overrides({"dust.mode": "dynamic", "dust.basis_weight_gsm": 5.0,
                                                   "solver.bodies_in_flight": 4})}[kind]
     ref = wf.run(scene, device="cpu")
     ckpt = tmp_path / "r.h5.ckpt"
-    cls, method, n = {"mat": (MatEngine, "deposit_one", 6), "dust": (BallisticDust, "drop_random", 20),
-                      "dust-dynamic": (DynamicDust, "_advance", 12)}[kind]
+    # mats: interrupted while placing the 7th fibre, i.e. after the 6th froze (one at a time) or
+    # amid a refill of the slots (three in flight): a freeze after the last boundary is not saved
+    cls, method, n = {"mat": (MatEngine, "_place", 6), "mat-concurrent": (MatEngine, "_place", 6),
+                      "dust": (BallisticDust, "drop_random", 20), "dust-dynamic": (DynamicDust, "_advance", 12)}[kind]
     with monkeypatch.context() as m:
         interrupt_after(m, cls, method, n)
         with pytest.raises(KeyboardInterrupt):
             wf.run(scene, device="cpu", checkpoint=ckpt)
     assert ckpt.is_file()
     meta = load_checkpoint(ckpt, scene)[0]
-    if kind != "dust-dynamic":
+    if kind == "mat":
+        assert meta["n_bodies"] == n - 1 and meta["n_spawned"] == n  # the 6th was in flight at the boundary
+    elif kind == "mat-concurrent":
+        assert meta["n_spawned"] <= n and meta["n_bodies"] <= n - 3
+    elif kind == "dust":
         assert meta["n_bodies"] == n  # the body in flight is lost, nothing before it
     else:
         assert meta["steps"] == n * scene["solver"]["check_every"]  # the frame in progress is lost
@@ -115,7 +121,7 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path, capsys):
     from warpfiber.mat import MatEngine
 
     with pytest.MonkeyPatch.context() as m:
-        interrupt_after(m, MatEngine, "deposit_one", 2)
+        interrupt_after(m, MatEngine, "_place", 2)
         with pytest.raises(KeyboardInterrupt):
             wf.run(MAT, device="cpu", checkpoint=ckpt)
     other = MAT.with_overrides({"scene.seed": 6})

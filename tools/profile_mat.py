@@ -70,14 +70,14 @@ def main():
             s._contact_term()
 
     def contact_nogrid():
-        sc_ = s.self_contact
+        sc_ = s.mobile_contacts
         nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s._no_nbr, s._no_cnt)
         zero = wp.zeros(1, dtype=wp.int32, device=a.device)
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
             wp.launch(K.project_contacts, m.n,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
                               0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
-                              nbr, cnt],
+                              nbr, cnt, m.chain, s.chain_on],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():

@@ -20,14 +20,23 @@ from ..results import Result
 from .config import MatConfig
 from .deposit import Deposit
 from .shapes import curly_fiber, straight_fiber
-from .solver import ChainModel, ChainSolver, SelfContactList
+from .solver import ChainModel, ChainSolver, MobileContactList
 
 INTEGRATOR = {"symplectic": "symplectic-euler + non-penetration projection",
               "implicit": "linearly-implicit-theta (θ = {theta:g}) + non-penetration projection"}
 
 
 class MatEngine:
-    """Serial fibre-by-fibre deposition (one incoming fibre at a time)."""
+    """Fibre-by-fibre deposition with up to ``fibers_in_flight`` fibres falling at once.
+
+    Slot s of the mobile chains holds one fibre in flight. A fibre is placed just above whatever
+    lies under it (the deposit and the fibres in flight), falls, touches, comes to rest (every
+    bead slower than the rest speed for the rest window) and freezes on its own; its slot is then
+    refilled with the next fibre. Fibres in flight together meet through the mobile contact list
+    (each side takes half the correction), so concurrency changes which fibre lies on which
+    while they settle, not the contact law: with one slot this is the dissertation's strictly
+    serial deposition (``tools/mat_concurrency.py`` measures what more slots do to the statistics).
+    """
 
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
@@ -38,17 +47,34 @@ class MatEngine:
         cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
         self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
         self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber
+        self.slots = int(max(1, min(cfg.fibers_in_flight, cfg.n_fibers)))
         template = self.shape(cfg, np.random.default_rng(0))
-        self.model = ChainModel.from_polylines([template], [cfg.radius], device)
-        self_contact = None
-        if cfg.shape == "curly":  # only a curl can meet itself (straight fibres are shorter than the domain)
-            frame = cfg.check_every * cfg.dt
+        self.model = ChainModel.from_polylines([template] * self.slots, [cfg.radius] * self.slots, device)
+        self.nb = cfg.n_beads
+        mobile = None
+        self.frame_steps = cfg.check_every
+        # a curl can meet itself, fibres in flight together each other (a straight fibre is shorter
+        # than the domain, so alone it needs no list)
+        if cfg.shape == "curly" or self.slots > 1:
+            # frames short enough that an arriving fibre falls at most one diameter in one: the
+            # list's margin (twice the travel, plus d_f) then stays ~3 d_f
+            self.frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
+            frame = self.frame_steps * cfg.dt
             margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
-            self_contact = SelfContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin)
+            mobile = MobileContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin,
+                                       search=cfg.contact_search)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
-                                  cfg.dt, cfg.contact_search, cfg.friction, self_contact, cfg.integrator,
+                                  cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta)
         self.rng = np.random.default_rng(cfg.seed)
+        # per slot: in flight?, steps since placed, steps slower than the rest speed, escape height
+        self.slot_on = np.zeros(self.slots, bool)
+        self.slot_steps = np.zeros(self.slots, np.int64)
+        self.slot_still = np.zeros(self.slots, np.int64)
+        self.slot_zmax = np.zeros(self.slots)
+        self.solver.set_active(self.slot_on)
+        self.n_spawned = 0  # fibres drawn so far
+        self.pending = []  # spacer positions (x, y) drawn but not yet released (their column is busy)
         self.settle_steps = []
         self.max_pen = 0.0
         self.n_unsettled = 0
@@ -56,24 +82,72 @@ class MatEngine:
         self._t0 = time.perf_counter()
         self._boundary = self._boundary_state()
 
-    def _place(self, pts: np.ndarray):
-        """Lift ``pts`` so the fibre's lowest point is a small gap above the deposit below it."""
+    # -- placing, stepping and freezing fibres --------------------------------------------------
+    def _place(self, slot: int, pts: np.ndarray):
+        """Put ``pts`` into ``slot``, lifted so the fibre's lowest point is a small gap above the
+        deposit and any fibre in flight under it, moving down at the deposition velocity."""
         from ..kernels import deposit as K
 
         wp = self.solver.wp
-        cfg, dep, st = self.cfg, self.deposit, self.solver.state
+        cfg, dep, st, m = self.cfg, self.deposit, self.solver.state, self.model
+        a, b = slot * self.nb, (slot + 1) * self.nb
+        if cfg.shape == "curly":
+            m.set_rest_shape([pts], slot)
         v = np.zeros_like(pts)
         v[:, 2] = -cfg.velocity
-        st.assign(pts, v)
+        st.x[a:b].assign(np.ascontiguousarray(pts, np.float64))
+        st.v[a:b].assign(v)
         floor = wp.zeros(1, dtype=wp.float32, device=self.device)
-        wp.launch(K.footprint_height, self.model.n, inputs=[st.x, self.model.radius, dep.hcell, dep.nx, dep.ny,
-                                                           dep.hmap], outputs=[floor], device=self.device)
+        wp.launch(K.footprint_height, self.nb, inputs=[st.x[a:b], m.radius[a:b], dep.hcell, dep.nx, dep.ny,
+                                                       dep.hmap], outputs=[floor], device=self.device)
+        if self.slot_on.any():
+            wp.launch(K.mobile_footprint_height, self.nb,
+                      inputs=[st.x, m.radius, m.chain, self.solver.chain_on, a, b, m.n, dep.lx, dep.ly],
+                      outputs=[floor], device=self.device)
         z0 = float(floor.numpy()[0])
         gap = 0.1 * cfg.diameter
         pts = pts.copy()
         pts[:, 2] = z0 + gap + cfg.radius + (pts[:, 2] - pts[:, 2].min())
-        st.assign(pts, v)
-        self.solver.set_escape_height(z0 + gap + cfg.radius + max(cfg.lx, cfg.ly))
+        st.x[a:b].assign(pts)
+        self.slot_on[slot] = True
+        self.slot_steps[slot] = self.slot_still[slot] = 0
+        self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
+        self.solver.set_active(self.slot_on)
+        self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
+
+    def _frame(self):
+        """One frame of ``frame_steps`` steps (``check_every``, or fewer with a mobile contact
+        list); updates each slot's step and rest counters."""
+        cfg, n = self.cfg, self.frame_steps
+        try:
+            speed, pen = self.solver.advance(n)
+        except SimulationError as e:
+            raise SimulationError(f"{e}{self._impact_hint()}") from None
+        self.max_pen = max(self.max_pen, pen)
+        on = self.slot_on
+        self.slot_steps[on] += n
+        slow = speed < cfg.rest_speed
+        self.slot_still[on & slow] += n
+        self.slot_still[on & ~slow] = 0
+
+    def _freeze_settled(self) -> int:
+        """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
+        returns how many."""
+        cfg = self.cfg
+        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
+        max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
+        done = 0
+        for s in np.flatnonzero(self.slot_on):
+            if self.slot_still[s] >= rest_steps or self.slot_steps[s] >= max_steps:
+                if self.slot_still[s] < rest_steps:
+                    self.n_unsettled += 1
+                self.settle_steps.append(int(self.slot_steps[s]))
+                self.deposit.freeze(self.solver.mobile(), s * self.nb, self.nb)
+                self.slot_on[s] = False
+                done += 1
+        if done:
+            self.solver.set_active(self.slot_on)
+        return done
 
     def _impact_hint(self) -> str:
         """The similarity groups of an arriving fibre, for an error message: impact number
@@ -92,87 +166,127 @@ class MatEngine:
                 "fibers.damping_N_s_m_kg and fibers.field_force_N_kg ∝ 1/d_f to keep them")
 
     def deposit_one(self):
-        """Deposit the next random fibre."""
+        """Deposit the next random fibre on its own (no other fibre in flight)."""
         self.deposit_fiber(self.shape(self.cfg, self.rng))
 
     def deposit_fiber(self, pts: np.ndarray):
         """Drop a fibre with centreline ``pts`` ((n_beads, 3), m; z relative to its lowest point,
         0 for a flat fibre) from just above the deposit under it, integrate until it is at rest, and
-        freeze it. The centreline is also the fibre's rest shape."""
+        freeze it, with no other fibre in flight. The centreline is also the fibre's rest shape."""
+        if self.slot_on.any():
+            raise RuntimeError("deposit_fiber needs every slot idle")
+        self._place(0, pts)
+        while self.slot_on[0]:
+            self._frame()
+            self._freeze_settled()
+
+    # -- spacers --------------------------------------------------------------------------------
+    def _column_busy(self, x: float, y: float) -> bool:
+        """Whether a fibre in flight lies in the column of a spacer released at (x, y) (m)."""
+        from ..kernels import deposit as K
+
+        if not self.slot_on.any():
+            return False
+        wp, m = self.solver.wp, self.model
+        out = wp.zeros(1, dtype=wp.int32, device=self.device)
+        wp.launch(K.column_blocked, m.n, inputs=[self.solver.state.x, m.radius, m.chain, self.solver.chain_on,
+                                                 wp.vec3d(x, y, 0.0), 0.5 * self.cfg.spacer_diameter,
+                                                 self.cfg.lx, self.cfg.ly], outputs=[out], device=self.device)
+        return bool(out.numpy()[0])
+
+    def _release_spacers(self, due: int):
+        """Release spacers in order until ``due`` have been drawn: each at a uniform random position,
+        freezing where it first touches the deposit; one whose column holds a fibre in flight waits
+        (with every later one) until the column is clear, since it would have met that fibre."""
         cfg = self.cfg
-        if cfg.shape == "curly":
-            self.model.set_rest_shape([pts])
-            self.solver.self_contact.reset()
-        self._place(pts)
-        max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
-        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
-        steps = 0
-        still = 0  # steps since the fibre was first seen slower than the rest speed
-        while True:
-            try:
-                speed, pen = self.solver.advance(cfg.check_every)
-            except SimulationError as e:
-                raise SimulationError(f"{e}{self._impact_hint()}") from None
-            steps += cfg.check_every
-            self.max_pen = max(self.max_pen, pen)
-            still = still + cfg.check_every if speed < cfg.rest_speed else 0
-            if still >= rest_steps:
-                break
-            if steps >= max_steps:
-                self.n_unsettled += 1
-                break
-        self.settle_steps.append(steps)
-        self.deposit.freeze(self.solver.mobile())
+        while self.deposit.n_sp + len(self.pending) < due:
+            self.pending.append(tuple(self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))))
+        while self.pending and not self._column_busy(*self.pending[0]):
+            x, y = self.pending.pop(0)
+            self.deposit.drop_sphere(x, y, 0.5 * cfg.spacer_diameter)
 
     def drop_spacer(self):
         """Release one spacer at a uniform random position; it freezes where it first touches."""
-        cfg = self.cfg
-        x, y = self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))
-        self.deposit.drop_sphere(x, y, 0.5 * cfg.spacer_diameter)
+        self._release_spacers(self.deposit.n_sp + 1)
 
-    def run(self, progress=False, checkpointer=None):
-        """Deposit ``n_fibers`` fibres; spacers are released in between, in proportion to their
-        share (before fibre i, round(n_spacers · (i + ½) / n_fibers) have been released, the rest
-        after the last fibre). Continues from a restored snapshot; ``checkpointer.tick(self)`` is
-        called at every fibre boundary."""
+    # -- the run --------------------------------------------------------------------------------
+    def _fill(self):
+        """Release the spacers due and refill idle slots with the next fibres, in order. Before
+        fibre i, round(n_spacers · (i + ½) / n_fibers) spacers have been released; a spacer waiting
+        for its column holds back the next fibre too."""
         cfg = self.cfg
         n_f, n_s = cfg.n_fibers, cfg.n_spacers
-        with Progress(n_f, "fibre", enabled=progress, desc="depositing", initial=self.deposit.n_bodies) as bar:
-            for i in range(self.deposit.n_bodies, n_f):
-                self._boundary = self._boundary_state()
+        for s in range(self.slots):
+            if self.slot_on[s] or self.n_spawned >= n_f:
+                continue
+            self._release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
+            if self.pending:
+                return
+            self._place(s, self.shape(cfg, self.rng))
+            self.n_spawned += 1
+        if self.n_spawned >= n_f:
+            self._release_spacers(n_s if not self.slot_on.any() else self.deposit.n_sp + len(self.pending))
+
+    def run(self, progress=False, checkpointer=None):
+        """Deposit ``n_fibers`` fibres and ``n_spacers`` spacers (see :meth:`_fill`). Continues
+        from a restored snapshot; ``checkpointer.tick(self)`` is called after every frame that
+        froze or released something."""
+        cfg = self.cfg
+        with Progress(cfg.n_fibers, "fibre", enabled=progress, desc="depositing", initial=self.deposit.n_bodies) as bar:
+            while True:
+                self._fill()
+                self._boundary = self._boundary_state() if checkpointer is not None else self._boundary
                 if checkpointer is not None:
                     checkpointer.tick(self)
-                while self.deposit.n_sp < round(n_s * (i + 0.5) / n_f):
-                    self.drop_spacer()
-                self.deposit_one()
-                bar.update(1)
-            while self.deposit.n_sp < n_s:
-                self.drop_spacer()
+                if not self.slot_on.any():
+                    break
+                while True:
+                    self._frame()
+                    n = self._freeze_settled()
+                    if n:
+                        bar.update(n)
+                        break
         self._boundary = self._boundary_state()
 
     # -- checkpoints (warpfiber.checkpoint) ---------------------------------------------------
     def _boundary_state(self):
+        """Host copies of what changes between two frames; of the frozen deposit, which only
+        grows, just its counts (read back at save time)."""
         from ..checkpoint import rng_state
 
-        return {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
-                "max_pen": self.max_pen, "n_unsettled": self.n_unsettled}
+        st, m, dep = self.solver.state, self.model, self.deposit
+        meta = {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
+                "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
+                "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
+                "pending": [list(p) for p in self.pending], "slots": self.slots}
+        arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
+                  "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
+                  "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
+                  "slot_zmax": self.slot_zmax.copy()}
+        return meta, arrays
 
     def snapshot(self):
-        """(meta, arrays) of the last fibre boundary: the frozen deposit, the random generator's
-        state before the next fibre was drawn, and the counters."""
+        """(meta, arrays) of the last boundary: the frozen deposit, the fibres in flight, the random
+        generator's state and the counters."""
         dep = self.deposit
-        n, m = dep.n, dep.n_sp
+        meta, fly = self._boundary
+        n, m = meta["n"], meta["n_sp"]
+        # a Ctrl-C between a freeze and the next boundary: the height map is rastered again from
+        # the boundary's beads alone
+        grown = (dep.n, dep.n_sp) != (n, m)
         arrays = {"x": dep.x.numpy()[:n], "w": dep.w.numpy()[:n], "next": dep.next.numpy()[:n],
-                  "r": dep.r.numpy()[:n], "body": dep.body.numpy()[:n], "hmap": dep.hmap.numpy(),
-                  "sp_x": dep.sp_x.numpy()[:m], "sp_r": dep.sp_r.numpy()[:m]}
-        meta = {**self._boundary, "n": n, "n_bodies": dep.n_bodies, "n_sp": m,
-                "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}
-        return meta, arrays
+                  "r": dep.r.numpy()[:n], "body": dep.body.numpy()[:n],
+                  "hmap": dep.height_map_of(n, m) if grown else dep.hmap.numpy(),
+                  "sp_x": dep.sp_x.numpy()[:m], "sp_r": dep.sp_r.numpy()[:m], **fly}
+        return {**meta, "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}, arrays
 
     def restore(self, meta, arrays):
         from ..checkpoint import set_rng_state
 
         wp, dep = self.solver.wp, self.deposit
+        if meta.get("slots", 1) != self.slots or "fly_x" not in arrays:
+            raise SimulationError("the checkpoint was written with another number of fibres in flight "
+                                  "(solver.fibers_in_flight) or by an older version; run without --resume")
         n, m = meta["n"], meta["n_sp"]
         dep.reserve(n)
         for name in ("x", "w", "next", "r", "body"):
@@ -187,11 +301,24 @@ class MatEngine:
         dep.n, dep.n_bodies, dep.n_sp = n, meta["n_bodies"], m
         dep.n_sp_dev.fill_(m)
         dep.rebuild_grid()
+        st, mod = self.solver.state, self.model
+        st.x.assign(arrays["fly_x"])
+        st.v.assign(arrays["fly_v"])
+        mod.rest1.assign(arrays["fly_rest1"])
+        mod.rest2.assign(arrays["fly_rest2"])
+        self.slot_on = arrays["slot_on"].astype(bool)
+        self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
+        self.slot_zmax = arrays["slot_zmax"].copy()
+        self.solver.set_active(self.slot_on)
+        if self.slot_on.any():
+            self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
         set_rng_state(self.rng, meta["rng"])
         self.solver.steps = meta["steps"]
         self.settle_steps = list(meta["settle_steps"])
         self.max_pen, self.n_unsettled = meta["max_pen"], meta["n_unsettled"]
+        self.n_spawned, self.pending = meta["n_spawned"], [tuple(p) for p in meta["pending"]]
         self.elapsed_s = meta["elapsed_s"]
+        self._boundary = self._boundary_state()
         wp.synchronize_device(self.device)
 
 
@@ -251,6 +378,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
         "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
+        "fibers_in_flight": eng.slots,
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,

@@ -60,6 +60,7 @@ class MatConfig:
     integrator: str = "symplectic"  # or "implicit" (see ChainSolver)
     theta: float = 0.6  # the implicit θ-method's θ (solver.implicit_theta)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
+    fibers_in_flight: int = 1  # fibres falling at once (solver.fibers_in_flight)
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
     spacer_basis_weight: float = 0.0
@@ -165,7 +166,7 @@ class MatConfig:
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator,
-            theta=s["implicit_theta"], curl=curl, **spacer,
+            theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"], **spacer,
         )
         rest_steps = cfg.rest_window / cfg.dt
         if rest_steps > MAX_REST_STEPS:

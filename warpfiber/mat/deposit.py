@@ -107,17 +107,18 @@ class Deposit:
         if self.n:
             self.grid.build(self.w[: self.n], self.cell)
 
-    def freeze(self, mobile) -> int:
-        """Append the mobile chains (a :class:`~warpfiber.mat.solver.ChainState` and topology) as
-        one body; update the height map and the grid. Returns the new body's id."""
+    def freeze(self, mobile, start: int = 0, count: int | None = None) -> int:
+        """Append mobile beads ``start`` … ``start + count − 1`` (whole chains; default all) of
+        ``mobile`` (positions and topology, see :meth:`~warpfiber.mat.solver.ChainSolver.mobile`)
+        as one body; update the height map and the grid. Returns the new body's id."""
         from ..kernels import deposit as K
 
         wp = self.wp
-        n = mobile.n
+        n = mobile.n - start if count is None else count
         self.reserve(n)
         off = self.n
         body = self.n_bodies
-        wp.launch(K.freeze_chain, n, inputs=[mobile.x, mobile.first, mobile.last, mobile.radius, body, off,
+        wp.launch(K.freeze_chain, n, inputs=[mobile.x, mobile.first, mobile.last, mobile.radius, body, start, off,
                                              self.lx, self.ly],
                   outputs=[self.x, self.w, self.next, self.r, self.body], device=self.device)
         wp.launch(K.raster_height, n, inputs=[self.x, self.next, self.r, off, self.hcell, self.nx, self.ny],
@@ -126,6 +127,22 @@ class Deposit:
         self.n_bodies += 1
         self.rebuild_grid()
         return body
+
+    def height_map_of(self, n: int, n_sp: int) -> np.ndarray:
+        """The height map (nx, ny) float32, m, of the first ``n`` frozen beads and ``n_sp`` spheres
+        alone, rastered afresh: the same values the incremental map had at those counts (the
+        raster is a max, so order does not matter)."""
+        from ..kernels import deposit as K
+
+        wp = self.wp
+        h = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=self.device)
+        if n:
+            wp.launch(K.raster_height, n, inputs=[self.x, self.next, self.r, 0, self.hcell, self.nx, self.ny],
+                      outputs=[h], device=self.device)
+        if n_sp:
+            wp.launch(K.raster_spheres, n_sp, inputs=[self.sp_x, self.sp_r, 0, self.hcell, self.nx, self.ny],
+                      outputs=[h], device=self.device)
+        return h.numpy()
 
     def max_overlap(self) -> float:
         """Largest overlap between non-bonded frozen elements, fraction of the contact distance."""

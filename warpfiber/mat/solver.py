@@ -8,7 +8,7 @@
   forces + body force, integrated by symplectic Euler (explicit, the step bounded by the stiffest
   bond) or the linearly implicit θ-method (one block-LDLᵀ sweep per chain, the step bounded by
   the contacts);
-  (2) non-penetration against deposit and substrate.
+  (2) non-penetration against deposit, substrate and the other mobile segments nearby.
   ``advance(n)`` replays ``n`` steps captured as one graph (CPU and CUDA), then reads the
   frame's statistics and error word once.
 """
@@ -42,8 +42,12 @@ class ChainModel:
         self.radius = wp.array(np.asarray(radius, np.float64), dtype=wp.float64, device=device)
         heads = np.flatnonzero(np.asarray(first) == np.arange(self.n))
         #: (n_chains + 1,) int32: first bead of each chain, then n (the implicit solve's chains)
-        self.starts = wp.array(np.append(heads, self.n).astype(np.int32), dtype=wp.int32, device=device)
+        self.starts_np = np.append(heads, self.n).astype(np.int32)
+        self.starts = wp.array(self.starts_np, dtype=wp.int32, device=device)
         self.n_chains = len(heads)
+        #: (n,) int32: each bead's chain index
+        self.chain = wp.array(np.repeat(np.arange(self.n_chains), np.diff(self.starts_np)).astype(np.int32),
+                              dtype=wp.int32, device=device)
 
     @staticmethod
     def rest_lengths(chains):
@@ -74,12 +78,13 @@ class ChainModel:
             off += m
         return cls(first, last, *cls.rest_lengths(chains), rad, device)
 
-    def set_rest_shape(self, chains):
-        """New rest lengths from polylines of the same layout (list of (m_i, 3) arrays, m), in
-        place: arrays captured in a graph stay valid."""
+    def set_rest_shape(self, chains, chain: int = 0):
+        """New rest lengths from polylines (list of (m_i, 3) arrays, m) for chains ``chain``,
+        ``chain + 1``, … of the same layout, in place: arrays captured in a graph stay valid."""
         r1, r2 = self.rest_lengths(chains)
-        self.rest1.assign(r1)
-        self.rest2.assign(r2)
+        a = int(self.starts_np[chain])
+        self.rest1[a:a + len(r1)].assign(r1)
+        self.rest2[a:a + len(r2)].assign(r2)
 
 
 class ChainState:
@@ -103,25 +108,32 @@ class _Mobile:
         self.x, self.first, self.last, self.radius = state.x, model.first, model.last, model.radius
 
 
-class SelfContactList:
-    """Candidate segments of a chain's own beads for self-contact (curly fibres), rebuilt on the
-    host before every frame (Verlet list).
+class MobileContactList:
+    """Candidate mobile segments of every mobile bead (a curly fibre meeting itself, fibres in
+    flight together): a Verlet list built on the device at the start of every frame
+    (``kernels/deposit.py`` ``build_mobile_list``; ``search`` "grid" via a hash grid, "brute" the
+    test oracle).
 
-    Bead i lists segment j–j+1 of its chain if j ∉ [i − 3, i + 2] (not sharing or next to one of
-    i's segments) and bead j is within ``list_radius`` (minimum image). ``list_radius`` = contact
-    reach + ``margin``: the list stays complete while no bead moves more than ``margin``/2 relative
-    to the chain's mean motion within a frame; that is checked at the next rebuild (SimulationError,
-    never a silent miss). Capacity per bead grows as needed (the graph is then re-captured).
+    Bead i lists segment j–j+1 of any active chain — in its own chain only if j ∉ [i − 3, i + 2] —
+    if bead j is within ``list_radius`` = contact reach + ``margin`` (minimum image). The list stays
+    complete while no bead moves more than ``margin``/2 relative to the mean motion of the mobile
+    beads within the frame; :meth:`check` verifies that after the frame (SimulationError, never a
+    silent miss). The capacity per bead grows as needed (the graph is then re-captured:
+    ``version``).
     """
 
-    def __init__(self, model: ChainModel, lx, ly, reach, margin, capacity=16):
+    def __init__(self, model: ChainModel, lx, ly, reach, margin, capacity=16, search="grid"):
         wp = init_warp()
         self.wp, self.model, self.lx, self.ly = wp, model, lx, ly
         self.reach, self.margin = reach, margin
-        first = model.first.numpy()
-        last = model.last.numpy()
-        self._first, self._last = first, last
-        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=model.device)
+        self.list_radius = reach + margin
+        if self.list_radius >= 0.5 * min(lx, ly):
+            raise ValueError("mobile contact list radius must be under half the domain size")
+        self.use_grid = 1 if search == "grid" else 0
+        dev = model.device
+        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=dev)
+        self._xw = wp.zeros(model.n, dtype=wp.vec3d, device=dev)
+        self.grid = wp.HashGrid(64, 64, 16, device=dev, dtype=wp.float64)
         self._alloc(capacity)
         self._x_built = None
 
@@ -130,39 +142,38 @@ class SelfContactList:
         self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
         self.version = getattr(self, "version", 0) + 1
 
-    def rebuild(self, x: np.ndarray):
-        """Rebuild from positions ``x`` ((n, 3) m); first checks the previous list was valid."""
-        if self._x_built is not None:
-            disp = x - self._x_built
-            rel = np.linalg.norm(disp - disp.mean(axis=0), axis=1).max()
-            if 2.0 * rel > self.margin:
-                raise SimulationError(
-                    f"self-contact list went stale: a bead moved {rel * 1e6:.3g} µm relative to its fibre "
-                    f"within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
-        n = len(x)
-        d = x[None, :, :] - x[:, None, :]
-        d[..., 0] -= self.lx * np.round(d[..., 0] / self.lx)
-        d[..., 1] -= self.ly * np.round(d[..., 1] / self.ly)
-        r = self.reach + self.margin
-        near = np.einsum("ijk,ijk->ij", d, d) < r * r
-        idx = np.arange(n)
-        j, i = idx[None, :], idx[:, None]
-        near &= (j < self._last[:, None]) & (j >= self._first[:, None])  # segment j–j+1 of i's chain
-        near &= (j < i - 3) | (j > i + 2)
-        cnt = near.sum(axis=1)
-        if cnt.max(initial=0) > self.capacity:
-            self._alloc(int(cnt.max() * 1.5) + 1)
-        nbr = np.zeros((n, self.capacity), np.int32)
-        rows, cols = np.nonzero(near)
-        pos = np.concatenate([np.arange(c) for c in cnt]) if n else np.zeros(0, int)
-        nbr[rows, pos] = cols
-        self.nbr.assign(nbr)
-        self.cnt.assign(cnt.astype(np.int32))
+    def rebuild(self, x_dev, x: np.ndarray, chain_on):
+        """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
+        their host copy, kept for :meth:`check`; ``chain_on`` (n_chains,) int32 device array of
+        active chains."""
+        from ..kernels import deposit as K
+
+        wp, m = self.wp, self.model
+        wp.launch(K.wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
+        if self.use_grid:
+            self.grid.build(self._xw, self.list_radius)
+        while True:
+            wp.launch(K.build_mobile_list, m.n,
+                      inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
+                              self.use_grid, self.list_radius, m.n, self.lx, self.ly],
+                      outputs=[self.nbr, self.cnt], device=m.device)
+            most = int(self.cnt.numpy().max(initial=0))
+            if most <= self.capacity:
+                break
+            self._alloc(int(most * 1.5) + 1)
         self._x_built = x.copy()
 
-    def reset(self):
-        """Forget the previous positions (a new fibre was placed)."""
-        self._x_built = None
+    def check(self, x: np.ndarray, active: np.ndarray):
+        """After a frame: ``x`` ((n, 3) m) host positions, ``active`` (n,) bool beads of active
+        chains. Raises SimulationError if the list built at the frame's start may have missed a contact."""
+        if self._x_built is None or not active.any():
+            return
+        disp = (x - self._x_built)[active]
+        rel = np.linalg.norm(disp - disp.mean(axis=0), axis=1).max()
+        if 2.0 * rel > self.margin:
+            raise SimulationError(
+                f"mobile contact list went stale: a bead moved {rel * 1e6:.3g} µm relative to the fibres in "
+                f"flight within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
 
 
 class ChainSolver:
@@ -177,7 +188,8 @@ class ChainSolver:
     """
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
-                 self_contact: SelfContactList | None = None, integrator: str = "symplectic", theta: float = 1.0):
+                 mobile_contacts: MobileContactList | None = None, integrator: str = "symplectic",
+                 theta: float = 1.0):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -195,7 +207,10 @@ class ChainSolver:
         if integrator == "implicit":  # the block-LDLᵀ factors, per bead
             self._fac = [wp.zeros(model.n, dtype=wp.mat33d, device=self.device) for _ in range(3)]
             self._fac.append(wp.zeros(model.n, dtype=wp.vec3d, device=self.device))
-        self.stats_speed = wp.zeros(1, dtype=wp.float32, device=self.device)
+        #: (n_chains,) int32: 1 for chains in flight, 0 for idle slots (skipped by every term)
+        self.chain_on = wp.ones(model.n_chains, dtype=wp.int32, device=self.device)
+        self._on = np.ones(model.n_chains, np.int32)
+        self.stats_speed = wp.zeros(model.n_chains, dtype=wp.float32, device=self.device)  # per chain
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
         # device scalars read by the captured graph: frozen count, escape height (m)
@@ -204,10 +219,15 @@ class ChainSolver:
         self._graph = None
         self._graph_key = None
         self.steps = 0
-        self.self_contact = self_contact
-        if self_contact is None:  # an empty list: the kernel's self-contact loop runs zero times
+        self.mobile_contacts = mobile_contacts
+        if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
             self._no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
             self._no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
+
+    def set_active(self, on):
+        """Which chains are in flight: (n_chains,) bools (host); idle ones are frozen in place."""
+        self._on = np.asarray(on, np.int32).copy()
+        self.chain_on.assign(self._on)
 
     # -- physics terms, in the order of a step -------------------------------------------------
     def _chain_term(self):
@@ -217,22 +237,22 @@ class ChainSolver:
         if self.integrator == "implicit":
             self.wp.launch(K.implicit_chains, m.n_chains,
                            inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
-                                   self.theta, *self._fac], outputs=[t.x, t.v], device=self.device)
+                                   self.theta, *self._fac, self.chain_on], outputs=[t.x, t.v], device=self.device)
             return
         self.wp.launch(K.integrate_chains, m.n,
-                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt],
-                       outputs=[t.x, t.v], device=self.device)
+                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
+                               m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def _contact_term(self):
         from ..kernels import deposit as K
 
         m, s, t, d = self.model, self.state, self._tmp, self.deposit
-        sc = self.self_contact
-        nbr, cnt = (sc.nbr, sc.cnt) if sc is not None else (self._no_nbr, self._no_cnt)
+        mc = self.mobile_contacts
+        nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self._no_nbr, self._no_cnt)
         self.wp.launch(K.project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
-                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt],
+                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt, m.chain, self.chain_on],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
@@ -244,8 +264,8 @@ class ChainSolver:
     def _frame_stats(self):
         from ..kernels import deposit as K
 
-        self.wp.launch(K.max_speed, self.model.n, inputs=[self.state.v], outputs=[self.stats_speed],
-                       device=self.device)
+        self.wp.launch(K.chain_max_speed, self.model.n, inputs=[self.state.v, self.model.chain],
+                       outputs=[self.stats_speed], device=self.device)
 
     def _capture(self, n):
         from ..kernels import deposit as K
@@ -259,13 +279,15 @@ class ChainSolver:
         return cap.graph
 
     def advance(self, n: int):
-        """Run ``n`` steps as one replayed graph; returns (max speed m/s, max penetration frac)."""
+        """Run ``n`` steps as one replayed graph; returns (max speed per chain (n_chains,) m/s,
+        max penetration frac)."""
         wp = self.wp
         # the graph holds array pointers and the grid id, which change only when the deposit's
         # capacity grows; counts and heights are read from device scalars
-        if self.self_contact is not None:
-            self.self_contact.rebuild(self.state.x.numpy())
-        key = (n, self.deposit.layout_key, self.self_contact.version if self.self_contact else 0)
+        mc = self.mobile_contacts
+        if mc is not None:
+            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
+        key = (n, self.deposit.layout_key, mc.version if mc else 0)
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
         self.stats_pen.zero_()
@@ -274,11 +296,13 @@ class ChainSolver:
             self._graph_key = key
         wp.capture_launch(self._graph)
         self.steps += n
-        speed = float(self.stats_speed.numpy()[0])
+        speed = self.stats_speed.numpy()
         pen = float(self.stats_pen.numpy()[0])
         err = int(self.err.numpy()[0])
         if err:
             self._raise(err, pen)
+        if mc is not None:
+            mc.check(self.state.x.numpy(), np.repeat(self._on, np.diff(self.model.starts_np)) != 0)
         return speed, pen
 
     def _raise(self, err, pen):

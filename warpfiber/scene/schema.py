@@ -196,6 +196,10 @@ SOLVER = {
                           "(1 = backward Euler, the most dissipative; towards 0.5 less numerical damping: 0.6 halves "
                           "the thickness bias of 1 and ran every hard case stably; docs/performance.md)",
                           lo=0.5, hi=1.0),
+    "fibers_in_flight": Key(int, 1, "mats: fibres falling at once (1 = strictly one after another, the "
+                            "dissertation's; more keep a GPU busy: fibres in flight together meet through their "
+                            "contacts, which changes the mat's statistics a little, docs/performance.md)",
+                            lo=1, hi=100_000),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),

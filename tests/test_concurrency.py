@@ -1,0 +1,78 @@
+"""Several fibres in flight at once (solver.fibers_in_flight): they meet through the mobile
+contact list, never interpenetrate, the bookkeeping stays exact, spacers wait for a clear column."""
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.mat import MatEngine
+from warpfiber.mat.config import MatConfig
+
+from test_mat import BASE, capsule_gaps, chain, line
+
+
+def engine(overrides):
+    sc = wf.Scene.from_toml(BASE).with_overrides(overrides)
+    return MatEngine(MatConfig.from_scene(sc), "cpu")
+
+
+def settle_all(eng):
+    while eng.slot_on.any():
+        eng._frame()
+        eng._freeze_settled()
+
+
+def test_crossing_fibres_in_flight_together_stack_without_penetrating():
+    """Two fibres released together across each other: the second is placed above the first (the
+    placement sees fibres in flight), they meet in the air and settle as a crossing."""
+    eng = engine({"solver.fibers_in_flight": 2})
+    cfg = eng.cfg
+    L, d = cfg.fiber_length, cfg.diameter
+    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    x = eng.solver.state.x.numpy()
+    assert x[cfg.n_beads:, 2].min() >= x[:cfg.n_beads, 2].max() + d  # placed above the one in flight
+    settle_all(eng)
+    assert eng.deposit.n_bodies == 2 and eng.n_unsettled == 0
+    a, b = chain(eng, 0), chain(eng, 1)
+    lower, upper = (a, b) if a[:, 2].max() < b[:, 2].max() else (b, a)
+    gap = capsule_gaps(lower, upper)
+    assert d * (1 - 0.01) <= gap <= d * 1.01  # touching, not penetrating
+    assert upper[:, 2].max() == pytest.approx(cfg.radius + d, rel=0.02)  # resting on the lower one
+    np.testing.assert_allclose(lower[:, 2], cfg.radius, rtol=1e-3)  # which lies flat on the substrate
+    assert eng.deposit.max_overlap() <= 0.01
+
+
+def test_concurrent_mat_bookkeeping_and_no_overlap():
+    """A mat with 4 fibres in flight: every fibre deposited once, the basis weight exact, no solid
+    overlap, the same result for the same seed."""
+    sc = wf.Scene.from_toml(BASE).with_overrides({"solver.fibers_in_flight": 4})
+    r1 = wf.run(sc, device="cpu")
+    s = r1.summary
+    cfg = MatConfig.from_scene(sc)
+    assert s["n_fibers"] == cfg.n_fibers and s["n_unsettled"] == 0
+    assert s["basis_weight_gsm"] == pytest.approx(cfg.n_fibers * cfg.fiber_mass / cfg.area * 1e3, rel=1e-12)
+    assert s["max_overlap_frac"] <= 0.01
+    assert s["fibers_in_flight"] == 4
+    body = r1.arrays["beads/body"]
+    assert np.array_equal(np.bincount(body), np.full(cfg.n_fibers, cfg.n_beads))
+    r2 = wf.run(sc, device="cpu")
+    np.testing.assert_array_equal(r1.arrays["beads/position_m"], r2.arrays["beads/position_m"])
+
+
+def test_spacer_waits_while_a_fibre_is_in_flight_over_its_column():
+    eng = engine({"solver.fibers_in_flight": 2, "spacers.diameter_um": 8.0, "spacers.basis_weight_gsm": 1.0})
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.pending.append((30e-6, 31e-6))  # under the fibre
+    eng._release_spacers(1)
+    assert eng.deposit.n_sp == 0 and len(eng.pending) == 1  # column busy: it waits
+    settle_all(eng)
+    eng._release_spacers(1)
+    assert eng.deposit.n_sp == 1 and not eng.pending
+    z = eng.deposit.sp_x.numpy()[0, 2]
+    r = 0.5 * cfg.spacer_diameter
+    top = chain(eng, 0)[:, 2].max() + cfg.radius
+    assert z > top  # it fell onto the fibre, not through it
+    assert eng.deposit.max_overlap() <= 0.01
