@@ -199,9 +199,10 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
 def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
                            f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
                            lx: wp.float64, ly: wp.float64, mu: wp.float64):
-    """Bead i's capsules against the mobile segment j–j+1 (of its own chain — a curl meeting
-    itself — or of another fibre in flight; minimum image). Both sides move, so each takes half
-    the correction, and velocities are relative to the other segment's mean velocity."""
+    """Bead i's capsules against the mobile segment j–j+1 (minimum image), velocities relative
+    to the segment's mean velocity. Of its own chain (a curl meeting itself) both sides move
+    towards each other, so each takes half the correction; an older fibre in flight is an obstacle
+    that does not yield (it does not list bead i), so bead i takes all of it."""
     xi = x[i]
     p0 = xi + min_image(x[j] - xi, lx, ly)
     p1 = p0 + (x[j + 1] - x[j])
@@ -212,10 +213,12 @@ def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d),
     one.w = wp.float64(0.0)
     one.pen = wp.float64(0.0)
     one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu)
-    half = wp.float64(0.5)
-    acc.dx = acc.dx + half * one.dx
-    acc.dv = acc.dv + half * one.dv
-    acc.w = acc.w + half * one.w
+    share = wp.float64(1.0)
+    if j >= f and j <= l:
+        share = wp.float64(0.5)
+    acc.dx = acc.dx + share * one.dx
+    acc.dv = acc.dv + share * one.dv
+    acc.w = acc.w + share * one.w
     acc.pen = wp.max(acc.pen, one.pen)
     return acc
 
@@ -234,7 +237,8 @@ def project_contacts(
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
-    """Non-penetration correction of every mobile bead against the frozen deposit and the substrate.
+    """Non-penetration correction of every mobile bead against the frozen deposit, the substrate
+    and the mobile segments of its list.
 
     Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
     images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
@@ -462,12 +466,18 @@ def wrap_points(x: wp.array(dtype=wp.vec3d), lx: wp.float64, ly: wp.float64, out
 
 @wp.func
 def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32)):
-    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain and,
-    in i's own chain, shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2])."""
+                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
+                     chain_seq: wp.array(dtype=wp.int32)):
+    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain that
+    is bead i's own — sharing no segment with bead i nor bordering one (j ∉ [i − 3, i + 2]) — or
+    that of an older fibre (smaller ``chain_seq``, the release order). A fibre does not see the
+    fibres released after it, as in strictly serial deposition, where they did not exist yet."""
     ok = j < last[j] and chain_on[chain[j]] != 0
-    if ok and first[j] == first[i]:
-        ok = j < i - 3 or j > i + 2
+    if ok:
+        if first[j] == first[i]:
+            ok = j < i - 3 or j > i + 2
+        else:
+            ok = chain_seq[chain[j]] < chain_seq[chain[i]]
     return ok
 
 
@@ -475,8 +485,8 @@ def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.a
 def build_mobile_list(
     x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
     last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
-    grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int, lx: wp.float64, ly: wp.float64,
-    nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
+    chain_seq: wp.array(dtype=wp.int32), grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int,
+    lx: wp.float64, ly: wp.float64, nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
 ):
     """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the segments j–j+1 (see
     :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m, minimum image) of
@@ -499,14 +509,14 @@ def build_mobile_list(
                     j = int(0)
                     while wp.hash_grid_query_next(query, j):
                         dw = xw[j] - qs
-                        if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
+                        if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on, chain_seq):
                             if c < cap:
                                 nbr[i, c] = j
                             c += 1
         else:
             for j in range(n):
                 dw = min_image(xw[j] - q, lx, ly)
-                if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
+                if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on, chain_seq):
                     if c < cap:
                         nbr[i, c] = j
                     c += 1

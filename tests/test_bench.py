@@ -24,6 +24,10 @@ def test_bench_quick_json(capsys, tmp_path):
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"])
     e = [r["error"] for r in by["mat/crossing"]]
     assert e[1] < e[0] < 0.05
+    # fibres in flight: the serial row is the reference; 4 in flight stays within sampling noise
+    # of one small mat (the statistics are in tools/mat_integrators.py --in-flight)
+    fl = by["mat/in-flight"]
+    assert fl[0]["error"] == 0.0 and len(fl) == 2 and fl[1]["error"] < 0.3
     # dynamic and ballistic dust deposit the same bodies within the contact discretization
     assert all(r["error"] < 0.05 for r in by["dust/modes"])
     # export: finer voxels approach the exact solid fraction; the d/8 mesh encloses the solid volume

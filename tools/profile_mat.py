@@ -54,7 +54,7 @@ def main():
     s = eng.solver
     n = cfg.check_every
     pts = eng.shape(cfg, eng.rng)
-    eng._place(pts)
+    eng._place(0, pts)
     s.advance(n)  # capture
     rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "check_every": n}
     rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))
@@ -100,6 +100,8 @@ def main():
     r2 = (dd * dd).sum(-1)
     rows["candidates_per_bead_in_radius"] = float((r2 <= d.query_radius**2).sum(1).mean())
     rows["frozen_in_27_cells_per_bead"] = float((abs(dd) <= 1.5 * d.cell).all(-1).sum(1).mean())
+    eng.slot_on[:] = False  # drop the timed fibre, then profile a whole new one
+    s.set_active(eng.slot_on)
     pr = cProfile.Profile()
     t0 = time.perf_counter()
     pr.enable()

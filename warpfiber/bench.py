@@ -69,14 +69,13 @@ def _crossing(device, safety, ks, integ="symplectic"):
     return h["x"][h["body"] == 1], wall, (eng.solver.steps - s0) * cfg.n_beads, cfg
 
 
-def _mat(device, search, L, w):
+def _mat(device, search, L, w, in_flight=1, ks=1e13, integ="symplectic"):
     import warpfiber as wf
 
-    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=1e13, safety=0.5, search=search, integ="symplectic"))
-    r = wf.run(sc, device=device)
+    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=ks, safety=0.5, search=search, integ=integ))
+    r = wf.run(sc.with_overrides({"solver.fibers_in_flight": in_flight}), device=device)
     s = r.summary
-    # one fibre in flight at a time: bead-steps = steps × beads per fibre
-    return r["beads/position_m"], s["engine_s"], s["steps"] * s["n_beads"] / max(1, s["n_fibers"])
+    return r["beads/position_m"], s["engine_s"], s["bead_steps"], s
 
 
 def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
@@ -99,14 +98,25 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                              "error": float(np.abs(x - ref).max() / cfg.diameter),
                              "error_metric": "max bead position difference / d_f vs symplectic dt_safety 0.0625"})
     L, w = (50.0, 1.5) if quick else (100.0, 4.0)
-    xb, wall_b, bs_b = _mat(device, "brute", L, w)
-    xg, wall_g, bs_g = _mat(device, "grid", L, w)
+    xb, wall_b, bs_b, _ = _mat(device, "brute", L, w)
+    xg, wall_g, bs_g, _ = _mat(device, "grid", L, w)
     for name, x, wall, bs in (("grid", xg, wall_g, bs_g), ("brute", xb, wall_b, bs_b)):
         rows.append({"case": "mat/contact-search", "device": dev, "variant": f"{name} ({L:g} µm, {w:g} g/m²)",
                      "wall_s": wall, "throughput": bs / max(wall, 1e-12),
                      "throughput_unit": "bead-steps/s",
                      "error": float(np.abs(xg - xb).max() / 3e-6),
                      "error_metric": "max bead position difference / d_f, grid vs brute force"})
+    # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
+    # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
+    ser = None
+    for k in (1, 4) if quick else (1, 8, 32):
+        _, wall, bs, s = _mat(device, "grid", L, w, in_flight=k, ks=2e19, integ="implicit")
+        ser = ser or s
+        rows.append({"case": "mat/in-flight", "device": dev, "variant": f"{k} fibre(s) in flight, implicit, κ_s 2e19 "
+                                                                      f"({L:g} µm, {w:g} g/m²)",
+                     "wall_s": wall, "throughput": bs / max(wall, 1e-12), "throughput_unit": "bead-steps/s",
+                     "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
+                     "error_metric": "|thickness / thickness of 1 in flight − 1| (one seed)"})
     dust = DustConfig.from_scene(wf.Scene.from_toml(
         f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{150.0 if quick else 300.0}, {150.0 if quick else 300.0}]\n"
         "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\nbasis_weight_gsm=40.0\n"))

@@ -32,10 +32,12 @@ class MatEngine:
     Slot s of the mobile chains holds one fibre in flight. A fibre is placed just above whatever
     lies under it (the deposit and the fibres in flight), falls, touches, comes to rest (every
     bead slower than the rest speed for the rest window) and freezes on its own; its slot is then
-    refilled with the next fibre. Fibres in flight together meet through the mobile contact list
-    (each side takes half the correction), so concurrency changes which fibre lies on which
-    while they settle, not the contact law: with one slot this is the dissertation's strictly
-    serial deposition (``tools/mat_concurrency.py`` measures what more slots do to the statistics).
+    refilled with the next fibre. A fibre in flight meets the older fibres in flight through the
+    mobile contact list as obstacles that do not yield (they ignore it, as in serial deposition,
+    where it did not exist yet while they settled): letting both yield pressed the older, still
+    sagging fibres down and made 80 µm ps-mats ~18 % thinner at 4 in flight. With one slot this is
+    the dissertation's strictly serial deposition; ``tools/mat_integrators.py --in-flight``
+    measures what more slots do to the statistics (docs/performance.md).
     """
 
     def __init__(self, cfg: MatConfig, device: str):
@@ -72,6 +74,8 @@ class MatEngine:
         self.slot_steps = np.zeros(self.slots, np.int64)
         self.slot_still = np.zeros(self.slots, np.int64)
         self.slot_zmax = np.zeros(self.slots)
+        self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (an older fibre does not yield)
+        self.n_placed = 0
         self.solver.set_active(self.slot_on)
         self.n_spawned = 0  # fibres drawn so far
         self.pending = []  # spacer positions (x, y) drawn but not yet released (their column is busy)
@@ -112,7 +116,9 @@ class MatEngine:
         self.slot_on[slot] = True
         self.slot_steps[slot] = self.slot_still[slot] = 0
         self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
-        self.solver.set_active(self.slot_on)
+        self.slot_seq[slot] = self.n_placed
+        self.n_placed += 1
+        self.solver.set_active(self.slot_on, self.slot_seq)
         self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
 
     def _frame(self):
@@ -258,11 +264,11 @@ class MatEngine:
         meta = {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
-                "pending": [list(p) for p in self.pending], "slots": self.slots}
+                "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
                   "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
                   "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
-                  "slot_zmax": self.slot_zmax.copy()}
+                  "slot_zmax": self.slot_zmax.copy(), "slot_seq": self.slot_seq.copy()}
         return meta, arrays
 
     def snapshot(self):
@@ -308,8 +314,9 @@ class MatEngine:
         mod.rest2.assign(arrays["fly_rest2"])
         self.slot_on = arrays["slot_on"].astype(bool)
         self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
-        self.slot_zmax = arrays["slot_zmax"].copy()
-        self.solver.set_active(self.slot_on)
+        self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
+        self.n_placed = meta["n_placed"]
+        self.solver.set_active(self.slot_on, self.slot_seq)
         if self.slot_on.any():
             self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
         set_rng_state(self.rng, meta["rng"])
@@ -379,6 +386,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "dt_auto": cfg.dt_auto,
         "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
         "fibers_in_flight": eng.slots,
+        "bead_steps": int(np.sum(eng.settle_steps, dtype=np.int64)) * cfg.n_beads,
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,
