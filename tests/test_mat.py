@@ -183,6 +183,7 @@ def test_undamped_chain_energy_bounded_and_step_limit(safety, stable, swing):
     v = rng.normal(scale=0.5, size=x.shape)
     v -= v.mean(axis=0)
     eng.solver.state.assign(x, v)
+    eng.solver.set_active([True])  # the engine's one slot, driven by hand
     eng.solver.set_escape_height(1.0)
     r1 = eng.model.rest1.numpy()
     r2 = eng.model.rest2.numpy()

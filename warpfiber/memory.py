@@ -4,8 +4,11 @@ Per frozen element (device arrays, float64 positions):
 - fibre bead: position and wrapped position (2 × 24 B), next-bead index (4), radius (8), body (4),
   hash-grid entry (~16: point id, cell key, sorted copies) = 80 B;
 - dust sphere: position and column position (2 × 24), body (4), two hash grids (~32) = 84 B;
+- fibre bead in flight (``solver.fibers_in_flight`` × beads per fibre): state and its copy after the
+  chain term (4 × 24 B), topology and rest lengths (36), the implicit solve's factors (3 × 72 + 24),
+  the mobile contact list (wrapped position 24, count 4, 16 initial entries × 4) ≈ 470 B;
 plus fixed costs: the hash grids' tables (128 × 128 × 64 cells × 8 B = 8 MB each), the top-surface
-height map (cells of d/2, 4 B each), the incoming fibre / bodies in flight (small), and the host
+height map (cells of d/2, 4 B each), the dust bodies in flight (small), and the host
 copies made for the result at the end (the arrays above once more, plus the HDF5 write buffers).
 
 Per jet bead slot (up to ``jet.max_beads``, the capacity a jet may grow to): state, rheology and
@@ -23,6 +26,7 @@ import math
 from .errors import BadInputError
 
 BYTES_PER_BEAD = 80
+BYTES_PER_MOBILE_BEAD = 470
 BYTES_PER_SPHERE = 84
 GRID_TABLE = 128 * 128 * 64 * 8
 BYTES_PER_JET_SLOT = 460
@@ -37,7 +41,8 @@ def estimate_bytes(scene) -> tuple[int, int]:
         cfg = MatConfig.from_scene(scene)
         beads = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
         hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
-        dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32
+        mobile = min(cfg.fibers_in_flight, cfg.n_fibers) * cfg.n_beads * BYTES_PER_MOBILE_BEAD
+        dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32 + mobile
         return dev, 2 * dev
     if scene.kind == "dust":
         from .dust import DustConfig

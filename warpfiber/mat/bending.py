@@ -76,6 +76,7 @@ class BendingTest:
         self.x_pin = wp.zeros(self.model.n, dtype=wp.vec3d, device=device)
         self.speed = wp.zeros(1, dtype=wp.float32, device=device)
         self.reac = wp.zeros(1, dtype=wp.vec3d, device=device)
+        self._on = wp.ones(1, dtype=wp.int32, device=device)  # the one chain is always active
         self._graph = None
 
     def _chunk(self, n):
@@ -87,7 +88,7 @@ class BendingTest:
         for _ in range(n // 2):  # ping-pong between the two states: no copies
             for a, b in ((s, t), (t, s)):
                 wp.launch(K.integrate_chains, m.n, inputs=[a.x, a.v, m.first, m.last, m.rest1, m.rest2,
-                                                           self.ks, self.kd, zero, self.dt],
+                                                           self.ks, self.kd, zero, self.dt, m.chain, self._on],
                           outputs=[b.x, b.v], device=self.device)
                 wp.launch(KB.hold_pinned, m.n, inputs=[self.pinned, self.x_pin], outputs=[b.x, b.v],
                           device=self.device)
