@@ -1,6 +1,7 @@
 """CPU vs GPU on the same scenes, and GPU throughput (mat engine, dynamic dust, export, jets).
 
-    python tools/gpu_check.py [--sections mat dust export jet] [--size-um 100] [--full-um 1000] [--out gpu_check.json]
+    python tools/gpu_check.py [--sections mat dust export jet flight] [--size-um 100] [--full-um 1000] [--out gpu_check.json]
+    python tools/gpu_check.py --sections flight --flight-um 1000 --flight 64 256   # fibres in flight on the GPU
 
 Runs a small mat on cpu and cuda:0 (same seed) and prints both summaries side by side: the
 algorithm is the same, but float rounding differs (FMA contraction, atomic order in the
@@ -24,12 +25,14 @@ KEYS = ("thickness_um", "svf", "dimensionless_thickness", "basis_weight_gsm", "n
         "max_overlap_frac", "steps", "wall_s", "engine_s")
 
 
-def dust_section(rows, size_um):
-    """Dynamic dust: CPU (one in flight) vs GPU (1024 in flight), ballistic CPU vs GPU, same bodies."""
+def dust_section(rows, size_um, gpu_serial=True):
+    """Dynamic dust: CPU (one in flight) vs GPU (1024 in flight; and one, unless ``gpu_serial`` is
+    off: latency-bound and slow), ballistic CPU vs GPU, same bodies."""
     base = wf.load_scene("dust-brick").with_overrides({"domain.size_um": [size_um, size_um]})
     out = {}
-    for mode, dev, fl in (("ballistic", "cpu", 1), ("ballistic", "cuda:0", 1), ("dynamic", "cpu", 1),
-                          ("dynamic", "cuda:0", 1), ("dynamic", "cuda:0", 1024)):
+    combos = [("ballistic", "cpu", 1), ("ballistic", "cuda:0", 1), ("dynamic", "cpu", 1),
+              ("dynamic", "cuda:0", 1), ("dynamic", "cuda:0", 1024)]
+    for mode, dev, fl in combos if gpu_serial else [c for c in combos if c != ("dynamic", "cuda:0", 1)]:
         t0 = time.perf_counter()
         res = wf.run(base.with_overrides({"dust.mode": mode, "solver.bodies_in_flight": fl}), device=dev)
         out[(mode, dev, fl)] = res
@@ -46,6 +49,25 @@ def dust_section(rows, size_um):
         rows[f"dust{size_um:g}/{key[0]}/{key[1]}/x{key[2]}"]["max_body_shift_vs_cpu_ballistic_d"] = float(
             np.abs(dd).max() / 6e-6)
         print("  shift vs cpu ballistic", key, float(np.abs(dd).max() / 6e-6), flush=True)
+
+
+def flight_section(rows, sizes, in_flight, devices):
+    """The calibrated ps-mat (implicit, dt_safety 0.5, θ 0.6) with K fibres in flight on each
+    device: wall time, serial steps, bead-steps/s, thickness and SVF (the statistics of K against
+    one at a time: tools/mat_integrators.py --in-flight)."""
+    base = wf.load_scene("ps-mat").with_overrides({"solver.integrator": "implicit"})
+    for L in sizes:
+        for dev in devices:
+            for k in in_flight:
+                sc = base.with_overrides({"domain.size_um": [L, L], "solver.fibers_in_flight": k})
+                t0 = time.perf_counter()
+                s = wf.run(sc, device=dev).summary
+                rows[f"flight{L:g}/{dev}/x{k}"] = r = {
+                    "wall_s": time.perf_counter() - t0, "engine_s": s["engine_s"], "steps": s["steps"],
+                    "bead_steps_per_s": s["bead_steps"] / s["engine_s"], "thickness_um": s["thickness_um"],
+                    "svf": s["svf"], "n_fibers": s["n_fibers"], "max_overlap_frac": s["max_overlap_frac"],
+                    "n_unsettled": s["n_unsettled"], "device": s["device"]}
+                print("flight", L, dev, k, json.dumps(r), flush=True)
 
 
 def jet_section(rows):
@@ -105,17 +127,24 @@ def main():
     ap.add_argument("--size-um", type=float, default=100.0)
     ap.add_argument("--full-um", type=float, nargs="*", default=[300.0, 1000.0])
     ap.add_argument("--ks", type=float, default=1e17)
-    ap.add_argument("--sections", nargs="+", default=["mat", "dust", "export", "jet"], help="mat dust export jet")
+    ap.add_argument("--sections", nargs="+", default=["mat", "dust", "export", "jet"],
+                    help="mat dust export jet flight")
     ap.add_argument("--dust-um", type=float, default=150.0)
+    ap.add_argument("--no-dust-gpu-serial", action="store_true", help="skip dynamic dust one at a time on the GPU")
     ap.add_argument("--export-um", type=float, nargs="*", default=[1000.0])
+    ap.add_argument("--flight-um", type=float, nargs="*", default=[200.0], help="flight section: domain sizes")
+    ap.add_argument("--flight", type=int, nargs="*", default=[1, 16, 64], help="flight section: fibres in flight")
+    ap.add_argument("--flight-devices", nargs="*", default=["cuda:0"])
     ap.add_argument("--out", default="gpu_check.json")
     a = ap.parse_args()
     rows = {}
     try:
         if "jet" in a.sections:
             jet_section(rows)
+        if "flight" in a.sections:
+            flight_section(rows, a.flight_um, a.flight, a.flight_devices)
         if "dust" in a.sections:
-            dust_section(rows, a.dust_um)
+            dust_section(rows, a.dust_um, not a.no_dust_gpu_serial)
         if "export" in a.sections:
             import tempfile
 
