@@ -198,11 +198,11 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
 @wp.func
 def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
                            f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
-                           lx: wp.float64, ly: wp.float64, mu: wp.float64):
+                           lx: wp.float64, ly: wp.float64, mu: wp.float64, share: wp.float64):
     """Bead i's capsules against the mobile segment j–j+1 (minimum image), velocities relative
-    to the segment's mean velocity. Of its own chain (a curl meeting itself) both sides move
-    towards each other, so each takes half the correction; an older fibre in flight is an obstacle
-    that does not yield (it does not list bead i), so bead i takes all of it."""
+    to the segment's mean velocity; bead i takes ``share`` of the correction (:func:`mobile_share`)."""
+    if share <= wp.float64(0.0):
+        return acc
     xi = x[i]
     p0 = xi + min_image(x[j] - xi, lx, ly)
     p1 = p0 + (x[j + 1] - x[j])
@@ -213,14 +213,33 @@ def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d),
     one.w = wp.float64(0.0)
     one.pen = wp.float64(0.0)
     one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu)
-    share = wp.float64(1.0)
-    if j >= f and j <= l:
-        share = wp.float64(0.5)
     acc.dx = acc.dx + share * one.dx
     acc.dv = acc.dv + share * one.dv
     acc.w = acc.w + share * one.w
     acc.pen = wp.max(acc.pen, one.pen)
     return acc
+
+
+@wp.func
+def mobile_share(i: int, j: int, x: wp.array(dtype=wp.vec3d), f: int, l: int, chain: wp.array(dtype=wp.int32),
+                 chain_seq: wp.array(dtype=wp.int32)):
+    """Bead i's share of the correction against mobile segment j–j+1. Its own chain (a curl
+    meeting itself): ½, both sides move. Another fibre in flight: as in serial deposition, where a
+    fibre never met the younger ones, a younger fibre lying on an older one takes all of it and
+    the older one none — unless the older one is on top (it came down onto a younger fibre beside
+    it, which then could be pinned against the deposit): then each takes ½. On top = bead i above
+    the segment's midpoint."""
+    share = wp.float64(0.5)
+    if j < f or j > l:
+        up = x[i][2] > wp.float64(0.5) * (x[j][2] + x[j + 1][2])
+        if chain_seq[chain[i]] > chain_seq[chain[j]]:  # i is the younger
+            if up:
+                share = wp.float64(1.0)
+        elif up:
+            share = wp.float64(0.5)
+        else:
+            share = wp.float64(0.0)
+    return share
 
 
 @wp.kernel
@@ -233,7 +252,7 @@ def project_contacts(
     z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
     mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
-    chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
+    chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -288,7 +307,9 @@ def project_contacts(
         c = xi + min_image(sp_x[s] - q, lx, ly)
         acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
-        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, mob_nbr[i, m], radius, lx, ly, mu)
+        j = mob_nbr[i, m]
+        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, radius, lx, ly, mu,
+                                     mobile_share(i, j, x, f, l, chain, chain_seq))
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale
     vn = v[i] + acc.dv * scale
@@ -466,18 +487,13 @@ def wrap_points(x: wp.array(dtype=wp.vec3d), lx: wp.float64, ly: wp.float64, out
 
 @wp.func
 def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
-                     chain_seq: wp.array(dtype=wp.int32)):
-    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain that
-    is bead i's own — sharing no segment with bead i nor bordering one (j ∉ [i − 3, i + 2]) — or
-    that of an older fibre (smaller ``chain_seq``, the release order). A fibre does not see the
-    fibres released after it, as in strictly serial deposition, where they did not exist yet."""
+                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32)):
+    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain,
+    and in bead i's own chain shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2]).
+    (Who yields to whom is decided per contact: :func:`mobile_share`.)"""
     ok = j < last[j] and chain_on[chain[j]] != 0
-    if ok:
-        if first[j] == first[i]:
-            ok = j < i - 3 or j > i + 2
-        else:
-            ok = chain_seq[chain[j]] < chain_seq[chain[i]]
+    if ok and first[j] == first[i]:
+        ok = j < i - 3 or j > i + 2
     return ok
 
 
@@ -485,7 +501,7 @@ def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.a
 def build_mobile_list(
     x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
     last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
-    chain_seq: wp.array(dtype=wp.int32), grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int,
+    grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int,
     lx: wp.float64, ly: wp.float64, nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
 ):
     """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the segments j–j+1 (see
@@ -509,14 +525,14 @@ def build_mobile_list(
                     j = int(0)
                     while wp.hash_grid_query_next(query, j):
                         dw = xw[j] - qs
-                        if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on, chain_seq):
+                        if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
                             if c < cap:
                                 nbr[i, c] = j
                             c += 1
         else:
             for j in range(n):
                 dw = min_image(xw[j] - q, lx, ly)
-                if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on, chain_seq):
+                if wp.dot(dw, dw) <= r2 and mobile_candidate(i, j, first, last, chain, chain_on):
                     if c < cap:
                         nbr[i, c] = j
                     c += 1

@@ -76,3 +76,34 @@ def test_spacer_waits_while_a_fibre_is_in_flight_over_its_column():
     top = chain(eng, 0)[:, 2].max() + cfg.radius
     assert z > top  # it fell onto the fibre, not through it
     assert eng.deposit.max_overlap() <= 0.01
+
+
+def test_who_yields_between_fibres_in_flight():
+    """mobile_share: a younger fibre on top of an older one takes the whole correction and the
+    older none (serial order); an older one that came down onto a younger one shares it ½–½; a
+    curl against itself ½."""
+    wp = pytest.importorskip("warp")
+    from warpfiber.kernels import deposit as K
+
+    @wp.kernel
+    def shares(x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+               chain: wp.array(dtype=wp.int32), seq: wp.array(dtype=wp.int32), ij: wp.array(dtype=wp.vec2i),
+               out: wp.array(dtype=wp.float64)):
+        t = wp.tid()
+        i = ij[t][0]
+        out[t] = K.mobile_share(i, ij[t][1], x, first[i], last[i], chain, seq)
+
+    # chain 0 (beads 0-2) at z = 0, chain 1 (beads 3-5) at z = 1: chain 1 lies on top of chain 0
+    x = np.zeros((6, 3))
+    x[3:, 2] = 1.0
+    first, last, chain = [0, 0, 0, 3, 3, 3], [2, 2, 2, 5, 5, 5], [0, 0, 0, 1, 1, 1]
+    pairs = [(4, 0), (1, 3), (0, 1)]  # top bead vs bottom segment, bottom bead vs top segment, own chain
+    a = lambda v, t: wp.array(np.asarray(v), dtype=t, device="cpu")  # noqa: E731
+    out = wp.zeros(3, dtype=wp.float64, device="cpu")
+    res = {}
+    for name, seq in (("top is younger", [0, 1]), ("top is older", [1, 0])):
+        wp.launch(shares, 3, inputs=[a(x, wp.vec3d), a(first, wp.int32), a(last, wp.int32), a(chain, wp.int32),
+                                     a(seq, wp.int32), a(pairs, wp.vec2i)], outputs=[out], device="cpu")
+        res[name] = out.numpy().tolist()
+    assert res["top is younger"] == [1.0, 0.0, 0.5]  # serial order: the older one below ignores it
+    assert res["top is older"] == [0.5, 0.5, 0.5]  # out of order: both yield

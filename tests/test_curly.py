@@ -64,9 +64,8 @@ def test_crossings_are_stacked_one_diameter_apart():
 @pytest.mark.parametrize("search", ["grid", "brute"])
 def test_mobile_contact_list_against_numpy_and_stale_check(search):
     """The device-built Verlet list (two random-walk chains in a periodic 20 µm box, one idle
-    third chain; chain 1 released before chain 0) equals a numpy brute-force reference — own
-    segments and those of older fibres only —, grows instead of truncating, and a bead moving more
-    than margin/2 relative to the others within a frame is an error."""
+    third chain) equals a numpy brute-force reference, grows instead of truncating, and a bead
+    moving more than margin/2 relative to the others within a frame is an error."""
     wp = pytest.importorskip("warp")
     rng = np.random.default_rng(1)
     chains = [np.cumsum(rng.normal(size=(60, 3)) * 0.6e-6, axis=0) + rng.uniform(0, 20e-6, 3) for _ in range(3)]
@@ -74,10 +73,9 @@ def test_mobile_contact_list_against_numpy_and_stale_check(search):
     lx = ly = 20e-6
     lst = MobileContactList(model, lx, ly, reach=2.4e-6, margin=1e-6, capacity=2, search=search)
     on = np.array([1, 1, 0], np.int32)
-    seq = np.array([1, 0, 2], np.int32)
     pts = np.concatenate(chains)
     x_dev = wp.array(pts, dtype=wp.vec3d, device="cpu")
-    lst.rebuild(x_dev, pts, wp.array(on, dtype=wp.int32, device="cpu"), wp.array(seq, dtype=wp.int32, device="cpu"))
+    lst.rebuild(x_dev, pts, wp.array(on, dtype=wp.int32, device="cpu"))
     cnt, nbr = lst.cnt.numpy(), lst.nbr.numpy()
     assert lst.capacity >= cnt.max() > 2  # grew instead of truncating
     first, last = model.first.numpy(), model.last.numpy()
@@ -89,13 +87,12 @@ def test_mobile_contact_list_against_numpy_and_stale_check(search):
                 d = pts[b] - pts[a]
                 d[:2] -= np.array([lx, ly]) * np.round(d[:2] / np.array([lx, ly]))
                 own = first[b] == first[a]
-                older = seq[b // 60] < seq[a // 60]
                 if (active[b] and b < last[b] and np.linalg.norm(d) <= 3.4e-6
-                        and (b < a - 3 or b > a + 2 if own else older)):
+                        and (b < a - 3 or b > a + 2 or not own)):
                     ref.add(b)
         assert set(nbr[a, :cnt[a]]) == ref
-    listed = [(a // 60, b // 60) for a in range(len(pts)) for b in nbr[a, :cnt[a]]]
-    assert (0, 1) in listed and (1, 0) not in listed  # the younger chain sees the older, not back
+    listed = {(a // 60, b // 60) for a in range(len(pts)) for b in nbr[a, :cnt[a]]}
+    assert {(0, 1), (1, 0)} <= listed and not any(2 in p for p in listed)  # both ways; the idle chain never
     lst.check(pts + 5e-6, active)  # a rigid shift of everything is fine
     moved = pts.copy()
     moved[10] += 0.6e-6  # one bead moved more than margin/2 relative to the rest

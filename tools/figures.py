@@ -93,7 +93,8 @@ def run_point(label, scene, overrides, size, seed, device, extra=()):
            "set": list(extra), "integrator": s.get("integrator"), "steps": s.get("steps"),
            **{k: s.get(k) for k in ("thickness_um", "thickness_caliper_um", "svf", "svf_fibers", "svf_bulk",
                                     "porosity", "dimensionless_thickness", "basis_weight_gsm", "n_fibers",
-                                    "n_spacers", "n_particles", "max_overlap_frac", "n_unsettled", "spring_N_m_kg")}}
+                                    "n_spacers", "n_particles", "max_overlap_frac", "n_unsettled", "spring_N_m_kg",
+                                    "fibers_in_flight", "engine_s")}}
     if scene == "ps-mat":
         row["tau_eq_2_15"] = tau_experimental(overrides["fibers.diameter_um"])
     if scene == "spacer-mat":

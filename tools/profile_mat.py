@@ -39,6 +39,8 @@ def main():
     ap.add_argument("--size-um", type=float, default=100.0)
     ap.add_argument("--ks", type=float, default=1e17)
     ap.add_argument("--pre", type=int, default=20)
+    ap.add_argument("--in-flight", type=int, default=1, help="fibres placed in flight together for the timing")
+    ap.add_argument("--integrator", default="symplectic")
     ap.add_argument("--out", default="profile_mat.json")
     a = ap.parse_args()
     import warp as wp
@@ -46,17 +48,19 @@ def main():
     from warpfiber.kernels import deposit as K
 
     sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [a.size_um, a.size_um],
-                                                "fibers.spring_N_m_kg": a.ks})
+                                                "fibers.spring_N_m_kg": a.ks, "solver.integrator": a.integrator,
+                                                "solver.fibers_in_flight": a.in_flight})
     cfg = MatConfig.from_scene(sc)
     eng = MatEngine(cfg, a.device)
     for _ in range(a.pre):
         eng.deposit_one()
     s = eng.solver
-    n = cfg.check_every
-    pts = eng.shape(cfg, eng.rng)
-    eng._place(0, pts)
+    n = eng.frame_steps
+    for slot in range(eng.slots):
+        eng._place(slot, eng.shape(cfg, eng.rng))
     s.advance(n)  # capture
-    rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "check_every": n}
+    rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "frame_steps": n,
+            "in_flight": eng.slots, "integrator": cfg.integrator}
     rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))
 
     m, st, t, d = s.model, s.state, s._tmp, s.deposit
@@ -77,7 +81,7 @@ def main():
             wp.launch(K.project_contacts, m.n,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
                               0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
-                              nbr, cnt, m.chain, s.chain_on],
+                              nbr, cnt, m.chain, s.chain_on, s.chain_seq],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():
@@ -88,6 +92,11 @@ def main():
     rows["launch_contact_grid_us"] = min(timed(contact, n, wp, a.device) for _ in range(2))
     rows["launch_contact_nogrid_us"] = min(timed(contact_nogrid, n, wp, a.device) for _ in range(2))
     rows["readbacks_us_per_frame"] = min(timed(readback, 1, wp, a.device) for _ in range(5))
+    if s.mobile_contacts is not None:  # the mobile contact list, built once per frame
+        mc = s.mobile_contacts
+        rows["list_rebuild_us_per_frame"] = min(
+            timed(lambda: mc.rebuild(st.x, st.x.numpy(), s.chain_on), 1, wp, a.device) for _ in range(3))
+        rows["list_entries_per_bead"] = float(mc.cnt.numpy().mean())
     # candidates a bead sees: count with a host query of the frozen wrapped points
     w = d.w.numpy()[: d.n]
     x = st.x.numpy()

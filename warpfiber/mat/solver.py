@@ -114,9 +114,9 @@ class MobileContactList:
     (``kernels/deposit.py`` ``build_mobile_list``; ``search`` "grid" via a hash grid, "brute" the
     test oracle).
 
-    Bead i lists segment j–j+1 of its own chain if j ∉ [i − 3, i + 2], and of any active chain
-    released before its own (``chain_seq``; a fibre ignores the younger ones, as in serial
-    deposition), if bead j is within ``list_radius`` = contact reach + ``margin`` (minimum image). The list stays
+    Bead i lists segment j–j+1 of any active chain (of its own only if j ∉ [i − 3, i + 2]) if bead
+    j is within ``list_radius`` = contact reach + ``margin`` (minimum image); who yields to whom
+    is decided per contact (``kernels/deposit.py`` ``mobile_share``). The list stays
     complete while no bead moves more than ``margin``/2 relative to the mean motion of the mobile
     beads within the frame; :meth:`check` verifies that after the frame (SimulationError, never a
     silent miss). The capacity per bead grows as needed (the graph is then re-captured:
@@ -143,10 +143,10 @@ class MobileContactList:
         self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
         self.version = getattr(self, "version", 0) + 1
 
-    def rebuild(self, x_dev, x: np.ndarray, chain_on, chain_seq):
+    def rebuild(self, x_dev, x: np.ndarray, chain_on):
         """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
-        their host copy, kept for :meth:`check`; ``chain_on``, ``chain_seq`` (n_chains,) int32
-        device arrays: active chains, release order."""
+        their host copy, kept for :meth:`check`; ``chain_on`` (n_chains,) int32 device array of
+        active chains."""
         from ..kernels import deposit as K
 
         wp, m = self.wp, self.model
@@ -155,7 +155,7 @@ class MobileContactList:
             self.grid.build(self._xw, self.list_radius)
         while True:
             wp.launch(K.build_mobile_list, m.n,
-                      inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, chain_seq, self.grid.id,
+                      inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
                               self.use_grid, self.list_radius, m.n, self.lx, self.ly],
                       outputs=[self.nbr, self.cnt], device=m.device)
             most = int(self.cnt.numpy().max(initial=0))
@@ -211,7 +211,8 @@ class ChainSolver:
         #: (n_chains,) int32: 1 for chains in flight, 0 for idle slots (skipped by every term)
         self.chain_on = wp.ones(model.n_chains, dtype=wp.int32, device=self.device)
         self._on = np.ones(model.n_chains, np.int32)
-        #: (n_chains,) int32: release order of the fibre in each chain (older ones do not yield)
+        #: (n_chains,) int32: release order of the fibre in each chain (an older one yields to a younger
+        #: one only when on top of it)
         self.chain_seq = wp.array(np.arange(model.n_chains, dtype=np.int32), dtype=wp.int32, device=self.device)
         self.stats_speed = wp.zeros(model.n_chains, dtype=wp.float32, device=self.device)  # per chain
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
@@ -258,7 +259,7 @@ class ChainSolver:
         self.wp.launch(K.project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
-                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt, m.chain, self.chain_on],
+                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt, m.chain, self.chain_on, self.chain_seq],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
@@ -292,7 +293,7 @@ class ChainSolver:
         # capacity grows; counts and heights are read from device scalars
         mc = self.mobile_contacts
         if mc is not None:
-            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on, self.chain_seq)
+            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
         key = (n, self.deposit.layout_key, mc.version if mc else 0)
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
