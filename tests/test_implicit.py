@@ -12,13 +12,14 @@ from warpfiber.mat.solver import ChainModel, ChainSolver
 from test_mat import BASE, capsule_gaps, line
 
 
-def _solver(chains, ks, kd, dt, accel=(0.0, 0.0, 0.0), theta=1.0):
+def _solver(chains, ks, kd, dt, accel=(0.0, 0.0, 0.0), theta=1.0, implicit_solver=None):
     """An implicit ChainSolver over ``chains`` (their rest shape) with an empty deposit, far above it."""
     from warpfiber.mat.deposit import Deposit
 
     model = ChainModel.from_polylines(chains, [1.5e-6] * len(chains), "cpu")
     dep = Deposit(1e-3, 1e-3, 16, 20e-6, 1.5e-6, "cpu")
-    sol = ChainSolver(model, dep, ks, kd, accel, dt, integrator="implicit", theta=theta)
+    sol = ChainSolver(model, dep, ks, kd, accel, dt, integrator="implicit", theta=theta,
+                      implicit_solver=implicit_solver)
     sol.set_escape_height(1.0)
     return model, sol
 
@@ -61,29 +62,35 @@ def _dense_step(x, v, rest1, rest2, bounds, ks, kd, h, g, theta=1.0):
     return out, xo
 
 
+@pytest.mark.parametrize("solver", ["sweep", "pcr"])
 @pytest.mark.parametrize("theta", [1.0, 0.6])
-def test_banded_solve_matches_dense_numpy_solve(wp, theta):
-    """Two chains of different lengths, bent, stretched and compressed, random velocities: one
-    implicit step equals the dense solve of the same linear system (the band storage, the
-    Cholesky and the chain boundaries are right)."""
+def test_banded_solve_matches_dense_numpy_solve(wp, theta, solver):
+    """Chains of odd and even lengths (7, 12, 33: one to five reduction levels), bent, stretched
+    and compressed, random velocities, and an idle fourth chain: one implicit step, by the serial
+    sweep or by parallel cyclic reduction, equals the dense solve of the same linear system (the
+    factorization, the chain boundaries and the dummy bead of odd chains are right); the idle
+    chain is left as it was."""
     rng = np.random.default_rng(3)
     chains = []
-    for m in (7, 12):
+    for m in (7, 12, 33, 5):
         t = np.arange(m) * 3e-6
         chains.append(np.stack([t, 4e-6 * np.sin(t / 8e-6), 1e-4 + 0 * t], axis=1))
     ks, kd, h, g = 1e17, 1e8, 3e-9, (0.0, 0.0, -1.1e5)
-    model, sol = _solver(chains, ks, kd, h, g, theta)
-    x = np.concatenate(chains) + rng.normal(scale=0.3e-6, size=(19, 3))  # off the rest shape
-    v = rng.normal(scale=2.0, size=(19, 3))
+    model, sol = _solver(chains, ks, kd, h, g, theta, implicit_solver=solver)
+    sol.set_active([True, True, True, False])
+    n = model.n
+    x = np.concatenate(chains) + rng.normal(scale=0.3e-6, size=(n, 3))  # off the rest shape
+    v = rng.normal(scale=2.0, size=(n, 3))
     sol.state.assign(x, v)
     sol._chain_term()
     got = sol._tmp.v.numpy()
-    want, want_x = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19)], ks, kd, h, g,
-                               theta)
+    want, want_x = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19), (19, 52)],
+                               ks, kd, h, g, theta)
+    want[52:], want_x[52:] = v[52:], x[52:]  # idle
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
     np.testing.assert_allclose(sol._tmp.x.numpy(), want_x, rtol=1e-12, atol=1e-18)
     if theta == 1.0:  # backward Euler: x' = x + h v'
-        np.testing.assert_allclose(want_x, x + h * want, rtol=1e-12, atol=1e-18)
+        np.testing.assert_allclose(want_x[:52], x[:52] + h * want[:52], rtol=1e-12, atol=1e-18)
 
 
 @pytest.mark.parametrize("omega_h, theta", [(0.1, 1.0), (100.0, 1.0), (0.1, 0.6), (100.0, 0.6)])

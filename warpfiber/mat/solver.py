@@ -190,7 +190,7 @@ class ChainSolver:
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
                  mobile_contacts: MobileContactList | None = None, integrator: str = "symplectic",
-                 theta: float = 1.0):
+                 theta: float = 1.0, implicit_solver: str | None = None):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -205,9 +205,14 @@ class ChainSolver:
             raise ValueError(f"unknown chain integrator {integrator!r}")
         self.integrator = integrator
         self.theta = float(theta)
-        if integrator == "implicit":  # the block-LDLᵀ factors, per bead
+        #: how the implicit step's system is solved: "sweep" (block LDLᵀ, one thread a chain; the
+        #: CPU's) or "pcr" (parallel cyclic reduction, one thread per bead pair; a GPU's)
+        self.implicit_solver = implicit_solver or ("sweep" if wp.get_device(self.device).is_cpu else "pcr")
+        if integrator == "implicit" and self.implicit_solver == "sweep":  # the block-LDLᵀ factors, per bead
             self._fac = [wp.zeros(model.n, dtype=wp.mat33d, device=self.device) for _ in range(3)]
             self._fac.append(wp.zeros(model.n, dtype=wp.vec3d, device=self.device))
+        elif integrator == "implicit":
+            self._pcr_setup()
         #: (n_chains,) int32: 1 for chains in flight, 0 for idle slots (skipped by every term)
         self.chain_on = wp.ones(model.n_chains, dtype=wp.int32, device=self.device)
         self._on = np.ones(model.n_chains, np.int32)
@@ -236,11 +241,52 @@ class ChainSolver:
         if seq is not None:
             self.chain_seq.assign(np.asarray(seq, np.int32))
 
+    def _pcr_setup(self):
+        """Superblocks (bead pairs) of every chain and the reduction's double buffers."""
+        from ..kernels import chain_pcr as KP
+
+        wp, st = self.wp, self.model.starts_np
+        bead, start, end, k, m, chain = [], [], [], [], [], []
+        for c in range(self.model.n_chains):
+            mc = (st[c + 1] - st[c] + 1) // 2
+            bead += list(range(st[c], st[c + 1], 2))
+            start += [st[c]] * mc
+            end += [st[c + 1]] * mc
+            k += list(range(mc))
+            m += [mc] * mc
+            chain += [c] * mc
+        arr = lambda a: wp.array(np.asarray(a, np.int32), dtype=wp.int32, device=self.device)  # noqa: E731
+        self._sb = {"bead": arr(bead), "start": arr(start), "end": arr(end), "k": arr(k), "m": arr(m),
+                    "chain": arr(chain)}
+        self._n_sb = len(bead)
+        self._pcr_levels = int(np.ceil(np.log2(max(m)))) if max(m) > 1 else 0
+        self._pcr = [[wp.zeros(self._n_sb, dtype=KP.Blk, device=self.device) for _ in range(3)]
+                     + [wp.zeros(self._n_sb, dtype=KP.V6, device=self.device)] for _ in range(2)]
+
+    def _implicit_pcr(self):
+        from ..kernels import chain_pcr as KP
+
+        wp, m, s, t, sb = self.wp, self.model, self.state, self._tmp, self._sb
+        a, b = self._pcr
+        wp.launch(KP.pcr_assemble, self._n_sb,
+                  inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks,
+                          self.kd, self.accel, self.dt, self.theta, self.chain_on], outputs=a, device=self.device)
+        for lev in range(self._pcr_levels):
+            wp.launch(KP.pcr_level, self._n_sb, inputs=[*a, sb["k"], sb["m"], 1 << lev], outputs=b,
+                      device=self.device)
+            a, b = b, a
+        wp.launch(KP.pcr_finish, self._n_sb,
+                  inputs=[a[0], a[3], sb["bead"], sb["end"], sb["chain"], self.chain_on, s.x, s.v, self.theta,
+                          self.dt], outputs=[t.x, t.v], device=self.device)
+
     # -- physics terms, in the order of a step -------------------------------------------------
     def _chain_term(self):
         from ..kernels import deposit as K
 
         m, s, t = self.model, self.state, self._tmp
+        if self.integrator == "implicit" and self.implicit_solver == "pcr":
+            self._implicit_pcr()
+            return
         if self.integrator == "implicit":
             self.wp.launch(K.implicit_chains, m.n_chains,
                            inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
@@ -279,6 +325,10 @@ class ChainSolver:
 
         wp = self.wp
         wp.load_module(K, device=self.device)  # compile outside the capture
+        if getattr(self, "_pcr", None) is not None:
+            from ..kernels import chain_pcr as KP
+
+            wp.load_module(KP, device=self.device)
         with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
             for _ in range(n):
                 self.step()
