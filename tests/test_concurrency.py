@@ -107,3 +107,22 @@ def test_who_yields_between_fibres_in_flight():
         res[name] = out.numpy().tolist()
     assert res["top is younger"] == [1.0, 0.0, 0.5]  # serial order: the older one below ignores it
     assert res["top is older"] == [0.5, 0.5, 0.5]  # out of order: both yield
+
+
+def test_older_fibre_coming_down_onto_a_younger_one_does_not_pin_it():
+    """Out of serial order: an older fibre in flight above a younger one (it came down beside it).
+    If the older ignored the younger, it would press it into the substrate and the run would stop
+    with a penetration; it yields half, so they end as a crossing with no overlap."""
+    eng = engine({"solver.fibers_in_flight": 2})
+    cfg = eng.cfg
+    L, d = cfg.fiber_length, cfg.diameter
+    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))  # lower
+    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))  # above it
+    eng.slot_seq[:] = [1, 0]  # the upper one is the older
+    eng.solver.set_active(eng.slot_on, eng.slot_seq)
+    settle_all(eng)
+    a, b = chain(eng, 0), chain(eng, 1)
+    lower, upper = (a, b) if a[:, 2].max() < b[:, 2].max() else (b, a)
+    assert d * (1 - 0.01) <= capsule_gaps(lower, upper) <= d * 1.01
+    assert upper[:, 2].max() == pytest.approx(cfg.radius + d, rel=0.02)
+    assert eng.deposit.max_overlap() <= 0.01
