@@ -508,7 +508,7 @@ def build_mobile_list(
     :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m, minimum image) of
     bead i. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
     images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
-    mobile beads (0, the test oracle): the same set, in another order. ``cnt[i]`` is the true
+    mobile beads (0, the test oracle): the same list, sorted by j. ``cnt[i]`` is the true
     count even where it exceeds the capacity ``nbr.shape[1]`` (the host then grows it and builds
     again: never a silent truncation). Idle chains get empty lists."""
     i = wp.tid()
@@ -536,6 +536,15 @@ def build_mobile_list(
                     if c < cap:
                         nbr[i, c] = j
                     c += 1
+        # ascending order (insertion sort): the contact sums then add up in the same order on
+        # both search paths and on every device
+        for a in range(1, wp.min(c, cap)):
+            key = nbr[i, a]
+            b = a - 1
+            while b >= 0 and nbr[i, b] > key:
+                nbr[i, b + 1] = nbr[i, b]
+                b -= 1
+            nbr[i, b + 1] = key
     cnt[i] = c
 
 

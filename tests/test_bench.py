@@ -21,7 +21,10 @@ def test_bench_quick_json(capsys, tmp_path):
     for r in rows:
         by.setdefault(r["case"], []).append(r)
     # the oracles agree exactly; halving the step shrinks the error against the converged reference
-    assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"])
+    assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"] + by["mat/spacers"])
+    # the curly mat's two paths sum the frozen contacts in another order: rounding (6e-10 d_f here),
+    # which its many self-contacts carry along; a missed contact would be ~1e-2 d_f or more
+    assert all(r["error"] < 1e-6 for r in by["mat/curly"])
     e = [r["error"] for r in by["mat/crossing"]]
     assert e[1] < e[0] < 0.05
     # fibres in flight: the serial row is the reference; 4 in flight stays within sampling noise

@@ -90,7 +90,7 @@ def test_mobile_contact_list_against_numpy_and_stale_check(search):
                 if (active[b] and b < last[b] and np.linalg.norm(d) <= 3.4e-6
                         and (b < a - 3 or b > a + 2 or not own)):
                     ref.add(b)
-        assert set(nbr[a, :cnt[a]]) == ref
+        assert list(nbr[a, :cnt[a]]) == sorted(ref)  # sorted: both search paths sum in the same order
     listed = {(a // 60, b // 60) for a in range(len(pts)) for b in nbr[a, :cnt[a]]}
     assert {(0, 1), (1, 0)} <= listed and not any(2 in p for p in listed)  # both ways; the idle chain never
     lst.check(pts + 5e-6, active)  # a rigid shift of everything is fine

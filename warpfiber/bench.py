@@ -9,6 +9,12 @@ reference computed in the same run:
   bound by the bonds). Throughput in bead-steps/s; the wall time is what to compare.
 - ``mat/contact-search``: a small mat with the hash grid vs the brute-force oracle; error = largest
   bead-position difference / d_f (0 means identical deposits). Bead-steps/s.
+- ``mat/curly``, ``mat/spacers``: a small curly mat (quarter-scale dissertation curl, implicit,
+  self-contact through the mobile contact list) and a small mat with spacer spheres, hash grid vs
+  brute force (frozen search and mobile list alike); error as for contact-search. Bead-steps/s.
+- ``mat/in-flight``: the calibrated-stiffness mat (implicit) with 1 and 4 (8, 32) fibres in flight;
+  error = |thickness / thickness one at a time − 1| for one seed (the statistics over seeds are
+  ``tools/mat_integrators.py --in-flight``). Bead-steps/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
   loop; error = largest sphere-position difference / d_p. Bodies/s.
 - ``dust/modes``: the same bricks (same seed) time-stepped with RK4 and by
@@ -78,6 +84,52 @@ def _mat(device, search, L, w, in_flight=1, ks=1e13, integ="symplectic"):
     return r["beads/position_m"], s["engine_s"], s["bead_steps"], s
 
 
+CURLY = """
+[scene]
+kind = "mat"
+seed = 2
+[domain]
+size_um = [60.0, 60.0]
+[fibers]
+diameter_um = 0.8
+density_kg_m3 = 1145.0
+basis_weight_gsm = {w}
+velocity_m_s = 5.0
+shape = "curly"
+spring_N_m_kg = 5e18
+damping_N_s_m_kg = 8e6
+[fibers.curl]
+R_um = 15.0
+r_um = 2.5
+a_um = 4.0
+[solver]
+integrator = "implicit"
+contact_search = "{search}"
+"""
+
+SPACERS = MAT + """
+[spacers]
+diameter_um = 12.0
+basis_weight_gsm = 1.0
+"""
+
+
+def _oracle_rows(device, dev, case, text, variant, d_f):
+    """A scene run with the hash grid and with the brute-force search: two rows, error = largest
+    bead-position difference / d_f between the two deposits."""
+    import warpfiber as wf
+
+    out = {}
+    for search in ("grid", "brute"):
+        r = wf.run(wf.Scene.from_toml(text.replace("{search}", search)), device=device)
+        out[search] = (r["beads/position_m"], r.summary)
+    err = float(np.abs(out["grid"][0] - out["brute"][0]).max() / d_f)
+    return [{"case": case, "device": dev, "variant": f"{search}, {variant}", "wall_s": s["engine_s"],
+             "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12), "throughput_unit": "bead-steps/s",
+             "error": err, "error_metric": "max bead position difference / d_f, grid vs brute force"}
+            for search, (_, s) in out.items()]
+
+
 def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     """Rows of the contract's bench table (see module docstring)."""
     from .device import device_name
@@ -106,6 +158,11 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                      "throughput_unit": "bead-steps/s",
                      "error": float(np.abs(xg - xb).max() / 3e-6),
                      "error_metric": "max bead position difference / d_f, grid vs brute force"})
+    w_c = 0.1 if quick else 0.3
+    rows += _oracle_rows(device, dev, "mat/curly", CURLY.replace("{w}", str(w_c)),
+                         f"0.8 µm curly, quarter-scale curl, {w_c:g} g/m², implicit", 0.8e-6)
+    sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic")
+    rows += _oracle_rows(device, dev, "mat/spacers", sp, "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
     # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
     # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
     ser = None
