@@ -1,9 +1,10 @@
 """Fibre mats: bead-spring fibres deposited one after another onto a periodic collector.
 
 ``run_mat(scene, device)`` builds the SI config (:mod:`.config`), the frozen :class:`Deposit`,
-the incoming fibre's :class:`ChainModel` and :class:`ChainSolver`, then for each fibre: place it
-horizontally at a random position and in-plane angle just above the deposit under it, give it the
-deposition velocity, integrate until every bead is slower than the rest speed, and freeze it.
+the mobile chains' :class:`ChainModel` (one slot per fibre in flight) and :class:`ChainSolver`,
+then for each fibre: place it horizontally at a random position and in-plane angle just above
+whatever lies under it, give it the deposition velocity, integrate until every bead is slower
+than the rest speed, and freeze it (:class:`MatEngine`).
 """
 
 from __future__ import annotations
@@ -32,12 +33,14 @@ class MatEngine:
     Slot s of the mobile chains holds one fibre in flight. A fibre is placed just above whatever
     lies under it (the deposit and the fibres in flight), falls, touches, comes to rest (every
     bead slower than the rest speed for the rest window) and freezes on its own; its slot is then
-    refilled with the next fibre. A fibre in flight meets the older fibres in flight through the
-    mobile contact list as obstacles that do not yield (they ignore it, as in serial deposition,
-    where it did not exist yet while they settled): letting both yield pressed the older, still
-    sagging fibres down and made 80 µm ps-mats ~18 % thinner at 4 in flight. With one slot this is
-    the dissertation's strictly serial deposition; ``tools/mat_integrators.py --in-flight``
-    measures what more slots do to the statistics (docs/performance.md).
+    refilled with the next fibre. Fibres in flight meet through the mobile contact list; a younger
+    fibre lying on an older one takes the whole correction and the older none, as in serial
+    deposition, where the younger did not exist while the older settled (an older one that comes
+    down onto a younger one shares it: ``kernels/deposit.py`` ``mobile_share``). Letting both yield
+    always pressed the older, still sagging fibres down and made 80 µm ps-mats ~18 % thinner at 4 in
+    flight. With one slot this is the dissertation's strictly serial deposition;
+    ``tools/mat_integrators.py --in-flight`` measures what more slots do to the statistics
+    (docs/performance.md).
     """
 
     def __init__(self, cfg: MatConfig, device: str):
@@ -74,7 +77,7 @@ class MatEngine:
         self.slot_steps = np.zeros(self.slots, np.int64)
         self.slot_still = np.zeros(self.slots, np.int64)
         self.slot_zmax = np.zeros(self.slots)
-        self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (an older fibre does not yield)
+        self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (who yields: mobile_share)
         self.n_placed = 0
         self.solver.set_active(self.slot_on)
         self.n_spawned = 0  # fibres drawn so far

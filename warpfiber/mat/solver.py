@@ -6,8 +6,8 @@
   mm-scale coordinates and sub-ns steps a float32 position could not move).
 - :class:`ChainSolver` — ``step`` is the ordered list of physics terms: (1) Kelvin–Voigt chain
   forces + body force, integrated by symplectic Euler (explicit, the step bounded by the stiffest
-  bond) or the linearly implicit θ-method (one block-LDLᵀ sweep per chain, the step bounded by
-  the contacts);
+  bond) or the linearly implicit θ-method (its system solved by one block-LDLᵀ sweep per chain on
+  the CPU, by parallel cyclic reduction on a GPU; the step bounded by the contacts);
   (2) non-penetration against deposit, substrate and the other mobile segments nearby.
   ``advance(n)`` replays ``n`` steps captured as one graph (CPU and CUDA), then reads the
   frame's statistics and error word once.
@@ -185,7 +185,9 @@ class ChainSolver:
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
         integrator: "symplectic" (explicit) or "implicit" (linearly implicit θ-method; ``theta`` in
-        [½, 1], 1 = backward Euler).
+        [½, 1], 1 = backward Euler). ``implicit_solver``: "sweep" or "pcr" (default: sweep on the
+        CPU, pcr on a GPU; the same system, kernels/chain_pcr.py).
+        mobile_contacts: the list of mobile segments near each bead (curls, fibres in flight), or None.
     """
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,

@@ -197,8 +197,9 @@ SOLVER = {
                           "the thickness bias of 1 and ran every hard case stably; docs/performance.md)",
                           lo=0.5, hi=1.0),
     "fibers_in_flight": Key(int, 1, "mats: fibres falling at once (1 = strictly one after another, the "
-                            "dissertation's; more keep a GPU busy: fibres in flight together meet through their "
-                            "contacts, which changes the mat's statistics a little, docs/performance.md)",
+                            "dissertation's; more keep a GPU busy: a fibre lying on an older one in flight takes "
+                            "the whole contact correction, as in serial order; 4 and 16 gave the serial statistics "
+                            "within the sampling error, docs/performance.md)",
                             lo=1, hi=100_000),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
