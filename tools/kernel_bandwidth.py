@@ -28,7 +28,7 @@ BYTES_PER_BEAD = 4 * 24 + 3 * 4 + 2 * 8
 
 def main():
     from warpfiber.device import init_warp
-    from warpfiber.mat.solver import ChainModel, ChainSolver
+    from warpfiber.mat.solver import ChainModel
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--device", default="cuda:0")
