@@ -98,22 +98,12 @@ def v6_add(u: V6, w: V6):
 
 
 @wp.func
-def bond1(g: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), rest1: wp.array(dtype=wp.float64),
-          ks: wp.float64, kd: wp.float64, ht: wp.float64):
-    """Block of bond (g, g+1), zero where either bead is outside [s0, end)."""
+def bond(g: int, o: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), rest: wp.array(dtype=wp.float64),
+         ks: wp.float64, kd: wp.float64, ht: wp.float64):
+    """Block of bond (g, g+o) (rest length ``rest[g]``), zero where either bead is outside [s0, end)."""
     r = wp.mat33d()
-    if g >= s0 and g + 1 < end:
-        r = bond_block(x[g], x[g + 1], rest1[g], ks, kd, ht)
-    return r
-
-
-@wp.func
-def bond2(g: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), rest2: wp.array(dtype=wp.float64),
-          ks: wp.float64, kd: wp.float64, ht: wp.float64):
-    """Block of bond (g, g+2), zero where either bead is outside [s0, end)."""
-    r = wp.mat33d()
-    if g >= s0 and g + 2 < end:
-        r = bond_block(x[g], x[g + 2], rest2[g], ks, kd, ht)
+    if g >= s0 and g + o < end:
+        r = bond_block(x[g], x[g + o], rest[g], ks, kd, ht)
     return r
 
 
@@ -135,9 +125,9 @@ def bond_rhs(g: int, o: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), v: 
 def bead_diag(g: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), rest1: wp.array(dtype=wp.float64),
               rest2: wp.array(dtype=wp.float64), ks: wp.float64, kd: wp.float64, ht: wp.float64):
     """Diagonal block of bead g: I + the blocks of its (up to four) bonds."""
-    return (wp.identity(n=3, dtype=wp.float64) + bond1(g - 1, s0, end, x, rest1, ks, kd, ht)
-            + bond2(g - 2, s0, end, x, rest2, ks, kd, ht) + bond1(g, s0, end, x, rest1, ks, kd, ht)
-            + bond2(g, s0, end, x, rest2, ks, kd, ht))
+    return (wp.identity(n=3, dtype=wp.float64) + bond(g - 1, 1, s0, end, x, rest1, ks, kd, ht)
+            + bond(g - 2, 2, s0, end, x, rest2, ks, kd, ht) + bond(g, 1, s0, end, x, rest1, ks, kd, ht)
+            + bond(g, 2, s0, end, x, rest2, ks, kd, ht))
 
 
 @wp.func
@@ -174,17 +164,17 @@ def pcr_assemble(
         ht = theta * dt
         i1 = i0 + 1
         d0 = bead_diag(i0, s0, end, x, rest1, rest2, ks, kd, ht)
-        b01 = bond1(i0, s0, end, x, rest1, ks, kd, ht)
+        b01 = bond(i0, 1, s0, end, x, rest1, ks, kd, ht)
         d1 = eye
         b.a = bead_rhs(i0, s0, end, x, v, rest1, rest2, ks, kd, accel_ext, dt, theta)
         if i1 < end:
             d1 = bead_diag(i1, s0, end, x, rest1, rest2, ks, kd, ht)
             b.b = bead_rhs(i1, s0, end, x, v, rest1, rest2, ks, kd, accel_ext, dt, theta)
         S = blk(d0, -b01, -b01, d1)
-        U = blk(-bond2(i0, s0, end, x, rest2, ks, kd, ht), O,
-                -bond1(i1, s0, end, x, rest1, ks, kd, ht), -bond2(i1, s0, end, x, rest2, ks, kd, ht))
-        L = blk(-bond2(i0 - 2, s0, end, x, rest2, ks, kd, ht), -bond1(i0 - 1, s0, end, x, rest1, ks, kd, ht),
-                O, -bond2(i0 - 1, s0, end, x, rest2, ks, kd, ht))
+        U = blk(-bond(i0, 2, s0, end, x, rest2, ks, kd, ht), O,
+                -bond(i1, 1, s0, end, x, rest1, ks, kd, ht), -bond(i1, 2, s0, end, x, rest2, ks, kd, ht))
+        L = blk(-bond(i0 - 2, 2, s0, end, x, rest2, ks, kd, ht), -bond(i0 - 1, 1, s0, end, x, rest1, ks, kd, ht),
+                O, -bond(i0 - 1, 2, s0, end, x, rest2, ks, kd, ht))
     s_out[k] = S
     l_out[k] = L
     u_out[k] = U
