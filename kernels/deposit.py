@@ -343,6 +343,15 @@ def chain_max_speed(v: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32)
 
 
 @wp.kernel
+def chain_max_travel(x: wp.array(dtype=wp.vec3d), x0: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32),
+                     inv_t: wp.float64, out: wp.array(dtype=wp.float32)):
+    """out[c] = max over the beads of chain c of |x − x0| · inv_t: the mean speed over a frame
+    (m/s) from its start positions x0 (m); out (n_chains,) must be zeroed first."""
+    i = wp.tid()
+    wp.atomic_max(out, chain[i], wp.float32(wp.length(x[i] - x0[i]) * inv_t))
+
+
+@wp.kernel
 def freeze_chain(
     x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
     radius: wp.array(dtype=wp.float64), body0: int, src: int, offset: int, lx: wp.float64, ly: wp.float64,

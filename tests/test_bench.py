@@ -31,6 +31,9 @@ def test_bench_quick_json(capsys, tmp_path):
     # of one small mat (the statistics are in tools/mat_integrators.py --in-flight)
     fl = by["mat/in-flight"]
     assert fl[0]["error"] == 0.0 and len(fl) == 2 and fl[1]["error"] < 0.3
+    # the growing step: the same mat in fewer fibre-seconds, the thickness within one mat's noise
+    fixed, grown = by["mat/step-growth"]
+    assert fixed["error"] == 0.0 and grown["error"] < 0.3 and "×8" in grown["variant"]
     # dynamic and ballistic dust deposit the same bodies within the contact discretization
     assert all(r["error"] < 0.05 for r in by["dust/modes"])
     # export: finer voxels approach the exact solid fraction; the d/8 mesh encloses the solid volume

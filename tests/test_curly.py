@@ -114,6 +114,22 @@ def test_curly_fibre_lies_on_substrate_without_self_penetration():
     np.testing.assert_allclose(lengths, eng.model.rest1.numpy()[:-1], rtol=0.01)  # barely strained
 
 
+def test_rest_test_ignores_the_kick_the_contacts_undo():
+    """A curly fibre resting on itself and the substrate: each step the field pull gives its
+    beads a velocity ~a·dt that the contacts take back, so at 4× the automatic step the speed at
+    a frame's end stays above the rest speed for ever (it did, before the rest test measured
+    the frame's displacement instead); the fibre must come to rest, at 4× the step as at 1×."""
+    sc = wf.Scene.from_toml(CURLY).with_overrides({"solver.integrator": "implicit"})
+    dt = MatConfig.from_scene(sc).dt
+    for f in (1, 4):
+        cfg = MatConfig.from_scene(sc.with_overrides({"solver.dt_s": f * dt}))
+        eng = MatEngine(cfg, "cpu")
+        eng.deposit_one()
+        assert eng.n_unsettled == 0
+        assert eng.settle_steps[0] * f * dt < 0.5 * cfg.max_settle_time
+        assert eng.deposit.max_overlap() <= 0.01
+
+
 def test_curly_length_validation():
     with pytest.raises(wf.BadInputError, match="one period"):
         MatConfig.from_scene(wf.Scene.from_toml(CURLY).with_overrides({"fibers.length_um": 500.0}))

@@ -118,6 +118,9 @@ def test_axial_dumbbell_follows_the_theta_map(wp, omega_h, theta):
     for _ in range(n):
         d = (h * (-w2 * u - c * w) - theta * h * h * w2 * w) / (1 + theta * h * c + theta**2 * h * h * w2)
         u, w = u + h * (w + theta * d), w + d
+    # the frame's travel speed: largest bead displacement over the frame / its duration
+    trav = np.linalg.norm(xs - x, axis=1).max() / (n * h)
+    assert sol.travel_speed[0] == pytest.approx(trav, rel=1e-6)
     assert xs[1, 0] - xs[0, 0] - rest == pytest.approx(u, rel=1e-8, abs=1e-12 * rest)
     assert vs[1, 0] - vs[0, 0] == pytest.approx(w, rel=1e-8, abs=1e-9)
     np.testing.assert_allclose(xs[:, 1:], x[:, 1:], atol=1e-15)  # stays on its axis
@@ -165,11 +168,12 @@ def test_implicit_step_is_set_by_the_contacts_not_the_stiffness():
     assert explicit.dt < cfg.dt / 30  # the explicit step at 2e19 is bounded by the bonds
 
 
-def _crossing(integ, safety, rest=1e-3, theta=1.0):
-    """A fibre dropped across another (κ_s 1e12); returns (mean height of its ends, m; engine)."""
+def _crossing(integ, safety, rest=1e-3, theta=1.0, grow=1):
+    """A fibre dropped across another (κ_s 1e12); returns (mean height of its ends, m; engine).
+    A fixed step unless ``grow`` > 1 (solver.dt_growth)."""
     sc = wf.Scene.from_toml(BASE).with_overrides({"fibers.spring_N_m_kg": 1e12, "solver.integrator": integ,
                                                   "solver.dt_safety": safety, "solver.rest_speed_frac": rest,
-                                                  "solver.implicit_theta": theta})
+                                                  "solver.implicit_theta": theta, "solver.dt_growth": grow})
     eng = MatEngine(MatConfig.from_scene(sc), "cpu")
     L = eng.cfg.fiber_length
     eng.deposit_fiber(line(eng.cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
@@ -193,6 +197,43 @@ def test_implicit_drape_converges_to_the_explicit_one():
     for integ in ("symplectic", "implicit"):
         ends, eng = _crossing(integ, 0.5, rest=1e-4)
         assert ends == pytest.approx(eng.cfg.radius, rel=1e-3)
+
+
+def test_growing_step_keeps_the_drape_of_the_fixed_step_in_fewer_steps():
+    """solver.dt_growth = 4: once the crossing fibre has slowed the step grows to 4 dt; its ends
+    freeze where the fixed step froze them (within a quarter of that step's own error against the
+    converged explicit reference) in well under its step count."""
+    ref, _ = _crossing("symplectic", 0.1)
+    fixed, e1 = _crossing("implicit", 0.5, theta=0.6)
+    grown, e4 = _crossing("implicit", 0.5, theta=0.6, grow=4)
+    assert e1.dt_max == e1.cfg.dt and e4.dt_max == 4 * e4.cfg.dt
+    assert abs(grown - ref) < 1.25 * abs(fixed - ref)
+    assert e4.solver.steps < 0.6 * e1.solver.steps
+
+
+def test_step_level_rule():
+    """_choose_level: up one level a frame while the fastest bead (plus the field's pull over a
+    frame) stays under v / 2**level; straight back to the base step when something is fast."""
+    sc = wf.Scene.from_toml(BASE).with_overrides({"solver.integrator": "implicit", "solver.dt_growth": 8})
+    eng = MatEngine(MatConfig.from_scene(sc), "cpu")
+    v = eng.cfg.velocity
+    assert eng.cfg.dt_levels == 3
+    levels = []
+    for _ in range(5):
+        eng._choose_level(1e-3 * v)
+        levels.append(eng.level)
+    assert levels == [1, 2, 3, 3, 3]
+    eng._choose_level(0.3 * v)  # 0.3 v at 2 dt would move 0.6 of the contact bound: level 1 at most
+    assert eng.level == 1
+    eng._choose_level(v)
+    assert eng.level == 0
+    fixed = MatConfig.from_scene(sc.with_overrides({"solver.dt_growth": 1}))
+    assert fixed.dt_levels == 0
+    stiff = MatConfig.from_scene(sc.with_overrides({"solver.integrator": "symplectic",
+                                                    "fibers.spring_N_m_kg": 2e19}))
+    assert stiff.dt_levels == 0  # the explicit step is at its stability bound already
+    user = MatConfig.from_scene(sc.with_overrides({"solver.dt_s": 1e-9}))
+    assert user.dt_levels == 0  # a step the user set is kept
 
 
 @pytest.mark.parametrize("kind, integ", [("mat", "rk4"), ("jet", "implicit")])

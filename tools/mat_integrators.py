@@ -5,7 +5,8 @@
     python tools/mat_integrators.py --variants implicit@0.25@0.6 --in-flight 1 8 32 --device cuda:0
 
 Each variant (integrator @ dt_safety [@ implicit θ; 1 = backward Euler when left out, so the
-recorded runs of docs/performance.md keep their meaning]) deposits the same scene at each seed. The deposit is chaotic
+recorded runs of docs/performance.md keep their meaning] [@ solver.dt_growth, 1 = a fixed step when
+left out, likewise]) deposits the same scene at each seed. The deposit is chaotic
 (a grazing contact decided the other way changes every fibre after it), so variants are compared by
 their statistics over seeds: mean ± sd of thickness (height-map mean and caliper), SVF, steps and
 wall time, and the difference of the means from the reference variant (the first) in units of its
@@ -55,14 +56,16 @@ def main():
         for k in a.in_flight:
             v = spec if a.in_flight == [1] else f"{spec}×{k}"
             labels.append(v)
-            integ, saf, theta = (spec.split("@") + ["0.5", "1.0"])[:3]
+            parts = spec.split("@")
+            integ, saf, theta, grow = parts + ["symplectic", "0.5", "1.0", "1"][len(parts):]
             runs[v] = []
             for seed in range(1, a.seeds + 1):
                 sc = base.with_overrides({"scene.seed": seed, "solver.integrator": integ, "solver.fibers_in_flight": k,
-                                          "solver.dt_safety": float(saf), "solver.implicit_theta": float(theta)})
+                                          "solver.dt_safety": float(saf), "solver.implicit_theta": float(theta),
+                                          "solver.dt_growth": int(grow)})
                 t0 = time.perf_counter()
                 s = wf.run(sc, device=a.device).summary
-                runs[v].append({**{k: s[k] for k in KEYS}, "dt_s": s["dt_s"], "wall_s": time.perf_counter() - t0})
+                runs[v].append({**{k: s[k] for k in KEYS}, "dt_s": s["dt_s"], "dt_max_s": s["dt_max_s"], "wall_s": time.perf_counter() - t0})
                 print(v, seed, json.dumps(runs[v][-1]), flush=True)
     ref = labels[0]
     rows = []

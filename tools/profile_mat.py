@@ -41,6 +41,7 @@ def main():
     ap.add_argument("--pre", type=int, default=20)
     ap.add_argument("--in-flight", type=int, default=1, help="fibres placed in flight together for the timing")
     ap.add_argument("--integrator", default="symplectic")
+    ap.add_argument("--implicit-solver", default="auto", choices=("auto", "sweep", "pcr"))
     ap.add_argument("--out", default="profile_mat.json")
     a = ap.parse_args()
     import warp as wp
@@ -49,7 +50,8 @@ def main():
 
     sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [a.size_um, a.size_um],
                                                 "fibers.spring_N_m_kg": a.ks, "solver.integrator": a.integrator,
-                                                "solver.fibers_in_flight": a.in_flight})
+                                                "solver.fibers_in_flight": a.in_flight,
+                                                "solver.implicit_solver": a.implicit_solver})
     cfg = MatConfig.from_scene(sc)
     eng = MatEngine(cfg, a.device)
     for _ in range(a.pre):
@@ -60,7 +62,7 @@ def main():
         eng._place(slot, eng.shape(cfg, eng.rng))
     s.advance(n)  # capture
     rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "frame_steps": n,
-            "in_flight": eng.slots, "integrator": cfg.integrator}
+            "in_flight": eng.slots, "integrator": cfg.integrator, "implicit_solver": s.implicit_solver}
     rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))
 
     m, st, t, d = s.model, s.state, s._tmp, s.deposit

@@ -15,6 +15,9 @@ reference computed in the same run:
 - ``mat/in-flight``: the calibrated-stiffness mat (implicit) with 1 and 4 (8, 32) fibres in flight;
   error = |thickness / thickness one at a time − 1| for one seed (the statistics over seeds are
   ``tools/mat_integrators.py --in-flight``). Bead-steps/s.
+- ``mat/step-growth``: the same mat, one in flight, at the fixed step and with the step growing
+  to 8× while the fibre is slow (``solver.dt_growth``); error = |thickness ratio − 1| for one seed
+  (``tools/mat_integrators.py`` variants ``implicit@0.5@0.6@8`` give the statistics). Fibres/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
   loop; error = largest sphere-position difference / d_p. Bodies/s.
 - ``dust/modes``: the same bricks (same seed) time-stepped with RK4 and by
@@ -51,16 +54,17 @@ damping_N_s_m_kg = 1e8
 dt_safety = {safety}
 contact_search = "{search}"
 integrator = "{integ}"
+dt_growth = {grow}
 """
 
 
-def _crossing(device, safety, ks, integ="symplectic"):
+def _crossing(device, safety, ks, integ="symplectic", grow=1):
     import warpfiber as wf
     from .mat import MatEngine
     from .mat.config import MatConfig
 
     cfg = MatConfig.from_scene(wf.Scene.from_toml(MAT.format(L=60.0, w=1.0, ks=ks, safety=safety, search="grid",
-                                                             integ=integ)))
+                                                             integ=integ, grow=grow)))
     eng = MatEngine(cfg, device)
     L = cfg.fiber_length
     u = np.arange(cfg.n_beads) * cfg.bead_spacing
@@ -75,10 +79,10 @@ def _crossing(device, safety, ks, integ="symplectic"):
     return h["x"][h["body"] == 1], wall, (eng.solver.steps - s0) * cfg.n_beads, cfg
 
 
-def _mat(device, search, L, w, in_flight=1, ks=1e13, integ="symplectic"):
+def _mat(device, search, L, w, in_flight=1, ks=1e13, integ="symplectic", grow=1):
     import warpfiber as wf
 
-    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=ks, safety=0.5, search=search, integ=integ))
+    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=ks, safety=0.5, search=search, integ=integ, grow=grow))
     r = wf.run(sc.with_overrides({"solver.fibers_in_flight": in_flight}), device=device)
     s = r.summary
     return r["beads/position_m"], s["engine_s"], s["bead_steps"], s
@@ -140,12 +144,13 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     rows = []
     for ks in (1e16,) if quick else (1e16, 1e18):
         ref, _, _, cfg = _crossing(device, 0.0625, ks)
-        for integ in ("symplectic", "implicit"):
+        for integ, grow in (("symplectic", 1), ("implicit", 1), ("implicit", 8)):
             for safety in (0.5, 0.25):
-                x, wall, bead_steps, c = _crossing(device, safety, ks, integ)
+                x, wall, bead_steps, c = _crossing(device, safety, ks, integ, grow)
                 rows.append({"case": "mat/crossing", "device": dev,
                              "variant": f"{'symplectic Euler' if integ == 'symplectic' else f'implicit θ {c.theta:g}'}, "
-                                        f"dt_safety {safety}, dt {c.dt:.2g} s (κ_s {ks:.0e}, κ_d 1e8)",
+                                        f"dt_safety {safety}, dt {c.dt:.2g} s" + (f" growing to ×{grow}" if grow > 1
+                                                                                 else "") + f" (κ_s {ks:.0e}, κ_d 1e8)",
                              "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
                              "error": float(np.abs(x - ref).max() / cfg.diameter),
                              "error_metric": "max bead position difference / d_f vs symplectic dt_safety 0.0625"})
@@ -161,7 +166,7 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     w_c = 0.1 if quick else 0.3
     rows += _oracle_rows(device, dev, "mat/curly", CURLY.replace("{w}", str(w_c)),
                          f"0.8 µm curly, quarter-scale curl, {w_c:g} g/m², implicit", 0.8e-6)
-    sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic")
+    sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic", grow=1)
     rows += _oracle_rows(device, dev, "mat/spacers", sp, "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
     # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
     # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
@@ -174,6 +179,15 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                      "wall_s": wall, "throughput": bs / max(wall, 1e-12), "throughput_unit": "bead-steps/s",
                      "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
                      "error_metric": "|thickness / thickness of 1 in flight − 1| (one seed)"})
+    # the growing step (solver.dt_growth) against the fixed one, one fibre in flight: fibres/s,
+    # since a grown step does more per bead-step
+    for grow, s in ((1, ser), (8, _mat(device, "grid", L, w, ks=2e19, integ="implicit", grow=8)[3])):
+        rows.append({"case": "mat/step-growth", "device": dev,
+                     "variant": f"implicit, κ_s 2e19, {'fixed dt' if grow == 1 else f'dt growing to ×{grow}'} "
+                                f"({L:g} µm, {w:g} g/m²)",
+                     "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
+                     "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
+                     "error_metric": "|thickness / thickness at the fixed step − 1| (one seed)"})
     dust = DustConfig.from_scene(wf.Scene.from_toml(
         f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{150.0 if quick else 300.0}, {150.0 if quick else 300.0}]\n"
         "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\nbasis_weight_gsm=40.0\n"))
@@ -278,7 +292,8 @@ def _export_rows(device, dev, quick):
     import warpfiber as wf
 
     L = 40.0 if quick else 100.0
-    res = wf.run(wf.Scene.from_toml(MAT.format(L=L, w=2.0, ks=1e13, safety=0.5, search="grid", integ="symplectic")), device=device)
+    res = wf.run(wf.Scene.from_toml(MAT.format(L=L, w=2.0, ks=1e13, safety=0.5, search="grid", integ="symplectic", grow=1)),
+                 device=device)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         wf.export(res, Path(tmp) / "warm.raw", device=device)  # compile the kernels outside the timing

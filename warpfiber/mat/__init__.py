@@ -32,7 +32,8 @@ class MatEngine:
 
     Slot s of the mobile chains holds one fibre in flight. A fibre is placed just above whatever
     lies under it (the deposit and the fibres in flight), falls, touches, comes to rest (every
-    bead slower than the rest speed for the rest window) and freezes on its own; its slot is then
+    bead slower than the rest speed, frame after frame, for the rest window; a bead's speed over a
+    frame is its displacement over the frame / the frame's time) and freezes on its own; its slot is then
     refilled with the next fibre. Fibres in flight meet through the mobile contact list; a younger
     fibre lying on an older one takes the whole correction and the older none, as in serial
     deposition, where the younger did not exist while the older settled (an older one that comes
@@ -70,11 +71,16 @@ class MatEngine:
                                        search=cfg.contact_search)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
-                                  cfg.theta)
+                                  cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
         self.rng = np.random.default_rng(cfg.seed)
-        # per slot: in flight?, steps since placed, steps slower than the rest speed, escape height
+        # the step is dt · 2**level (level 0 while anything in flight is fast: _choose_level)
+        self.level = 0
+        self.dt_max = cfg.dt
+        # per slot: in flight?, steps since placed, time since placed and time slower than the rest
+        # speed (both in base steps of cfg.dt: exact integers), escape height
         self.slot_on = np.zeros(self.slots, bool)
         self.slot_steps = np.zeros(self.slots, np.int64)
+        self.slot_base = np.zeros(self.slots, np.int64)
         self.slot_still = np.zeros(self.slots, np.int64)
         self.slot_zmax = np.zeros(self.slots)
         self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (who yields: mobile_share)
@@ -117,37 +123,67 @@ class MatEngine:
         pts[:, 2] = z0 + gap + cfg.radius + (pts[:, 2] - pts[:, 2].min())
         st.x[a:b].assign(pts)
         self.slot_on[slot] = True
-        self.slot_steps[slot] = self.slot_still[slot] = 0
+        self.slot_steps[slot] = self.slot_base[slot] = self.slot_still[slot] = 0
+        self.level = 0  # it arrives at the deposition velocity
         self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
         self.slot_seq[slot] = self.n_placed
         self.n_placed += 1
         self.solver.set_active(self.slot_on, self.slot_seq)
         self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
 
+    def _frame_len(self, level: int) -> int:
+        """Steps of a frame at ``level``: ``frame_steps`` (``check_every``, or fewer with a mobile
+        contact list, so a bead travels at most ~d_f per frame), fewer at the longer steps of a
+        level when needed to keep the frame within ``check_every`` base steps (the rest test
+        samples the speed at least as often as at the base step)."""
+        return max(1, min(self.frame_steps, self.cfg.check_every >> level))
+
     def _frame(self):
-        """One frame of ``frame_steps`` steps (``check_every``, or fewer with a mobile contact
-        list); updates each slot's step and rest counters."""
-        cfg, n = self.cfg, self.frame_steps
+        """One frame of ``_frame_len(level)`` steps of ``cfg.dt · 2**level``; updates each slot's
+        step and rest counters and picks the next frame's step."""
+        cfg = self.cfg
+        n, dt = self._frame_len(self.level), cfg.dt * (1 << self.level)
         try:
-            speed, pen = self.solver.advance(n)
+            speed, pen = self.solver.advance(n, dt)
         except SimulationError as e:
             raise SimulationError(f"{e}{self._impact_hint()}") from None
         self.max_pen = max(self.max_pen, pen)
+        self.dt_max = max(self.dt_max, dt)
         on = self.slot_on
         self.slot_steps[on] += n
-        slow = speed < cfg.rest_speed
-        self.slot_still[on & slow] += n
+        self.slot_base[on] += n << self.level
+        # at rest: no bead got further than rest_speed × the frame's time from where it began it
+        # (the end-of-frame speed would also see the per-step pull that the contacts take back,
+        # ~a·dt: a longer step could then never pass)
+        travel = self.solver.travel_speed
+        slow = travel < cfg.rest_speed
+        self.slot_still[on & slow] += n << self.level
         self.slot_still[on & ~slow] = 0
+        self._choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
+
+    def _choose_level(self, v: float):
+        """The next frame's step level from ``v`` (m/s), the fastest bead in flight at the end of
+        this frame: the largest step at which a bead at ``v`` plus what the field adds in one frame
+        still moves at most the contact bound (cfg.velocity · cfg.dt) per step, one level up per
+        frame at most (down at once)."""
+        cfg = self.cfg
+        k = min(cfg.dt_levels, self.level + 1)
+        while k > 0:
+            t_frame = self._frame_len(k) * cfg.dt * (1 << k)
+            if (v + cfg.field_accel * t_frame) * (1 << k) <= cfg.velocity:
+                break
+            k -= 1
+        self.level = k
 
     def _freeze_settled(self) -> int:
         """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
         returns how many."""
         cfg = self.cfg
-        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))
+        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))  # base steps
         max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
         done = 0
         for s in np.flatnonzero(self.slot_on):
-            if self.slot_still[s] >= rest_steps or self.slot_steps[s] >= max_steps:
+            if self.slot_still[s] >= rest_steps or self.slot_base[s] >= max_steps:
                 if self.slot_still[s] < rest_steps:
                     self.n_unsettled += 1
                 self.settle_steps.append(int(self.slot_steps[s]))
@@ -267,10 +303,12 @@ class MatEngine:
         meta = {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
-                "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed}
+                "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
+                "dt_level": self.level, "dt_max": self.dt_max}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
                   "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
                   "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
+                  "slot_base": self.slot_base.copy(),
                   "slot_zmax": self.slot_zmax.copy(), "slot_seq": self.slot_seq.copy()}
         return meta, arrays
 
@@ -293,7 +331,7 @@ class MatEngine:
         from ..checkpoint import set_rng_state
 
         wp, dep = self.solver.wp, self.deposit
-        if meta.get("slots", 1) != self.slots or "fly_x" not in arrays:
+        if meta.get("slots", 1) != self.slots or "slot_base" not in arrays:
             raise SimulationError("the checkpoint was written with another number of fibres in flight "
                                   "(solver.fibers_in_flight) or by an older version; run without --resume")
         n, m = meta["n"], meta["n_sp"]
@@ -317,6 +355,8 @@ class MatEngine:
         mod.rest2.assign(arrays["fly_rest2"])
         self.slot_on = arrays["slot_on"].astype(bool)
         self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
+        self.slot_base = arrays["slot_base"].copy()
+        self.level, self.dt_max = meta["dt_level"], meta["dt_max"]
         self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
         self.n_placed = meta["n_placed"]
         self.solver.set_active(self.slot_on, self.slot_seq)
@@ -387,6 +427,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
+        "dt_max_s": eng.dt_max,
         "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
         "fibers_in_flight": eng.slots,
         "bead_steps": int(np.sum(eng.settle_steps, dtype=np.int64)) * cfg.n_beads,

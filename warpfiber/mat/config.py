@@ -61,6 +61,8 @@ class MatConfig:
     theta: float = 0.6  # the implicit θ-method's θ (solver.implicit_theta)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     fibers_in_flight: int = 1  # fibres falling at once (solver.fibers_in_flight)
+    implicit_solver: str = "auto"  # "sweep", "pcr" or auto (solver.implicit_solver)
+    dt_levels: int = 0  # the step may grow to dt · 2**dt_levels while the beads in flight are slow
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
     spacer_basis_weight: float = 0.0
@@ -150,6 +152,11 @@ class MatConfig:
         else:
             dt = min(stable_dt(ks, kd, s["dt_safety"]), dt_contact)
         dt = dt if dt_auto else s["dt_s"]
+        # growth by powers of two up to solver.dt_growth, never past the explicit stability bound
+        grow = s["dt_growth"] if dt_auto else 1
+        if integrator != "implicit":
+            grow = min(grow, stable_dt(ks, kd, s["dt_safety"]) / dt)
+        dt_levels = max(0, int(math.floor(math.log2(max(grow, 1.0)) + 1e-9)))
         n_seg = max(2, round(length / d))
         sp = scene["spacers"] if "spacers" in scene else None
         spacer = {}
@@ -166,7 +173,9 @@ class MatConfig:
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator,
-            theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"], **spacer,
+            theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"], dt_levels=dt_levels,
+            implicit_solver=s["implicit_solver"],
+            **spacer,
         )
         rest_steps = cfg.rest_window / cfg.dt
         if rest_steps > MAX_REST_STEPS:

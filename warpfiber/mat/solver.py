@@ -222,13 +222,16 @@ class ChainSolver:
         #: one only when on top of it)
         self.chain_seq = wp.array(np.arange(model.n_chains, dtype=np.int32), dtype=wp.int32, device=self.device)
         self.stats_speed = wp.zeros(model.n_chains, dtype=wp.float32, device=self.device)  # per chain
+        #: (n_chains,) float32, m/s: per chain, the largest bead displacement over the last frame / its
+        #: duration (the rest test's speed: blind to a per-step kick the contacts undo)
+        self.stats_travel = wp.zeros(model.n_chains, dtype=wp.float32, device=self.device)
+        self._x_frame0 = wp.zeros(model.n, dtype=wp.vec3d, device=self.device)
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
         # device scalars read by the captured graph: frozen count, escape height (m)
         self.n_frozen = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.z_max = wp.full(1, 1.0, dtype=wp.float64, device=self.device)
-        self._graph = None
-        self._graph_key = None
+        self._graphs = {}  # (steps, dt, deposit layout, list version) -> captured frame
         self.steps = 0
         self.mobile_contacts = mobile_contacts
         if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
@@ -316,11 +319,14 @@ class ChainSolver:
         self._contact_term()
 
     # -- frames ---------------------------------------------------------------------------------
-    def _frame_stats(self):
+    def _frame_stats(self, n):
         from ..kernels import deposit as K
 
         self.wp.launch(K.chain_max_speed, self.model.n, inputs=[self.state.v, self.model.chain],
                        outputs=[self.stats_speed], device=self.device)
+        self.wp.launch(K.chain_max_travel, self.model.n,
+                       inputs=[self.state.x, self._x_frame0, self.model.chain, 1.0 / (n * self.dt)],
+                       outputs=[self.stats_travel], device=self.device)
 
     def _capture(self, n):
         from ..kernels import deposit as K
@@ -332,30 +338,39 @@ class ChainSolver:
 
             wp.load_module(KP, device=self.device)
         with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
+            wp.copy(self._x_frame0, self.state.x)
             for _ in range(n):
                 self.step()
-            self._frame_stats()
+            self._frame_stats(n)
         return cap.graph
 
-    def advance(self, n: int):
-        """Run ``n`` steps as one replayed graph; returns (max speed per chain (n_chains,) m/s,
-        max penetration frac)."""
+    def advance(self, n: int, dt: float | None = None):
+        """Run ``n`` steps of ``dt`` (s; default: the last one) as one replayed graph; returns (max
+        speed per chain at the frame's end (n_chains,) m/s, max penetration frac); ``travel_speed``
+        then holds each chain's largest bead displacement over the frame / its duration (m/s). A
+        graph is kept per (n, dt)."""
         wp = self.wp
+        if dt is not None:
+            self.dt = float(dt)
         # the graph holds array pointers and the grid id, which change only when the deposit's
         # capacity grows; counts and heights are read from device scalars
         mc = self.mobile_contacts
         if mc is not None:
             mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
-        key = (n, self.deposit.layout_key, mc.version if mc else 0)
+        layout = (self.deposit.layout_key, mc.version if mc else 0)
+        key = (n, self.dt, layout)
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
+        self.stats_travel.zero_()
         self.stats_pen.zero_()
-        if self._graph_key != key:
-            self._graph = self._capture(n)
-            self._graph_key = key
-        wp.capture_launch(self._graph)
+        if key not in self._graphs:
+            # graphs of an older layout hold stale pointers: drop them
+            self._graphs = {k: g for k, g in self._graphs.items() if k[2] == layout}
+            self._graphs[key] = self._capture(n)
+        wp.capture_launch(self._graphs[key])
         self.steps += n
         speed = self.stats_speed.numpy()
+        self.travel_speed = self.stats_travel.numpy()
         pen = float(self.stats_pen.numpy()[0])
         err = int(self.err.numpy()[0])
         if err:

@@ -179,12 +179,18 @@ SOLVER = {
     "contact_search": Key(str, "grid", "contact candidates from a hash grid or a brute-force "
                           "loop over every frozen segment (the test oracle)", choices=("grid", "brute")),
     "rest_speed_frac": Key(float, 1e-3, "an incoming fibre freezes once every bead has stayed slower than "
-                           "this fraction of the deposition velocity for 20 d_f / v (residual creep, e.g. a "
-                           "fibre balanced on a crossing tipping under the field pull, is slower)",
+                           "this fraction of the deposition velocity for 20 d_f / v, a bead's speed being its "
+                           "displacement over a frame (check_every base steps) / the frame's time (residual "
+                           "creep, e.g. a fibre balanced on a crossing tipping under the field pull, is slower)",
                            lo=0.0, lo_open=True, hi=1.0),
     "max_settle_time_s": Key(float, 0.0, "longest time one fibre may take to come to rest, s; "
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
                              "is frozen where it is and counted in n_unsettled", lo=0.0),
+    "dt_growth": Key(int, 8, "mats: the automatic step may grow by up to this factor (powers of two, one "
+                     "per frame) while every bead in flight is slow enough that it still moves at most the "
+                     "contact bound 0.02 d_f per step (dt_safety / 0.5 times); 1 = a fixed step. The explicit "
+                     "integrator stays under its stability bound, so this helps the implicit one "
+                     "(docs/performance.md)", lo=1, hi=1024),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
     "integrator": Key(str, "auto", "time integrator: jets rk4 (classical RK4 on (x, v, σ), the dissertation's; "
                       "the default) or symplectic (Euler, the Maxwell stress integrated exactly, one force "
@@ -196,6 +202,11 @@ SOLVER = {
                           "(1 = backward Euler, the most dissipative; towards 0.5 less numerical damping: 0.6 halves "
                           "the thickness bias of 1 and ran every hard case stably; docs/performance.md)",
                           lo=0.5, hi=1.0),
+    "implicit_solver": Key(str, "auto", "mats, integrator = implicit: how each step's chain system is solved: "
+                           "sweep (block LDLᵀ down each fibre, one thread a fibre; O(n) work) or pcr (parallel "
+                           "cyclic reduction, one thread a bead pair; O(n log n) work); auto = sweep on the CPU, "
+                           "pcr on a GPU. Both solve the same system (tests/test_implicit.py)",
+                           choices=("auto", "sweep", "pcr")),
     "fibers_in_flight": Key(int, 1, "mats: fibres falling at once (1 = strictly one after another, the "
                             "dissertation's; more keep a GPU busy: a fibre lying on an older one in flight takes "
                             "the whole contact correction, as in serial order; 4 and 16 gave the serial statistics "
