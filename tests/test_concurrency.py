@@ -43,6 +43,38 @@ def test_crossing_fibres_in_flight_together_stack_without_penetrating():
     assert eng.deposit.max_overlap() <= 0.01
 
 
+def test_a_stale_frame_is_rewound_and_run_again_shorter():
+    """A frame whose contact list went stale is void: ``rewind`` restores the frame's start bit for
+    bit, and the engine runs it again at the base step over half the time. With the list's
+    margin cut to a tenth the crossing of the test above still settles without penetrating."""
+    eng = engine({"solver.fibers_in_flight": 2})
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    s = eng.solver
+    x0, v0, steps = s.state.x.numpy().copy(), s.state.v.numpy().copy(), s.steps
+    s.advance(eng.frame_steps, cfg.dt)
+    assert not np.array_equal(s.state.x.numpy(), x0)
+    s.rewind(eng.frame_steps)
+    np.testing.assert_array_equal(s.state.x.numpy(), x0)
+    np.testing.assert_array_equal(s.state.v.numpy(), v0)
+    assert s.steps == steps
+    s.mobile_contacts.margin *= 0.1  # the arrival at v now outruns it within a full frame
+    settle_all(eng)
+    assert eng.n_rewinds > 0 and eng.n_unsettled == 0
+    gap = capsule_gaps(chain(eng, 0), chain(eng, 1))
+    assert gap >= cfg.diameter * (1 - 0.01)
+    assert eng.deposit.max_overlap() <= 0.01
+
+
+def test_domain_too_small_for_fibres_in_flight_is_a_clear_error():
+    sc = wf.Scene.from_toml(BASE).with_overrides({"domain.size_um": [50.0, 50.0], "fibers.diameter_um": 6.0,
+                                                  "solver.fibers_in_flight": 8})
+    with pytest.raises(wf.BadInputError, match=r"domain.size_um.*too small for fibres in flight.*at least \d+ µm"):
+        wf.run(sc, device="cpu")
+
+
 def test_concurrent_mat_bookkeeping_and_no_overlap():
     """A mat with 4 fibres in flight: every fibre deposited once, the basis weight exact, no solid
     overlap, the same result for the same seed."""

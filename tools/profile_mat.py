@@ -60,7 +60,7 @@ def main():
     n = eng.frame_steps
     for slot in range(eng.slots):
         eng._place(slot, eng.shape(cfg, eng.rng))
-    s.advance(n)  # capture
+    s.advance(n, cfg.dt)  # capture, at the base step (deposit_one may have left a grown one)
     rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "frame_steps": n,
             "in_flight": eng.slots, "integrator": cfg.integrator, "implicit_solver": s.implicit_solver}
     rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))

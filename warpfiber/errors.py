@@ -34,6 +34,11 @@ class SimulationError(WarpfiberError):
     exit_code = 1
 
 
+class StaleListError(SimulationError):
+    """A frame's contact list may have missed a contact (a bead outran its margin): the frame's
+    result must not be used. The mat engine rewinds the frame and runs it again shorter."""
+
+
 class NotAvailableError(WarpfiberError):
     """A capability whose implementation has not landed yet."""
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
-from ..errors import SimulationError
+from ..errors import BadInputError, SimulationError, StaleListError
 from ..progress import Progress
 from ..results import Result
 from .config import MatConfig
@@ -67,6 +67,15 @@ class MatEngine:
             self.frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
             frame = self.frame_steps * cfg.dt
             margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
+            reach = 2 * cfg.bead_spacing + cfg.diameter
+            if reach + margin >= 0.5 * min(cfg.lx, cfg.ly):
+                why = "a curly fibre" if cfg.shape == "curly" else "fibres in flight together"
+                raise BadInputError(
+                    f"the domain is too small for {why}: their contact list reaches {1e6 * (reach + margin):.3g} µm, "
+                    f"which must be under half the domain; use a domain of at least "
+                    f"{2e6 * (reach + margin) * 1.01:.0f} µm" + ("" if cfg.shape == "curly" else
+                                                                 " or solver.fibers_in_flight = 1"),
+                    key="domain.size_um")
             mobile = MobileContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin,
                                        search=cfg.contact_search)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
@@ -91,6 +100,7 @@ class MatEngine:
         self.settle_steps = []
         self.max_pen = 0.0
         self.n_unsettled = 0
+        self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
         self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
         self._t0 = time.perf_counter()
         self._boundary = self._boundary_state()
@@ -143,10 +153,21 @@ class MatEngine:
         step and rest counters and picks the next frame's step."""
         cfg = self.cfg
         n, dt = self._frame_len(self.level), cfg.dt * (1 << self.level)
-        try:
-            speed, pen = self.solver.advance(n, dt)
-        except SimulationError as e:
-            raise SimulationError(f"{e}{self._impact_hint()}") from None
+        while True:
+            try:
+                speed, pen = self.solver.advance(n, dt)
+                break
+            except StaleListError as e:
+                # a bead outran the contact list's margin (a stiff fibre springing loose): void the
+                # frame and run it again at the base step over half its time, down to one step
+                if n == 1 and self.level == 0:
+                    raise SimulationError(f"{e}{self._impact_hint()}") from None
+                self.solver.rewind(n)
+                n, dt = max(1, (n << self.level) // 2), cfg.dt
+                self.level = 0
+                self.n_rewinds += 1
+            except SimulationError as e:
+                raise SimulationError(f"{e}{self._impact_hint()}") from None
         self.max_pen = max(self.max_pen, pen)
         self.dt_max = max(self.dt_max, dt)
         on = self.slot_on
@@ -304,7 +325,7 @@ class MatEngine:
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
                 "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
-                "dt_level": self.level, "dt_max": self.dt_max}
+                "dt_level": self.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
                   "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
                   "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
@@ -356,7 +377,7 @@ class MatEngine:
         self.slot_on = arrays["slot_on"].astype(bool)
         self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
         self.slot_base = arrays["slot_base"].copy()
-        self.level, self.dt_max = meta["dt_level"], meta["dt_max"]
+        self.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta["n_rewinds"]
         self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
         self.n_placed = meta["n_placed"]
         self.solver.set_active(self.slot_on, self.slot_seq)
@@ -378,7 +399,10 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
     cfg = MatConfig.from_scene(scene)
     from ..checkpoint import run_engine
 
-    eng = MatEngine(cfg, device)
+    try:
+        eng = MatEngine(cfg, device)
+    except BadInputError as e:  # the engine's own checks know the key, the scene knows the file
+        raise BadInputError(e.message, file=e.file or scene.source, key=e.key) from None
     run_engine(eng, progress, checkpointer, restore)
     return _mat_result(scene, cfg, eng, eng.elapsed_s + time.perf_counter() - eng._t0)
 
@@ -435,6 +459,7 @@ def _mat_result(scene, cfg: MatConfig, eng: MatEngine, wall: float) -> Result:
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,
         "n_unsettled": eng.n_unsettled,
+        "frame_rewinds": eng.n_rewinds,
         "engine_s": wall,
     }
     # spacers are stored as one-bead bodies after the fibres (bodies/kind says which is which)

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..device import init_warp
-from ..errors import SimulationError
+from ..errors import SimulationError, StaleListError
 
 
 class ChainModel:
@@ -172,7 +172,7 @@ class MobileContactList:
         disp = (x - self._x_built)[active]
         rel = np.linalg.norm(disp - disp.mean(axis=0), axis=1).max()
         if 2.0 * rel > self.margin:
-            raise SimulationError(
+            raise StaleListError(
                 f"mobile contact list went stale: a bead moved {rel * 1e6:.3g} µm relative to the fibres in "
                 f"flight within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
 
@@ -225,7 +225,8 @@ class ChainSolver:
         #: (n_chains,) float32, m/s: per chain, the largest bead displacement over the last frame / its
         #: duration (the rest test's speed: blind to a per-step kick the contacts undo)
         self.stats_travel = wp.zeros(model.n_chains, dtype=wp.float32, device=self.device)
-        self._x_frame0 = wp.zeros(model.n, dtype=wp.vec3d, device=self.device)
+        self._x_frame0 = wp.zeros(model.n, dtype=wp.vec3d, device=self.device)  # the frame's start (rewind)
+        self._v_frame0 = wp.zeros(model.n, dtype=wp.vec3d, device=self.device)
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
         # device scalars read by the captured graph: frozen count, escape height (m)
@@ -339,6 +340,7 @@ class ChainSolver:
             wp.load_module(KP, device=self.device)
         with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
             wp.copy(self._x_frame0, self.state.x)
+            wp.copy(self._v_frame0, self.state.v)
             for _ in range(n):
                 self.step()
             self._frame_stats(n)
@@ -372,12 +374,21 @@ class ChainSolver:
         speed = self.stats_speed.numpy()
         self.travel_speed = self.stats_travel.numpy()
         pen = float(self.stats_pen.numpy()[0])
+        if mc is not None:  # first: a frame that may have missed a contact is void, errors and all
+            mc.check(self.state.x.numpy(), np.repeat(self._on, np.diff(self.model.starts_np)) != 0)
         err = int(self.err.numpy()[0])
         if err:
             self._raise(err, pen)
-        if mc is not None:
-            mc.check(self.state.x.numpy(), np.repeat(self._on, np.diff(self.model.starts_np)) != 0)
         return speed, pen
+
+    def rewind(self, n: int):
+        """Undo the last ``advance(n)`` (after a StaleListError): positions and velocities back to
+        the frame's start, its steps and error word forgotten."""
+        wp = self.wp
+        wp.copy(self.state.x, self._x_frame0)
+        wp.copy(self.state.v, self._v_frame0)
+        self.err.zero_()
+        self.steps -= n
 
     def _raise(self, err, pen):
         from ..kernels import deposit as K
