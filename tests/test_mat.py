@@ -238,3 +238,23 @@ def test_calibration_table_interpolates_and_refuses_outside():
     for p in load_table():
         lo, hi = p["bracket_tau"]
         assert min(lo, hi) <= p["target"] <= max(lo, hi)
+
+
+def test_full_size_calibration_table():
+    """The 1 mm² table (``"calibrated-1mm"``): each point brackets Eq. 2.15's target between two
+    serial mats, and at every diameter it is stiffer than the 33 d_f table (longer fibres sag over
+    more crossings); a scene picks it by name, and outside its range it refuses."""
+    from warpfiber.errors import BadInputError
+    from warpfiber.mat.calibration import load_table, ps_spring_constant
+
+    small = {p["d_um"]: p["ks"] for p in load_table("calibrated")}
+    full = load_table("calibrated-1mm")
+    assert sorted(p["d_um"] for p in full) == [3.0, 4.0, 5.0, 6.0]
+    for p in full:
+        lo, hi = p["bracket_tau"]
+        assert min(lo, hi) <= p["target"] <= max(lo, hi) and p["size_um"] == 1000.0
+        assert p["ks"] > ps_spring_constant(p["d_um"], 1e8) and (p["d_um"] not in small or p["ks"] > small[p["d_um"]])
+    sc = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": "calibrated-1mm"})
+    assert MatConfig.from_scene(sc).ks == pytest.approx(next(p["ks"] for p in full if p["d_um"] == 3.0))
+    with pytest.raises(BadInputError, match="calibrated-1mm"):
+        ps_spring_constant(2.0, 1e8, table="calibrated-1mm")

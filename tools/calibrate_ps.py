@@ -4,6 +4,8 @@ Eq. 2.15, τ = −1.75 d_f + 25, for d_f = 2–6 µm at a given κ_d (dissertati
     python tools/calibrate_ps.py --scan --d 2 3 4 6 --ks 1e17 1e18 1e19 --jobs 14 --out scan.jsonl
     python tools/calibrate_ps.py --d 2 3 4 6 --jobs 4 [--write]        # bisection per d_f
     python tools/calibrate_ps.py --from-scan scan.jsonl [--write]        # interpolate a finished scan
+    python tools/calibrate_ps.py --d 3 4 5 6 --size-um 1000 --integrator implicit --device cuda:0 \
+        --table calibrated-1mm --write                                     # the full-size (Fig. 2.11) table
 
 Each point is a 4 g/m² mat at 20 m/s on a square domain of ``--size-per-d`` fibre diameters (so
 every d_f has the same number of fibres, ~57, and the same sample-size error), averaged over
@@ -28,7 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from warpfiber.mat.calibration import TABLE, tau_experimental  # noqa: E402
+from warpfiber.mat.calibration import TABLES, tau_experimental  # noqa: E402
 
 BASE = """
 [scene]
@@ -129,6 +131,10 @@ def main():
     ap.add_argument("--d", type=float, nargs="+", default=[2.0, 3.0, 4.0, 6.0])
     ap.add_argument("--ks", type=float, nargs="+", default=[1e16, 1e17, 1e18, 1e19], help="scan grid")
     ap.add_argument("--size-per-d", type=float, default=33.0, help="domain side / d_f")
+    ap.add_argument("--size-um", type=float, default=0.0,
+                    help="a fixed domain side for every d_f, µm (e.g. 1000: Fig. 2.11's); overrides --size-per-d")
+    ap.add_argument("--table", default="calibrated", choices=sorted(TABLES),
+                    help="which bundled table --write replaces (calibrated: 33 d_f domains; calibrated-1mm)")
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--lo", type=float, default=16.0, help="log10 κ_s lower bracket (bisection)")
     ap.add_argument("--hi", type=float, default=20.0, help="log10 κ_s upper bracket (bisection)")
@@ -142,6 +148,11 @@ def main():
     ap.add_argument("--dt-safety", type=float, default=0.5)
     ap.add_argument("--from-scan", nargs="+", default=None, metavar="JSONL")
     a = ap.parse_args()
+    TABLE = TABLES[a.table]
+
+    def spd(d):  # domain side / d_f of a point
+        return a.size_um / d if a.size_um else a.size_per_d
+
     if a.from_scan:
         pts, missing = from_scan(a.from_scan)
         print(f"{'d_um':>6} {'kd':>9} {'ks':>10} {'target':>7}  bracket")
@@ -159,20 +170,20 @@ def main():
     out = Path(a.out)
     seeds = range(1, a.seeds + 1)
     if a.scan:
-        rows = run_points(a.jobs, [(d, ks, a.kd, a.size_per_d, s) for d in a.d for ks in a.ks for s in seeds],
+        rows = run_points(a.jobs, [(d, ks, a.kd, spd(d), s) for d in a.d for ks in a.ks for s in seeds],
                           out, a.device, a.integrator, a.dt_safety)
         rows.sort(key=lambda r: (r["d_um"], r["ks"], r["seed"]))
     else:
         # bisection on log10 κ_s, all diameters (and seeds) of one iteration in parallel
         br = {d: [a.lo, a.hi] for d in a.d}
         for _ in range(a.iters):
-            pts = [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s) for d in a.d for s in seeds]
+            pts = [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, spd(d), s) for d in a.d for s in seeds]
             res = run_points(a.jobs, pts, out, a.device, a.integrator, a.dt_safety)
             for d in a.d:
                 t = mean_tau([r for r in res if r["d_um"] == d])
                 mid = 0.5 * sum(br[d])
                 br[d] = [mid, br[d][1]] if t < tau_experimental(d) else [br[d][0], mid]
-        final = run_points(a.jobs, [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, a.size_per_d, s)
+        final = run_points(a.jobs, [(d, 10.0 ** (0.5 * sum(br[d])), a.kd, spd(d), s)
                                     for d in a.d for s in seeds], out, a.device, a.integrator, a.dt_safety)
         rows = []
         for d in a.d:
@@ -180,6 +191,7 @@ def main():
             rows.append(rs[0] | {"tau": mean_tau(rs), "seeds": len(rs)})
         if a.write:
             TABLE.write_text(json.dumps({"source": "tools/calibrate_ps.py", "size_per_d": a.size_per_d,
+                                         "size_um": a.size_um or None,
                                          "seeds": a.seeds, "thickness": "caliper", "points": rows}, indent=1))
     print(f"{'d_um':>6} {'kd':>9} {'ks':>9} {'seed':>4} {'tau':>7} {'tau_mean':>8} {'target':>7} {'wall_s':>7}")
     for r in rows:

@@ -30,7 +30,8 @@ from warpfiber.mat.calibration import tau_experimental  # noqa: E402
 
 # what the dissertation's text states for each figure: {point label: {key: value}}
 REFERENCE = {
-    "fig2.11c": {"d_f=3": {"thickness_um": 78.4, "porosity": 0.947}},
+    # Fig. 2.11: 78.4 µm, 94.7 % porous; set against our caliper (the calibration's thickness)
+    "fig2.11c": {"d_f=3": {"thickness_caliper_um": 78.4, "porosity_caliper": 0.947}},
     "fig3.9c": {"d_f=0.8": {"thickness_um": 28.8, "porosity": 0.93}},
     "fig4.6a": {"d_s=20,W_s=1": {"dimensionless_thickness": 19.4, "svf": 0.051},
                 "d_s=40,W_s=1": {"dimensionless_thickness": 21.9, "svf": 0.045}},
@@ -41,14 +42,15 @@ REFERENCE = {
 }
 
 
-def points(fig):
-    """(label, bundled scene, overrides) of each point of a figure."""
+def points(fig, calibration="calibrated"):
+    """(label, bundled scene, overrides) of each point of a figure; ``calibration``: the bundled PS
+    table of fig2.11c's κ_s ("calibrated": 33 d_f domains, "calibrated-1mm": 1 mm²)."""
     if fig == "fig2.11c":  # the diameters the bundled PS calibration covers
         from warpfiber.mat.calibration import load_table
 
-        ds = sorted({p["d_um"] for p in load_table()})
+        ds = sorted({p["d_um"] for p in load_table(calibration)})
         grid = [d for d in (2.0, 3.0, 4.0, 5.0, 6.0) if ds and ds[0] <= d <= ds[-1]]
-        return [(f"d_f={d:g}", "ps-mat", {"fibers.diameter_um": d, "fibers.spring_N_m_kg": "calibrated"})
+        return [(f"d_f={d:g}", "ps-mat", {"fibers.diameter_um": d, "fibers.spring_N_m_kg": calibration})
                 for d in grid]
     if fig == "fig3.9c":
         return [(f"d_f={d:g}", "pcl-curly-mat", {"fibers.diameter_um": d}) for d in (0.4, 0.6, 0.8, 1.0, 1.2)]
@@ -97,6 +99,9 @@ def run_point(label, scene, overrides, size, seed, device, extra=()):
                                     "fibers_in_flight", "engine_s")}}
     if scene == "ps-mat":
         row["tau_eq_2_15"] = tau_experimental(overrides["fibers.diameter_um"])
+        # the calibration's measure: τ over the caliper thickness, and the porosity over that volume
+        row["tau_caliper"] = s["dimensionless_thickness"] * s["thickness_caliper_um"] / s["thickness_um"]
+        row["porosity_caliper"] = 1.0 - 1.0 / row["tau_caliper"]
     if scene == "spacer-mat":
         rep = wf.filtration(res, velocity_cm_s=10.0, particle_nm="10:5000:40")
         row["pressure_drop_Pa"] = rep.pressure_drop
@@ -119,12 +124,14 @@ def main():
     ap.add_argument("--only", nargs="+", default=None, metavar="LABEL", help="run only these points")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="overrides for every point, e.g. solver.integrator=implicit")
+    ap.add_argument("--calibration", default="calibrated", choices=("calibrated", "calibrated-1mm"),
+                    help="fig2.11c: the bundled PS κ_s table (33 d_f domains, or 1 mm²)")
     a = ap.parse_args()
     out = Path(a.out or f"{a.figure}.jsonl")
-    todo = [(lab, sc, ov, a.size_um, seed, a.device, tuple(a.set)) for lab, sc, ov in points(a.figure)
+    todo = [(lab, sc, ov, a.size_um, seed, a.device, tuple(a.set)) for lab, sc, ov in points(a.figure, a.calibration)
             if a.only is None or lab in a.only for seed in range(1, a.seeds + 1)]
     if not todo:
-        raise SystemExit(f"no such points; {a.figure} has: {', '.join(p[0] for p in points(a.figure))}")
+        raise SystemExit(f"no such points; {a.figure} has: {', '.join(p[0] for p in points(a.figure, a.calibration))}")
     rows = []
     with ProcessPoolExecutor(max(1, a.jobs), mp_context=mp.get_context("spawn")) as ex:
         for f in as_completed([ex.submit(run_point, *t) for t in todo]):
@@ -136,12 +143,14 @@ def main():
                   f"t={row['thickness_um']:.1f} µm  ({row['wall_s']:.0f} s)", flush=True)
     ref = REFERENCE[a.figure]
     keys = ["thickness_um", "dimensionless_thickness", "svf", "porosity"]
+    if a.figure == "fig2.11c":
+        keys = ["thickness_caliper_um", "tau_caliper", "porosity_caliper", "thickness_um", "dimensionless_thickness"]
     if a.figure.startswith(("fig5", "dust")):
         keys = ["thickness_um", "dimensionless_thickness", "svf", "svf_bulk"]
     where = "domain size per point" if a.figure == "dust-size" else f"{a.size_um:g} µm domain"
     print(f"\n{a.figure}, {where}, {a.seeds} seed(s); 'diss.' = the dissertation's text")
     print(f"{'point':<16}" + "".join(f"{k:>24}" for k in keys))
-    for lab, _, _ in points(a.figure):
+    for lab, _, _ in points(a.figure, a.calibration):
         rs = [r for r in rows if r["label"] == lab]
         if not rs:
             continue

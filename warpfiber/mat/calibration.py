@@ -4,6 +4,11 @@ Eq. 2.16's printed coefficients give κ_s of order 1 for κ_d in 1e8–1e9, nowh
 bead chain needs, so the package ships its own calibration: ``ps_calibration.json`` holds κ_s found
 by ``tools/calibrate_ps.py`` such that the simulated τ matches τ = −1.75 d_f + 25 (Eq. 2.15) at
 each (d_f, κ_d); between points κ_s is interpolated in log κ_s against d_f and log κ_d.
+
+Two tables, because the calibration depends on the domain (a fibre is as long as the domain and
+sags over more crossings when longer): ``"calibrated"`` (``ps_calibration.json``) was found on
+33 d_f domains (the bundled 100 µm ps-mat), ``"calibrated-1mm"`` (``ps_calibration_1mm.json``) on
+the dissertation's 1 mm² (Fig. 2.11). docs/calibration.md.
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ from pathlib import Path
 from ..errors import BadInputError
 
 TABLE = Path(__file__).with_name("ps_calibration.json")
+#: fibers.spring_N_m_kg value -> its bundled table
+TABLES = {"calibrated": TABLE, "calibrated-1mm": Path(__file__).with_name("ps_calibration_1mm.json")}
 
 
 def tau_experimental(d_um: float) -> float:
@@ -22,15 +29,17 @@ def tau_experimental(d_um: float) -> float:
     return -1.75 * d_um + 25.0
 
 
-def load_table():
-    if not TABLE.is_file():
+def load_table(name: str = "calibrated"):
+    path = TABLES[name]
+    if not path.is_file():
         return []
-    return json.loads(TABLE.read_text())["points"]
+    return json.loads(path.read_text())["points"]
 
 
-def ps_spring_constant(d_um: float, kd: float, source=None) -> float:
-    """κ_s (s⁻²) for a PS fibre of diameter ``d_um`` (µm) and damping ``kd`` (s⁻¹)."""
-    pts = load_table()
+def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibrated") -> float:
+    """κ_s (s⁻²) for a PS fibre of diameter ``d_um`` (µm) and damping ``kd`` (s⁻¹) from the bundled
+    table ``table`` ("calibrated": 33 d_f domains; "calibrated-1mm": 1 mm² domains)."""
+    pts = load_table(table)
     if not pts:
         raise BadInputError('no PS calibration is bundled; give fibers.spring_N_m_kg explicitly',
                             file=source, key="fibers.spring_N_m_kg")
@@ -38,7 +47,7 @@ def ps_spring_constant(d_um: float, kd: float, source=None) -> float:
     ds = sorted({p["d_um"] for p in pts})
     if not (ds[0] - 1e-9 <= d_um <= ds[-1] + 1e-9) or not (kds[0] / 1.001 <= kd <= kds[-1] * 1.001):
         raise BadInputError(
-            f'spring_N_m_kg = "calibrated" covers d_f in [{ds[0]:g}, {ds[-1]:g}] µm and '
+            f'spring_N_m_kg = "{table}" covers d_f in [{ds[0]:g}, {ds[-1]:g}] µm and '
             f"κ_d in [{kds[0]:.3g}, {kds[-1]:.3g}] N·s/(m·kg); got d_f = {d_um:g} µm, κ_d = {kd:.3g}; "
             "give fibers.spring_N_m_kg explicitly", file=source, key="fibers.spring_N_m_kg")
 

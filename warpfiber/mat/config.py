@@ -138,8 +138,8 @@ class MatConfig:
                                 "periodic image", file=scene.source, key="fibers.length_um")
         kd = f["damping_N_s_m_kg"]
         ks = f["spring_N_m_kg"]
-        if ks == "calibrated":
-            ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source)
+        if isinstance(ks, str):  # a bundled PS calibration table
+            ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source, table=ks)
         dt_auto = s["dt_s"] == 0.0
         v0 = f["velocity_m_s"]
         integrator = s["integrator"]

@@ -75,8 +75,10 @@ FIBERS = {
     "spring_N_m_kg": Key(
         float, "calibrated",
         "normalized spring constant κ_s, N/(m·kg) = s⁻²; \"calibrated\" takes the PS calibration "
-        "κ_s(d_f, κ_d) bundled with the package (docs/calibration.md)",
-        lo=0.0, lo_open=True, hi=1e24, choices=("calibrated",),
+        "κ_s(d_f, κ_d) bundled with the package, found on 33 d_f domains (the 100 µm ps-mat); "
+        "\"calibrated-1mm\" the one found on 1 mm² domains (Fig. 2.11 at full size: stiffer, since "
+        "longer fibres sag over more crossings; docs/calibration.md)",
+        lo=0.0, lo_open=True, hi=1e24, choices=("calibrated", "calibrated-1mm"),
     ),
     "damping_N_s_m_kg": _pos(1e8, "normalized damping constant κ_d, N·s/(m·kg) = s⁻¹", hi=1e14),
     "length_um": Key(float, 0.0, "fibre length, µm; 0 = the shorter domain side", lo=0.0),
