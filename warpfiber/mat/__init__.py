@@ -377,7 +377,7 @@ class MatEngine:
         self.slot_on = arrays["slot_on"].astype(bool)
         self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
         self.slot_base = arrays["slot_base"].copy()
-        self.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta["n_rewinds"]
+        self.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
         self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
         self.n_placed = meta["n_placed"]
         self.solver.set_active(self.slot_on, self.slot_seq)
