@@ -163,7 +163,7 @@ class MatEngine:
                 if n == 1 and self.level == 0:
                     raise SimulationError(f"{e}{self._impact_hint()}") from None
                 self.solver.rewind(n)
-                n, dt = max(1, (n << self.level) // 2), cfg.dt
+                n, dt = max(1, min(self.frame_steps, (n << self.level) // 2)), cfg.dt
                 self.level = 0
                 self.n_rewinds += 1
             except SimulationError as e:
@@ -183,8 +183,8 @@ class MatEngine:
         self._choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
 
     def _choose_level(self, v: float):
-        """The next frame's step level from ``v`` (m/s), the fastest bead in flight at the end of
-        this frame: the largest step at which a bead at ``v`` plus what the field adds in one frame
+        """The next frame's step level from ``v`` (m/s), the fastest bead in flight over this frame
+        (the larger of its speed at the end and its mean speed): the largest step at which a bead at ``v`` plus what the field adds in one frame
         still moves at most the contact bound (cfg.velocity · cfg.dt) per step, one level up per
         frame at most (down at once)."""
         cfg = self.cfg
