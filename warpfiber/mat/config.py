@@ -147,15 +147,15 @@ class MatConfig:
         # fibres: the contact projection must not jump), and for the explicit scheme stable for the
         # springs; the implicit one is stable at any step (the contacts bound it)
         dt_contact = CONTACT_STEP_FRAC * d / v0
+        # the explicit scheme's stability bound (none for the implicit one)
+        dt_stable = math.inf if integrator == "implicit" else stable_dt(ks, kd, s["dt_safety"])
         if integrator == "implicit":
             dt = dt_contact * s["dt_safety"] / 0.5  # dt_safety scales it like the explicit step (0.5 = default)
         else:
-            dt = min(stable_dt(ks, kd, s["dt_safety"]), dt_contact)
+            dt = min(dt_stable, dt_contact)
         dt = dt if dt_auto else s["dt_s"]
         # growth by powers of two up to solver.dt_growth, never past the explicit stability bound
-        grow = s["dt_growth"] if dt_auto else 1
-        if integrator != "implicit":
-            grow = min(grow, stable_dt(ks, kd, s["dt_safety"]) / dt)
+        grow = min(s["dt_growth"], dt_stable / dt) if dt_auto else 1
         dt_levels = max(0, int(math.floor(math.log2(max(grow, 1.0)) + 1e-9)))
         n_seg = max(2, round(length / d))
         sp = scene["spacers"] if "spacers" in scene else None
