@@ -242,6 +242,27 @@ def test_insertion_and_evaporation_bookkeeping():
                                rtol=1e-9)
 
 
+def test_initial_jet_is_the_same_at_every_resolution():
+    """jet.initial_length: the column hanging at t = 0 has the same length, fluid, mass and charge at
+    every insertion length (only its cut changes), evenly cut and straight below the top bead; with
+    0 it is one insertion length (the old start, whose hanging mass scales with the resolution)."""
+    L0, a0 = 2e-3, PS["nozzle_radius"]
+    totals = []
+    for ins in (200e-6, 100e-6, 30e-6):
+        b = JetBatch([base_cfg(**{**PS, "insert_length": ins, "initial_length": L0})], "cpu")
+        n = int(b.n[0])
+        assert n == round(L0 / ins)
+        z = b.h["x"][0, :n, 2]
+        np.testing.assert_allclose(np.diff(np.append(z, PS["distance"])), L0 / n, rtol=1e-9)
+        assert np.abs(b.h["x"][0, : n - 1, :2]).max() == 0.0  # only the top bead carries the perturbation
+        totals.append(_totals(b)[:3])
+    np.testing.assert_allclose(totals[0][0], math.pi * a0**2 * L0, rtol=1e-12)
+    for t in totals[1:]:
+        np.testing.assert_allclose(t, totals[0], rtol=1e-12)
+    old = JetBatch([base_cfg(**{**PS, "insert_length": 50e-6})], "cpu")
+    assert int(old.n[0]) == 1 and old.h["x"][0, 0, 2] == pytest.approx(PS["distance"] - 50e-6)
+
+
 def test_straight_jet_stays_straight_and_perturbed_one_bends():
     """Without the nozzle perturbation the jet stays on its axis (to round-off); with it the lateral
     excursion grows far beyond the perturbation amplitude (the bending instability)."""

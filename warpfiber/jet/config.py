@@ -18,7 +18,8 @@ class JetConfig:
     Material: solution ``density`` (kg/m³), ``charge_density`` (C/m³), ``viscosity`` μ₀ (Pa·s),
     ``relaxation_time`` θ₀ (s), G₀ = μ₀/θ₀ (Pa), ``surface_tension`` α (N/m), initial polymer
     fraction ``cp0``. Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
-    Q/(π a₀²) (m/s). Resolution: ``insert_length`` (m), ``max_segment`` (m; ∞ = no refinement).
+    Q/(π a₀²) (m/s). Resolution: ``insert_length`` (m), ``max_segment`` (m; ∞ = no refinement). Start: a straight
+    jet of ``initial_length`` (m; 0 = one insertion length) cut into insertion-length segments.
     """
 
     voltage: float
@@ -54,6 +55,7 @@ class JetConfig:
     dt_safety: float = 0.5
     seed: int = 0
     insertion: bool = True  # False: no new beads at the nozzle (closed-form tests)
+    initial_length: float = 0.0  # m, straight jet at t = 0; 0 = one insertion length
 
     @property
     def field(self) -> float:
@@ -90,6 +92,7 @@ class JetConfig:
             solid_fraction=max(j["solid_fraction"], j["concentration_wt"]), insert_length=ins, max_segment=max_seg,
             coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
+            initial_length=j["initial_length_um"] * 1e-6,
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

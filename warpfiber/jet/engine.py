@@ -82,8 +82,8 @@ class JetBatch:
         self.dt = np.zeros(self.J)
         self.next_snap = np.zeros(self.J)
         self._alloc(capacity)
-        for j, c in enumerate(cfgs):  # the first segment: one bead an insertion length below the nozzle
-            self._append_at_nozzle(j, c.insert_length)
+        for j, c in enumerate(cfgs):
+            self._initial_jet(j)
         self._upload()
 
     # -- storage ---------------------------------------------------------------------------------
@@ -150,6 +150,24 @@ class JetBatch:
         self.next_id[j] += 1
         self.n[j] = n + 1
         self.logs[j].max_n = max(self.logs[j].max_n, n + 1)
+
+    def _initial_jet(self, j: int):
+        """The jet at t = 0: a straight column of nozzle-radius fluid hanging ``initial_length`` below
+        the nozzle (one insertion length if 0), cut into segments of about the insertion length, at rest.
+        A fixed physical length makes the start the same at every resolution; a single first segment of
+        one insertion length would make the initial hanging mass (hence the start) scale with it."""
+        c = self.cfgs[j]
+        total = max(c.initial_length, c.insert_length)
+        k = max(1, int(round(total / c.insert_length)))
+        seg = total / k
+        vol = math.pi * c.nozzle_radius**2 * seg
+        for i in range(k):  # the leading (deepest) bead first; the top one leaves with the nozzle perturbation
+            pos = self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0, -(k - i) * seg])
+            self._insert(j, i, {"x": pos, "v": np.array([0.0, 0.0, -c.feed_speed]), "vol": vol, "vol0": vol,
+                                "G": c.modulus, "theta": c.relaxation_time})
+        lg = self.logs[j]
+        lg.inserted += k
+        lg.fed_volume += k * vol
 
     def _append_at_nozzle(self, j: int, depth: float):
         """A new newest bead at ``depth`` below the nozzle, displaced by the nozzle perturbation; its

@@ -148,6 +148,9 @@ JET = {
                           lo=0.0, lo_open=True, hi=1.0),
     "insert_length_um": Key(float, 0.0, "a bead is inserted at the nozzle when the newest one is this far from "
                             "it, µm (the new one at half of it); 0 = 0.0005 × distance (the dissertation)", lo=0.0),
+    "initial_length_um": Key(float, 0.0, "length of the straight jet hanging from the nozzle at t = 0, µm, cut into "
+                             "segments of insert_length_um (a start that does not change with the resolution); "
+                             "0 = one insertion length (Reneker's single first segment)", lo=0.0),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
