@@ -3,8 +3,8 @@
     python tools/figures.py fig2.11c [--size-um 1000] [--jobs 4]   # PS: τ, porosity vs d_f (4 g/m²)
     python tools/figures.py fig3.9c  [--size-um 1000]              # curly PCL: τ, porosity vs d_f
     python tools/figures.py fig4.6a  [--size-um 1000]              # spacers: τ, SVF vs d_s and W_s
-    python tools/figures.py fig4.7   [--size-um 1000]              # spacers: efficiency, FOM vs W_s
-    python tools/figures.py fig4.8   [--size-um 1000]              # spacers: τ, SVF vs W_s (d_s 40 µm)
+    python tools/figures.py fig4.7   [--size-um 1000]              # spacers: efficiency, FOM vs W_s (d_s 40 µm)
+    python tools/figures.py fig4.8   [--size-um 1000]              # spacers: τ, SVF vs d_s (5 µm fibres, W_t 8, 16)
     python tools/figures.py fig5     [--size-um 400]               # dust: SVF, τ vs shape, AR, legs (6 µm)
     python tools/figures.py fig5.9   [--size-um 400]               # dust: SVF, τ vs mass diameter
     python tools/figures.py dust-size                              # dust: SVF vs domain size (finite-size check)
@@ -59,13 +59,18 @@ def points(fig, calibration="calibrated"):
             (f"d_s={ds:g},W_s={ws:g}", "spacer-mat",
              {"spacers.diameter_um": ds, "spacers.basis_weight_gsm": ws, "fibers.basis_weight_gsm": 8.0 - ws})
             for ds in (10.0, 20.0, 30.0, 40.0) for ws in (1.0, 2.0)]
-    if fig in ("fig4.7", "fig4.8"):
+    if fig == "fig4.7":  # (a) efficiency at d_s 20 and 40 µm, (b) FOM at d_s 40 µm and W_s 0-4 g/m²; W_t = 8
         return [(f"d_s=40,W_s={ws:g}", "spacer-mat",
                  {"spacers.diameter_um": 40.0, "spacers.basis_weight_gsm": ws, "fibers.basis_weight_gsm": 8.0 - ws})
-                for ws in (0.0, 1.0, 2.0, 3.0, 4.0)] + (
-            [(f"d_s=20,W_s={ws:g}", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": ws,
-                                                   "fibers.basis_weight_gsm": 8.0 - ws})
-             for ws in (1.0, 2.0)] if fig == "fig4.7" else [])
+                for ws in (0.0, 1.0, 2.0, 3.0, 4.0)] + [
+            (f"d_s=20,W_s={ws:g}", "spacer-mat", {"spacers.diameter_um": 20.0, "spacers.basis_weight_gsm": ws,
+                                                  "fibers.basis_weight_gsm": 8.0 - ws}) for ws in (1.0, 2.0)]
+    if fig == "fig4.8":  # τ, SVF vs d_s for 5 µm fibres, W_t = 16 (a) and 8 g/m² (b), W_s = W_t / 4 (Fig. 4.9's text)
+        return [(f"W_t={wt:g},d_s={ds:g}", "spacer-mat",
+                 {"fibers.diameter_um": 5.0, "spacers.diameter_um": ds, "spacers.basis_weight_gsm": wt / 4,
+                  "fibers.basis_weight_gsm": 0.75 * wt}) for wt in (8.0, 16.0) for ds in (10.0, 20.0, 30.0, 40.0)] + [
+            (f"W_t={wt:g},fibres only", "spacer-mat", {"fibers.diameter_um": 5.0, "spacers.basis_weight_gsm": 0.0,
+                                                        "fibers.basis_weight_gsm": wt}) for wt in (8.0, 16.0)]
     if fig == "fig5":
         pts = [("sphere", "dust-brick", {"dust.shape": "sphere"})]
         for ar in (2, 3, 4):
