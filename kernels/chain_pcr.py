@@ -181,6 +181,15 @@ def pcr_assemble(
     b_out[k] = b
 
 
+@wp.func
+def pcr_eliminate(w: Blk, s_nb: Blk, back: Blk, far: Blk, b_nb: V6, s: Blk, b: V6):
+    """Row k eliminates its coupling ``w`` to neighbour row n (diagonal ``s_nb``, right side ``b_nb``):
+    with a = −w S_n⁻¹, S_k += a·``back`` (n's coupling towards k), b_k += a·b_n, and k's new coupling
+    one stride further is a·``far`` (n's coupling away from k). Returns (S_k, new coupling, b_k)."""
+    a = blk_neg(blk_mul(w, blk_inv(s_nb)))
+    return blk_add(s, blk_mul(a, back)), blk_mul(a, far), v6_add(b, blk_vec(a, b_nb))
+
+
 @wp.kernel
 def pcr_level(
     s_in: wp.array(dtype=Blk), l_in: wp.array(dtype=Blk), u_in: wp.array(dtype=Blk), b_in: wp.array(dtype=V6),
@@ -199,16 +208,10 @@ def pcr_level(
     un = blk(O, O, O, O)
     if k - stride >= 0:
         gm = g - stride
-        a = blk_neg(blk_mul(l_in[g], blk_inv(s_in[gm])))
-        sn = blk_add(sn, blk_mul(a, u_in[gm]))
-        ln = blk_mul(a, l_in[gm])
-        bn = v6_add(bn, blk_vec(a, b_in[gm]))
+        sn, ln, bn = pcr_eliminate(l_in[g], s_in[gm], u_in[gm], l_in[gm], b_in[gm], sn, bn)
     if k + stride < m:
         gp = g + stride
-        c = blk_neg(blk_mul(u_in[g], blk_inv(s_in[gp])))
-        sn = blk_add(sn, blk_mul(c, l_in[gp]))
-        un = blk_mul(c, u_in[gp])
-        bn = v6_add(bn, blk_vec(c, b_in[gp]))
+        sn, un, bn = pcr_eliminate(u_in[g], s_in[gp], l_in[gp], u_in[gp], b_in[gp], sn, bn)
     s_out[g] = sn
     l_out[g] = ln
     u_out[g] = un
