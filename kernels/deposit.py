@@ -251,6 +251,7 @@ def project_contacts(
     grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
     z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
+    sp_grid: wp.uint64, sp_query: wp.array(dtype=wp.float64),
     mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
@@ -265,7 +266,8 @@ def project_contacts(
     bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
     and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
     deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
-    ``sp_r``, count ``n_sp[0]``) are few and are checked by a loop over all of them. Mobile contacts
+    ``sp_r``, count ``n_sp[0]``) come from their own hash grid ``sp_grid`` within ``sp_query[0]``
+    (m) of the bead, or from a loop over all of them (``use_grid`` = 0). Mobile contacts
     (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
     starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
     zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
@@ -303,9 +305,23 @@ def project_contacts(
             dw = min_image(fz_w[k] - q, lx, ly)
             if wp.dot(dw, dw) <= r2:
                 acc = bead_vs_frozen(acc, i, x, v, f, l, ri, dw, k, fz_x, fz_next, fz_r, mu)
-    for s in range(n_sp[0]):
-        c = xi + min_image(sp_x[s] - q, lx, ly)
-        acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
+    if use_grid == 1:
+        if n_sp[0] > 0:
+            rs = sp_query[0]
+            for m in range(9):
+                if image_ok(q, m, rs, lx, ly):
+                    qs = q + image_shift(m, lx, ly)
+                    query = wp.hash_grid_query(sp_grid, qs, rs)
+                    s = int(0)
+                    while wp.hash_grid_query_next(query, s):
+                        dw = sp_x[s] - qs
+                        if wp.dot(dw, dw) <= rs * rs:
+                            c = xi + dw
+                            acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
+    else:
+        for s in range(n_sp[0]):
+            c = xi + min_image(sp_x[s] - q, lx, ly)
+            acc = bead_vs_capsule(acc, i, x, v, f, l, ri, c, c, sp_r[s], wp.vec3d(), mu)
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
         j = mob_nbr[i, m]
         acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, radius, lx, ly, mu,

@@ -100,6 +100,24 @@ def test_fibre_bends_over_a_spacer():
     assert eng.deposit.max_overlap() <= 0.01
 
 
+def test_sphere_grid_and_brute_force_contacts_agree():
+    """Fibres landing among many small spacers: the spacers' hash-grid path (periodic images
+    included) gives the same mat as the loop over every sphere, the test oracle."""
+    text = BASE + "[spacers]\ndiameter_um = 6.0\ndensity_kg_m3 = 1050.0\nbasis_weight_gsm = 2.0\n"
+    res = {}
+    for mode in ("grid", "brute"):
+        sc = wf.Scene.from_toml(text).with_overrides({"solver.contact_search": mode, "domain.size_um": [40.0, 40.0],
+                                                      "fibers.basis_weight_gsm": 2.0})
+        r = wf.run(sc, device="cpu")
+        res[mode] = r["beads/position_m"]
+        n_sp = r.summary["n_spacers"]
+    sp = res["grid"][-n_sp:]
+    assert n_sp >= 20
+    edge = np.minimum(sp[:, :2], 40e-6 - sp[:, :2]).min(axis=1)
+    assert (edge < 6e-6).any()  # some spheres reach across the periodic boundary
+    np.testing.assert_allclose(res["grid"], res["brute"], rtol=0, atol=1e-12)
+
+
 def test_spacer_mat_bookkeeping():
     sc = wf.Scene.from_toml(SPACER_MAT)
     res = wf.run(sc, device="cpu")

@@ -83,7 +83,7 @@ def main():
             wp.launch(K.project_contacts, m.n,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
                               0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
-                              nbr, cnt, m.chain, s.chain_on, s.chain_seq],
+                              d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain, s.chain_on, s.chain_seq],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():

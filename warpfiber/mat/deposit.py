@@ -34,10 +34,15 @@ class Deposit:
         self.grid = wp.HashGrid(128, 128, 64, device=device, dtype=wp.float64)
         self.nx, self.ny, self.hcell = height_map_cells(lx, ly, hcell)
         self.hmap = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=device)
-        # frozen spheres larger than the contact reach (spacers): their own small arrays, checked by
-        # every mobile bead in a loop (they are few); the count is a device scalar for the graphs
+        # frozen spheres larger than the contact reach (spacers): their own arrays and hash grid
+        # (cells of the sphere query radius = query_radius + the largest sphere radius, held with
+        # the count in device scalars so a captured graph stays valid as spheres are added); a
+        # loop over all of them was O(beads × spheres) a step: 5× the time of a 10 µm spacer mat
         self.n_sp = 0
         self.n_sp_dev = wp.zeros(1, dtype=wp.int32, device=device)
+        self.sp_query = 0.0
+        self.sp_query_dev = wp.zeros(1, dtype=wp.float64, device=device)
+        self.sp_grid = wp.HashGrid(64, 64, 16, device=device, dtype=wp.float64)
         self._alloc_spheres(16)
 
     def _alloc(self, cap: int):
@@ -93,6 +98,13 @@ class Deposit:
         self.sp_r[k:k + 1].assign(np.array([radius], np.float64))
         self.n_sp += 1
         self.n_sp_dev.fill_(self.n_sp)
+        q = self.query_radius + float(radius)
+        if q > self.sp_query:
+            if q >= 0.5 * min(self.lx, self.ly):
+                raise ValueError("sphere contact query radius must be under half the domain size")
+            self.sp_query = q
+            self.sp_query_dev.fill_(q)
+        self.sp_grid.build(self.sp_x[: self.n_sp], self.sp_query)
         from ..kernels import deposit as K
         wp.launch(K.raster_spheres, 1, inputs=[self.sp_x, self.sp_r, k, self.hcell, self.nx, self.ny],
                   outputs=[self.hmap], device=self.device)

@@ -311,7 +311,8 @@ class ChainSolver:
         self.wp.launch(K.project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
-                               d.sp_x, d.sp_r, d.n_sp_dev, nbr, cnt, m.chain, self.chain_on, self.chain_seq],
+                               d.sp_x, d.sp_r, d.n_sp_dev, d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain,
+                               self.chain_on, self.chain_seq],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
