@@ -242,6 +242,17 @@ def test_insertion_and_evaporation_bookkeeping():
                                rtol=1e-9)
 
 
+def test_end_and_field_numbers_closed_form():
+    """Π_end = ρ_q² a₀²/(4 ε₀ G) and Π_field = ρ_q E H / G of the bundled ps-jet (Table 2.1 with
+    G = 1e5 Pa): 1e6 · 2.25e-8 / (4 ε₀ · 1e5) and 1e3 · 1.1e5 · 0.1 / 1e5; in the summary too."""
+    cfg = JetConfig.from_scene(wf.load_scene("ps-jet"))
+    assert cfg.end_number == pytest.approx(1e6 * (150e-6) ** 2 / (4 * EPS0 * 1e5), rel=1e-12)
+    assert cfg.end_number == pytest.approx(6353, rel=1e-3)
+    assert cfg.field_number == pytest.approx(110.0, rel=1e-12)
+    half = cfg.with_(charge_density=0.5 * cfg.charge_density, nozzle_radius=2 * cfg.nozzle_radius)
+    assert half.end_number == pytest.approx(cfg.end_number, rel=1e-12)  # ∝ (ρ_q a₀)²
+
+
 def test_initial_jet_is_the_same_at_every_resolution():
     """jet.initial_length: the column hanging at t = 0 has the same length, fluid, mass and charge at
     every insertion length (only its cut changes), evenly cut and straight below the top bead; with
@@ -291,6 +302,7 @@ def test_bundled_ps_jet_coarse():
     assert s["flight_time_ms"] * 1e-3 < t_field
     assert res["jet/snapshots/offsets"][-1] == len(res["jet/snapshots/radius_m"])
     assert np.all(np.isfinite(res["jet/snapshots/position_m"]))
+    assert s["end_number"] == pytest.approx(cfg.end_number) and s["end_number"] > 1e3  # why it cannot converge
 
 
 def test_pcl_jet_scene_validates():

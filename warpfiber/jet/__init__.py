@@ -43,6 +43,9 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "landing_offset_cm": 1e2 * float(np.hypot(*f["x"])),
         # the mass the jet drew from the nozzle over what the pump delivered in the same time
         "feed_ratio": lg.fed_volume / (cfg.flow_rate * lg.t) if lg.t > 0 else 0.0,
+        # whether the model can converge at all for this scene (docs/jet.md): ends hold below ~0.22
+        "end_number": cfg.end_number,
+        "field_number": cfg.field_number,
     }
     if len(lg.landed_t) > 1:
         a = np.array(lg.landed_a)

@@ -69,6 +69,20 @@ class JetConfig:
     def feed_speed(self) -> float:
         return self.flow_rate / (math.pi * self.nozzle_radius**2)
 
+    @property
+    def end_number(self) -> float:
+        """Π_end = ρ_q² a₀² / (4 ε₀ G₀): the repulsion λ²/(4π ε₀) that a column of the nozzle's radius
+        exerts on its own free end (λ = ρ_q π a₀²) over its elastic strength π a₀² G₀. Above ~0.22 an
+        end outruns what a Maxwell thread can hold and the answer depends on the bead spacing
+        (docs/jet.md)."""
+        return self.charge_density**2 * self.nozzle_radius**2 / (4.0 * EPS0 * self.modulus)
+
+    @property
+    def field_number(self) -> float:
+        """Π_field = ρ_q E H / G₀: the field's pull on a gap-long column over its elastic strength;
+        below ~1 the jet only creeps out of the nozzle."""
+        return self.charge_density * self.field * self.distance / self.modulus
+
     def with_(self, **kw) -> "JetConfig":
         return replace(self, **kw)
 

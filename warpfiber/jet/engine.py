@@ -336,8 +336,9 @@ class JetBatch:
             if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
                 raise SimulationError(
                     f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms (the jet's "
-                    "own charge outweighs its tension and the field at this resolution); lower "
-                    "jet.charge_density_C_L or coarsen jet.insert_length_um")
+                    "own charge outweighs its tension and the field at this resolution; its free-end number "
+                    f"Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only below "
+                    "~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um")
             self._record_landings(j)
             self._prune(j)
             n = int(self.n[j])
