@@ -151,6 +151,16 @@ def test_bundled_spacer_mat_small():
     assert s["n_unsettled"] == 0
 
 
+def test_spacers_too_large_for_the_contact_reach_is_a_clear_error():
+    """A spacer under half the domain whose contact reach (fibre reach + its radius) is not: exit-2
+    error naming spacers.diameter_um, before anything runs."""
+    sc = wf.Scene.from_toml(SPACER_MAT).with_overrides({"domain.size_um": [30.0, 30.0], "spacers.diameter_um": 14.0,
+                                                        "spacers.basis_weight_gsm": 20.0})
+    with pytest.raises(wf.BadInputError, match="contact reach") as e:
+        MatConfig.from_scene(sc)
+    assert e.value.key == "spacers.diameter_um"
+
+
 def test_too_few_spacers_for_the_domain_is_a_clear_error():
     sc = wf.Scene.from_toml(SPACER_MAT).with_overrides({"spacers.diameter_um": 25.0, "spacers.basis_weight_gsm": 0.5})
     with pytest.raises(wf.BadInputError, match="domain of at least"):

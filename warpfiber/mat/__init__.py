@@ -47,9 +47,7 @@ class MatEngine:
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
         d = cfg.diameter
-        # contact reach from a bead: its own segment, both radii, the frozen segment
-        seg = cfg.bead_spacing
-        self.query_radius = 1.05 * (seg + d + seg)
+        self.query_radius = cfg.contact_query_radius
         cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
         self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
         self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber

@@ -98,6 +98,12 @@ class MatConfig:
         return self.fiber_length / self.n_segments
 
     @property
+    def contact_query_radius(self) -> float:
+        """m: reach of a contact query from a mobile bead to the first bead of a frozen segment: its own
+        segment, both radii, the frozen segment (5 % slack for stretched bonds)."""
+        return 1.05 * (2.0 * self.bead_spacing + self.diameter)
+
+    @property
     def fiber_mass(self) -> float:
         """kg: a tube of the fibre's length (the solid volume used for basis weight and SVF)."""
         return self.density * math.pi * self.radius ** 2 * self.fiber_length
@@ -189,6 +195,12 @@ class MatConfig:
                 'solver.integrator = "implicit" (its step is set by the contacts, not the bonds)',
                 file=scene.source, key="fibers.damping_N_s_m_kg")
         if spacer:
+            reach = cfg.contact_query_radius + 0.5 * cfg.spacer_diameter  # the spacers' hash-grid query
+            if reach >= 0.5 * min(lx, ly):
+                raise BadInputError(
+                    f"spacers of {sp['diameter_um']:g} µm with {f['diameter_um']:g} µm fibres need a domain of "
+                    f"more than {2e6 * reach:.3g} µm (the contact reach, {1e6 * reach:.3g} µm, must stay under half "
+                    "the domain)", file=scene.source, key="spacers.diameter_um")
             expected = cfg.spacer_basis_weight * cfg.area / cfg.spacer_mass
             if expected < 1.0:  # rounding to a whole sphere would miss the basis weight by > 50 %
                 side = math.sqrt(cfg.spacer_mass / cfg.spacer_basis_weight) * 1e6
