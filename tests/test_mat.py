@@ -249,12 +249,14 @@ def test_full_size_calibration_table():
 
     small = {p["d_um"]: p["ks"] for p in load_table("calibrated")}
     full = load_table("calibrated-1mm")
-    assert sorted(p["d_um"] for p in full) == [3.0, 4.0, 5.0, 6.0]
+    assert sorted(p["d_um"] for p in full) == [2.0, 3.0, 4.0, 5.0, 6.0]
     for p in full:
         lo, hi = p["bracket_tau"]
         assert min(lo, hi) <= p["target"] <= max(lo, hi) and p["size_um"] == 1000.0
-        assert p["ks"] > ps_spring_constant(p["d_um"], 1e8) and (p["d_um"] not in small or p["ks"] > small[p["d_um"]])
+        assert p["d_um"] not in small or p["ks"] > small[p["d_um"]]
+    ks = [p["ks"] for p in sorted(full, key=lambda p: p["d_um"])]
+    assert all(a > b for a, b in zip(ks, ks[1:]))  # thinner fibres need stiffer springs
     sc = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": "calibrated-1mm"})
     assert MatConfig.from_scene(sc).ks == pytest.approx(next(p["ks"] for p in full if p["d_um"] == 3.0))
     with pytest.raises(BadInputError, match="calibrated-1mm"):
-        ps_spring_constant(2.0, 1e8, table="calibrated-1mm")
+        ps_spring_constant(1.5, 1e8, table="calibrated-1mm")
