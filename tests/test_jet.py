@@ -272,6 +272,9 @@ def test_initial_jet_is_the_same_at_every_resolution():
         np.testing.assert_allclose(t, totals[0], rtol=1e-12)
     old = JetBatch([base_cfg(**{**PS, "insert_length": 50e-6})], "cpu")
     assert int(old.n[0]) == 1 and old.h["x"][0, 0, 2] == pytest.approx(PS["distance"] - 50e-6)
+    with pytest.raises(wf.BadInputError, match="shorter than") as e:
+        wf.load_scene("ps-jet").with_overrides({"jet.initial_length_um": 1e5})  # the whole 10 cm gap
+    assert e.value.key == "jet.initial_length_um"
 
 
 def test_straight_jet_stays_straight_and_perturbed_one_bends():

@@ -153,7 +153,8 @@ class JetBatch:
 
     def _initial_jet(self, j: int):
         """The jet at t = 0: a straight column of nozzle-radius fluid hanging ``initial_length`` below
-        the nozzle (one insertion length if 0), cut into segments of about the insertion length, at rest.
+        the nozzle (one insertion length if 0), cut into segments of about the insertion length, leaving at
+        the feed speed.
         A fixed physical length makes the start the same at every resolution; a single first segment of
         one insertion length would make the initial hanging mass (hence the start) scale with it."""
         c = self.cfgs[j]

@@ -188,6 +188,10 @@ def _cross_checks(t: dict[str, dict], file) -> None:
             if 0 < f["length_um"] < 3 * d:
                 raise BadInputError(f"a fibre needs at least 3 beads: length >= {3 * d:g} µm",
                                     file=file, key="fibers.length_um")
+    if "jet" in t and t["jet"]["initial_length_um"] * 1e-4 >= t["jet"]["distance_cm"]:
+        raise BadInputError(f"the starting jet ({t['jet']['initial_length_um']:g} µm) must be shorter than the "
+                            f"nozzle-to-collector distance ({t['jet']['distance_cm']:g} cm)", file=file,
+                            key="jet.initial_length_um")
     if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
 
