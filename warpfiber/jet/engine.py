@@ -163,12 +163,18 @@ class JetBatch:
         seg = total / k
         vol = math.pi * c.nozzle_radius**2 * seg
         for i in range(k):  # the leading (deepest) bead first; the top one leaves with the nozzle perturbation
-            pos = self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0, -(k - i) * seg])
-            self._insert(j, i, {"x": pos, "v": np.array([0.0, 0.0, -c.feed_speed]), "vol": vol, "vol0": vol,
-                                "G": c.modulus, "theta": c.relaxation_time})
+            self._feed(j, self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0,
+                                                     -(k - i) * seg]), vol)
+
+    def _feed(self, j: int, pos, vol: float):
+        """Append a newest bead at ``pos`` (m) whose segment to the nozzle is ``vol`` (m³) of fresh
+        fluid leaving at the feed speed, and count it as fed."""
+        c = self.cfgs[j]
+        self._insert(j, int(self.n[j]), {"x": pos, "v": np.array([0.0, 0.0, -c.feed_speed]), "vol": vol,
+                                         "vol0": vol, "G": c.modulus, "theta": c.relaxation_time})
         lg = self.logs[j]
-        lg.inserted += k
-        lg.fed_volume += k * vol
+        lg.inserted += 1
+        lg.fed_volume += vol
 
     def _append_at_nozzle(self, j: int, depth: float):
         """A new newest bead at ``depth`` below the nozzle, displaced by the nozzle perturbation; its
@@ -178,12 +184,7 @@ class JetBatch:
         A = c.perturbation_amplitude
         pos = self.nozzle[j] + np.array([A * math.cos(w), A * math.sin(w), -depth])
         l = float(np.linalg.norm(self.nozzle[j] - pos))
-        vol = math.pi * c.nozzle_radius**2 * l
-        self._insert(j, int(self.n[j]), {"x": pos, "v": np.array([0.0, 0.0, -c.feed_speed]), "vol": vol,
-                                         "vol0": vol, "G": c.modulus, "theta": c.relaxation_time})
-        lg = self.logs[j]
-        lg.inserted += 1
-        lg.fed_volume += vol
+        self._feed(j, pos, math.pi * c.nozzle_radius**2 * l)
 
     def _refine(self, j: int):
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
