@@ -30,7 +30,9 @@ class JetParams:
     ``diff`` vapour diffusivity D_a (m²/s), ``dc`` Δc (vapour excess over liquid density, 1),
     ``nu_air`` (m²/s), ``cp0`` initial polymer fraction, ``cp_solid`` fraction where it stops,
     ``mu0`` (Pa·s), ``theta0`` (s), ``vb``, ``vm``: μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; air drag
-    (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius."""
+    (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius;
+    ``feed``: the pump's flow into the top segment (m³/s; 0 = the dissertation's drawn feed, where the
+    jet pulls fluid out only by inserting beads)."""
 
     nozzle: wp.vec3d
     field: wp.float64
@@ -50,6 +52,11 @@ class JetParams:
     vm: wp.float64
     rho_air: wp.float64
     soft_scale: wp.float64
+    feed: wp.float64
+    needle: int
+    focal: wp.float64
+    eta0: wp.float64
+    phi_scale: wp.float64
 
 
 # -- interaction laws ------------------------------------------------------------------------------
@@ -67,6 +74,26 @@ def coulomb_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.float64)
     d = xi - xk
     r2 = wp.dot(d, d) + soft2
     return qk / (wp.float64(4.0) * PI * EPS0 * r2 * wp.sqrt(r2)) * d
+
+
+@wp.func
+def needle_field(x: wp.vec3d, p: JetParams):
+    """Applied field (V/m) at x of a hyperboloidal needle at potential V₀ whose tip (radius of
+    curvature R) is at the nozzle, over the grounded collector z = 0: the exact point–plane solution
+    in prolate spheroidal coordinates (Eyring et al. 1928; Coelho & Debeau 1971). With foci at
+    (0, 0, ±a) on the nozzle axis, a = √(H (H + R)), η = (r₋ − r₊)/(2a) (r± the distances to the foci)
+    is 0 on the collector and η₀ = H/a on the needle, φ = V₀ artanh η / artanh η₀, and
+    E = −∇φ = −V₀ ∇η / ((1 − η²) artanh η₀). ``phi_scale`` = V₀/artanh η₀ (V)."""
+    axis = wp.vec3d(p.nozzle[0], p.nozzle[1], wp.float64(0.0))
+    fm = axis - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)
+    fp = axis + wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)
+    dm = x - fm
+    dp = x - fp
+    rm = wp.length(dm)
+    rp = wp.length(dp)
+    eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)  # inside the needle: its surface value
+    grad = (dm / rm - dp / rp) / (wp.float64(2.0) * p.focal)
+    return -p.phi_scale / (wp.float64(1.0) - eta * eta) * grad
 
 
 @wp.func
@@ -169,7 +196,10 @@ def rates(
     d = xu - xi
     l = wp.length(d)
     t = d / l
-    ks[j, i] = maxwell_rate(si, wp.dot(vu - vi, t) / l, G[j, i], theta[j, i])
+    strain_rate = wp.dot(vu - vi, t) / l
+    if i == n - 1:  # the pumped fluid fills part of the top segment's growth: only the rest stretches it
+        strain_rate = strain_rate - p.feed / vol[j, i]
+    ks[j, i] = maxwell_rate(si, strain_rate, G[j, i], theta[j, i])
     if frozen[j, i] != 0:
         kx[j, i] = wp.vec3d()
         kv[j, i] = wp.vec3d()
@@ -186,7 +216,10 @@ def rates(
         abar = wp.float64(0.5) * (wp.sqrt(area / PI) + wp.sqrt(area_d / PI))
         f = f + p.alpha * PI * abar * abar * curvature_vector(xd, xi, xu)
     qi = q[j, i]
-    f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
+    if p.needle == 1:
+        f = f + qi * needle_field(xi, p)
+    else:
+        f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
     s2 = p.soft_scale * p.soft_scale
     e = coulomb_field(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
     for k in range(n):
@@ -258,7 +291,7 @@ def symplectic_update(
 def maxwell_exact(
     dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
     x_old: wp.array2d(dtype=wp.vec3d), x: wp.array2d(dtype=wp.vec3d), G: wp.array2d(dtype=wp.float64),
-    theta: wp.array2d(dtype=wp.float64), sig: wp.array2d(dtype=wp.float64),
+    theta: wp.array2d(dtype=wp.float64), vol: wp.array2d(dtype=wp.float64), sig: wp.array2d(dtype=wp.float64),
 ):
     """Stress over a step with ln l linear in time: the Maxwell element's exact solution,
     σ ← σ e^{−h/θ} + G θ (ln(l₁/l₀)/h)(1 − e^{−h/θ}) (unconditionally stable in θ)."""
@@ -270,9 +303,12 @@ def maxwell_exact(
     l0 = wp.length(top(x_old, j, i, n, noz) - x_old[j, i])
     l1 = wp.length(top(x, j, i, n, noz) - x[j, i])
     h = dt[j]
+    strain = wp.log(l1 / l0)
+    if i == n - 1:  # the pumped fluid fills part of the top segment's growth (see ``rates``)
+        strain = strain - params[j].feed * h / vol[j, i]
     th = theta[j, i]
     e = wp.exp(-h / th)
-    sig[j, i] = sig[j, i] * e + G[j, i] * th * (wp.log(l1 / l0) / h) * (wp.float64(1.0) - e)
+    sig[j, i] = sig[j, i] * e + G[j, i] * th * (strain / h) * (wp.float64(1.0) - e)
 
 
 @wp.kernel
@@ -304,6 +340,25 @@ def land(
     land_a[j, i] = a
     x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
     v[j, i] = wp.vec3d()
+
+
+@wp.kernel
+def pump(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    vol: wp.array2d(dtype=wp.float64), vol0: wp.array2d(dtype=wp.float64), sig: wp.array2d(dtype=wp.float64),
+):
+    """The pump pushes Q·dt (m³) of fresh, stress-free solution into each running jet's top segment
+    (one thread per jet); the segment's stress is the volume-weighted mean, σ ← σ V/(V + Q dt)."""
+    j = wp.tid()
+    n = n_b[j]
+    dv = params[j].feed * dt[j]
+    if n == 0 or dv == wp.float64(0.0):
+        return
+    i = n - 1
+    v_old = vol[j, i]
+    vol[j, i] = v_old + dv
+    vol0[j, i] = vol0[j, i] + dv
+    sig[j, i] = sig[j, i] * v_old / (v_old + dv)
 
 
 @wp.kernel

@@ -101,9 +101,114 @@ def test_maxwell_step_response_exact(wp):
         x_old.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * k * h)], (1, b.C, 1)))
         x_new.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * (k + 1) * h)], (1, b.C, 1)))
         wp.launch(K.maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
-                                                     b.d["theta"]], outputs=[b.d["sig"]], device="cpu")
+                                                     b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
     t = 30 * h
     assert b.d["sig"].numpy()[0, 0] == pytest.approx(G * th * rate * (1 - math.exp(-t / th)), rel=1e-10)
+
+
+def test_pumped_fluid_does_not_stretch_the_top_segment(wp):
+    """jet.feed = "pump": a top segment that grows exactly as fast as the pumped fluid fills it (constant
+    cross-section, l̇ = Q/A) carries no stress (the feed term of ``maxwell_exact``), while the same growth
+    of a drawn segment (no feed) stretches it; the pump adds Q dt of fresh fluid and dilutes σ by volume."""
+    from warpfiber.kernels import jet as K
+
+    th, G0, a0, l0, h = 1e-3, 1e4, 1e-4, 1e-3, 1e-6
+    for feed, stressed in (("pump", False), ("drawn", True)):
+        cfg = base_cfg(viscosity=G0 * th, relaxation_time=th, nozzle_radius=a0, insert_length=l0,
+                       flow_rate=1e-9, feed=feed)
+        b = JetBatch([cfg], "cpu")
+        A = math.pi * a0**2
+        U = cfg.flow_rate / A  # the growth rate that the pumped fluid fills
+        noz = b.nozzle[0]
+        x_old = wp.zeros((1, b.C), dtype=wp.vec3d)
+        x_new = wp.zeros((1, b.C), dtype=wp.vec3d)
+        b.d["dt"].assign([h])
+        for k in range(30):
+            x_old.assign(np.tile(noz - [0, 0, l0 + U * k * h], (1, b.C, 1)))
+            x_new.assign(np.tile(noz - [0, 0, l0 + U * (k + 1) * h], (1, b.C, 1)))
+            wp.launch(K.maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
+                                                         b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
+            if feed == "pump":
+                wp.launch(K.pump, 1, inputs=[b.d["dt"], b.d["n"], b.params],
+                          outputs=[b.d["vol"], b.d["vol0"], b.d["sig"]], device="cpu")
+        sig = float(b.d["sig"].numpy()[0, 0])
+        strain = U * 30 * h / l0  # 0.096: what a drawn segment is stretched by
+        if stressed:
+            assert sig > 0.5 * G0 * strain
+            assert b.d["vol"].numpy()[0, 0] == pytest.approx(A * l0, rel=1e-12)
+        else:
+            assert abs(sig) < 1e-3 * G0 * strain  # second order in Q dt / V only
+            assert b.d["vol"].numpy()[0, 0] == pytest.approx(A * (l0 + U * 30 * h), rel=1e-12)
+            assert b.d["vol0"].numpy()[0, 0] == pytest.approx(A * (l0 + U * 30 * h), rel=1e-12)
+
+
+def test_pump_feed_conserves_what_the_pump_delivers():
+    """jet.feed = "pump": the fluid in flight is the initial column plus Q t (nothing is created by
+    insertion, which only cuts the top segment: volume and charge exactly conserved by each cut)."""
+    cfg = base_cfg(**{**PS, "charge_density": 30.0, "nozzle_radius": 15e-6, "initial_length": 2e-3,
+                      "feed": "pump", "needle_radius": 150e-6, "integrator": "symplectic"})
+    b = JetBatch([cfg], "cpu")
+    V_start = _totals(b)[0]
+    b = _spin(cfg, 400, until=lambda b: b.logs[0].inserted > 30)
+    lg = b.logs[0]
+    assert lg.inserted > 30 and not lg.landed_t
+    V, _, q_all, q_fed, _ = _totals(b)
+    np.testing.assert_allclose(V, V_start + cfg.flow_rate * b.t[0], rtol=1e-9)
+    np.testing.assert_allclose(lg.fed_volume, V, rtol=1e-9)
+    np.testing.assert_allclose(q_all, q_fed, rtol=1e-12)
+    before = _totals(b)
+    b._split_at_nozzle(0, 0.25 * cfg.insert_length)
+    b._upload()
+    after = _totals(b)
+    for x0, x1 in zip(before[:4], after[:4]):
+        np.testing.assert_allclose(x1, x0, rtol=1e-12)
+    assert np.linalg.norm(b.h["x"][0, int(b.n[0]) - 1] - b.nozzle[0]) == pytest.approx(0.25 * cfg.insert_length,
+                                                                                         rel=0.5)
+
+
+def _needle(wp, cfg, pts):
+    from warpfiber.kernels import jet as K
+
+    @wp.kernel
+    def k(params: wp.array(dtype=K.JetParams), x: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.vec3d)):
+        i = wp.tid()
+        out[i] = K.needle_field(x[i], params[0])
+
+    b = JetBatch([cfg], "cpu")
+    out = wp.zeros(len(pts), dtype=wp.vec3d)
+    wp.launch(k, len(pts), inputs=[b.params, wp.array(np.asarray(pts, np.float64), dtype=wp.vec3d)], outputs=[out])
+    return out.numpy()
+
+
+def test_needle_field_is_the_point_plane_solution(wp):
+    """jet.needle_radius: the field is −∇φ of φ = V₀ artanh η / artanh η₀ (finite differences of φ),
+    divergence-free (a Laplace solution), normal to the grounded collector, and at the tip equals the
+    classical 2 V₀ / (R ln(4H/R)) (Mason 1955) for R ≪ H."""
+    H, V0, R = 0.1, 11e3, 150e-6
+    cfg = base_cfg(voltage=V0, distance=H, needle_radius=R)
+    a = math.sqrt(H * (H + R))
+    eta0 = H / a
+
+    def phi(p):
+        rm = np.linalg.norm(p - [0, 0, -a], axis=-1)
+        rp = np.linalg.norm(p - [0, 0, a], axis=-1)
+        return V0 * np.arctanh((rm - rp) / (2 * a)) / math.atanh(eta0)
+
+    rng = np.random.default_rng(5)
+    pts = np.column_stack([rng.uniform(-0.02, 0.02, (40, 2)), rng.uniform(0.005, 0.095, 40)])
+    E = _needle(wp, cfg, pts)
+    d = 1e-7
+    grad = np.stack([(phi(pts + d * e) - phi(pts - d * e)) / (2 * d) for e in np.eye(3)], axis=1)
+    np.testing.assert_allclose(E, -grad, rtol=1e-5, atol=1e-6 * np.abs(E).max())
+    div = sum((_needle(wp, cfg, pts + d * e)[:, k] - _needle(wp, cfg, pts - d * e)[:, k]) / (2 * d)
+              for k, e in enumerate(np.eye(3)))
+    assert np.abs(div).max() < 1e-5 * np.abs(E).max() / 1e-2  # vs |E|/L over the 1 cm scale of the field
+    on_plane = _needle(wp, cfg, np.column_stack([rng.uniform(-0.05, 0.05, (10, 2)), np.zeros(10)]))
+    assert np.abs(on_plane[:, :2]).max() < 1e-12 * np.abs(on_plane[:, 2]).max()
+    assert np.all(on_plane[:, 2] < 0)  # toward the collector
+    tip = _needle(wp, cfg, [[0.0, 0.0, H - 1e-9]])[0]
+    assert -tip[2] == pytest.approx(2 * V0 / (R * math.log(4 * H / R)), rel=2e-3)
+    assert -tip[2] > 50 * V0 / H  # the needle's field is far stronger than the uniform one at the tip
 
 
 def _curvature(wp, a, b, c):

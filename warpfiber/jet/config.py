@@ -56,6 +56,8 @@ class JetConfig:
     seed: int = 0
     insertion: bool = True  # False: no new beads at the nozzle (closed-form tests)
     initial_length: float = 0.0  # m, straight jet at t = 0; 0 = one insertion length
+    needle_radius: float = 0.0  # m, tip radius of the hyperboloidal needle; 0 = the uniform field V₀/H
+    feed: str = "drawn"  # "pump": Q flows into the top segment; "drawn": beads inserted with new fluid
 
     @property
     def field(self) -> float:
@@ -106,7 +108,8 @@ class JetConfig:
             solid_fraction=max(j["solid_fraction"], j["concentration_wt"]), insert_length=ins, max_segment=max_seg,
             coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
-            initial_length=j["initial_length_um"] * 1e-6,
+            initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"],
+            needle_radius=j["needle_radius_um"] * 1e-6,
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

@@ -61,6 +61,7 @@ class JetBatch:
             raise ValueError("all jets of a batch must use the same integrator")
         self.integrator = cfgs[0].integrator
         self.evaporating = any(c.evaporation for c in cfgs)
+        self.pumped = any(c.feed == "pump" for c in cfgs)
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
         params = []
         for c, noz in zip(cfgs, self.nozzle):
@@ -73,6 +74,12 @@ class JetBatch:
             p.cp0, p.cp_solid = c.cp0, c.solid_fraction
             p.mu0, p.theta0, p.vb, p.vm = c.viscosity, c.relaxation_time, c.viscosity_B, c.viscosity_m
             p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
+            p.feed = c.flow_rate if c.feed == "pump" else 0.0
+            if c.needle_radius > 0:  # the hyperboloidal needle's field (kernels/jet.py: needle_field)
+                p.needle = 1
+                p.focal = math.sqrt(c.distance * (c.distance + c.needle_radius))
+                p.eta0 = c.distance / p.focal
+                p.phi_scale = c.voltage / math.atanh(p.eta0)
             params.append(p)
         self.params = wp.array(params, dtype=K.JetParams, device=device)
         self.logs = [JetLog() for _ in cfgs]
@@ -186,6 +193,30 @@ class JetBatch:
         l = float(np.linalg.norm(self.nozzle[j] - pos))
         self._feed(j, pos, math.pi * c.nozzle_radius**2 * l)
 
+    def _split_at_nozzle(self, j: int, depth: float):
+        """Pumped feed: cut the top segment (its fluid is what the pump delivered and the jet drew out)
+        with a new newest bead ``depth`` below the nozzle, displaced by the nozzle perturbation. The
+        fluid is shared by length (uniform cross-section), both parts keep the stress and rheology, and
+        the new bead moves at the velocity interpolated between the old newest bead and the fluid
+        leaving the nozzle, so volume and charge are conserved exactly (nothing new enters here)."""
+        c, h = self.cfgs[j], self.h
+        n = int(self.n[j])
+        i = n - 1
+        noz = self.nozzle[j]
+        xb = h["x"][j, i]
+        l = float(np.linalg.norm(noz - xb))
+        f = depth / l  # the share of the segment above the new bead
+        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
+        A = c.perturbation_amplitude
+        pos = noz + f * (xb - noz) + np.array([A * math.cos(w), A * math.sin(w), 0.0])
+        v_noz = np.array([0.0, 0.0, -c.feed_speed])
+        vals = {"x": pos, "v": v_noz + f * (h["v"][j, i] - v_noz), "sig": h["sig"][j, i], "G": h["G"][j, i],
+                "theta": h["theta"][j, i], "vol": f * h["vol"][j, i], "vol0": f * h["vol0"][j, i]}
+        h["vol"][j, i] *= 1.0 - f
+        h["vol0"][j, i] *= 1.0 - f
+        self._insert(j, n, vals)
+        self.logs[j].inserted += 1
+
     def _refine(self, j: int):
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
         the chord where neighbouring segments differ much in length, and can then split again);
@@ -275,10 +306,13 @@ class JetBatch:
             wp.launch(K.symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
             wp.launch(K.maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
-                                                    d["theta"]], outputs=[d["sig"]], device=self.device)
+                                                    d["theta"], d["vol"]], outputs=[d["sig"]], device=self.device)
         wp.launch(K.land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"]],
                   outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["envelope"]],
                   device=self.device)
+        if self.pumped:
+            wp.launch(K.pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
+                      device=self.device)
         wp.launch(K.clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
         if self.evaporating:
             wp.launch(K.evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
@@ -344,7 +378,11 @@ class JetBatch:
             self._record_landings(j)
             self._prune(j)
             n = int(self.n[j])
-            if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+            if c.feed == "pump":
+                lg.fed_volume += c.flow_rate * steps * self.dt[j]
+                if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+                    self._split_at_nozzle(j, 0.5 * c.insert_length)
+            elif c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
                 self._append_at_nozzle(j, 0.5 * c.insert_length)
             self._refine(j)
             if self.n[j] > c.max_beads:

@@ -151,6 +151,14 @@ JET = {
     "initial_length_um": Key(float, 0.0, "length of the straight jet hanging from the nozzle at t = 0, µm, cut into "
                              "segments of insert_length_um (a start that does not change with the resolution); "
                              "0 = one insertion length (Reneker's single first segment)", lo=0.0),
+    "needle_radius_um": Key(float, 0.0, "tip radius of curvature of the needle, µm: the applied field is the "
+                            "exact field of a hyperboloidal needle at voltage_kV over the grounded collector (strong "
+                            "at the tip, about 2 V₀/(R ln(4H/R)), weaker than V₀/H in the gap); 0 = the uniform "
+                            "field V₀/H (the dissertation)", lo=0.0),
+    "feed": Key(str, "drawn", "how fluid leaves the nozzle: \"drawn\" (the dissertation: a bead with new fluid "
+                "is inserted when the newest one is insert_length_um away, whatever the pump delivers) or \"pump\" "
+                "(flow_rate_mL_h flows into the top segment, which is cut by a new bead when it is insert_length_um "
+                "long: the jet carries exactly the pumped fluid)", choices=("drawn", "pump")),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
