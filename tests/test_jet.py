@@ -413,6 +413,25 @@ def test_bundled_ps_jet_coarse():
     assert s["end_number"] == pytest.approx(cfg.end_number) and s["end_number"] > 1e3  # why it cannot converge
 
 
+def test_bundled_ps_cone_jet_coarse():
+    """ps-cone-jet at 200 µm insertion lands and keeps landing; physics checks: the jet carries exactly
+    the pumped fluid (feed ratio 1), the landed stream is far thinner than the jet leaving the cone,
+    and its diameter obeys the mass flux of a steady jet, Q = π a² v, within a factor 2 (a drawn feed
+    at this resolution lands beads of < 0.01 µm: the check can fail), and the leading bead lands later
+    than the stream's speed alone would carry it (the jet starts from rest and accelerates)."""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 200.0})
+    cfg = JetConfig.from_scene(sc)
+    s = wf.run(sc, device="cpu").summary
+    assert s["feed"] == "pump" and s["feed_ratio"] == pytest.approx(1.0, rel=1e-9)
+    assert cfg.end_number < 0.22
+    assert s["n_landed"] > 50
+    d, v = s["fiber_diameter_median_um"], s["deposition_velocity_median_m_s"]
+    assert d < 0.5 * 2e6 * cfg.nozzle_radius
+    d_flux = 2e6 * math.sqrt(cfg.flow_rate / (math.pi * v))
+    assert 0.5 < d / d_flux < 2.0
+    assert s["flight_time_ms"] * 1e-3 > cfg.distance / v
+
+
 def test_pcl_jet_scene_validates():
     cfg = JetConfig.from_scene(wf.load_scene("pcl-jet"))
     assert cfg.distance == pytest.approx(0.15) and cfg.voltage == pytest.approx(14e3)
@@ -441,6 +460,21 @@ def test_bundled_ps_process_small(tmp_path):
     res.save(tmp_path / "p.h5")
     back = wf.load_result(tmp_path / "p.h5")
     assert back.summary["flight_time_ms"] == pytest.approx(s["flight_time_ms"])
+
+
+def test_bundled_ps_cone_process_small():
+    """ps-cone-process: the mat is made of the jet's landed stream (medians), not its leading bead."""
+    sc = wf.load_scene("ps-cone-process").with_overrides({
+        "jet.insert_length_um": 200.0, "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
+    res = wf.run(sc, device="cpu")
+    s = res.summary
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_median_um"])
+    assert s["mat_velocity_m_s"] == pytest.approx(s["deposition_velocity_median_m_s"])
+    assert s["fiber_diameter_um"] > 5 * s["mat_fiber_diameter_um"]  # the leading bead is the fat start
+    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05
+    with pytest.raises(wf.BadInputError, match="collect_ms") as e:
+        wf.load_scene("ps-cone-process").with_overrides({"jet.collect_ms": 0.0})
+    assert e.value.key == "process.jet_output"
 
 
 def test_process_mat_errors_name_the_jet():

@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import warpfiber as wf  # noqa: E402
 from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
-KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm", "n_beads_max",
-        "steps")
+KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm",
+        "fiber_diameter_median_um", "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps")
 
 
 def one(scene, max_wall, device):
@@ -34,7 +34,7 @@ def one(scene, max_wall, device):
             return {"finished": False, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
                     "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
     s = jet_summary(cfg, b.logs[0], int(b.n[0]))
-    return {"finished": True, "wall_s": time.perf_counter() - t0, **{k: s[k] for k in KEYS}}
+    return {"finished": True, "wall_s": time.perf_counter() - t0, **{k: s.get(k, float("nan")) for k in KEYS}}
 
 
 def main():
@@ -50,8 +50,8 @@ def main():
     a = ap.parse_args()
     base = wf.load_scene(a.scene)
     if a.set:
-        base = base.with_overrides(dict(kv.split("=", 1) for kv in a.set))
-    print(f"{'level':>12} {'integrator':>10} {'safety':>6} " + " ".join(f"{k:>24}" for k in KEYS) + "   wall_s")
+        base = base.with_overrides(list(a.set))  # values read as TOML, like the CLI's --set
+    print(f"{'level':>12} {'integrator':>10} {'safety':>6} " + " ".join(f"{k[:12]:>12}" for k in KEYS) + "   wall_s")
     for lev in a.levels:
         ins, seg = (float(v) for v in lev.split(":"))
         for integ in a.integrators:
@@ -63,7 +63,7 @@ def main():
                        "integrator": integ, "dt_safety": saf, "device": a.device, **r}
                 with open(a.out, "a") as f:
                     f.write(json.dumps(row) + "\n")
-                vals = " ".join(f"{r.get(k, float('nan')):>24.5g}" for k in KEYS) if r["finished"] else \
+                vals = " ".join(f"{r.get(k, float('nan')):>12.5g}" for k in KEYS) if r["finished"] else \
                     f"  not finished: {r['simulated_ms']:.3g} ms simulated, tip at {r['tip_z_cm']:.3g} cm"
                 print(f"{lev:>12} {integ:>10} {saf:>6g} {vals}   {r['wall_s']:.1f}", flush=True)
 

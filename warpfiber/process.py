@@ -15,22 +15,34 @@ from .results import Result
 from .scene import Scene
 
 
+def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
+    """(fibre diameter µm, landing speed m/s) that the mat takes from the jet: the leading bead's or,
+    with ``[process] jet_output = "stream"``, the medians over the landed stream."""
+    if scene["process"]["jet_output"] == "stream":
+        if "fiber_diameter_median_um" not in jet_summary:
+            raise SimulationError(f"process.jet_output = \"stream\": only {jet_summary.get('n_landed', 0)} bead(s) landed "
+                                  "within jet.collect_ms; collect longer")
+        return float(jet_summary["fiber_diameter_median_um"]), float(jet_summary["deposition_velocity_median_m_s"])
+    return float(jet_summary["fiber_diameter_um"]), float(jet_summary["deposition_velocity_m_s"])
+
+
 def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
     """The mat scene a process scene deposits, given its jet's summary."""
     t = {k: dict(v) for k, v in scene.tables.items() if k not in ("jet", "process")}
     t["scene"]["kind"] = "mat"
     pr = scene["process"]
     t["solver"]["integrator"] = pr["mat_integrator"]
+    d, v = jet_landing(scene, jet_summary)
     if pr["diameter_from_jet"]:
-        t["fibers"]["diameter_um"] = float(jet_summary["fiber_diameter_um"])
+        t["fibers"]["diameter_um"] = d
     if pr["velocity_from_jet"]:
-        t["fibers"]["velocity_m_s"] = float(jet_summary["deposition_velocity_m_s"])
+        t["fibers"]["velocity_m_s"] = v
     try:
         return Scene.from_dict(t, scene.source, scene.name)
     except BadInputError as e:
         raise BadInputError(f"{e.message} (the mat of this process scene, with the jet's fibre diameter "
-                            f"{jet_summary['fiber_diameter_um']:.3g} µm and landing speed "
-                            f"{jet_summary['deposition_velocity_m_s']:.3g} m/s)", file=scene.source, key=e.key) from None
+                            f"{d:.3g} µm and landing speed {v:.3g} m/s, [process] jet_output = "
+                            f"\"{pr['jet_output']}\")", file=scene.source, key=e.key) from None
 
 
 def jet_scene_of(scene: Scene) -> Scene:

@@ -41,8 +41,10 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "coulomb_pairs": int(lg.pairs),
         "simulated_ms": 1e3 * lg.t,
         "landing_offset_cm": 1e2 * float(np.hypot(*f["x"])),
-        # the mass the jet drew from the nozzle over what the pump delivered in the same time
-        "feed_ratio": lg.fed_volume / (cfg.flow_rate * lg.t) if lg.t > 0 else 0.0,
+        # the fluid the jet drew from the nozzle after t = 0 over what the pump delivered in that time
+        # (1 by construction with jet.feed = "pump")
+        "feed_ratio": (lg.fed_volume - lg.initial_volume) / (cfg.flow_rate * lg.t) if lg.t > 0 else 0.0,
+        "feed": cfg.feed,
         # whether the model can converge at all for this scene (docs/jet.md): ends hold below ~0.22
         "end_number": cfg.end_number,
         "field_number": cfg.field_number,

@@ -41,7 +41,8 @@ class JetLog:
     max_n: int = 0
     steps: int = 0
     pairs: int = 0  # Coulomb pair evaluations (n² per derivative evaluation)
-    fed_volume: float = 0.0
+    fed_volume: float = 0.0  # m³ of solution that left the nozzle, the initial column included
+    initial_volume: float = 0.0  # m³, the column hanging at t = 0
     done: bool = False
     t: float = 0.0
     envelope: float = 0.0
@@ -172,6 +173,7 @@ class JetBatch:
         for i in range(k):  # the leading (deepest) bead first; the top one leaves with the nozzle perturbation
             self._feed(j, self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0,
                                                      -(k - i) * seg]), vol)
+        self.logs[j].initial_volume = self.logs[j].fed_volume
 
     def _feed(self, j: int, pos, vol: float):
         """Append a newest bead at ``pos`` (m) whose segment to the nozzle is ``vol`` (m³) of fresh

@@ -192,6 +192,10 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         raise BadInputError(f"the starting jet ({t['jet']['initial_length_um']:g} µm) must be shorter than the "
                             f"nozzle-to-collector distance ({t['jet']['distance_cm']:g} cm)", file=file,
                             key="jet.initial_length_um")
+    if "process" in t and t["process"]["jet_output"] == "stream" and t["jet"]["collect_ms"] <= 0:
+        raise BadInputError('process.jet_output = "stream" takes the medians of the beads landed within '
+                            "jet.collect_ms of the first: set jet.collect_ms > 0 (e.g. 1)", file=file,
+                            key="process.jet_output")
     if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
 

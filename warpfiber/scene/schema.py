@@ -175,6 +175,9 @@ PROCESS = {
                              "(else fibers.diameter_um)"),
     "velocity_from_jet": Key(bool, True, "the mat's deposition velocity is the jet's landing speed "
                              "(else fibers.velocity_m_s)"),
+    "jet_output": Key(str, "leading", "which landing the mat takes from the jet: \"leading\" (the leading bead, "
+                      "the dissertation's definition) or \"stream\" (the medians over every bead landed within "
+                      "jet.collect_ms: the steady fibre, which is what a mat is made of)", choices=("leading", "stream")),
     "mat_integrator": Key(str, "auto", "the mat's integrator (solver.integrator is the jet's)",
                           choices=("auto", "symplectic", "implicit")),
 }
