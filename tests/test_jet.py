@@ -490,6 +490,13 @@ def test_bead_pushed_past_the_nozzle_is_an_error():
     the nozzle: a clear error, not a jet silently flying into the needle."""
     cfg = base_cfg(**PS, gravity=-1e7)
     b = JetBatch([cfg], "cpu")
-    with pytest.raises(wf.SimulationError, match="past the nozzle"):
+    with pytest.raises(wf.SimulationError, match="past the nozzle.*Π_end = ρ_q"):
+        for _ in range(5000):
+            b.frame()
+    # a jet whose ends can hold (Π_end < 0.22) is told about refinement instead of its charge
+    low = base_cfg(**{**PS, "charge_density": 1.0}, gravity=-1e7)
+    assert low.end_number < 0.22
+    b = JetBatch([low], "cpu")
+    with pytest.raises(wf.SimulationError, match="past the nozzle.*its ends can hold.*needle_radius_um"):
         for _ in range(5000):
             b.frame()

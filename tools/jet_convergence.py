@@ -19,6 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
+from warpfiber.errors import SimulationError  # noqa: E402
 from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm",
@@ -29,6 +30,14 @@ def one(scene, max_wall, device):
     cfg = JetConfig.from_scene(scene)
     b = JetBatch([cfg], device)
     t0 = time.perf_counter()
+    try:
+        return _run(b, cfg, t0, max_wall)
+    except SimulationError as e:  # a failed run is a result of the ladder too
+        return {"finished": False, "failed": str(e), "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
+                "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
+
+
+def _run(b, cfg, t0, max_wall):
     while b.frame():
         if time.perf_counter() - t0 > max_wall:
             return {"finished": False, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
@@ -64,7 +73,8 @@ def main():
                 with open(a.out, "a") as f:
                     f.write(json.dumps(row) + "\n")
                 vals = " ".join(f"{r.get(k, float('nan')):>12.5g}" for k in KEYS) if r["finished"] else \
-                    f"  not finished: {r['simulated_ms']:.3g} ms simulated, tip at {r['tip_z_cm']:.3g} cm"
+                    f"  {'failed' if 'failed' in r else 'not finished'}: {r['simulated_ms']:.3g} ms simulated, tip at " \
+                    f"{r['tip_z_cm']:.3g} cm"
                 print(f"{lev:>12} {integ:>10} {saf:>6g} {vals}   {r['wall_s']:.1f}", flush=True)
 
 

@@ -372,11 +372,17 @@ class JetBatch:
                                       "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
             n = int(self.n[j])
             if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
+                why = ("the jet's own charge outweighs its tension and the field at this resolution; its free-end "
+                       f"number Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only "
+                       "below ~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um"
+                       if c.end_number > 0.22 else
+                       f"its ends can hold, Π_end = {c.end_number:.3g}: a loop or a buckled part of the chain was "
+                       "thrown up, which finer refinement lengths and insertions make likelier, docs/jet.md, "
+                       "'A jet that converges'); coarsen jet.max_segment_um or jet.insert_length_um" +
+                       ("" if c.needle_radius > 0 else ", or hold the jet's top with the needle's field "
+                                                        "(jet.needle_radius_um)"))
                 raise SimulationError(
-                    f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms (the jet's "
-                    "own charge outweighs its tension and the field at this resolution; its free-end number "
-                    f"Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only below "
-                    "~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um")
+                    f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms ({why}")
             self._record_landings(j)
             self._prune(j)
             n = int(self.n[j])
