@@ -30,18 +30,17 @@ def one(scene, max_wall, device):
     cfg = JetConfig.from_scene(scene)
     b = JetBatch([cfg], device)
     t0 = time.perf_counter()
-    try:
-        return _run(b, cfg, t0, max_wall)
-    except SimulationError as e:  # a failed run is a result of the ladder too
-        return {"finished": False, "failed": str(e), "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
+
+    def unfinished(**extra):  # where the jet got to
+        return {"finished": False, **extra, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
                 "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
 
-
-def _run(b, cfg, t0, max_wall):
-    while b.frame():
-        if time.perf_counter() - t0 > max_wall:
-            return {"finished": False, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
-                    "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
+    try:
+        while b.frame():
+            if time.perf_counter() - t0 > max_wall:
+                return unfinished()
+    except SimulationError as e:  # a failed run is a result of the ladder too
+        return unfinished(failed=str(e))
     s = jet_summary(cfg, b.logs[0], int(b.n[0]))
     return {"finished": True, "wall_s": time.perf_counter() - t0, **{k: s.get(k, float("nan")) for k in KEYS}}
 

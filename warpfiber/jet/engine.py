@@ -185,13 +185,18 @@ class JetBatch:
         lg.inserted += 1
         lg.fed_volume += vol
 
+    def _perturbation(self, j: int):
+        """(3,) m: the circular nozzle perturbation's lateral offset of a bead inserted now in jet j."""
+        c = self.cfgs[j]
+        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
+        A = c.perturbation_amplitude
+        return np.array([A * math.cos(w), A * math.sin(w), 0.0])
+
     def _append_at_nozzle(self, j: int, depth: float):
         """A new newest bead at ``depth`` below the nozzle, displaced by the nozzle perturbation; its
         segment to the nozzle is new fluid at the nozzle radius (volume π a₀² l)."""
         c = self.cfgs[j]
-        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
-        A = c.perturbation_amplitude
-        pos = self.nozzle[j] + np.array([A * math.cos(w), A * math.sin(w), -depth])
+        pos = self.nozzle[j] + (self._perturbation(j) + np.array([0.0, 0.0, -depth]))
         l = float(np.linalg.norm(self.nozzle[j] - pos))
         self._feed(j, pos, math.pi * c.nozzle_radius**2 * l)
 
@@ -208,9 +213,7 @@ class JetBatch:
         xb = h["x"][j, i]
         l = float(np.linalg.norm(noz - xb))
         f = depth / l  # the share of the segment above the new bead
-        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
-        A = c.perturbation_amplitude
-        pos = noz + f * (xb - noz) + np.array([A * math.cos(w), A * math.sin(w), 0.0])
+        pos = noz + f * (xb - noz) + self._perturbation(j)
         v_noz = np.array([0.0, 0.0, -c.feed_speed])
         vals = {"x": pos, "v": v_noz + f * (h["v"][j, i] - v_noz), "sig": h["sig"][j, i], "G": h["G"][j, i],
                 "theta": h["theta"][j, i], "vol": f * h["vol"][j, i], "vol0": f * h["vol0"][j, i]}
@@ -388,10 +391,9 @@ class JetBatch:
             n = int(self.n[j])
             if c.feed == "pump":
                 lg.fed_volume += c.flow_rate * steps * self.dt[j]
-                if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
-                    self._split_at_nozzle(j, 0.5 * c.insert_length)
-            elif c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
-                self._append_at_nozzle(j, 0.5 * c.insert_length)
+            if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+                insert = self._split_at_nozzle if c.feed == "pump" else self._append_at_nozzle
+                insert(j, 0.5 * c.insert_length)
             self._refine(j)
             if self.n[j] > c.max_beads:
                 raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
