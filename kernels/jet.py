@@ -32,7 +32,8 @@ class JetParams:
     ``mu0`` (Pa·s), ``theta0`` (s), ``vb``, ``vm``: μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; air drag
     (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius;
     ``feed``: the pump's flow into the top segment (m³/s; 0 = the dissertation's drawn feed, where the
-    jet pulls fluid out only by inserting beads)."""
+    jet pulls fluid out only by inserting beads); ``solid_G``: modulus (Pa) of a segment once it has
+    dried to ``cp_solid`` (it turns elastic, θ = ``SOLID_THETA``; 0 = it keeps the solution's law)."""
 
     nozzle: wp.vec3d
     field: wp.float64
@@ -57,7 +58,12 @@ class JetParams:
     focal: wp.float64
     eta0: wp.float64
     phi_scale: wp.float64
+    solid_G: wp.float64
 
+
+# relaxation time (s) of a solidified segment: ≫ any flight (ms), so it is elastic, yet dt/θ stays
+# resolvable in float64 (the exact Maxwell update needs 1 − e^{−dt/θ} ≠ 0)
+SOLID_THETA = wp.constant(wp.float64(1.0))
 
 # -- interaction laws ------------------------------------------------------------------------------
 @wp.func
@@ -314,14 +320,15 @@ def maxwell_exact(
 @wp.kernel
 def land(
     t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
-    params: wp.array(dtype=JetParams), vol: wp.array2d(dtype=wp.float64),
+    params: wp.array(dtype=JetParams), vol: wp.array2d(dtype=wp.float64), vol0: wp.array2d(dtype=wp.float64),
     x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32),
     land_t: wp.array2d(dtype=wp.float64), land_v: wp.array2d(dtype=wp.vec3d), land_a: wp.array2d(dtype=wp.float64),
-    envelope: wp.array(dtype=wp.float64),
+    land_cp: wp.array2d(dtype=wp.float64), envelope: wp.array(dtype=wp.float64),
 ):
     """Beads that reached the collector (z ≤ 0) freeze there; their landing time (s), velocity
-    (m/s) and local jet radius ā (m) are recorded. ``envelope``: the largest distance (m) of any
-    bead from the nozzle axis so far."""
+    (m/s), local jet radius ā (m) and polymer weight fraction c̄_p = c_p0 V0/V (1; both the mean of
+    the bead's two segments) are recorded. ``envelope``: the largest distance (m) of any bead from
+    the nozzle axis so far."""
     j, i = wp.tid()
     n = n_b[j]
     if i >= n:
@@ -335,9 +342,12 @@ def land(
     land_t[j, i] = t[j] + dt[j]
     land_v[j, i] = v[j, i]
     a = jet_radius(vol[j, i], wp.length(top(x, j, i, n, noz) - xi))
+    cp = params[j].cp0 * vol0[j, i] / vol[j, i]
     if i > 0:
         a = wp.float64(0.5) * (a + jet_radius(vol[j, i - 1], wp.length(xi - x[j, i - 1])))
+        cp = wp.float64(0.5) * (cp + params[j].cp0 * vol0[j, i - 1] / vol[j, i - 1])
     land_a[j, i] = a
+    land_cp[j, i] = cp
     x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
     v[j, i] = wp.vec3d()
 
@@ -377,7 +387,9 @@ def evaporate(
 ):
     """Solvent evaporation of each segment over one step (explicit: its time scale is ≫ dt), then the
     concentration-dependent rheology (Yarin 2001): c_p = c_p0 V0/V, μ = μ₀ 10^{B (c_p^m − c_p0^m)},
-    θ = θ₀ c_p / c_p0, G = μ/θ. Stops at c_p = ``cp_solid`` (the fibre has solidified)."""
+    θ = θ₀ c_p / c_p0, G = μ/θ. Stops at c_p = ``cp_solid`` (the fibre has solidified); with
+    ``solid_G`` > 0 the solid segment is then elastic (G = solid_G, θ = SOLID_THETA): a dry fibre
+    does not flow."""
     j, i = wp.tid()
     n = n_b[j]
     p = params[j]
@@ -399,6 +411,9 @@ def evaporate(
     th = p.theta0 * cp / p.cp0
     theta[j, i] = th
     G[j, i] = mu / th
+    if vn <= vmin and p.solid_G > wp.float64(0.0):
+        theta[j, i] = SOLID_THETA
+        G[j, i] = p.solid_G
 
 
 @wp.kernel

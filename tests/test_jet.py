@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import warpfiber as wf
-from warpfiber.jet import JetBatch, JetConfig
+from warpfiber.jet import JetBatch, JetConfig, jet_summary
 
 EPS0 = 8.8541878128e-12
 
@@ -104,6 +104,36 @@ def test_maxwell_step_response_exact(wp):
                                                      b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
     t = 30 * h
     assert b.d["sig"].numpy()[0, 0] == pytest.approx(G * th * rate * (1 - math.exp(-t / th)), rel=1e-10)
+
+
+def test_dried_segment_turns_elastic_with_a_solid_modulus(wp):
+    """jet.solid_modulus_Pa: a segment that dries to solid_fraction in this step becomes elastic (G = the
+    solid modulus, θ = SOLID_THETA = 1 s) and keeps it; one still wet follows the rheology law; with 0 the
+    dried segment keeps the law's G = μ/θ at c_p = solid_fraction (the dissertation)."""
+    from warpfiber.kernels import jet as K
+
+    for solid in (0.0, 3e7):
+        cfg = base_cfg(evaporation=True, vapor_excess=0.5, solid_modulus=solid)
+        b = JetBatch([cfg], "cpu")
+        vmin = b.h["vol0"][0, 0] * cfg.cp0 / cfg.solid_fraction
+        b.h["vol"][0, 0] = 1.0001 * vmin  # one step of this evaporation dries it
+        b.h["v"][0, 0] = [0.0, 0.0, -1.0]
+        b._upload()
+        b.d["dt"].assign(np.array([1e-3]))
+        d = b.d
+        launch = lambda: wp.launch(K.evaporate, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"],  # noqa: E731
+                                                                   d["vol0"]], outputs=[d["vol"], d["G"], d["theta"]],
+                                    device="cpu")
+        launch()
+        assert d["vol"].numpy()[0, 0] == pytest.approx(vmin, rel=1e-12)
+        cp = cfg.solid_fraction
+        mu = cfg.viscosity * 10 ** (cfg.viscosity_B * (cp**cfg.viscosity_m - cfg.cp0**cfg.viscosity_m))
+        th = cfg.relaxation_time * cp / cfg.cp0
+        want = (solid, 1.0) if solid else (mu / th, th)
+        for _ in range(2):  # and it stays so (a dry segment no longer evaporates)
+            assert d["G"].numpy()[0, 0] == pytest.approx(want[0], rel=1e-12)
+            assert d["theta"].numpy()[0, 0] == pytest.approx(want[1], rel=1e-12)
+            launch()
 
 
 def test_pumped_fluid_does_not_stretch_the_top_segment(wp):
@@ -347,6 +377,55 @@ def test_insertion_and_evaporation_bookkeeping():
                                rtol=1e-9)
 
 
+def test_viscosity_at_a_reference_concentration_follows_the_evaporation_law():
+    """jet.viscosity_reference_wt: μ₀, θ₀ at concentration_wt come from the values at c_ref by the same law
+    that evaporation then applies from c_p0, so μ(c_p) = μ_ref 10^{B (c_p^m − c_ref^m)} whatever c_p0 the
+    jet starts at (path independence); at c_p0 = c_ref nothing changes; 0 = off."""
+    sc = wf.load_scene("ps-cone-jet")
+    B, m = sc["jet"]["viscosity_B"], sc["jet"]["viscosity_m"]
+    mu_ref, th_ref = sc["jet"]["viscosity_Pa_s"], 1e-3 * sc["jet"]["relaxation_time_ms"]
+    at = lambda c, ref: JetConfig.from_scene(sc.with_overrides(  # noqa: E731
+        {"jet.concentration_wt": c, "jet.viscosity_reference_wt": ref}))
+    assert at(0.25, 0.25).viscosity == pytest.approx(mu_ref, rel=1e-14)
+    assert at(0.20, 0.0).viscosity == mu_ref  # off: the values are at concentration_wt
+    for c in (0.20, 0.30):
+        cfg = at(c, 0.25)
+        assert cfg.viscosity == pytest.approx(mu_ref * 10 ** (B * (c**m - 0.25**m)), rel=1e-12)
+        assert cfg.relaxation_time == pytest.approx(th_ref * c / 0.25, rel=1e-12)
+        # evaporating the 20 % solution to 30 % reaches the 30 % solution's viscosity and θ
+        c_end = 0.30
+        mu_evap = cfg.viscosity * 10 ** (cfg.viscosity_B * (c_end**m - cfg.cp0**m))
+        assert mu_evap == pytest.approx(at(c_end, 0.25).viscosity, rel=1e-12)
+        assert cfg.relaxation_time * c_end / cfg.cp0 == pytest.approx(at(c_end, 0.25).relaxation_time, rel=1e-12)
+    assert at(0.30, 0.25).viscosity > mu_ref > at(0.20, 0.25).viscosity  # thicker solution, more viscous
+
+
+def test_landed_polymer_fraction_and_dry_diameter():
+    """Each landing records the polymer weight fraction c_p = c_p0 V0/V of the bead's segments: exactly
+    c_p0 without evaporation, within [c_p0, solid_fraction] with it; the dry diameter is the wet one
+    times √(c_p ρ/ρ_p) (the polymer's volume at the same length), in the summary and /jet/deposits."""
+    from warpfiber.jet import jet_arrays
+
+    for evap in (False, True):
+        cfg = base_cfg(**PS, evaporation=evap, vapor_excess=3e-2, polymer_density=1200.0)
+        b = JetBatch([cfg], "cpu")
+        b.run()
+        lg = b.logs[0]
+        cp = np.array(lg.landed_cp)
+        assert len(cp) >= 1
+        if evap:
+            assert np.all(cp >= cfg.cp0 - 1e-15) and np.all(cp <= cfg.solid_fraction + 1e-12)
+            assert cp.max() > cfg.cp0 * 1.01  # it did dry in flight
+        else:
+            np.testing.assert_allclose(cp, cfg.cp0, rtol=1e-12)
+        s = jet_summary(cfg, lg, int(b.n[0]))
+        assert s["polymer_fraction"] == lg.first_land["cp"]
+        assert s["fiber_diameter_dry_um"] == pytest.approx(
+            s["fiber_diameter_um"] * np.sqrt(s["polymer_fraction"] * cfg.density / 1200.0), rel=1e-12)
+        arrays, _ = jet_arrays(lg)
+        np.testing.assert_array_equal(arrays["jet/deposits/polymer_fraction"], cp)
+
+
 def test_end_and_field_numbers_closed_form():
     """Π_end = ρ_q² a₀²/(4 ε₀ G) and Π_field = ρ_q E H / G of the bundled ps-jet (Table 2.1 with
     G = 1e5 Pa): 1e6 · 2.25e-8 / (4 ε₀ · 1e5) and 1e3 · 1.1e5 · 0.1 / 1e5; in the summary too."""
@@ -414,12 +493,13 @@ def test_bundled_ps_jet_coarse():
 
 
 def test_bundled_ps_cone_jet_coarse():
-    """ps-cone-jet at 200 µm insertion lands and keeps landing; physics checks: the jet carries exactly
+    """ps-cone-jet at 300 µm insertion lands and keeps landing; physics checks: the jet carries exactly
     the pumped fluid (feed ratio 1), the landed stream is far thinner than the jet leaving the cone,
     and its diameter obeys the mass flux of a steady jet, Q = π a² v, within a factor 2 (a drawn feed
-    at this resolution lands beads of < 0.01 µm: the check can fail), and the leading bead lands later
+    at 200 µm lands beads of < 0.01 µm: the check can fail), and the leading bead lands later
     than the stream's speed alone would carry it (the jet starts from rest and accelerates)."""
-    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 200.0})
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 0.5})
     cfg = JetConfig.from_scene(sc)
     s = wf.run(sc, device="cpu").summary
     assert s["feed"] == "pump" and s["feed_ratio"] == pytest.approx(1.0, rel=1e-9)
@@ -429,7 +509,31 @@ def test_bundled_ps_cone_jet_coarse():
     assert d < 0.5 * 2e6 * cfg.nozzle_radius
     d_flux = 2e6 * math.sqrt(cfg.flow_rate / (math.pi * v))
     assert 0.5 < d / d_flux < 2.0
+    _check_dry_stream(cfg, s)
     assert s["flight_time_ms"] * 1e-3 > cfg.distance / v
+
+
+def _check_dry_stream(cfg, s):
+    """The landed stream has dried (c_p at solid_fraction: the solid modulus holds it) and its dry diameter
+    obeys the polymer's mass flux, Q c_p0 ρ = π a_dry² v ρ_p, within a factor 2."""
+    assert s["polymer_fraction_median"] == pytest.approx(cfg.solid_fraction, rel=1e-9)
+    v = s["deposition_velocity_median_m_s"]
+    d_flux = 2e6 * math.sqrt(cfg.flow_rate * cfg.cp0 * cfg.density / (cfg.polymer_density * math.pi * v))
+    assert 0.5 < s["fiber_diameter_dry_median_um"] / d_flux < 2.0
+
+
+def test_bundled_pcl_cone_jet_coarse():
+    """pcl-cone-jet (Table 3.1's PCL from a 10 µm cone start at 0.2 C/L, solid modulus 1e8 Pa) at
+    300 µm insertion: it lands, the stream is dry and obeys the polymer flux, and the leading bead
+    (the start column's end) is far fatter than the stream."""
+    sc = wf.load_scene("pcl-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                       "jet.collect_ms": 0.3})
+    cfg = JetConfig.from_scene(sc)
+    assert cfg.end_number < 0.22 and cfg.field_number > 1
+    s = wf.run(sc, device="cpu").summary
+    assert s["feed_ratio"] == pytest.approx(1.0, rel=1e-9) and s["n_landed"] > 50
+    _check_dry_stream(cfg, s)
+    assert s["fiber_diameter_um"] > 5 * s["fiber_diameter_median_um"]
 
 
 def test_pcl_jet_scene_validates():
@@ -452,9 +556,15 @@ def test_bundled_ps_process_small(tmp_path):
     res = wf.run(sc, device="cpu")
     s = res.summary
     assert s["kind"] == "process"
-    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_um"])
-    # the deposited beads have the jet's radius
-    assert np.allclose(res["beads/radius_m"], 0.5e-6 * s["fiber_diameter_um"])
+    # the mat is made of the landed fibre once dry: its polymer, c_p ρ/ρ_p of the wet volume
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_um"])
+    rho = sc["jet"]["density_kg_m3"]
+    rho_p = sc["jet"]["polymer_density_kg_m3"] or rho
+    assert s["fiber_diameter_dry_um"] == pytest.approx(
+        s["fiber_diameter_um"] * np.sqrt(s["polymer_fraction"] * rho / rho_p), rel=1e-12)
+    assert sc["jet"]["concentration_wt"] <= s["polymer_fraction"] <= sc["jet"]["solid_fraction"]
+    # the deposited beads have the jet's dry radius
+    assert np.allclose(res["beads/radius_m"], 0.5e-6 * s["fiber_diameter_dry_um"])
     assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05 and s["mat_velocity_m_s"] == 20.0
     assert "jet/deposits/time_s" in res.arrays
     res.save(tmp_path / "p.h5")
@@ -465,10 +575,12 @@ def test_bundled_ps_process_small(tmp_path):
 def test_bundled_ps_cone_process_small():
     """ps-cone-process: the mat is made of the jet's landed stream (medians), not its leading bead."""
     sc = wf.load_scene("ps-cone-process").with_overrides({
-        "jet.insert_length_um": 200.0, "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
+        "jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0, "jet.collect_ms": 0.5,
+        "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
     res = wf.run(sc, device="cpu")
     s = res.summary
-    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_median_um"])
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_median_um"])
+    assert s["fiber_diameter_dry_median_um"] < s["fiber_diameter_median_um"]
     assert s["mat_velocity_m_s"] == pytest.approx(s["deposition_velocity_median_m_s"])
     assert s["fiber_diameter_um"] > 5 * s["mat_fiber_diameter_um"]  # the leading bead is the fat start
     assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05
@@ -483,6 +595,22 @@ def test_process_mat_errors_name_the_jet():
         "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [40.0, 40.0]})
     with pytest.raises(wf.BadInputError, match="jet's fibre diameter"):
         wf.run(sc, device="cpu")
+
+
+def test_a_failing_jet_stops_alone_in_a_batch_that_does_not_fail_fast():
+    """JetBatch(fail_fast=False), a sweep's batch: the jet pushed past the nozzle stops with its error in
+    JetLog.error, the other lands as it does alone (within 5 %: a batch shares its frame length, hence
+    its insertion times); the default raises."""
+    bad, good = base_cfg(**PS, gravity=-1e7), base_cfg(**PS)
+    b = JetBatch([bad, good], "cpu", fail_fast=False)
+    b.run()
+    assert "past the nozzle" in b.logs[0].error and b.logs[0].first_land is None
+    assert b.logs[1].error == "" and b.logs[1].first_land is not None
+    alone = JetBatch([good], "cpu")
+    alone.run()
+    assert b.logs[1].first_land["t"] == pytest.approx(alone.logs[0].first_land["t"], rel=0.05)
+    with pytest.raises(wf.SimulationError, match="past the nozzle"):
+        JetBatch([bad, good], "cpu").run()
 
 
 def test_bead_pushed_past_the_nozzle_is_an_error():

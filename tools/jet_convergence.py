@@ -23,7 +23,8 @@ from warpfiber.errors import SimulationError  # noqa: E402
 from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm",
-        "fiber_diameter_median_um", "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps")
+        "fiber_diameter_median_um", "fiber_diameter_dry_median_um", "polymer_fraction_median",
+        "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps")
 
 
 def one(scene, max_wall, device):
@@ -68,7 +69,8 @@ def main():
                                           "solver.integrator": integ, "solver.dt_safety": saf})
                 r = one(sc, a.max_wall, a.device)
                 row = {"scene": a.scene, "set": a.set, "insert_length_um": ins, "max_segment_um": seg,
-                       "integrator": integ, "dt_safety": saf, "device": a.device, **r}
+                       "integrator": integ, "dt_safety": saf, "device": a.device, **r,
+                       "jet": dict(sc["jet"])}  # every jet key as run: a scene edited later cannot blur the row
                 with open(a.out, "a") as f:
                     f.write(json.dumps(row) + "\n")
                 vals = " ".join(f"{r.get(k, float('nan')):>12.5g}" for k in KEYS) if r["finished"] else \

@@ -62,8 +62,8 @@ def estimate_bytes(scene) -> tuple[int, int]:
 
         f = scene["fibers"]
         jd, jh = estimate_bytes(jet_scene_of(scene))
-        guess = {"fiber_diameter_um": f["diameter_um"], "deposition_velocity_m_s": f["velocity_m_s"]}
-        guess.update({"fiber_diameter_median_um": f["diameter_um"], "deposition_velocity_median_m_s": f["velocity_m_s"]})
+        guess = {f"fiber_diameter{w}{m}_um": f["diameter_um"] for w in ("", "_dry") for m in ("", "_median")}
+        guess.update({"deposition_velocity_m_s": f["velocity_m_s"], "deposition_velocity_median_m_s": f["velocity_m_s"]})
         md, mh = estimate_bytes(mat_scene_of(scene, guess))  # at fibers.diameter_um until the jet has run
         return max(jd, md), jh + mh
     return 0, 0

@@ -17,13 +17,17 @@ from .scene import Scene
 
 def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
     """(fibre diameter µm, landing speed m/s) that the mat takes from the jet: the leading bead's or,
-    with ``[process] jet_output = "stream"``, the medians over the landed stream."""
-    if scene["process"]["jet_output"] == "stream":
+    with ``[process] jet_output = "stream"``, the medians over the landed stream; the diameter dry
+    (``[process] jet_diameter = "dry"``, the polymer left once the solvent has gone) or wet."""
+    pr = scene["process"]
+    dry = "_dry" if pr["jet_diameter"] == "dry" else ""
+    if pr["jet_output"] == "stream":
         if "fiber_diameter_median_um" not in jet_summary:
             raise SimulationError(f"process.jet_output = \"stream\": only {jet_summary.get('n_landed', 0)} bead(s) landed "
                                   "within jet.collect_ms; collect longer")
-        return float(jet_summary["fiber_diameter_median_um"]), float(jet_summary["deposition_velocity_median_m_s"])
-    return float(jet_summary["fiber_diameter_um"]), float(jet_summary["deposition_velocity_m_s"])
+        return (float(jet_summary[f"fiber_diameter{dry}_median_um"]),
+                float(jet_summary["deposition_velocity_median_m_s"]))
+    return float(jet_summary[f"fiber_diameter{dry}_um"]), float(jet_summary["deposition_velocity_m_s"])
 
 
 def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
@@ -42,7 +46,8 @@ def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
     except BadInputError as e:
         raise BadInputError(f"{e.message} (the mat of this process scene, with the jet's fibre diameter "
                             f"{d:.3g} µm and landing speed {v:.3g} m/s, [process] jet_output = "
-                            f"\"{pr['jet_output']}\")", file=scene.source, key=e.key) from None
+                            f"\"{pr['jet_output']}\", jet_diameter = \"{pr['jet_diameter']}\")",
+                            file=scene.source, key=e.key) from None
 
 
 def jet_scene_of(scene: Scene) -> Scene:

@@ -29,6 +29,9 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
     f = lg.first_land
     s = {
         "fiber_diameter_um": 2e6 * f["radius"],
+        # the same fibre once its solvent has left on the collector (what lies in the mat)
+        "fiber_diameter_dry_um": 2e6 * float(cfg.dry_radius(f["radius"], f["cp"])),
+        "polymer_fraction": f["cp"],
         "deposition_velocity_m_s": f["speed"],
         "flight_time_ms": 1e3 * f["t"],
         "envelope_diameter_cm": 2e2 * lg.envelope,
@@ -53,7 +56,10 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         a = np.array(lg.landed_a)
         sp = np.linalg.norm(np.array(lg.landed_v), axis=1)
         xy = np.array(lg.landed_x)
+        cp = np.array(lg.landed_cp)
         s["fiber_diameter_median_um"] = 2e6 * float(np.median(a))
+        s["fiber_diameter_dry_median_um"] = 2e6 * float(np.median(cfg.dry_radius(a, cp)))
+        s["polymer_fraction_median"] = float(np.median(cp))
         s["deposition_velocity_median_m_s"] = float(np.median(sp))
         s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
     return s
@@ -74,6 +80,7 @@ def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
         "jet/deposits/time_s": np.array(lg.landed_t),
         "jet/deposits/position_m": np.array(lg.landed_x).reshape(-1, 2),
         "jet/deposits/radius_m": np.array(lg.landed_a),
+        "jet/deposits/polymer_fraction": np.array(lg.landed_cp),
         "jet/deposits/velocity_m_s": np.array(lg.landed_v).reshape(-1, 3),
         "jet/deposits/bead_id": np.array(lg.landed_id, np.int64),
     }
@@ -81,6 +88,9 @@ def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
                                       " bead 0 of a snapshot leads, the last is next to the nozzle",
              "jet/snapshots/stress_Pa": "Pa, the Maxwell stress of the segment above each bead",
              "jet/deposits/position_m": "m, (x, y) on the collector; the nozzle axis is x = y = 0",
+             "jet/deposits/radius_m": "m, the wet jet radius at landing (mean of the bead's two segments)",
+             "jet/deposits/polymer_fraction": "1, polymer weight fraction c_p at landing (the dry radius is "
+                                              "radius √(c_p ρ/ρ_p))",
              "jet/deposits/bead_id": "insertion order (0 = the leading bead)"}
     return arrays, units
 

@@ -16,8 +16,8 @@ class JetConfig:
 
     Geometry: nozzle at (0, 0, ``distance``) m, collector z = 0, field ``voltage / distance`` V/m.
     Material: solution ``density`` (kg/m³), ``charge_density`` (C/m³), ``viscosity`` μ₀ (Pa·s),
-    ``relaxation_time`` θ₀ (s), G₀ = μ₀/θ₀ (Pa), ``surface_tension`` α (N/m), initial polymer
-    fraction ``cp0``. Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
+    ``relaxation_time`` θ₀ (s) (both at ``cp0``), G₀ = μ₀/θ₀ (Pa), ``surface_tension`` α (N/m),
+    initial polymer weight fraction ``cp0``, dry ``polymer_density`` (kg/m³). Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
     Q/(π a₀²) (m/s). Resolution: ``insert_length`` (m), ``max_segment`` (m; ∞ = no refinement). Start: a straight
     jet of ``initial_length`` (m; 0 = one insertion length) cut into insertion-length segments.
     """
@@ -58,6 +58,8 @@ class JetConfig:
     initial_length: float = 0.0  # m, straight jet at t = 0; 0 = one insertion length
     needle_radius: float = 0.0  # m, tip radius of the hyperboloidal needle; 0 = the uniform field V₀/H
     feed: str = "drawn"  # "pump": Q flows into the top segment; "drawn": beads inserted with new fluid
+    polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
+    solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
 
     @property
     def field(self) -> float:
@@ -85,6 +87,12 @@ class JetConfig:
         below ~1 the jet only creeps out of the nozzle."""
         return self.charge_density * self.field * self.distance / self.modulus
 
+    def dry_radius(self, a, cp):
+        """m: radius of a landed fibre of wet radius ``a`` (m) and polymer weight fraction ``cp`` once its
+        solvent has left (polymer volume c_p ρ V/ρ_p at the same length)."""
+        rho_p = self.polymer_density or self.density
+        return np.asarray(a) * np.sqrt(np.asarray(cp) * self.density / rho_p)
+
     def with_(self, **kw) -> "JetConfig":
         return replace(self, **kw)
 
@@ -95,11 +103,17 @@ class JetConfig:
         ins = j["insert_length_um"] * 1e-6 or 5e-4 * h
         seg = j["max_segment_um"]
         max_seg = math.inf if seg < 0 else (seg * 1e-6 or 0.02 * h)
+        mu, theta = j["viscosity_Pa_s"], j["relaxation_time_ms"] * 1e-3
+        c_ref = j["viscosity_reference_wt"]
+        if c_ref > 0:  # the rheology at concentration_wt from the values at c_ref (the evaporation law)
+            c0 = j["concentration_wt"]
+            mu *= 10.0 ** (j["viscosity_B"] * (c0 ** j["viscosity_m"] - c_ref ** j["viscosity_m"]))
+            theta *= c0 / c_ref
         return cls(
             voltage=j["voltage_kV"] * 1e3, distance=h, flow_rate=j["flow_rate_mL_h"] * 1e-6 / 3600.0,
             nozzle_radius=j["nozzle_radius_um"] * 1e-6, cp0=j["concentration_wt"], density=j["density_kg_m3"],
-            charge_density=j["charge_density_C_L"] * 1e3, viscosity=j["viscosity_Pa_s"],
-            relaxation_time=j["relaxation_time_ms"] * 1e-3, surface_tension=j["surface_tension_N_m"],
+            charge_density=j["charge_density_C_L"] * 1e3, viscosity=mu,
+            relaxation_time=theta, surface_tension=j["surface_tension_N_m"],
             perturbation_frequency=j["perturbation_frequency_Hz"], perturbation_amplitude=j["perturbation_amplitude_um"] * 1e-6,
             gravity=9.81 if j["gravity"] else 0.0, evaporation=j["evaporation"],
             vapor_diffusivity=j["vapor_diffusivity_m2_s"], vapor_excess=j["vapor_excess"],
@@ -109,7 +123,8 @@ class JetConfig:
             coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
             initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"],
-            needle_radius=j["needle_radius_um"] * 1e-6,
+            needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
+            solid_modulus=j["solid_modulus_Pa"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

@@ -21,7 +21,7 @@ from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, stable_dt
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
-BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a")
+BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
 VEC = {"x", "v", "land_v"}
 
 
@@ -33,6 +33,7 @@ class JetLog:
     landed_x: list = field(default_factory=list)
     landed_v: list = field(default_factory=list)
     landed_a: list = field(default_factory=list)
+    landed_cp: list = field(default_factory=list)  # polymer weight fraction at landing
     landed_id: list = field(default_factory=list)
     snaps: list = field(default_factory=list)  # (t, x, a, sigma, v)
     first_land: dict | None = None
@@ -44,6 +45,7 @@ class JetLog:
     fed_volume: float = 0.0  # m³ of solution that left the nozzle, the initial column included
     initial_volume: float = 0.0  # m³, the column hanging at t = 0
     done: bool = False
+    error: str = ""  # why the jet stopped early (JetBatch(fail_fast=False)); "" = it finished
     t: float = 0.0
     envelope: float = 0.0
 
@@ -51,12 +53,13 @@ class JetLog:
 class JetBatch:
     """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device."""
 
-    def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64):
+    def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64, fail_fast: bool = True):
         wp = init_warp()
         from ..kernels import jet as K
 
         self.wp, self.K, self.device = wp, K, device
         self.cfgs = list(cfgs)
+        self.fail_fast = fail_fast  # False: a failing jet stops with JetLog.error, the others go on
         self.J = len(cfgs)
         if len({c.integrator for c in cfgs}) != 1:
             raise ValueError("all jets of a batch must use the same integrator")
@@ -76,6 +79,7 @@ class JetBatch:
             p.mu0, p.theta0, p.vb, p.vm = c.viscosity, c.relaxation_time, c.viscosity_B, c.viscosity_m
             p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
             p.feed = c.flow_rate if c.feed == "pump" else 0.0
+            p.solid_G = c.solid_modulus
             if c.needle_radius > 0:  # the hyperboloidal needle's field (kernels/jet.py: needle_field)
                 p.needle = 1
                 p.focal = math.sqrt(c.distance * (c.distance + c.needle_radius))
@@ -266,10 +270,12 @@ class JetBatch:
             lg.landed_x.append(h["x"][j, i, :2].copy())
             lg.landed_v.append(h["land_v"][j, i].copy())
             lg.landed_a.append(float(h["land_a"][j, i]))
+            lg.landed_cp.append(float(h["land_cp"][j, i]))
             lg.landed_id.append(int(h["id"][j, i]))
             if h["id"][j, i] == 0:
                 lg.first_land = {"t": float(h["land_t"][j, i]), "speed": float(np.linalg.norm(h["land_v"][j, i])),
-                                 "radius": float(h["land_a"][j, i]), "x": h["x"][j, i, :2].copy()}
+                                 "radius": float(h["land_a"][j, i]), "cp": float(h["land_cp"][j, i]),
+                                 "x": h["x"][j, i, :2].copy()}
             h["frozen"][j, i] = 2  # logged
 
     def snapshot(self, j: int):
@@ -312,8 +318,9 @@ class JetBatch:
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
             wp.launch(K.maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
                                                     d["theta"], d["vol"]], outputs=[d["sig"]], device=self.device)
-        wp.launch(K.land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"]],
-                  outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["envelope"]],
+        wp.launch(K.land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"]],
+                  outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["land_cp"],
+                           d["envelope"]],
                   device=self.device)
         if self.pumped:
             wp.launch(K.pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
@@ -363,56 +370,65 @@ class JetBatch:
         n_start = [int(n) for n in self.n]
         self.wp.capture_launch(self._graph(steps))
         err = self._download()
-        for j, c in enumerate(self.cfgs):
-            lg = self.logs[j]
+        for j, lg in enumerate(self.logs):
             if lg.done:
                 continue
-            lg.steps += steps
-            lg.pairs += steps * n_start[j] ** 2 * (4 if self.integrator == "rk4" else 1)
-            if err[j]:
-                raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
-                                      f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "
-                                      "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
-            n = int(self.n[j])
-            if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
-                why = ("the jet's own charge outweighs its tension and the field at this resolution; its free-end "
-                       f"number Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only "
-                       "below ~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um"
-                       if c.end_number > 0.22 else
-                       f"its ends can hold, Π_end = {c.end_number:.3g}: a loop or a buckled part of the chain was "
-                       "thrown up, which finer refinement lengths and insertions make likelier, docs/jet.md, "
-                       "'A jet that converges'); coarsen jet.max_segment_um or jet.insert_length_um" +
-                       ("" if c.needle_radius > 0 else ", or hold the jet's top with the needle's field "
-                                                        "(jet.needle_radius_um)"))
-                raise SimulationError(
-                    f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms ({why}")
-            self._record_landings(j)
-            self._prune(j)
-            n = int(self.n[j])
-            if c.feed == "pump":
-                lg.fed_volume += c.flow_rate * steps * self.dt[j]
-            if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
-                insert = self._split_at_nozzle if c.feed == "pump" else self._append_at_nozzle
-                insert(j, 0.5 * c.insert_length)
-            self._refine(j)
-            if self.n[j] > c.max_beads:
-                raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
-                                      f"t = {self.t[j] * 1e3:.4g} ms; raise it or coarsen jet.max_segment_um / "
-                                      "jet.insert_length_um")
-            if self.t[j] >= self.next_snap[j]:
-                lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
-                self.next_snap[j] = self.t[j] + self._snap_interval(j)
-            if lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time:
-                lg.done = True
-                lg.t = float(self.t[j])
-                lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
-            elif self.t[j] > c.max_time:
-                raise SimulationError(
-                    f"jet {j}: the leading bead did not reach the collector within jet.max_time_ms = "
-                    f"{c.max_time * 1e3:g} ms (it is at z = {self.h['x'][j, 0, 2] * 1e2:.3g} cm of "
-                    f"{c.distance * 1e2:g} cm); the field may be too weak for this viscosity, or raise max_time_ms")
+            try:
+                self._host_terms(j, steps, n_start[j], err[j])
+            except SimulationError as e:
+                if self.fail_fast:
+                    raise
+                lg.error, lg.done, lg.t = str(e), True, float(self.t[j])  # the rest of the batch goes on
         self._upload()
         return not all(lg.done for lg in self.logs)
+
+    def _host_terms(self, j: int, steps: int, n_start: int, err: int):
+        """After a frame, for jet j: the error word, landings, insertion, refinement, snapshots, the end."""
+        c, lg = self.cfgs[j], self.logs[j]
+        lg.steps += steps
+        lg.pairs += steps * n_start ** 2 * (4 if self.integrator == "rk4" else 1)
+        if err:
+            raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
+                                  f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "
+                                  "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
+        n = int(self.n[j])
+        if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
+            why = ("the jet's own charge outweighs its tension and the field at this resolution; its free-end "
+                   f"number Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only "
+                   "below ~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um"
+                   if c.end_number > 0.22 else
+                   f"its ends can hold, Π_end = {c.end_number:.3g}: a loop or a buckled part of the chain was "
+                   "thrown up, which finer refinement lengths and insertions make likelier, docs/jet.md, "
+                   "'A jet that converges'); coarsen jet.max_segment_um or jet.insert_length_um" +
+                   ("" if c.needle_radius > 0 else ", or hold the jet's top with the needle's field "
+                                                    "(jet.needle_radius_um)"))
+            raise SimulationError(
+                f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms ({why}")
+        self._record_landings(j)
+        self._prune(j)
+        n = int(self.n[j])
+        if c.feed == "pump":
+            lg.fed_volume += c.flow_rate * steps * self.dt[j]
+        if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+            insert = self._split_at_nozzle if c.feed == "pump" else self._append_at_nozzle
+            insert(j, 0.5 * c.insert_length)
+        self._refine(j)
+        if self.n[j] > c.max_beads:
+            raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
+                                  f"t = {self.t[j] * 1e3:.4g} ms; raise it or coarsen jet.max_segment_um / "
+                                  "jet.insert_length_um")
+        if self.t[j] >= self.next_snap[j]:
+            lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
+            self.next_snap[j] = self.t[j] + self._snap_interval(j)
+        if lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time:
+            lg.done = True
+            lg.t = float(self.t[j])
+            lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
+        elif self.t[j] > c.max_time:
+            raise SimulationError(
+                f"jet {j}: the leading bead did not reach the collector within jet.max_time_ms = "
+                f"{c.max_time * 1e3:g} ms (it is at z = {self.h['x'][j, 0, 2] * 1e2:.3g} cm of "
+                f"{c.distance * 1e2:g} cm); the field may be too weak for this viscosity, or raise max_time_ms")
 
     def _snap_interval(self, j):
         c = self.cfgs[j]

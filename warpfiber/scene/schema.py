@@ -144,8 +144,19 @@ JET = {
     "air_density_kg_m3": _pos(1.2, "air density (air drag), kg/m³", hi=100.0),
     "viscosity_B": Key(float, 7.0, "B in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 7)", lo=0.0, hi=100.0),
     "viscosity_m": _pos(0.1, "m in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 0.1)", hi=10.0),
+    "viscosity_reference_wt": Key(float, 0.0, "polymer weight fraction at which viscosity_Pa_s and "
+                                  "relaxation_time_ms were measured: the solution at concentration_wt then has "
+                                  "μ₀ = μ_ref 10^{B (c_p0^m − c_ref^m)} and θ₀ = θ_ref c_p0/c_ref (the evaporation "
+                                  "law's rheology, so a concentration sweep changes the viscosity); 0 = they are "
+                                  "the values at concentration_wt", lo=0.0, hi=1.0),
+    "polymer_density_kg_m3": Key(float, 0.0, "density of the dry polymer, kg/m³, for the dry fibre diameter "
+                                 "d √(c_p ρ/ρ_p) of a landed bead (its solvent leaves on the collector); 0 = the "
+                                 "solution density", lo=0.0, hi=25000.0),
     "solid_fraction": Key(float, 0.9, "polymer weight fraction at which evaporation stops (solidified)",
                           lo=0.0, lo_open=True, hi=1.0),
+    "solid_modulus_Pa": Key(float, 0.0, "elastic modulus of a segment once it has dried to solid_fraction, Pa: "
+                            "it turns elastic (relaxation time 1 s) and stops stretching, as a dry fibre does; 0 = it "
+                            "keeps flowing by the solution's rheology law (the dissertation)", lo=0.0, hi=1e12),
     "insert_length_um": Key(float, 0.0, "a bead is inserted at the nozzle when the newest one is this far from "
                             "it, µm (the new one at half of it); 0 = 0.0005 × distance (the dissertation)", lo=0.0),
     "initial_length_um": Key(float, 0.0, "length of the straight jet hanging from the nozzle at t = 0, µm, cut into "
@@ -178,6 +189,9 @@ PROCESS = {
     "jet_output": Key(str, "leading", "which landing the mat takes from the jet: \"leading\" (the leading bead, "
                       "the dissertation's definition) or \"stream\" (the medians over every bead landed within "
                       "jet.collect_ms: the steady fibre, which is what a mat is made of)", choices=("leading", "stream")),
+    "jet_diameter": Key(str, "dry", "which diameter of the landed jet the mat's fibres get: \"dry\" (its polymer "
+                        "once the solvent left on the collector, d √(c_p ρ/ρ_p): what lies in the mat) or \"wet\" "
+                        "(the jet's diameter at landing, solvent included)", choices=("dry", "wet")),
     "mat_integrator": Key(str, "auto", "the mat's integrator (solver.integrator is the jet's)",
                           choices=("auto", "symplectic", "implicit")),
 }
