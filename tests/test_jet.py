@@ -524,10 +524,10 @@ def _check_dry_stream(cfg, s):
 
 def test_bundled_pcl_cone_jet_coarse():
     """pcl-cone-jet (Table 3.1's PCL from a 10 µm cone start at 0.2 C/L, solid modulus 1e8 Pa) at
-    300 µm insertion: it lands, the stream is dry and obeys the polymer flux, and the leading bead
+    400 µm insertion: it lands, the stream is dry and obeys the polymer flux, and the leading bead
     (the start column's end) is far fatter than the stream."""
-    sc = wf.load_scene("pcl-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                       "jet.collect_ms": 0.3})
+    sc = wf.load_scene("pcl-cone-jet").with_overrides({"jet.insert_length_um": 400.0, "jet.max_segment_um": 16000.0,
+                                                       "jet.collect_ms": 0.2})
     cfg = JetConfig.from_scene(sc)
     assert cfg.end_number < 0.22 and cfg.field_number > 1
     s = wf.run(sc, device="cpu").summary
