@@ -78,7 +78,9 @@ def test_domain_too_small_for_fibres_in_flight_is_a_clear_error():
 def test_concurrent_mat_bookkeeping_and_no_overlap():
     """A mat with 4 fibres in flight: every fibre deposited once, the basis weight exact, no solid
     overlap, the same result for the same seed."""
-    sc = wf.Scene.from_toml(BASE).with_overrides({"solver.fibers_in_flight": 4})
+    # 1.5 g/m² (13 fibres: four generations of up to 4 in flight, the later ones landing on the earlier) keeps
+    # both runs of the suite's slowest test to ~100 s on a CI core
+    sc = wf.Scene.from_toml(BASE).with_overrides({"solver.fibers_in_flight": 4, "fibers.basis_weight_gsm": 1.5})
     r1 = wf.run(sc, device="cpu")
     s = r1.summary
     cfg = MatConfig.from_scene(sc)
