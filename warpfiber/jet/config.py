@@ -17,7 +17,8 @@ class JetConfig:
     Geometry: nozzle at (0, 0, ``distance``) m, collector z = 0, field ``voltage / distance`` V/m.
     Material: solution ``density`` (kg/m³), ``charge_density`` (C/m³), ``viscosity`` μ₀ (Pa·s),
     ``relaxation_time`` θ₀ (s) (both at ``cp0``), G₀ = μ₀/θ₀ (Pa), ``surface_tension`` α (N/m),
-    initial polymer weight fraction ``cp0``, dry ``polymer_density`` (kg/m³). Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
+    initial polymer weight fraction ``cp0``, dry ``polymer_density`` (kg/m³), ``solid_modulus`` (Pa)
+    of a dried segment. Feed: ``nozzle_radius`` a₀ (m), new fluid leaves at ``feed_speed`` =
     Q/(π a₀²) (m/s). Resolution: ``insert_length`` (m), ``max_segment`` (m; ∞ = no refinement). Start: a straight
     jet of ``initial_length`` (m; 0 = one insertion length) cut into insertion-length segments.
     """
