@@ -159,6 +159,13 @@ def jet_radius(vol: wp.float64, l: wp.float64):
 
 
 @wp.func
+def polymer_fraction(cp0: wp.float64, vol0: wp.float64, vol: wp.float64):
+    """Polymer weight fraction c_p (1) of a segment fed as ``vol0`` (m³) at c_p0 and now ``vol`` (m³):
+    the polymer stays, the solvent evaporates, c_p = c_p0 V0/V."""
+    return cp0 * vol0 / vol
+
+
+@wp.func
 def above(x: wp.array2d(dtype=wp.vec3d), k: wp.array2d(dtype=wp.vec3d), h: wp.float64, j: int, i: int,
           n: int, nozzle: wp.vec3d):
     """Stage position of the upper end of segment i: bead i+1, or the nozzle for the top segment."""
@@ -342,10 +349,10 @@ def land(
     land_t[j, i] = t[j] + dt[j]
     land_v[j, i] = v[j, i]
     a = jet_radius(vol[j, i], wp.length(top(x, j, i, n, noz) - xi))
-    cp = params[j].cp0 * vol0[j, i] / vol[j, i]
+    cp = polymer_fraction(params[j].cp0, vol0[j, i], vol[j, i])
     if i > 0:
         a = wp.float64(0.5) * (a + jet_radius(vol[j, i - 1], wp.length(xi - x[j, i - 1])))
-        cp = wp.float64(0.5) * (cp + params[j].cp0 * vol0[j, i - 1] / vol[j, i - 1])
+        cp = wp.float64(0.5) * (cp + polymer_fraction(params[j].cp0, vol0[j, i - 1], vol[j, i - 1]))
     land_a[j, i] = a
     land_cp[j, i] = cp
     x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
@@ -406,7 +413,7 @@ def evaporate(
     speed = wp.length(wp.float64(0.5) * (v[j, i] + vu))
     vn = wp.max(vmin, vol[j, i] + dt[j] * sherwood_rate(a, speed, l, p))
     vol[j, i] = vn
-    cp = p.cp0 * vol0[j, i] / vn
+    cp = polymer_fraction(p.cp0, vol0[j, i], vn)
     mu = p.mu0 * wp.pow(wp.float64(10.0), p.vb * (wp.pow(cp, p.vm) - wp.pow(p.cp0, p.vm)))
     th = p.theta0 * cp / p.cp0
     theta[j, i] = th
