@@ -142,11 +142,11 @@ def test_voxel_formats_round_trip(mat, tmp_path):
     np.testing.assert_array_equal(np.frombuffer(blob[start + 8:start + 8 + n], np.uint8).reshape(raw.shape), raw)
     # HDF5 + XDMF
     export(mat, tmp_path / "v.xdmf")
-    with h5py.File(tmp_path / "v.h5") as f:
+    with h5py.File(tmp_path / "v.xdmf.h5") as f:
         np.testing.assert_array_equal(f["solid"][()], raw)
     x = ET.parse(tmp_path / "v.xdmf").getroot()
     item = x.find(".//Attribute/DataItem")
-    assert item.text.strip() == "v.h5:/solid" and item.get("Dimensions") == " ".join(map(str, raw.shape))
+    assert item.text.strip() == "v.xdmf.h5:/solid" and item.get("Dimensions") == " ".join(map(str, raw.shape))
     tifffile = pytest.importorskip("tifffile")
     export(mat, tmp_path / "v.tiff")
     np.testing.assert_array_equal(tifffile.imread(tmp_path / "v.tiff"), raw)

@@ -79,15 +79,21 @@ def load_checkpoint(path, scene) -> tuple[dict, dict, str]:
         f = h5py.File(path, "r")
     except OSError:
         raise BadInputError("not a readable checkpoint (delete it to start over)", file=str(path)) from None
-    with f:
-        if f.attrs.get("format") != FORMAT:
-            raise BadInputError("not a warpfiber checkpoint", file=str(path))
-        if f.attrs["scene"] != scene.to_toml():
-            raise BadInputError("the checkpoint is of a different scene (or other --set values); run without "
-                                "--resume to start over, or delete the checkpoint", file=str(path))
-        meta = json.loads(f.attrs["meta"])
-        arrays = {k: f[k][()] for k in f.keys()}
-        device = str(f.attrs["device"])
+    try:
+        with f:
+            if f.attrs.get("format") != FORMAT:
+                raise BadInputError("not a warpfiber checkpoint", file=str(path))
+            if f.attrs["scene"] != scene.to_toml():
+                raise BadInputError("the checkpoint is of a different scene (or other --set values); run without "
+                                    "--resume to start over, or delete the checkpoint", file=str(path))
+            meta = json.loads(f.attrs["meta"])
+            arrays = {k: f[k][()] for k in f.keys()}
+            device = str(f.attrs["device"])
+    except BadInputError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError) as e:  # truncated or hand-edited
+        raise BadInputError(f"a damaged checkpoint ({type(e).__name__}: {e}); run without --resume to start over",
+                            file=str(path)) from None
     return meta, arrays, device
 
 

@@ -8,28 +8,62 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import sys
 
 from ._version import __version__
 from .errors import BadInputError, WarpfiberError
-from .results import check_output_folder
+from .safety import check_outputs, check_plot_path, hold_outputs
 
 # Commands whose implementation lands with a later issue: name -> issue number.
 NOT_YET: dict[str, int] = {}
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # argparse's default also exits 2; keep the message to one paragraph
-        self.print_usage(sys.stderr)
-        print(f"warpfiber: error: {message}", file=sys.stderr)
+    def error(self, message):  # argparse's default also exits 2; keep the message to one line
+        print(f"{self.prog}: error: {message} (see `{self.prog} --help`)", file=sys.stderr)
         raise SystemExit(2)
 
 
+def _number(lo: float | None = None, hi: float | None = None, lo_open: bool = False, integer: bool = False,
+            hi_open: bool = False):
+    """An argparse ``type``: a finite number (an integer if ``integer``) in [lo, hi] (a bound excluded
+    if ``lo_open``/``hi_open``); argparse turns the error into "argument --opt: must be ... (got ...)",
+    exit 2."""
+    kind = "an integer" if integer else "a number"
+    bounds = []
+    if lo is not None:
+        bounds.append(f"{'>' if lo_open else '>='} {lo:g}")
+    if hi is not None:
+        bounds.append(f"{'<' if hi_open else '<='} {hi:g}")
+    desc = kind + (" " + " and ".join(bounds) if bounds else "")
+
+    def convert(text: str):
+        shown = text if len(text) <= 40 else f"{text[:20]}... ({len(text)} characters)"
+        try:
+            v = int(text) if integer else float(text)
+        except (ValueError, OverflowError):
+            raise argparse.ArgumentTypeError(f"must be {desc} (got {shown!r})") from None
+        ok = (math.isfinite(v) and (lo is None or (v > lo if lo_open else v >= lo))
+              and (hi is None or (v < hi if hi_open else v <= hi)))
+        if not ok:
+            raise argparse.ArgumentTypeError(f"must be {desc} (got {shown})")
+        return v
+
+    convert.__name__ = kind.split()[-1]
+    return convert
+
+
 def _parser() -> argparse.ArgumentParser:
+    from .export import SLAB_MB_RANGE, SUBSTRATE_UM_MAX, VOXEL_UM_RANGE
+    from .filtration import AIR_RANGES, MEDIA_RANGES
+
     p = _Parser(prog="warpfiber", description="Virtual electrospun fibre mats, spacer media and dust cakes.")
     p.add_argument("--version", action="version", version=f"warpfiber {__version__}")
+    p.add_argument("--debug", action="store_true",
+                   help="show the Python traceback of an internal error (default: saved to a log file)")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     r = sub.add_parser("run", help="run a scene (path or bundled name) and write HDF5")
@@ -55,37 +89,41 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("result", help="a mat or dust result file (.h5)")
     e.add_argument("-o", "--output", required=True, help="file to write; the format follows its suffix")
     e.add_argument("--format", help="stl | obj | ply | vti | raw | xdmf | tiff (default: from the suffix)")
-    e.add_argument("--voxel-um", type=float, help="voxel / mesh grid size in µm (default: the scene's "
+    e.add_argument("--voxel-um", type=_number(*VOXEL_UM_RANGE), help="voxel / mesh grid size in µm (default: the scene's "
                    "output.voxel_um, else the thinnest solid's diameter / 4 for volumes, / 8 for meshes)")
     e.add_argument("--units", default="um", help="coordinates written in um (default) or m")
     e.add_argument("--box-um", help="clip to the box x0,y0,z0,x1,y1,z1 (µm); default the periodic tile")
     e.add_argument("--no-periodic", action="store_true",
                    help="do not fill the box with periodic images (solids as deposited, cut by the box)")
-    e.add_argument("--substrate-um", type=float, default=0.0, help="add the collector as a slab this thick")
+    e.add_argument("--substrate-um", type=_number(0.0, SUBSTRATE_UM_MAX), default=0.0, help="add the collector as a slab this thick")
     e.add_argument("--split", action="store_true", help="one solid per body type (files NAME_fibers.stl, "
                    "named solids in ASCII STL, labels in volumes)")
     e.add_argument("--ascii", action="store_true", help="ASCII STL instead of binary")
     e.add_argument("--device", default="auto", help="device for the distance field: auto | cpu | cuda:N")
-    e.add_argument("--slab-mb", type=float, default=256.0, help="memory bound of one slab (default 256 MB)")
+    e.add_argument("--slab-mb", type=_number(*SLAB_MB_RANGE), default=256.0, help="memory bound of one slab (default 256 MB)")
     e.add_argument("--json", action="store_true", help="print the export report as one JSON object")
     e.add_argument("--quiet", action="store_true", help="no progress bar")
     f = sub.add_parser("filter", help="filtration efficiency, pressure drop and figure of merit of a mat",
                        description="From a mat result file, or from --fiber-diameter-um, --svf and --thickness-um.")
     f.add_argument("result", nargs="?", help="a mat result file (.h5)")
-    f.add_argument("--fiber-diameter-um", type=float)
-    f.add_argument("--svf", type=float, help="fibre solid volume fraction, in (0, 1)")
-    f.add_argument("--thickness-um", type=float)
-    f.add_argument("--velocity-cm-s", type=float, default=10.0, help="face velocity (default 10)")
+    f.add_argument("--fiber-diameter-um", type=_number(0.0, MEDIA_RANGES["fiber_diameter_um"][1], lo_open=True))
+    f.add_argument("--svf", type=_number(0.0, 1.0, lo_open=True, hi_open=True), help="fibre solid volume fraction, in (0, 1)")
+    f.add_argument("--thickness-um", type=_number(0.0, MEDIA_RANGES["thickness_um"][1]))
+    f.add_argument("--velocity-cm-s", type=_number(0.0, MEDIA_RANGES["velocity_cm_s"][1], lo_open=True), default=10.0,
+                   help="face velocity (default 10)")
     f.add_argument("--particle-nm", default="10:5000",
                    help='particle diameters: "lo:hi" (60 log-spaced), "lo:hi:n" or "a,b,c" (default 10:5000)')
     f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf")
     f.add_argument("--diffusion-guard", default="clamp",
                    help="clamp (default: each single-fibre efficiency capped at 1) | none")
     f.add_argument("--thickness", default="mean", help="from a result: mean (default) | caliper top envelope")
-    f.add_argument("--air-viscosity-Pa-s", type=float, default=1.81e-5)
-    f.add_argument("--mean-free-path-nm", type=float, default=66.5)
-    f.add_argument("--temperature-K", type=float, default=293.15)
-    f.add_argument("--particle-density-kg-m3", type=float, default=1000.0)
+    f.add_argument("--air-viscosity-Pa-s", type=_number(0.0, AIR_RANGES["viscosity_Pa_s"][1], lo_open=True),
+                   default=1.81e-5)
+    f.add_argument("--mean-free-path-nm", type=_number(0.0, AIR_RANGES["mean_free_path_m"][1] * 1e9, lo_open=True),
+                   default=66.5)
+    f.add_argument("--temperature-K", type=_number(0.0, AIR_RANGES["temperature_K"][1], lo_open=True), default=293.15)
+    f.add_argument("--particle-density-kg-m3", type=_number(0.0, AIR_RANGES["particle_density_kg_m3"][1], lo_open=True),
+                   default=1000.0)
     f.add_argument("--csv", help="also write the table to this CSV file")
     f.add_argument("--plot", help="also plot efficiency and figure of merit (png/pdf/svg; needs matplotlib)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
@@ -104,11 +142,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--zip", action="store_true", help="pair the --vary lists element by element (same length)")
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY.PATH=VALUE",
                    help="fixed override for every run; repeatable")
-    s.add_argument("--seeds", type=int, default=1, help="seeds per point: the scene's seed, +1, ... (default 1)")
+    s.add_argument("--seeds", type=_number(1, 10_000, integer=True), default=1, help="seeds per point: the scene's seed, +1, ... (default 1)")
     s.add_argument("--scheduler", default="local", help="local (a LocalCluster here, default) or a scheduler address")
-    s.add_argument("--workers", type=int, help="local workers (default: one per GPU, else one per core)")
+    s.add_argument("--workers", type=_number(1, 4096, integer=True), help="local workers (default: one per GPU, else one per core)")
     s.add_argument("--device", default="auto", help="auto (one GPU per worker where there are GPUs) | cpu | cuda:N")
-    s.add_argument("--batch", type=int, default=1, help="runs per Dask task (default 1; more for many small scenes)")
+    s.add_argument("--batch", type=_number(1, 100_000, integer=True), default=1, help="runs per Dask task (default 1; more for many small scenes)")
     s.add_argument("-o", "--output", metavar="DIR",
                    help="sweep folder (created; resumed if present; default <scene name>-sweep)")
     s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
@@ -128,46 +166,55 @@ def _print_summary(summary: dict, out=sys.stdout):
         print(f"{k:<{width}}  {v}", file=out)
 
 
+def _scene_file(scene) -> str | None:
+    """The file a scene was read from (an input no output may overwrite), if it is a real file."""
+    src = getattr(scene, "source", None)
+    return src if src and os.path.isfile(src) else None
+
+
 def _cmd_run(args) -> int:
-    from .runner import run
+    from .checkpoint import checkpoint_path
+    from .runner import run, supports_checkpoints
     from .scene import load_scene
 
     scene = load_scene(args.scene)
     if args.overrides:
         scene = scene.with_overrides(args.overrides)
+    out_key = "-o" if args.output else ("output.path" if scene["output"]["path"] else "scene.name")
     out = args.output or scene["output"]["path"] or f"{scene.name}.h5"
-    check_output_folder(out)  # fail before a long run, not after it
+    ckpt = checkpoint_path(out)
+    outputs = [(out, out_key), (ckpt, "checkpoint (-o + .ckpt)")]
     mesh = scene["output"]["mesh"]
     if mesh:
-        from .export import check_target
+        from .export import check_target, planned_files
 
         check_target(mesh)
-    from .checkpoint import checkpoint_path
-    from .runner import supports_checkpoints
+        outputs += [(f, "output.mesh") for f in planned_files(mesh, key="output.mesh")]
+    # every output is checked, and none may be an input, before a long run, not after it
+    check_outputs(outputs, [_scene_file(scene)])
+    with hold_outputs([out, mesh or None]):
+        if args.resume and not ckpt.is_file() and not args.quiet:
+            print(f"warpfiber run: no checkpoint {ckpt}; starting from the beginning", file=sys.stderr)
+        if ckpt.is_file() and not args.resume:
+            print(f"warpfiber run: replacing the checkpoint {ckpt} of an earlier run (use --resume to continue it)",
+                  file=sys.stderr)
+        try:
+            result = run(scene, device=args.device, progress=not args.quiet, checkpoint=ckpt, resume=args.resume)
+        except KeyboardInterrupt:
+            if ckpt.is_file() and supports_checkpoints(scene):
+                print(f"warpfiber run: interrupted; checkpoint kept in {ckpt}: continue with the same command and "
+                      "--resume", file=sys.stderr)
+                return 130
+            raise
+        result.save(out)
+        if ckpt.is_file():
+            ckpt.unlink()  # the result is safely saved
+        if mesh:
+            from .export import export
 
-    ckpt = checkpoint_path(out)
-    if args.resume and not ckpt.is_file() and not args.quiet:
-        print(f"warpfiber run: no checkpoint {ckpt}; starting from the beginning", file=sys.stderr)
-    if ckpt.is_file() and not args.resume:
-        print(f"warpfiber run: replacing the checkpoint {ckpt} of an earlier run (use --resume to continue it)",
-              file=sys.stderr)
-    try:
-        result = run(scene, device=args.device, progress=not args.quiet, checkpoint=ckpt, resume=args.resume)
-    except KeyboardInterrupt:
-        if ckpt.is_file() and supports_checkpoints(scene):
-            print(f"warpfiber run: interrupted; checkpoint kept in {ckpt}: continue with the same command and "
-                  "--resume", file=sys.stderr)
-            return 130
-        raise
-    result.save(out)
-    if ckpt.is_file():
-        ckpt.unlink()  # the result is safely saved
-    if mesh:
-        from .export import export
-
-        rep = export(result, mesh, device=args.device, progress=not args.quiet)
-        if not args.quiet:
-            print(f"exported {', '.join(rep['files'])} ({rep['wall_s']:.3g} s)", file=sys.stderr)
+            rep = export(result, mesh, device=args.device, progress=not args.quiet)
+            if not args.quiet:
+                print(f"exported {', '.join(rep['files'])} ({rep['wall_s']:.3g} s)", file=sys.stderr)
     if not args.quiet:
         _print_summary({**result.summary, "output": str(out)}, out=sys.stdout if not args.json else sys.stderr)
     if args.json:
@@ -201,17 +248,18 @@ def _cmd_bench(args) -> int:
     from .device import resolve_device
     from .results import atomic_write_text
 
-    for path in (args.output, args.plot):
-        if path:
-            check_output_folder(path)
-    rows = run_bench(resolve_device(args.device), quick=args.quick)
     if args.plot:
-        from .bench import plot_speed_vs_error
+        check_plot_path(args.plot, "--plot")
+    check_outputs([(path, key) for path, key in ((args.output, "-o"), (args.plot, "--plot")) if path])
+    with hold_outputs([args.output, args.plot]):
+        rows = run_bench(resolve_device(args.device), quick=args.quick)
+        if args.plot:
+            from .bench import plot_speed_vs_error
 
-        plot_speed_vs_error(rows, args.plot)
-    doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
-    if args.output:
-        atomic_write_text(args.output, doc)
+            plot_speed_vs_error(rows, args.plot)
+        doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
+        if args.output:
+            atomic_write_text(args.output, doc)
     if args.json:
         print(doc)
     else:
@@ -219,19 +267,27 @@ def _cmd_bench(args) -> int:
     return 0
 
 
-def _cmd_export(args) -> int:
-    from .export import export
+def _parse_box(text: str) -> list[float]:
+    """``--box-um x0,y0,z0,x1,y1,z1`` (µm) as six floats; range checks follow in the export."""
+    try:
+        box = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise BadInputError(f'--box-um takes six numbers "x0,y0,z0,x1,y1,z1" in µm (got "{text[:80]}")',
+                            key="--box-um") from None
+    return box
 
-    box = None
-    if args.box_um:
-        try:
-            box = [float(v) for v in args.box_um.split(",")]
-        except ValueError:
-            raise BadInputError(f'--box-um takes six numbers "x0,y0,z0,x1,y1,z1" (got "{args.box_um}")',
-                                key="--box-um") from None
-    rep = export(args.result, args.output, format=args.format, voxel_um=args.voxel_um, units=args.units,
-                 box_um=box, periodic=not args.no_periodic, substrate_um=args.substrate_um, split=args.split,
-                 ascii=args.ascii, device=args.device, slab_mb=args.slab_mb, progress=not args.quiet)
+
+def _cmd_export(args) -> int:
+    from .export import check_export_numbers, export, planned_files
+
+    box = _parse_box(args.box_um) if args.box_um else None
+    check_export_numbers(args.voxel_um, box, args.substrate_um, args.slab_mb)
+    check_outputs([(f, "-o") for f in planned_files(args.output, args.format, args.split, args.ascii, key="-o")],
+                  [args.result])
+    with hold_outputs([args.output]):
+        rep = export(args.result, args.output, format=args.format, voxel_um=args.voxel_um, units=args.units,
+                     box_um=box, periodic=not args.no_periodic, substrate_um=args.substrate_um, split=args.split,
+                     ascii=args.ascii, device=args.device, slab_mb=args.slab_mb, progress=not args.quiet)
     if args.json:
         print(json.dumps(rep, allow_nan=False))
     else:
@@ -281,14 +337,16 @@ def _cmd_filter(args) -> int:
     air = Air(args.air_viscosity_Pa_s, args.mean_free_path_nm * 1e-9, args.temperature_K,
               args.particle_density_kg_m3)
     model = FiltrationModel(args.pressure_drop, args.diffusion_guard)
-    for path in (args.csv, args.plot):
-        if path:
-            check_output_folder(path)
-    rep = filtration(obj, args.velocity_cm_s, args.particle_nm, air=air, model=model, thickness=args.thickness)
-    if args.csv:
-        rep.write_csv(args.csv)
     if args.plot:
-        rep.plot(args.plot)
+        check_plot_path(args.plot, "--plot")
+    check_outputs([(path, key) for path, key in ((args.csv, "--csv"), (args.plot, "--plot")) if path],
+                  [args.result])
+    rep = filtration(obj, args.velocity_cm_s, args.particle_nm, air=air, model=model, thickness=args.thickness)
+    with hold_outputs([args.csv, args.plot]):
+        if args.plot:  # first: it is the one that can still fail (matplotlib missing), leaving no CSV behind
+            rep.plot(args.plot)
+        if args.csv:
+            rep.write_csv(args.csv)
     if args.json:
         print(json.dumps(rep.to_json(), allow_nan=False))
         return 0
@@ -303,8 +361,36 @@ def _cmd_filter(args) -> int:
     return 0
 
 
+def _save_traceback(command: str, argv) -> str | None:
+    """Write the current exception's traceback to a log file; its path, or None if none could be written.
+    The folder is $WARPFIBER_LOG_DIR, else warpfiber-logs in the system's temporary folder."""
+    import tempfile
+    import time
+    import traceback
+
+    folder = os.environ.get("WARPFIBER_LOG_DIR") or os.path.join(tempfile.gettempdir(), "warpfiber-logs")
+    try:
+        os.makedirs(folder, exist_ok=True)
+        path = os.path.join(folder, f"warpfiber-{command}-{time.strftime('%Y%m%d-%H%M%S')}-{os.getpid()}.log")
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(f"warpfiber {__version__}, python {sys.version.split()[0]}\n")
+            f.write(f"command: warpfiber {' '.join(map(str, argv if argv is not None else sys.argv[1:]))}\n\n")
+            traceback.print_exc(file=f)
+        return path
+    except OSError:
+        return None
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= 300 else text[:297] + "..."
+
+
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    try:
+        args = _parser().parse_args(argv)
+    except SystemExit as e:  # a usage error (2), --help or --version (0): a status, as every other outcome
+        return e.code if isinstance(e.code, int) else 2
     if args.command in NOT_YET:
         print(f"warpfiber {args.command}: not available yet in warpfiber {__version__} "
               f"(planned in issue {NOT_YET[args.command]}).", file=sys.stderr)
@@ -312,6 +398,7 @@ def main(argv=None) -> int:
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
                "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
                "report": _cmd_report}[args.command]
+    debug = args.debug or os.environ.get("WARPFIBER_DEBUG", "") not in ("", "0")
     try:
         return handler(args)
     except WarpfiberError as e:
@@ -324,6 +411,26 @@ def main(argv=None) -> int:
         # e.g. `warpfiber scenes | head`: stdout closed early
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except MemoryError:
+        print(f"warpfiber {args.command}: error: out of memory (the machine could not hold this case; try a smaller "
+              "domain, a larger --voxel-um or a machine with more memory)", file=sys.stderr)
+        return 1
+    except OSError as e:  # the system refused a read or write mid-command (disk full, a file removed)
+        if debug:
+            raise
+        where = f"{e.filename}: " if getattr(e, "filename", None) else ""
+        print(f"warpfiber {args.command}: error: {where}{e.strerror or _one_line(e)} (the system refused a "
+              "read or write; nothing half-written was left under an output name)", file=sys.stderr)
+        return 1
+    except Exception as e:  # a bug: one line and a saved traceback, never a traceback on the terminal
+        if debug:
+            raise
+        log = _save_traceback(args.command, argv)
+        where = f"the traceback is in {log}" if log else "no log could be written"
+        print(f"warpfiber {args.command}: internal error: {type(e).__name__}: {_one_line(e)}. This is a bug in "
+              f"warpfiber, not in your input: {where}; rerun with --debug to print it, and please report it.",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -33,13 +33,22 @@ def _number(v):
 def load_sweep(folder: str | Path) -> tuple[dict, list[dict]]:
     """(plan from ``sweep.json``, rows of ``sweep.csv`` as dicts of strings)."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise BadInputError("is a file, not a sweep folder (give the folder `warpfiber sweep -o` wrote)",
+                            file=str(folder))
     meta, table = folder / "sweep.json", folder / "sweep.csv"
     if not meta.is_file() or not table.is_file():
         raise BadInputError("not a sweep folder (no sweep.json and sweep.csv; run `warpfiber sweep` first)",
                             file=str(folder))
-    plan = json.loads(meta.read_text())
-    with open(table, newline="") as f:
-        rows = list(csv.DictReader(f))
+    try:
+        plan = json.loads(meta.read_text(encoding="utf-8"))
+        with open(table, newline="", encoding="utf-8") as f:
+            rows = list(csv.DictReader(f))
+    except (ValueError, UnicodeDecodeError, csv.Error) as e:
+        raise BadInputError(f"a damaged sweep folder ({type(e).__name__}: {e}); rerun the sweep to rebuild it",
+                            file=str(folder)) from None
+    if not isinstance(plan, dict) or not isinstance(plan.get("vary"), dict):
+        raise BadInputError("a damaged sweep folder: sweep.json has no \"vary\" table", file=str(meta))
     return plan, rows
 
 
@@ -91,8 +100,15 @@ def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | 
                                 key="--keys")
     else:
         keys = [k for k in DEFAULT_KEYS if k in present]
-    out = Path(out) if out else Path(folder) / "report"
-    out.mkdir(parents=True, exist_ok=True)
+    from .safety import check_output_dir, hold_outputs
+
+    out = check_output_dir(Path(out) if out else Path(folder) / "report", "-o")
+    with hold_outputs([out]):
+        out.mkdir(exist_ok=True)
+        return _write_report(plt, out, plan, rows, keys, varied, atomic_write_text, atomic_write_via)
+
+
+def _write_report(plt, out: Path, plan, rows, keys, varied, atomic_write_text, atomic_write_via) -> list[Path]:
     files = []
     for key in keys:
         for x in varied:

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
 from .errors import BadInputError
+from .safety import check_input_file, check_output_path, temp_beside
 
 FORMAT = "warpfiber-result"
 FORMAT_VERSION = 1
@@ -73,34 +73,36 @@ class Result:
         return atomic_write_via(path, write)
 
     def summary_json(self) -> str:
-        return json.dumps(self.summary, sort_keys=False, allow_nan=False, default=str)
+        """The summary as one JSON object; a non-finite number (not valid JSON) is written as null."""
+        def finite(v):
+            if isinstance(v, float) and not np.isfinite(v):
+                return None
+            if isinstance(v, (list, tuple)):
+                return [finite(x) for x in v]
+            return v
+
+        return json.dumps({k: finite(v) for k, v in self.summary.items()}, sort_keys=False, allow_nan=False,
+                          default=str)
 
 
-def check_output_folder(path: str | os.PathLike) -> Path:
-    """``path`` as a Path; BadInputError (exit 2) if its folder does not exist. Commands call it
-    before long work so a typo fails at once, not after the run."""
-    path = Path(path)
-    if not (path.parent if str(path.parent) else Path(".")).is_dir():
-        raise BadInputError("the output folder does not exist", file=str(path))
-    return path
-
-
-def temp_beside(path: Path) -> str:
-    """An empty temporary file in ``path``'s folder (same file system, so ``os.replace`` is atomic),
-    with the permissions a plain ``open`` would give (mkstemp's are owner-only)."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(tmp, 0o666 & ~umask)
-    return tmp
+def check_output_folder(path: str | os.PathLike, key: str | None = None) -> Path:
+    """``path`` as a Path once it is known to be writable (:func:`warpfiber.safety.check_output_path`):
+    BadInputError (exit 2) if its folder is missing or unwritable or the target is a folder or a
+    special file. Commands call it (through ``check_outputs``) before long work, not after it."""
+    return check_output_path(path, key)
 
 
 def atomic_write_via(path: str | os.PathLike, write) -> Path:
     """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``
-    (``os.replace``): readers see the old file or the complete new one, never a partial one."""
-    path = check_output_folder(path)
-    tmp = temp_beside(path)
+    (``os.replace``): readers see the old file or the complete new one, never a partial one. The
+    temporary is removed on every exit path that Python sees; one left by ``kill -9`` carries the
+    writer's pid and is removed by the next run on ``path`` (:mod:`warpfiber.safety`). A folder or a
+    special file at ``path`` is refused, never replaced."""
+    path = check_output_path(path, probe=False)
+    try:
+        tmp = temp_beside(path)
+    except OSError as e:
+        raise BadInputError(f"cannot write in the folder {path.parent}: {e.strerror or e}", file=str(path)) from None
     try:
         write(tmp)
         os.replace(tmp, path)
@@ -127,29 +129,37 @@ def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
 
     from .scene import Scene
 
-    path = Path(path)
-    if not path.is_file():
-        raise BadInputError("no such result file", file=str(path))
+    path = check_input_file(path, "result file")
     try:
         f = h5py.File(path, "r")
     except OSError:
         raise BadInputError("not an HDF5 file (expected a warpfiber result written by `warpfiber run`)",
                             file=str(path)) from None
-    with f:
-        if f.attrs.get("format") != FORMAT or "summary" not in f or "scene" not in f:
-            raise BadInputError("an HDF5 file, but not a warpfiber result (no /summary and /scene)",
-                                file=str(path))
-        summary = {k: _plain(v) for k, v in f["summary"].attrs.items()}
-        summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in summary.items()}
-        scene = Scene.from_toml(f["scene"].attrs["toml"], source=f"{path}:/scene")
-        data, units = {}, {}
-        if arrays:
-            def visit(name, obj):
-                if isinstance(obj, h5py.Dataset):
-                    data[name] = obj[()]
-                    if "units" in obj.attrs:
-                        units[name] = obj.attrs["units"]
-            f.visititems(visit)
+    try:
+        with f:
+            if f.attrs.get("format") != FORMAT or "summary" not in f or "scene" not in f:
+                raise BadInputError("an HDF5 file, but not a warpfiber result (no /summary and /scene)",
+                                    file=str(path))
+            if "toml" not in f["scene"].attrs:
+                raise BadInputError("a damaged warpfiber result: /scene has no toml attribute (the scene it was "
+                                    "run with); rerun the scene to rebuild it", file=str(path))
+            summary = {k: _plain(v) for k, v in f["summary"].attrs.items()}
+            summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in summary.items()}
+            toml = f["scene"].attrs["toml"]
+            scene = Scene.from_toml(toml.decode() if isinstance(toml, bytes) else str(toml), source=f"{path}:/scene")
+            data, units = {}, {}
+            if arrays:
+                def visit(name, obj):
+                    if isinstance(obj, h5py.Dataset):
+                        data[name] = obj[()]
+                        if "units" in obj.attrs:
+                            units[name] = obj.attrs["units"]
+                f.visititems(visit)
+    except BadInputError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, AttributeError) as e:  # truncated or hand-edited
+        raise BadInputError(f"a damaged warpfiber result ({type(e).__name__}: {e}); rerun the scene to rebuild it",
+                            file=str(path)) from None
     res = Result(summary, scene, data, units)
     res.path = path
     return res

@@ -204,29 +204,70 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         batch: runs per Dask task (default 1); more for many small scenes.
     """
     try:
-        from distributed import Client, LocalCluster, as_completed
+        import distributed  # noqa: F401
     except ImportError:
         raise BadInputError("sweeps need Dask distributed: pip install 'warpfiber[sweep]'") from None
-    from .progress import Progress
-    from .results import atomic_write_text, load_result
+    from .safety import check_output_dir, hold_outputs
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if isinstance(vary, (list, tuple)):
-        vary = dict(parse_vary(v) for v in vary)
+        pairs = [parse_vary(v) for v in vary]
+        vary = {}
+        for path, values in pairs:
+            if path in vary:
+                raise BadInputError("given twice as --vary; list all its values in one --vary "
+                                    f"{path}=v1,v2,...", key=path)
+            vary[path] = values
     if isinstance(sets, (list, tuple)):
         sets = dict(parse_set(s) for s in sets)
+    both = sorted(set(vary) & set(sets or {}))
+    if both:
+        raise BadInputError("given both as --vary and as --set; keep one", key=both[0])
     runs = plan(scene, vary, seeds, zip_lists, sets)
     if out is None:
         out = f"{scene.name}-sweep"
-    if batch < 1:
-        raise BadInputError(f"--batch must be at least 1 (got {batch})", key="--batch")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise BadInputError("the sweep folder is a file", file=str(out))
-    if not out.parent.is_dir():
-        raise BadInputError("the folder to hold the sweep folder does not exist", file=str(out))
+    if not (isinstance(batch, int) and 1 <= batch <= 100_000):
+        raise BadInputError(f"--batch must be an integer from 1 to 100000 (got {batch})", key="--batch")
+    if n_workers is not None and not (isinstance(n_workers, int) and 1 <= n_workers <= 4096):
+        raise BadInputError(f"--workers must be an integer from 1 to 4096 (got {n_workers})", key="--workers")
+    if device != "auto":  # a bad device fails here, before any folder exists, not in every worker
+        from .device import resolve_device
+
+        resolve_device(device)
+    out = check_output_dir(out, "-o")
+    created = not out.exists()
+    try:
+        with hold_outputs([out]):
+            return _sweep_in(out, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device,
+                             batch, progress, created)
+    except BaseException:
+        # a sweep that failed before any run leaves no folder behind
+        if created and out.is_dir() and not any((out / "runs").glob("*.h5")):
+            import shutil
+
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device, batch,
+              progress, created) -> "SweepResult":
+    """The body of :func:`sweep` once its plan is valid and its folder is locked."""
+    from distributed import Client, LocalCluster, as_completed
+
+    from .progress import Progress
+    from .results import atomic_write_text, load_result
+    from .safety import clean_stale_temps_in
+
+    client = cluster = None
+    if scheduler != "local":  # reach the scheduler before writing anything
+        try:
+            client = Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError, ValueError) as e:
+            raise BadInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}", key="--scheduler") from None
     (out / "runs").mkdir(parents=True, exist_ok=True)
+    clean_stale_temps_in(out)  # left by a sweep (or its workers) that was killed
+    clean_stale_temps_in(out / "runs")
     keys = list(vary)
     atomic_write_text(out / "sweep.json", json.dumps({
         "scene": scene.to_toml(), "vary": vary, "zip": zip_lists, "seeds": seeds, "sets": sets or {},
@@ -260,16 +301,10 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     cols = write_csv()
     t0 = time.perf_counter()
     if todo:
-        cluster = None
         if scheduler == "local":
             cluster = LocalCluster(n_workers=n_workers or _default_workers(len(todo)), threads_per_worker=1,
                                    processes=True, dashboard_address=None)
             client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler, timeout="20s")
-            except (OSError, TimeoutError, ValueError) as e:
-                raise BadInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}", key="--scheduler") from None
         futures = {}
         try:
             for i in range(0, len(todo), batch):
@@ -294,6 +329,8 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
             client.close()
             if cluster is not None:
                 cluster.close()
+    elif client is not None:
+        client.close()
     res = SweepResult([rows[i] for i in sorted(rows)], cols, out / "sweep.csv")
     res.wall_s = time.perf_counter() - t0
     return res

@@ -56,7 +56,67 @@ def check_target(path, key: str = "output.mesh") -> str:
     missing. ``warpfiber run`` calls it before the run when the scene asks for ``output.mesh``."""
     from ..results import check_output_folder
 
-    return _format(check_output_folder(path), None, key)
+    return _format(check_output_folder(path, key), None, key)
+
+
+def planned_files(path, format: str | None = None, split: bool = False, ascii: bool = False,
+                  key: str | None = None) -> list[Path]:
+    """Every file an export to ``path`` may write (sidecars and the per-solid files of ``split``
+    included), so that all can be checked against the inputs before anything is written."""
+    path = Path(path)
+    fmt = _format(path, format, key)
+    if fmt in MESH_FORMATS:
+        if split and not (fmt == "stl" and ascii):
+            return [path.with_name(f"{path.stem}_{name}{path.suffix}") for name in LABELS.values()]
+        return [path]
+    from .writers import raw_sidecar, xdmf_sidecar
+
+    return {"raw": [path, raw_sidecar(path)], "xdmf": [path, xdmf_sidecar(path)]}.get(fmt, [path])
+
+
+#: bounds of the numbers an export takes (µm, MB); checked by the API and the CLI alike
+VOXEL_UM_RANGE = (1e-3, 1e4)
+BOX_UM_LIMIT = 1e6
+SLAB_MB_RANGE = (0.01, 1e6)
+SUBSTRATE_UM_MAX = 1e5
+#: most voxels (nodes) of one export grid: beyond, the int32 indices of the field kernels overflow
+MAX_GRID_NODES_PER_AXIS = 2**31 - 1
+
+
+def check_export_numbers(voxel_um=None, box_um=None, substrate_um: float = 0.0, slab_mb: float = 256.0):
+    """BadInputError naming the option for a value out of its finite range (messages in µm)."""
+    import math
+
+    def finite(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    lo, hi = VOXEL_UM_RANGE
+    if voxel_um is not None and voxel_um != 0 and not (finite(voxel_um) and lo <= voxel_um <= hi):
+        raise BadInputError(f"the voxel size must be a number between {lo:g} and {hi:g} µm (got {voxel_um:g})",
+                            key="--voxel-um")
+    if voxel_um is not None and voxel_um == 0:
+        raise BadInputError(f"the voxel size must be a number between {lo:g} and {hi:g} µm (got 0); leave "
+                            "--voxel-um out for the default", key="--voxel-um")
+    if not (finite(substrate_um) and 0 <= substrate_um <= SUBSTRATE_UM_MAX):
+        raise BadInputError(f"the substrate thickness must be a number between 0 and {SUBSTRATE_UM_MAX:g} µm "
+                            f"(got {substrate_um:g})", key="--substrate-um")
+    lo, hi = SLAB_MB_RANGE
+    if not (finite(slab_mb) and lo <= slab_mb <= hi):
+        raise BadInputError(f"the slab memory bound must be a number between {lo:g} and {hi:g} MB (got {slab_mb:g})",
+                            key="--slab-mb")
+    if box_um is not None:
+        box_um = list(box_um)
+        if len(box_um) != 6 or not all(finite(v) for v in box_um):
+            raise BadInputError(f"the box needs 6 finite numbers x0,y0,z0,x1,y1,z1 in µm (got "
+                                f"{', '.join(f'{v:g}' if finite(v) or isinstance(v, float) else str(v) for v in box_um)})",
+                                key="--box-um")
+        if any(abs(v) > BOX_UM_LIMIT for v in box_um):
+            raise BadInputError(f"the box's corners must lie within ±{BOX_UM_LIMIT:g} µm (got "
+                                f"{', '.join(f'{v:g}' for v in box_um)})", key="--box-um")
+        x0, y0, z0, x1, y1, z1 = box_um
+        if not (x1 > x0 and y1 > y0 and z1 > z0):
+            raise BadInputError(f"the box must have x1 > x0, y1 > y0, z1 > z0 (got {', '.join(f'{v:g}' for v in box_um)} µm)",
+                                key="--box-um")
 
 
 def marching_cubes(field: np.ndarray):
@@ -106,13 +166,16 @@ def export(result, path, *, format: str | None = None, voxel_um: float | None = 
     from ..progress import Progress
     from ..results import Result, check_output_folder, load_result
 
+    from ..safety import check_outputs
+
     t0 = time.perf_counter()
     path = check_output_folder(path)
     fmt = _format(path, format)
     if units not in UNITS:
         raise BadInputError(f'unknown units "{units}"; allowed: {", ".join(UNITS)}', key="--units")
-    if substrate_um < 0:
-        raise BadInputError(f"substrate thickness must be >= 0 µm (got {substrate_um})", key="--substrate-um")
+    check_export_numbers(voxel_um, box_um, substrate_um, slab_mb)
+    inputs = [getattr(result, "path", None)] if isinstance(result, Result) else [result]
+    check_outputs([(p, "-o") for p in planned_files(path, fmt, split, ascii)], inputs)
     if not isinstance(result, Result):
         result = load_result(result)
     solids = from_result(result)
@@ -130,6 +193,10 @@ def export(result, path, *, format: str | None = None, voxel_um: float | None = 
                                 key="--box-um")
         box = tuple(float(v) * 1e-6 for v in box_um)
     grid = make_grid(solids, voxel, box, substrate_um * 1e-6)
+    if max(grid.nodes) > MAX_GRID_NODES_PER_AXIS or grid.n_voxels > 2**50:
+        raise BadInputError(f"a grid of {grid.n[0]:.3g} × {grid.n[1]:.3g} × {grid.n[2]:.3g} voxels of {grid.h * 1e6:.4g} µm "
+                            "is beyond what can be written; use a larger --voxel-um or a smaller --box-um",
+                            key="--voxel-um")
     if not mesh and fmt != "xdmf":
         free = shutil.disk_usage(path.parent if str(path.parent) else ".").free
         if grid.n_voxels > free:

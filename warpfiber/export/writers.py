@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..results import temp_beside
+from ..safety import temp_beside
 
 
 class _Atomic:
@@ -162,7 +162,7 @@ class RawWriter(VoxelWriter):
     def __init__(self, path, grid, units_scale, units, labels):
         super().__init__(grid, units_scale, units, labels)
         self.path = Path(path)
-        self.sidecar = self.path.with_name(self.path.name + ".json")
+        self.sidecar = raw_sidecar(self.path)
         self._atomic = _Atomic(self.path, self.sidecar)
         self._f = open(self._atomic.tmps[0], "wb")
         self.files = [str(self.path), str(self.sidecar)]
@@ -222,8 +222,21 @@ class VTIWriter(VoxelWriter):
         self._atomic.abort()
 
 
+def xdmf_sidecar(path) -> Path:
+    """The heavy-data file of ``FILE.xdmf``: ``FILE.xdmf.h5``. Never ``FILE.h5``, which is what the
+    result being exported is usually called (``warpfiber export ps.h5 -o ps.xdmf``)."""
+    path = Path(path)
+    return path.with_name(path.name + ".h5")
+
+
+def raw_sidecar(path) -> Path:
+    """The metadata file of ``FILE.raw``: ``FILE.raw.json``."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
 class XDMFWriter(VoxelWriter):
-    """HDF5 dataset ``/solid`` (nz, ny, nx) uint8, chunked and compressed, in ``FILE.h5``, and the
+    """HDF5 dataset ``/solid`` (nz, ny, nx) uint8, chunked and compressed, in ``FILE.xdmf.h5``, and the
     XDMF file ParaView opens (3DCoRectMesh, voxels as cells)."""
 
     def __init__(self, path, grid, units_scale, units, labels):
@@ -231,7 +244,7 @@ class XDMFWriter(VoxelWriter):
 
         super().__init__(grid, units_scale, units, labels)
         self.path = Path(path)
-        self.h5path = self.path.with_suffix(".h5")
+        self.h5path = xdmf_sidecar(self.path)
         self._atomic = _Atomic(self.path, self.h5path)
         g = grid
         self._h5 = h5py.File(self._atomic.tmps[1], "w")

@@ -32,6 +32,12 @@ from .single_fiber import (cunningham, diffusion_coefficient, diffusion_stechkin
 
 
 
+#: finite ranges of what a user can type (µm, cm/s): the CLI and the API check the same numbers
+MEDIA_RANGES = {"fiber_diameter_um": (0.0, 1e4), "thickness_um": (0.0, 1e6), "velocity_cm_s": (0.0, 1e4)}
+AIR_RANGES = {"viscosity_Pa_s": (0.0, 1.0), "mean_free_path_m": (0.0, 1e-3), "temperature_K": (0.0, 1e4),
+              "particle_density_kg_m3": (0.0, 1e5)}
+
+
 @dataclass(frozen=True)
 class Media:
     """A fibrous filter medium, SI: fibre diameter (m), fibre-only solid volume fraction, thickness (m)."""
@@ -41,13 +47,15 @@ class Media:
     thickness: float
 
     def __post_init__(self):
-        if not (self.fiber_diameter > 0 and math.isfinite(self.fiber_diameter)):
-            raise BadInputError(f"fibre diameter must be > 0, got {self.fiber_diameter * 1e6:g} µm",
+        d_hi, t_hi = MEDIA_RANGES["fiber_diameter_um"][1], MEDIA_RANGES["thickness_um"][1]
+        if not (0 < self.fiber_diameter <= d_hi * 1e-6):
+            raise BadInputError(f"fibre diameter must be > 0 and <= {d_hi:g} µm, got {self.fiber_diameter * 1e6:g} µm",
                                 key="fiber_diameter_um")
         if not (0.0 < self.svf < 1.0):
             raise BadInputError(f"solid volume fraction must be in (0, 1), got {self.svf:g}", key="svf")
-        if not (self.thickness >= 0 and math.isfinite(self.thickness)):
-            raise BadInputError(f"thickness must be >= 0, got {self.thickness * 1e6:g} µm", key="thickness_um")
+        if not (0 <= self.thickness <= t_hi * 1e-6):
+            raise BadInputError(f"thickness must be >= 0 and <= {t_hi:g} µm, got {self.thickness * 1e6:g} µm",
+                                key="thickness_um")
 
 
 @dataclass(frozen=True)
@@ -62,8 +70,9 @@ class Air:
 
     def __post_init__(self):
         for k, v in asdict(self).items():
-            if not (v > 0 and math.isfinite(v)):
-                raise BadInputError(f"{k} must be a positive number, got {v!r}", key=k)
+            hi = AIR_RANGES[k][1]
+            if not (0 < v <= hi):
+                raise BadInputError(f"{k} must be > 0 and <= {hi:g}, got {v:g}", key=k)
 
 
 DIFFUSION_GUARDS = ("clamp", "none")
@@ -187,6 +196,11 @@ def media_from_result(result, thickness: str = "mean") -> Media:
                             f"{s.get('n_fibers', 0)} fibres", file=src)
     if thickness not in ("mean", "caliper"):
         raise BadInputError(f'thickness must be "mean" or "caliper", got {thickness!r}', key="thickness")
+    need = ["thickness_um", "svf", "fiber_diameter_um"] + (["thickness_caliper_um"] if thickness == "caliper" else [])
+    missing = [k for k in need if not isinstance(s.get(k), (int, float)) or isinstance(s.get(k), bool)]
+    if missing:
+        raise BadInputError(f"the result's summary lacks {', '.join(missing)} (a damaged or hand-edited file); "
+                            "rerun the scene", file=src)
     t_mean = s["thickness_um"] * 1e-6
     vol_per_area = s.get("svf_fibers", s["svf"]) * t_mean
     t = t_mean if thickness == "mean" else s["thickness_caliper_um"] * 1e-6
@@ -211,28 +225,40 @@ def single_fiber_efficiencies(media: Media, velocity, particle, air: Air = Air()
     return {"E_D": ed, "E_R": er, "E_I": ei, "E_sum": es, "Pe": pe, "Stk": stk, "Cc": cc}
 
 
+#: particle diameters a table may span (nm): from a large molecule to a coarse dust grain
+PARTICLE_NM_RANGE = (0.1, 1e6)
+#: most particle sizes in one table
+PARTICLE_MAX_COUNT = 10_000
+
+
 def parse_particles(spec) -> np.ndarray:
-    """Particle diameters (m) from nm: a list, "a,b,c", "lo:hi" (60 log-spaced) or "lo:hi:n"."""
+    """Particle diameters (m) from nm: a list, "a,b,c", "lo:hi" (60 log-spaced) or "lo:hi:n"; each
+    within :data:`PARTICLE_NM_RANGE`, at most :data:`PARTICLE_MAX_COUNT` of them."""
+    lo_ok, hi_ok = PARTICLE_NM_RANGE
+    allowed = (f'"lo:hi" (60 log-spaced), "lo:hi:n" (2 <= n <= {PARTICLE_MAX_COUNT}) or "a,b,c", in nm, each '
+               f"between {lo_ok:g} and {hi_ok:g} nm, lo < hi")
     if isinstance(spec, str):
         try:
             if ":" in spec:
                 parts = [float(p) for p in spec.split(":")]
-                if len(parts) not in (2, 3) or (len(parts) == 3 and parts[2] != int(parts[2])):
+                if len(parts) not in (2, 3) or (len(parts) == 3 and not (math.isfinite(parts[2])
+                                                                       and parts[2] == int(parts[2]))):
                     raise ValueError
                 lo, hi = parts[0], parts[1]
                 n = int(parts[2]) if len(parts) == 3 else 60
-                if not (0 < lo < hi) or n < 2:
+                if not (lo_ok <= lo < hi <= hi_ok) or not (2 <= n <= PARTICLE_MAX_COUNT):
                     raise ValueError
                 vals = np.geomspace(lo, hi, n)
             else:
                 vals = np.array([float(p) for p in spec.split(",")])
-        except ValueError:
-            raise BadInputError(f'particle sizes must be "lo:hi", "lo:hi:n" or "a,b,c" in nm with 0 < lo < hi; '
-                                f"got {spec!r}", key="particle_nm") from None
+        except (ValueError, OverflowError):
+            raise BadInputError(f"particle sizes must be {allowed}; got {spec!r}", key="--particle-nm") from None
     else:
         vals = np.atleast_1d(np.asarray(spec, dtype=float))
-    if vals.size == 0 or not np.all(np.isfinite(vals)) or np.any(vals <= 0):
-        raise BadInputError(f"particle diameters must be positive numbers (nm), got {list(vals)}", key="particle_nm")
+    if (vals.size == 0 or vals.size > PARTICLE_MAX_COUNT or not np.all(np.isfinite(vals))
+            or np.any(vals < lo_ok) or np.any(vals > hi_ok)):
+        shown = ", ".join(f"{v:g}" for v in vals[:8]) + (", ..." if vals.size > 8 else "")
+        raise BadInputError(f"particle sizes must be {allowed}; got [{shown}]", key="--particle-nm")
     return vals * 1e-9
 
 
@@ -246,17 +272,20 @@ def filtration(obj, velocity_cm_s: float = 10.0, particle_nm="10:5000", air: Air
     """
     air, model = air or Air(), model or FiltrationModel()
     media = obj if isinstance(obj, Media) else media_from_result(obj, thickness)
-    if not (velocity_cm_s > 0 and math.isfinite(velocity_cm_s)):
-        raise BadInputError(f"face velocity must be > 0 cm/s, got {velocity_cm_s:g}", key="velocity_cm_s")
+    v_hi = MEDIA_RANGES["velocity_cm_s"][1]
+    if not (0 < velocity_cm_s <= v_hi):
+        raise BadInputError(f"face velocity must be > 0 and <= {v_hi:g} cm/s, got {velocity_cm_s:g}",
+                            key="velocity_cm_s")
     u = velocity_cm_s * 1e-2
     dp = parse_particles(particle_nm)
     dp_ = np.sort(dp)
     mech = single_fiber_efficiencies(media, u, dp, air, model)
-    pen = penetration(media, mech["E_sum"])
+    neg_ln_pen = -log_penetration(media, mech["E_sum"])
+    pen = np.exp(-neg_ln_pen)
     dpress = pressure_drop(model.pressure_drop, media, u, air)
     eff = 1.0 - pen
-    with np.errstate(divide="ignore"):
-        fom = -np.log(pen) / dpress if dpress > 0 else np.full_like(pen, np.nan)
+    # Q = -ln P / ΔP from the exponent itself: a thick medium whose P underflows to 0 keeps a finite Q
+    fom = neg_ln_pen / dpress if dpress > 0 else np.full_like(pen, np.nan)
     # MPPS on a fine grid over the requested range, refined by a parabola through the minimum
     lo, hi = (dp_[0], dp_[-1]) if dp_[-1] > dp_[0] else (dp_[0] / 10, dp_[0] * 10)
     fine = np.geomspace(lo, hi, 2001)
@@ -274,10 +303,15 @@ def filtration(obj, velocity_cm_s: float = 10.0, particle_nm="10:5000", air: Air
                             None if src is None else str(src))
 
 
+def log_penetration(media: Media, e_sum):
+    """ln P of Eq. 4.1: −4 α E_Σ t / (π (1 − α) d_f)."""
+    a = media.svf
+    return -4.0 * a * np.asarray(e_sum) * media.thickness / (math.pi * (1.0 - a) * media.fiber_diameter)
+
+
 def penetration(media: Media, e_sum):
     """Eq. 4.1: P = exp(−4 α E_Σ t / (π (1 − α) d_f))."""
-    a = media.svf
-    return np.exp(-4.0 * a * np.asarray(e_sum) * media.thickness / (math.pi * (1.0 - a) * media.fiber_diameter))
+    return np.exp(log_penetration(media, e_sum))
 
 
 __all__ = ["Air", "FiltrationModel", "FiltrationReport", "Media", "filtration", "media_from_result",

@@ -44,9 +44,24 @@ def _closest(name: str, options) -> str:
     return f' (did you mean "{m[0]}"?)' if m else ""
 
 
+def show_value(value: Any) -> str:
+    """A value as a message shows it: short, plain Python (no numpy reprs), huge integers by size."""
+    if hasattr(value, "item") and callable(value.item) and getattr(value, "ndim", 1) == 0:
+        value = value.item()  # numpy scalar
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= 10**15:
+        return f"an integer of {len(str(abs(value)))} digits"
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, (list, tuple)):
+        inner = ", ".join(show_value(v) for v in value[:6])
+        return "[" + inner + (", ..." if len(value) > 6 else "") + "]"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
 def _check_value(key: Key, value: Any, path: str, file) -> Any:
     def bad(msg=None):
-        raise BadInputError(msg or f"got {value!r}; allowed: {key.allowed()}", file=file, key=path)
+        raise BadInputError(msg or f"got {show_value(value)}; allowed: {key.allowed()}", file=file, key=path)
 
     if key.type is bool:
         if not isinstance(value, bool):
@@ -55,15 +70,24 @@ def _check_value(key: Key, value: Any, path: str, file) -> Any:
     if key.type is str:
         if not isinstance(value, str):
             bad()
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:  # a lone surrogate: no file format can store it
+            bad("not valid Unicode text (it holds a lone surrogate code point)")
         if key.choices and value not in key.choices:
             bad(f'unknown value "{value}"{_closest(value, key.choices)}; allowed: {key.allowed()}')
         return value
     if key.type == "vec2":
         if (not isinstance(value, list) or len(value) != 2
-                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-                or not all(math.isfinite(v) and v > 0 for v in value)):
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
             bad()
-        return [float(v) for v in value]
+        try:
+            vals = [float(v) for v in value]
+        except OverflowError:  # an integer beyond any float
+            bad()
+        if not all(math.isfinite(v) and v > 0 and (key.hi is None or v <= key.hi) for v in vals):
+            bad()
+        return vals
     # numbers (possibly with string choices)
     if isinstance(value, str):
         if value in key.choices:
@@ -73,12 +97,15 @@ def _check_value(key: Key, value: Any, path: str, file) -> Any:
         bad()
     if key.type is int:
         if isinstance(value, float):
-            if not value.is_integer():
+            if not (math.isfinite(value) and value.is_integer()):
                 bad()
             value = int(value)
     else:
-        value = float(value)
-    if not math.isfinite(value):
+        try:
+            value = float(value)
+        except OverflowError:  # an integer beyond any float
+            bad()
+    if isinstance(value, float) and not math.isfinite(value):
         bad()
     if key.lo is not None and (value < key.lo or (key.lo_open and value == key.lo)):
         bad()
@@ -151,9 +178,46 @@ def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
                 vals[k] = copy.deepcopy(spec.default)
         out[t] = vals
     if not out["scene"]["name"]:
-        out["scene"]["name"] = name_hint
+        out["scene"]["name"] = safe_name(name_hint)
+    _check_name(out["scene"]["name"], file)
     _cross_checks(out, file)
     return out
+
+
+#: characters a scene name may not hold: it names the default output file (<name>.h5) in the
+#: working folder, so no path separators, no control characters, no leading dot
+_NAME_MAX = 100
+
+
+def _name_problem(name: str) -> str | None:
+    if not name:
+        return "is empty"
+    if len(name) > _NAME_MAX:
+        return f"is longer than {_NAME_MAX} characters"
+    if any(c in name for c in "/\\") or name in (".", ".."):
+        return "holds a path separator (/ or \\) or is . or .."
+    if name.startswith("."):
+        return "starts with a dot (a hidden file)"
+    if not name.isprintable():
+        return "holds a control character"
+    if any(c in name for c in '<>:"|?*'):
+        return 'holds one of < > : " | ? * (not allowed in file names on every system)'
+    return None
+
+
+def safe_name(hint: str) -> str:
+    """A usable scene name from a file stem: unusable characters become "_"."""
+    out = "".join(c if (c.isprintable() and c not in '/\\<>:"|?*') else "_" for c in str(hint))
+    out = out.lstrip(".")[:_NAME_MAX]
+    return out or "scene"
+
+
+def _check_name(name: str, file) -> None:
+    why = _name_problem(name)
+    if why:
+        raise BadInputError(f"the name {show_value(name)} {why}; a scene's name is the stem of its default output "
+                            "file (<name>.h5 in the working folder): put folders in -o or output.path", file=file,
+                            key="scene.name")
 
 
 def _cross_checks(t: dict[str, dict], file) -> None:
@@ -172,7 +236,8 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         if f["shape"] == "curly" and "fibers.curl" not in t:
             t["fibers.curl"] = {k: s.default for k, s in TABLES["fibers.curl"].items()}
         if f["shape"] != "curly" and "fibers.curl" in t:
-            raise BadInputError('[fibers.curl] is only used with fibers.shape = "curly"', file=file, key="fibers.curl")
+            raise BadInputError(f'[fibers.curl] (its keys R_um, r_um, a_um) is only used with fibers.shape = "curly"; '
+                                f'this scene\'s fibres are "{f["shape"]}"', file=file, key="fibers.curl")
         if "domain" in t:
             lx, ly = t["domain"]["size_um"]
             d = f["diameter_um"]
@@ -200,6 +265,15 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
 
 
+_ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}
+
+
+def _is_control(c: str) -> bool:
+    """Characters a TOML basic string must escape (U+0000-U+001F, U+007F) and the other
+    non-printables, escaped too so that the stored scene reads back exactly."""
+    return ord(c) < 0x20 or ord(c) == 0x7F or (not c.isprintable() and c != " ")
+
+
 def to_toml(tables: Mapping[str, Mapping]) -> str:
     """Write a validated scene as TOML (values are bool, int, float, str or lists of numbers).
 
@@ -214,7 +288,7 @@ def to_toml(tables: Mapping[str, Mapping]) -> str:
         if isinstance(v, float):
             return repr(v)
         if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+            return '"' + "".join(_ESCAPES.get(c) or (f"\\u{ord(c):04x}" if _is_control(c) else c) for c in v) + '"'
         if isinstance(v, (list, tuple)):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         raise TypeError(f"cannot write {v!r} as TOML")
@@ -248,16 +322,19 @@ class Scene:
     ``scene.seed``, ``scene.name``; ``scene.to_toml()``; ``scene.with_overrides({...})``.
     """
 
-    def __init__(self, tables: dict[str, dict], source: str | None = None):
+    def __init__(self, tables: dict[str, dict], source: str | None = None, given: dict[str, dict] | None = None):
         self._tables = MappingProxyType(
             {t: MappingProxyType(copy.deepcopy(dict(v))) for t, v in tables.items()})
         self.source = source
+        # the tables as written (before defaults), so that overrides are checked exactly as the file is
+        self._given = copy.deepcopy(given) if given is not None else {t: dict(v) for t, v in tables.items()}
 
     # -- construction ---------------------------------------------------------------------------
     @classmethod
     def from_dict(cls, raw: Mapping, source: str | None = None, name_hint: str = "scene") -> "Scene":
         tables = _flatten_tables(raw, source)
-        return cls(_validate(tables, source, name_hint), source)
+        given = copy.deepcopy(tables)
+        return cls(_validate(tables, source, name_hint), source, given)
 
     @classmethod
     def from_toml(cls, text: str, source: str | None = None, name_hint: str = "scene") -> "Scene":
@@ -268,11 +345,21 @@ class Scene:
         return cls.from_dict(raw, source, name_hint)
 
     def with_overrides(self, overrides: Mapping[str, Any] | list[str]) -> "Scene":
-        """A new scene with ``{"table.key": value}`` (or ``["table.key=value", ...]``) applied and
-        validated as if written in the file."""
+        """A new scene with ``{"table.key": value}`` (or ``["table.key=value", ...]``) applied to the
+        tables as written and validated exactly as a file holding them would be: a key the scene
+        does not use (``fibers.curl.*`` on straight fibres) is the same error as in the file. The one
+        exception: setting ``fibers.shape`` away from "curly" drops the base scene's own
+        ``[fibers.curl]`` table (unless a ``fibers.curl`` key is set too). A key given twice is an error."""
         if isinstance(overrides, (list, tuple)):
-            overrides = dict(parse_set(s) for s in overrides)
-        raw: dict[str, dict] = {t: dict(v) for t, v in self._tables.items()}
+            pairs = [parse_set(s) for s in overrides]
+            seen: dict[str, Any] = {}
+            for path, value in pairs:
+                if path in seen:
+                    raise BadInputError(f"given twice ({show_value(seen[path])} and {show_value(value)}); "
+                                        "give each key once", file="--set", key=path)
+                seen[path] = value
+            overrides = seen
+        raw: dict[str, dict] = copy.deepcopy(self._given)
         for path, value in overrides.items():
             table, _, key = path.rpartition(".")
             if not table or table not in TABLES:
@@ -283,9 +370,11 @@ class Scene:
                 raise BadInputError(f'unknown key "{key}"{_closest(key, TABLES[table])}; keys of [{table}]: '
                                     + ", ".join(TABLES[table]), file="--set", key=path)
             raw.setdefault(table, {})[key] = value
-        if "fibers" in raw and raw["fibers"].get("shape") != "curly":
+        sets_curl = any(p.startswith("fibers.curl.") for p in overrides)
+        if "fibers.shape" in overrides and overrides["fibers.shape"] != "curly" and not sets_curl:
             raw.pop("fibers.curl", None)
-        return Scene(_validate(raw, "--set", self.name), self.source)
+        given = copy.deepcopy(raw)
+        return Scene(_validate(raw, "--set", self.name), self.source, given)
 
     # -- access ---------------------------------------------------------------------------------
     def __getitem__(self, table: str) -> Mapping[str, Any]:
@@ -330,6 +419,11 @@ class Scene:
 def load_scene(name_or_path: str | os.PathLike) -> Scene:
     """Load and validate a scene from a path or a bundled scene name (``"ps-mat"``)."""
     p = Path(name_or_path)
+    if p.is_dir():
+        raise BadInputError("is a folder, not a scene file", file=str(name_or_path))
+    if p.exists() and not p.is_file():
+        raise BadInputError("is not a regular file (a device, pipe or socket), so not a scene file",
+                            file=str(name_or_path))
     if not p.is_file():
         bundled = bundled_scenes()
         if str(name_or_path) in bundled:

@@ -38,12 +38,13 @@ class Key:
         if self.type is bool:
             return "true or false"
         if self.type == "vec2":
-            return "a list of two numbers > 0, e.g. [200, 200]"
+            return f"a list of two numbers > 0 and <= {self.hi:g}, e.g. [200, 200]"
         parts = []
+        num = (lambda v: str(int(v))) if self.type is int else (lambda v: f"{v:g}")
         if self.lo is not None:
-            parts.append(f"{'>' if self.lo_open else '>='} {self.lo:g}")
+            parts.append(f"{'>' if self.lo_open else '>='} {num(self.lo)}")
         if self.hi is not None:
-            parts.append(f"{'<' if self.hi_open else '<='} {self.hi:g}")
+            parts.append(f"{'<' if self.hi_open else '<='} {num(self.hi)}")
         kind = "an integer" if self.type is int else "a number"
         txt = kind + (" " + " and ".join(parts) if parts else "")
         if self.choices:
@@ -63,7 +64,8 @@ SCENE = {
 }
 
 DOMAIN = {
-    "size_um": Key("vec2", [200.0, 200.0], "in-plane size [Lx, Ly] of the periodic domain, µm"),
+    "size_um": Key("vec2", [200.0, 200.0], "in-plane size [Lx, Ly] of the periodic domain, µm", lo=0.0, lo_open=True,
+                   hi=1e5),
 }
 
 FIBERS = {
@@ -81,7 +83,7 @@ FIBERS = {
         lo=0.0, lo_open=True, hi=1e24, choices=("calibrated", "calibrated-1mm"),
     ),
     "damping_N_s_m_kg": _pos(1e8, "normalized damping constant κ_d, N·s/(m·kg) = s⁻¹", hi=1e14),
-    "length_um": Key(float, 0.0, "fibre length, µm; 0 = the shorter domain side", lo=0.0),
+    "length_um": Key(float, 0.0, "fibre length, µm; 0 = the shorter domain side", lo=0.0, hi=1e5),
     "field_force_N_kg": Key(float, 1.1e5, "constant downward body force per mass on incoming fibres: "
                             "the collector field's pull q E / m, N/kg (default: 1 C/kg, i.e. Yarin's 1 C/L "
                             "at ~1000 kg/m³, times E = 11 kV / 10 cm); without it a fibre that rebounds "
@@ -158,27 +160,29 @@ JET = {
                             "it turns elastic (relaxation time 1 s) and stops stretching, as a dry fibre does; 0 = it "
                             "keeps flowing by the solution's rheology law (the dissertation)", lo=0.0, hi=1e12),
     "insert_length_um": Key(float, 0.0, "a bead is inserted at the nozzle when the newest one is this far from "
-                            "it, µm (the new one at half of it); 0 = 0.0005 × distance (the dissertation)", lo=0.0),
+                            "it, µm (the new one at half of it); 0 = 0.0005 × distance (the dissertation)", lo=0.0,
+                            hi=1e5),
     "initial_length_um": Key(float, 0.0, "length of the straight jet hanging from the nozzle at t = 0, µm, cut into "
                              "segments of insert_length_um (a start that does not change with the resolution); "
-                             "0 = one insertion length (Reneker's single first segment)", lo=0.0),
+                             "0 = one insertion length (Reneker's single first segment)", lo=0.0, hi=2e6),
     "needle_radius_um": Key(float, 0.0, "tip radius of curvature of the needle, µm: the applied field is the "
                             "exact field of a hyperboloidal needle at voltage_kV over the grounded collector (strong "
                             "at the tip, about 2 V₀/(R ln(4H/R)), weaker than V₀/H in the gap); 0 = the uniform "
-                            "field V₀/H (the dissertation)", lo=0.0),
+                            "field V₀/H (the dissertation)", lo=0.0, hi=1e5),
     "feed": Key(str, "drawn", "how fluid leaves the nozzle: \"drawn\" (the dissertation: a bead with new fluid "
                 "is inserted when the newest one is insert_length_um away, whatever the pump delivers) or \"pump\" "
                 "(flow_rate_mL_h flows into the top segment, which is cut by a new bead when it is insert_length_um "
                 "long: the jet carries exactly the pumped fluid)", choices=("drawn", "pump")),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
-                          "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0),
+                          "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0, hi=2e6),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
                              hi=100.0),
     "collect_ms": Key(float, 0.0, "keep spinning this long after the leading bead lands, ms (deposition "
-                      "points, whipping envelope on the collector)", lo=0.0),
-    "max_time_ms": _pos(200.0, "give up (error) if the leading bead has not landed by then, ms"),
+                      "points, whipping envelope on the collector)", lo=0.0, hi=1e5),
+    "max_time_ms": _pos(200.0, "give up (error) if the leading bead has not landed by then, ms", hi=1e6),
     "max_beads": Key(int, 20000, "bead capacity per jet (error if exceeded)", lo=4, hi=10_000_000),
-    "snapshot_ms": Key(float, 0.0, "interval of trajectory snapshots in /jet, ms; 0 = about 50 per flight", lo=0.0),
+    "snapshot_ms": Key(float, 0.0, "interval of trajectory snapshots in /jet, ms; 0 = about 50 per flight", lo=0.0,
+                        hi=1e6),
 }
 
 PROCESS = {
@@ -215,7 +219,7 @@ SOLVER = {
                            lo=0.0, lo_open=True, hi=1.0),
     "max_settle_time_s": Key(float, 0.0, "longest time one fibre may take to come to rest, s; "
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
-                             "is frozen where it is and counted in n_unsettled", lo=0.0),
+                             "is frozen where it is and counted in n_unsettled", lo=0.0, hi=100.0),
     "dt_growth": Key(int, 8, "mats: the automatic step may grow by up to this factor (powers of two, one "
                      "per frame) while every bead in flight is slow enough that it still moves at most the "
                      "contact bound 0.02 d_f per step (dt_safety / 0.5 times); 1 = a fixed step. The explicit "
@@ -252,9 +256,9 @@ OUTPUT = {
     "mesh": Key(str, "", "also export the geometry to this path after the run (any export format, "
                          "from the suffix: stl, obj, ply, vti, raw, xdmf, tiff)"),
     "checkpoint_s": Key(float, 300.0, "wall seconds between checkpoints of a long run (<result>.ckpt, for "
-                        "`warpfiber run --resume`); 0 = at every fibre/body", lo=0.0),
+                        "`warpfiber run --resume`); 0 = at every fibre/body", lo=0.0, hi=1e6),
     "voxel_um": Key(float, 0.0, "voxel / mesh grid size for exports, µm; 0 = the thinnest solid's diameter "
-                               "/ 4 for volumes, / 8 for meshes", lo=0.0),
+                               "/ 4 for volumes, / 8 for meshes", lo=0.0, hi=1e4),
 }
 
 TABLES = {
