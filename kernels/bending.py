@@ -7,7 +7,7 @@ forces. The force the tip must apply is the reaction on the held mid bead.
 
 import warp as wp
 
-from .deposit import chain_accel
+from .chain import chain_accel
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})

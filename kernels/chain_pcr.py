@@ -20,7 +20,7 @@ couplings).
 
 import warp as wp
 
-from .deposit import bond_block
+from .chain_implicit import bond_block
 from .laws import kelvin_voigt_accel
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile

@@ -13,9 +13,9 @@ spheres frozen since the last grid build are checked in a loop (``recent`` range
 
 import warp as wp
 
-from .deposit import image_ok, image_shift, wrap_xy
-from .laws import kelvin_voigt_accel, min_image
-from .deposit import ERR_NAN, ERR_PENETRATION
+from .errors import ERR_NAN, ERR_PENETRATION
+from .laws import kelvin_voigt_accel
+from .periodic import min_image, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -35,6 +35,24 @@ def rest_height(px: wp.float64, py: wp.float64, oz: wp.float64, qx: wp.float64, 
     return out
 
 
+@wp.struct
+class ColumnQuery:
+    """A falling sphere's offset below its body centre (m), the sphere diameter (m), the frozen centres."""
+
+    oz: wp.float64
+    d: wp.float64
+    fz_x: wp.array(dtype=wp.vec3d)
+
+
+@wp.func(inline=True)
+def column_neighbour(best: wp.float64, c: ColumnQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
+    """The body centre's rest height on frozen sphere j (at in-plane offset dw from qs), if higher."""
+    return wp.max(best, rest_height(qs[0], qs[1], c.oz, qs[0] + dw[0], qs[1] + dw[1], c.fz_x[j][2], c.d))
+
+
+column_grid, column_brute = neighbour_loops(column_neighbour)
+
+
 @wp.kernel
 def body_rest_height(
     c: wp.vec3d, offs: wp.array(dtype=wp.vec3d), d: wp.float64,
@@ -51,23 +69,15 @@ def body_rest_height(
     o = offs[i]
     p = wrap_xy(wp.vec3d(c[0] + o[0], c[1] + o[1], wp.float64(0.0)), lx, ly)
     best = wp.float64(0.5) * d - o[2]  # the substrate
+    cq = ColumnQuery()
+    cq.oz = o[2]
+    cq.d = d
+    cq.fz_x = fz_x
     start = int(0)
     if use_grid == 1:
         start = n_grid
-        for m in range(9):  # the periodic images that reach into the domain
-            if image_ok(p, m, d, lx, ly):
-                qs = p + image_shift(m, lx, ly)
-                query = wp.hash_grid_query(grid, qs, d)
-                j = int(0)
-                while wp.hash_grid_query_next(query, j):
-                    q = fz_x[j]
-                    dw = col_w[j] - qs
-                    best = wp.max(best, rest_height(qs[0], qs[1], o[2], qs[0] + dw[0], qs[1] + dw[1],
-                                                    q[2], d))
-    for j in range(start, n_all):
-        q = fz_x[j]
-        dw = min_image(q - p, lx, ly)
-        best = wp.max(best, rest_height(p[0], p[1], o[2], p[0] + dw[0], p[1] + dw[1], q[2], d))
+        best = column_grid(best, cq, grid, col_w, p, d, lx, ly)
+    best = column_brute(best, cq, start, n_all, fz_x, p, lx, ly)
     wp.atomic_max(out, 0, best)
 
 
@@ -82,22 +92,37 @@ def place_body(c: wp.vec3d, offs: wp.array(dtype=wp.vec3d), body: int, offset: i
     fz_body[offset + i] = body
 
 
+@wp.struct
+class PairQuery:
+    """Sphere k, the sphere diameter (m) and the body of every sphere."""
+
+    k: int
+    d: wp.float64
+    body: wp.array(dtype=wp.int32)
+
+
+@wp.func(inline=True)
+def pair_neighbour(worst: wp.float64, c: PairQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
+    """The overlap of spheres k and j of different bodies, as a fraction of d, if the largest yet."""
+    if c.body[j] != c.body[c.k]:
+        worst = wp.max(worst, (c.d - wp.length(dw)) / c.d)
+    return worst
+
+
+pair_grid, _pair_brute = neighbour_loops(pair_neighbour)
+
+
 @wp.kernel
 def sphere_pair_overlap(x: wp.array(dtype=wp.vec3d), body: wp.array(dtype=wp.int32), grid: wp.uint64,
                         d: wp.float64, lx: wp.float64, ly: wp.float64, out: wp.array(dtype=wp.float32)):
     """out[0] = largest overlap (fraction of d) between spheres of different bodies (3-D grid over
     the wrapped centres ``x``, periodic images queried near the edges)."""
     k = wp.tid()
-    q = x[k]
-    worst = wp.float64(0.0)
-    for m in range(9):  # the periodic images that reach into the domain
-        if image_ok(q, m, d, lx, ly):
-            qs = q + image_shift(m, lx, ly)
-            query = wp.hash_grid_query(grid, qs, d)
-            j = int(0)
-            while wp.hash_grid_query_next(query, j):
-                if body[j] != body[k]:
-                    worst = wp.max(worst, (d - wp.length(x[j] - qs)) / d)
+    c = PairQuery()
+    c.k = k
+    c.d = d
+    c.body = body
+    worst = pair_grid(wp.float64(0.0), c, grid, x, x[k], d, lx, ly)
     wp.atomic_max(out, 0, wp.float32(worst))
 
 
@@ -167,6 +192,36 @@ def push_out(p: wp.vec3d, q: wp.vec3d, d: wp.float64, lx: wp.float64, ly: wp.flo
     return p, pen
 
 
+@wp.struct
+class PushOut:
+    """A flying sphere's corrected centre (m) and its deepest overlap so far (fraction of d)."""
+
+    p: wp.vec3d
+    worst: wp.float64
+
+
+@wp.struct
+class PushQuery:
+    """The sphere diameter, the domain (m) and the frozen centres."""
+
+    d: wp.float64
+    lx: wp.float64
+    ly: wp.float64
+    fz_x: wp.array(dtype=wp.vec3d)
+
+
+@wp.func(inline=True)
+def push_neighbour(acc: PushOut, c: PushQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
+    """Push the sphere out of frozen sphere j (:func:`push_out`, from its current centre)."""
+    p, pen = push_out(acc.p, c.fz_x[j], c.d, c.lx, c.ly)
+    acc.p = p
+    acc.worst = wp.max(acc.worst, pen)
+    return acc
+
+
+push_grid, push_brute = neighbour_loops(push_neighbour)
+
+
 @wp.kernel
 def dynamic_contacts(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), state: wp.array(dtype=wp.int32),
                      k: int, d: wp.float64, fz_x: wp.array(dtype=wp.vec3d), grid: wp.uint64, use_grid: int,
@@ -189,20 +244,21 @@ def dynamic_contacts(x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), s
         worst = (half - p[2]) / d
         p = wp.vec3d(p[0], p[1], half)
     pw = wrap_xy(p, lx, ly)
+    acc = PushOut()
+    acc.p = p
+    acc.worst = worst
+    c = PushQuery()
+    c.d = d
+    c.lx = lx
+    c.ly = ly
+    c.fz_x = fz_x
     start = int(0)
-    if use_grid == 1:
+    if use_grid == 1:  # the grid holds exactly the first n_grid
         start = n_grid[0]
-        for m in range(9):
-            if image_ok(pw, m, d, lx, ly):
-                qs = pw + image_shift(m, lx, ly)
-                query = wp.hash_grid_query(grid, qs, d)
-                j = int(0)
-                while wp.hash_grid_query_next(query, j):  # the grid holds exactly the first n_grid
-                    p, pen = push_out(p, fz_x[j], d, lx, ly)
-                    worst = wp.max(worst, pen)
-    for j in range(start, n_all[0]):
-        p, pen = push_out(p, fz_x[j], d, lx, ly)
-        worst = wp.max(worst, pen)
+        acc = push_grid(acc, c, grid, fz_x, pw, d, lx, ly)
+    acc = push_brute(acc, c, start, n_all[0], fz_x, pw, lx, ly)
+    p = acc.p
+    worst = acc.worst
     if worst > wp.float64(0.0):
         x[i] = p
         state[b] = 2

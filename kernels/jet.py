@@ -13,13 +13,13 @@ in the Coulomb sum) and keep anchoring the chain.
 
 import warp as wp
 
+from .errors import ERR_NAN
+
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
 
 EPS0 = wp.constant(wp.float64(8.8541878128e-12))
 PI = wp.constant(wp.float64(3.141592653589793))
-
-ERR_NAN = wp.constant(1)
 
 
 @wp.struct

@@ -2,7 +2,7 @@
 
 - :func:`kelvin_voigt_accel`: spring and parallel damper between two beads (dissertation Eq. 2.12–2.13).
 - :func:`closest_segment_segment`: closest points of two segments (the capsule contact geometry).
-- :func:`min_image`: periodic in-plane minimum-image displacement.
+(The periodic minimum image is in :mod:`.periodic`.)
 """
 
 import warp as wp
@@ -27,12 +27,6 @@ def kelvin_voigt_accel(xi: wp.vec3d, xj: wp.vec3d, vi: wp.vec3d, vj: wp.vec3d,
     if l > wp.float64(0.0):
         a = a - ks * (l - rest) / l * d
     return a
-
-
-@wp.func
-def min_image(d: wp.vec3d, lx: wp.float64, ly: wp.float64):
-    """Minimum-image displacement of ``d`` (m) in a domain periodic in x and y (sizes lx, ly in m)."""
-    return wp.vec3d(d[0] - lx * wp.round(d[0] / lx), d[1] - ly * wp.round(d[1] / ly), d[2])
 
 
 @wp.func

@@ -7,7 +7,8 @@ sphere, centred on its vertical line, touches any frozen capsule, frozen sphere 
 
 import warp as wp
 
-from .laws import closest_segment_segment, min_image
+from .laws import closest_segment_segment
+from .periodic import min_image
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})

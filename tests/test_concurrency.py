@@ -9,6 +9,7 @@ from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
 
 from test_mat import BASE, capsule_gaps, chain, line
+from warpfiber.kernels.contact import mobile_share
 
 
 def engine(overrides):
@@ -117,7 +118,6 @@ def test_who_yields_between_fibres_in_flight():
     older none (serial order); an older one that came down onto a younger one shares it ½–½; a
     curl against itself ½."""
     wp = pytest.importorskip("warp")
-    from warpfiber.kernels import deposit as K
 
     @wp.kernel
     def shares(x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
@@ -125,7 +125,7 @@ def test_who_yields_between_fibres_in_flight():
                out: wp.array(dtype=wp.float64)):
         t = wp.tid()
         i = ij[t][0]
-        out[t] = K.mobile_share(i, ij[t][1], x, first[i], last[i], chain, seq)
+        out[t] = mobile_share(i, ij[t][1], x, first[i], last[i], chain, seq)
 
     # chain 0 (beads 0-2) at z = 0, chain 1 (beads 3-5) at z = 1: chain 1 lies on top of chain 0
     x = np.zeros((6, 3))

@@ -249,7 +249,7 @@ def test_process_scene_passes_its_mat_integrator():
 
     sc = wf.load_scene("ps-process").with_overrides({"process.mat_integrator": "implicit"})
     assert sc["solver"]["integrator"] == "rk4"  # the jet's ("auto")
-    mat = mat_scene_of(sc, {"fiber_diameter_dry_um": 3.0, "deposition_velocity_m_s": 20.0})
+    mat = mat_scene_of(sc, 3.0, 20.0)
     assert mat["solver"]["integrator"] == "implicit"
-    assert mat_scene_of(wf.load_scene("ps-process"), {"fiber_diameter_dry_um": 3.0, "deposition_velocity_m_s": 20.0}
-                        )["solver"]["integrator"] == "symplectic"
+    assert mat_scene_of(wf.load_scene("ps-process"), 3.0, 20.0)["solver"]["integrator"] == "symplectic"
+    assert (mat["fibers"]["diameter_um"], mat["fibers"]["velocity_m_s"]) == (3.0, 20.0)

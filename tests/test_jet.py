@@ -8,6 +8,7 @@ import pytest
 
 import warpfiber as wf
 from warpfiber.jet import JetBatch, JetConfig, jet_summary
+from warpfiber.kernels.jet import JetParams, curvature_vector, evaporate, maxwell_exact, needle_field, pump
 
 EPS0 = 8.8541878128e-12
 
@@ -87,7 +88,6 @@ def test_maxwell_relaxation_closed_form():
 def test_maxwell_step_response_exact(wp):
     """Stretching at a constant rate ε̇ (l = l₀ e^{ε̇t}) from rest: σ = G θ ε̇ (1 − e^{−t/θ}); the
     symplectic path's exact update reproduces it to round-off at any step."""
-    from warpfiber.kernels import jet as K
 
     cfg = base_cfg()
     b = JetBatch([cfg], "cpu")
@@ -100,7 +100,7 @@ def test_maxwell_step_response_exact(wp):
     for k in range(30):
         x_old.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * k * h)], (1, b.C, 1)))
         x_new.assign(np.tile(noz - [0, 0, l0 * math.exp(rate * (k + 1) * h)], (1, b.C, 1)))
-        wp.launch(K.maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
+        wp.launch(maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
                                                      b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
     t = 30 * h
     assert b.d["sig"].numpy()[0, 0] == pytest.approx(G * th * rate * (1 - math.exp(-t / th)), rel=1e-10)
@@ -110,7 +110,6 @@ def test_dried_segment_turns_elastic_with_a_solid_modulus(wp):
     """jet.solid_modulus_Pa: a segment that dries to solid_fraction in this step becomes elastic (G = the
     solid modulus, θ = SOLID_THETA = 1 s) and keeps it; one still wet follows the rheology law; with 0 the
     dried segment keeps the law's G = μ/θ at c_p = solid_fraction (the dissertation)."""
-    from warpfiber.kernels import jet as K
 
     for solid in (0.0, 3e7):
         cfg = base_cfg(evaporation=True, vapor_excess=0.5, solid_modulus=solid)
@@ -121,7 +120,7 @@ def test_dried_segment_turns_elastic_with_a_solid_modulus(wp):
         b._upload()
         b.d["dt"].assign(np.array([1e-3]))
         d = b.d
-        launch = lambda: wp.launch(K.evaporate, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"],  # noqa: E731
+        launch = lambda: wp.launch(evaporate, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"],  # noqa: E731
                                                                    d["vol0"]], outputs=[d["vol"], d["G"], d["theta"]],
                                     device="cpu")
         launch()
@@ -140,7 +139,6 @@ def test_pumped_fluid_does_not_stretch_the_top_segment(wp):
     """jet.feed = "pump": a top segment that grows exactly as fast as the pumped fluid fills it (constant
     cross-section, l̇ = Q/A) carries no stress (the feed term of ``maxwell_exact``), while the same growth
     of a drawn segment (no feed) stretches it; the pump adds Q dt of fresh fluid and dilutes σ by volume."""
-    from warpfiber.kernels import jet as K
 
     th, G0, a0, l0, h = 1e-3, 1e4, 1e-4, 1e-3, 1e-6
     for feed, stressed in (("pump", False), ("drawn", True)):
@@ -156,10 +154,10 @@ def test_pumped_fluid_does_not_stretch_the_top_segment(wp):
         for k in range(30):
             x_old.assign(np.tile(noz - [0, 0, l0 + U * k * h], (1, b.C, 1)))
             x_new.assign(np.tile(noz - [0, 0, l0 + U * (k + 1) * h], (1, b.C, 1)))
-            wp.launch(K.maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
+            wp.launch(maxwell_exact, (1, b.C), inputs=[b.d["dt"], b.d["n"], b.params, x_old, x_new, b.d["G"],
                                                          b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
             if feed == "pump":
-                wp.launch(K.pump, 1, inputs=[b.d["dt"], b.d["n"], b.params],
+                wp.launch(pump, 1, inputs=[b.d["dt"], b.d["n"], b.params],
                           outputs=[b.d["vol"], b.d["vol0"], b.d["sig"]], device="cpu")
         sig = float(b.d["sig"].numpy()[0, 0])
         strain = U * 30 * h / l0  # 0.096: what a drawn segment is stretched by
@@ -197,12 +195,10 @@ def test_pump_feed_conserves_what_the_pump_delivers():
 
 
 def _needle(wp, cfg, pts):
-    from warpfiber.kernels import jet as K
-
     @wp.kernel
-    def k(params: wp.array(dtype=K.JetParams), x: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.vec3d)):
+    def k(params: wp.array(dtype=JetParams), x: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.vec3d)):
         i = wp.tid()
-        out[i] = K.needle_field(x[i], params[0])
+        out[i] = needle_field(x[i], params[0])
 
     b = JetBatch([cfg], "cpu")
     out = wp.zeros(len(pts), dtype=wp.vec3d)
@@ -242,8 +238,6 @@ def test_needle_field_is_the_point_plane_solution(wp):
 
 
 def _curvature(wp, a, b, c):
-    from warpfiber.kernels.jet import curvature_vector
-
     @wp.kernel
     def k(a: wp.array(dtype=wp.vec3d), b: wp.array(dtype=wp.vec3d), c: wp.array(dtype=wp.vec3d),
           out: wp.array(dtype=wp.vec3d)):

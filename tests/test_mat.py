@@ -7,7 +7,7 @@ import pytest
 
 import warpfiber as wf
 from warpfiber.errors import SimulationError
-from warpfiber.mat import MatEngine, _mat_result
+from warpfiber.mat import MatEngine, mat_result
 from warpfiber.mat.config import MatConfig
 
 BASE = """

@@ -468,3 +468,37 @@ def test_a_live_writers_temporaries_are_not_touched(tmp_path):
     finally:
         p.send_signal(signal.SIGKILL)
         p.wait()
+
+
+def test_sigterm_keeps_the_checkpoint_and_leaves_no_temporary(ws, tmp_path):
+    """A batch scheduler's preemption (SIGTERM) is handled as Ctrl-C: exit 130, checkpoint kept, no
+    lock or temporary left, and --resume finishes the run."""
+    shutil.copy(ws / "tiny.toml", tmp_path / "tiny.toml")
+    cmd = [sys.executable, "-m", "warpfiber", "run", "tiny.toml", "-o", "out.h5", "--quiet", "--device", "cpu",
+           "--set", "output.checkpoint_s=0", "--set", "fibers.basis_weight_gsm=20"]
+    p = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while not (tmp_path / "out.h5.ckpt").exists() and time.monotonic() < deadline and p.poll() is None:
+        time.sleep(0.05)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "Traceback" not in err and "--resume" in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["out.h5.ckpt", "tiny.toml"]
+    done = subprocess.run(cmd + ["--resume"], cwd=tmp_path, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["out.h5", "tiny.toml"]
+
+
+def test_unreachable_scheduler_leaves_no_sweep_folder(ws, monkeypatch, capsys):
+    import distributed
+
+    def refuse(*a, **kw):
+        raise OSError("Timed out trying to connect")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    monkeypatch.chdir(ws)
+    before = snapshot(ws)
+    assert call(S + ["--scheduler", "tcp://127.0.0.1:9", "-o", "newsweep"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+    assert snapshot(ws) == before

@@ -9,6 +9,7 @@ import warpfiber as wf
 from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
 from test_mat import BASE, chain, line
+from warpfiber.kernels.spheres import touch_height
 
 SPACER_MAT = BASE + """
 [spacers]
@@ -33,13 +34,11 @@ def touch_height_numpy(c, R, p0, p1, n=200001):
 
 
 def test_touch_height_against_sampling(wp):
-    from warpfiber.kernels import spheres as KS
-
     @wp.kernel
     def th(c: wp.array(dtype=wp.vec3d), R: wp.array(dtype=wp.float64), p0: wp.array(dtype=wp.vec3d),
            p1: wp.array(dtype=wp.vec3d), out: wp.array(dtype=wp.float64)):
         i = wp.tid()
-        out[i] = KS.touch_height(c[i][0], c[i][1], R[i], p0[i], p1[i])
+        out[i] = touch_height(c[i][0], c[i][1], R[i], p0[i], p1[i])
 
     rng = np.random.default_rng(4)
     n = 60

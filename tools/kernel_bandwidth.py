@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from warpfiber.kernels.chain import integrate_chains
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -38,7 +39,6 @@ def main():
     ap.add_argument("--out", default="kernel_bandwidth.json")
     a = ap.parse_args()
     wp = init_warp()
-    from warpfiber.kernels import deposit as K
 
     m = 333
     n_ch = max(1, a.beads // m)
@@ -55,7 +55,7 @@ def main():
 
     def launch(i):
         s, t = i % 2, (i + 1) % 2
-        wp.launch(K.integrate_chains, n, inputs=[xs[s], vs[s], model.first, model.last, model.rest1, model.rest2,
+        wp.launch(integrate_chains, n, inputs=[xs[s], vs[s], model.first, model.last, model.rest1, model.rest2,
                                                  2e19, 1e8, acc, 1e-11, model.chain, on],
                   outputs=[xs[t], vs[t]], device=a.device)
 

@@ -23,6 +23,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
 from warpfiber.mat import MatConfig, MatEngine  # noqa: E402
+from warpfiber.kernels.contact import project_contacts
 
 
 def timed(fn, n, wp, device):
@@ -46,7 +47,6 @@ def main():
     a = ap.parse_args()
     import warp as wp
 
-    from warpfiber.kernels import deposit as K
 
     sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [a.size_um, a.size_um],
                                                 "fibers.spring_N_m_kg": a.ks, "solver.integrator": a.integrator,
@@ -80,7 +80,7 @@ def main():
         nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s._no_nbr, s._no_cnt)
         zero = wp.zeros(1, dtype=wp.int32, device=a.device)
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
-            wp.launch(K.project_contacts, m.n,
+            wp.launch(project_contacts, m.n,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
                               0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
                               d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain, s.chain_on, s.chain_seq],

@@ -399,6 +399,7 @@ def main(argv=None) -> int:
                "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
                "report": _cmd_report}[args.command]
     debug = args.debug or os.environ.get("WARPFIBER_DEBUG", "") not in ("", "0")
+    previous = _terminate_as_interrupt()
     try:
         return handler(args)
     except WarpfiberError as e:
@@ -431,6 +432,26 @@ def main(argv=None) -> int:
               f"warpfiber, not in your input: {where}; rerun with --debug to print it, and please report it.",
               file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a batch scheduler's preemption), handled as Ctrl-C: temporaries removed, locks
+    released, a run's checkpoint kept for ``--resume``."""
+
+
+def _terminate_as_interrupt():
+    """Route SIGTERM to :class:`Terminated` for the command's lifetime; the previous handler, or None
+    where signals cannot be set (not the main thread)."""
+    def handler(signum, frame):
+        raise Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except (ValueError, OSError):  # not the main thread of the main interpreter
+        return None
 
 
 if __name__ == "__main__":

@@ -49,3 +49,11 @@ def device_name(device: str) -> str:
     wp = init_warp()
     d = wp.get_device(device)
     return f"{device} ({d.name})" if d.is_cuda else "cpu"
+
+
+def load_kernels(device: str, *kernels) -> None:
+    """Compile and load the Warp modules of ``kernels`` on ``device`` now: a graph capture must not
+    compile (it is captured with ``force_module_load=False``)."""
+    wp = init_warp()
+    for m in dict.fromkeys(k.module for k in kernels):
+        wp.load_module(m, device=device)

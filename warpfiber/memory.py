@@ -23,8 +23,6 @@ before the jet has run).
 
 from __future__ import annotations
 
-import math
-
 from .errors import BadInputError
 
 BYTES_PER_BEAD = 80
@@ -36,46 +34,21 @@ HOST_BYTES_PER_JET_SLOT = 140 + 64 * 51
 
 
 def estimate_bytes(scene) -> tuple[int, int]:
-    """(device bytes, host bytes) the run of ``scene`` needs."""
-    if scene.kind == "mat":
-        from .mat.config import MatConfig
+    """(device bytes, host bytes) the run of ``scene`` needs: its kind's estimate (:mod:`warpfiber.kinds`)."""
+    from .kinds import kind_of
 
-        cfg = MatConfig.from_scene(scene)
-        beads = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
-        hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
-        mobile = min(cfg.fibers_in_flight, cfg.n_fibers) * cfg.n_beads * BYTES_PER_MOBILE_BEAD
-        dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32 + mobile
-        return dev, 2 * dev
-    if scene.kind == "dust":
-        from .dust import DustConfig
-
-        cfg = DustConfig.from_scene(scene)
-        spheres = cfg.n_bodies * len(cfg.template)
-        hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
-        dev = spheres * BYTES_PER_SPHERE + 2 * GRID_TABLE + hmap
-        return dev, 2 * dev
-    if scene.kind == "jet":
-        slots = scene["jet"]["max_beads"]
-        return slots * BYTES_PER_JET_SLOT, slots * HOST_BYTES_PER_JET_SLOT
-    if scene.kind == "process":
-        from .process import jet_scene_of, mat_scene_of
-
-        f = scene["fibers"]
-        jd, jh = estimate_bytes(jet_scene_of(scene))
-        guess = {f"fiber_diameter{w}{m}_um": f["diameter_um"] for w in ("", "_dry") for m in ("", "_median")}
-        guess.update({"deposition_velocity_m_s": f["velocity_m_s"], "deposition_velocity_median_m_s": f["velocity_m_s"]})
-        md, mh = estimate_bytes(mat_scene_of(scene, guess))  # at fibers.diameter_um until the jet has run
-        return max(jd, md), jh + mh
-    return 0, 0
+    return kind_of(scene).estimate_bytes(scene)
 
 
 def check_fits(scene, device: str):
     """BadInputError (exit 2) with the estimate if the run would not fit in the device's free memory
     (or, for the host copies, the machine's available memory)."""
     from .device import init_warp
+    from .kinds import kind_of
 
     wp = init_warp()
     dev_bytes, host_bytes = estimate_bytes(scene)
+    key = kind_of(scene).memory_key
     d = wp.get_device(device)
     free_dev = d.free_memory
     free_host = wp.get_device("cpu").free_memory
@@ -86,5 +59,5 @@ def check_fits(scene, device: str):
                 f"the run needs about {need / 2**30:.3g} GiB of {where} memory but {free / 2**30:.3g} GiB are "
                 f"free (estimate: {BYTES_PER_BEAD} B per fibre bead, {BYTES_PER_SPHERE} B per dust sphere, plus the "
                 f"grids and height map, {BYTES_PER_JET_SLOT} B per jet bead slot; docs/reliability.md); "
-                + ("lower jet.max_beads" if scene.kind == "jet" else "use a smaller domain or basis weight"),
-                file=scene.source, key="jet.max_beads" if scene.kind == "jet" else "domain.size_um")
+                + ("lower jet.max_beads" if key == "jet.max_beads" else "use a smaller domain or basis weight"),
+                file=scene.source, key=key)

@@ -10,7 +10,13 @@ applies to the jet's numbers and names the key that came from the jet.
 
 from __future__ import annotations
 
+from . import jet as _jet
+from . import mat as _mat
 from .errors import BadInputError, SimulationError
+from .jet import run_jet
+from .kinds import SceneKind, register
+from .mat import run_mat
+from .memory import check_fits
 from .results import Result
 from .scene import Scene
 
@@ -30,13 +36,14 @@ def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
     return float(jet_summary[f"fiber_diameter{dry}_um"]), float(jet_summary["deposition_velocity_m_s"])
 
 
-def mat_scene_of(scene: Scene, jet_summary: dict) -> Scene:
-    """The mat scene a process scene deposits, given its jet's summary."""
+def mat_scene_of(scene: Scene, diameter_um: float, velocity_m_s: float) -> Scene:
+    """The mat scene a process scene deposits, for the jet's fibre diameter (µm) and landing speed
+    (m/s) (each used where ``[process]`` says so: ``diameter_from_jet``, ``velocity_from_jet``)."""
     t = {k: dict(v) for k, v in scene.tables.items() if k not in ("jet", "process")}
     t["scene"]["kind"] = "mat"
     pr = scene["process"]
     t["solver"]["integrator"] = pr["mat_integrator"]
-    d, v = jet_landing(scene, jet_summary)
+    d, v = diameter_um, velocity_m_s
     if pr["diameter_from_jet"]:
         t["fibers"]["diameter_um"] = d
     if pr["velocity_from_jet"]:
@@ -58,12 +65,10 @@ def jet_scene_of(scene: Scene) -> Scene:
 
 
 def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
-    from .jet import run_jet
-    from .mat import run_mat
-    from .memory import check_fits
-
+    """Spin the jet, then deposit the mat of its fibres (no checkpoints: the jet is short, the mat is
+    rebuilt from it)."""
     jet = run_jet(jet_scene_of(scene), device, progress=progress)
-    mat_scene = mat_scene_of(scene, jet.summary)
+    mat_scene = mat_scene_of(scene, *jet_landing(scene, jet.summary))
     check_fits(mat_scene, device)  # at the jet's diameter (the up-front check used fibers.diameter_um)
     try:
         mat = run_mat(mat_scene, device, progress=progress)
@@ -76,3 +81,17 @@ def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
     summary = {**mat.summary, **js, "mat_fiber_diameter_um": mat_scene["fibers"]["diameter_um"],
                "mat_velocity_m_s": mat_scene["fibers"]["velocity_m_s"]}
     return Result(summary, scene, {**mat.arrays, **jet.arrays}, {**mat.units, **jet.units})
+
+
+def estimate_bytes(scene: Scene) -> tuple[int, int]:
+    """(device bytes, host bytes) of a process run: the larger device need of its jet and its mat
+    (they run one after the other), both host needs. The mat is estimated at ``fibers.diameter_um``
+    and ``fibers.velocity_m_s`` (the jet's are known only after the jet: :func:`run_process` checks
+    the mat again then)."""
+    f = scene["fibers"]
+    jd, jh = _jet.estimate_bytes(jet_scene_of(scene))
+    md, mh = _mat.estimate_bytes(mat_scene_of(scene, f["diameter_um"], f["velocity_m_s"]))
+    return max(jd, md), jh + mh
+
+
+KIND = register(SceneKind("process", run_process, estimate_bytes))

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 from ._version import __version__
 from .device import device_name, resolve_device
-from .errors import NotAvailableError
+from .checkpoint import Checkpointer, load_checkpoint
+from .kinds import kind_of
 from .memory import check_fits
 from .results import Result
 from .scene import Scene, load_scene
@@ -27,35 +29,17 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     dev = resolve_device(device)
+    kind = kind_of(scene)
     check_fits(scene, dev)  # refuse up front, with the estimate, what would not fit
     t0 = time.perf_counter()
     ckpt, restore, resumed_from = None, None, None
-    if checkpoint is not None and supports_checkpoints(scene):
-        from .checkpoint import Checkpointer, load_checkpoint
-        from pathlib import Path
-
+    if checkpoint is not None and kind.checkpoints:
         ckpt = Checkpointer(checkpoint, scene, dev, scene.get("output.checkpoint_s", 300.0))
         if resume and Path(checkpoint).is_file():
             meta, arrays, resumed_from = load_checkpoint(checkpoint, scene)
             restore = (meta, arrays)
-    if scene.kind == "mat":
-        from .mat import run_mat
-
-        result = run_mat(scene, dev, progress=progress, checkpointer=ckpt, restore=restore)
-    elif scene.kind == "dust":
-        from .dust import run_dust
-
-        result = run_dust(scene, dev, progress=progress, checkpointer=ckpt, restore=restore)
-    elif scene.kind == "jet":
-        from .jet import run_jet
-
-        result = run_jet(scene, dev, progress=progress)
-    elif scene.kind == "process":
-        from .process import run_process
-
-        result = run_process(scene, dev, progress=progress)
-    else:
-        raise NotAvailableError(f'scene kind "{scene.kind}" is not available')
+    kw = {"checkpointer": ckpt, "restore": restore} if kind.checkpoints else {}
+    result = kind.run(scene, dev, progress=progress, **kw)
     head = {
         "kind": scene.kind,
         "scene": scene.name,
@@ -72,5 +56,5 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
 
 
 def supports_checkpoints(scene: Scene) -> bool:
-    """Mats and dust (both modes) checkpoint; jets are short and do not."""
-    return scene.kind in ("mat", "dust")
+    """Whether runs of this scene's kind write checkpoints (mats and dust; jets are short and do not)."""
+    return kind_of(scene).checkpoints

@@ -29,10 +29,14 @@ import time
 
 import numpy as np
 
-from ..device import init_warp
+from ..checkpoint import rng_state, set_rng_state
+from ..device import init_warp, load_kernels
 from ..errors import SimulationError
 from ..progress import Progress
+from .ballistic import BallisticDust
 from .bodies import random_rotations
+from ..kernels.dust import dynamic_contacts, rk4_combine, rk4_stage, stop_landed
+from ..kernels.errors import DeviceError, decode
 
 STEP_FRAC = 0.005  # largest travel per step, fraction of d_p (the overlap a contact can start with)
 MAX_STEPS = 1e9  # a run needing more is refused with the reason (the bond constants)
@@ -47,7 +51,6 @@ class DynamicDust:
 
     def __init__(self, cfg, device: str, search: str = "grid", in_flight: int = 256, check_every: int = 200,
                  dt_safety: float = 0.5, dt_fixed: float = 0.0):
-        from . import BallisticDust
 
         wp = init_warp()
         self.wp, self.cfg, self.device = wp, cfg, device
@@ -97,28 +100,24 @@ class DynamicDust:
 
     # -- physics terms of one step, in order ---------------------------------------------------
     def _integrate_term(self):
-        from ..kernels import dust as KD
-
         wp, n = self.wp, self.slots * self.k
         prev = (self.kx[3], self.kv[3])
         for s, c in enumerate((0.0, 0.5, 0.5, 1.0)):
-            wp.launch(KD.rk4_stage, n, inputs=[self.x, self.v, prev[0], prev[1], c, self.dt, self.off, self.state,
+            wp.launch(rk4_stage, n, inputs=[self.x, self.v, prev[0], prev[1], c, self.dt, self.off, self.state,
                                                self.k, self.ks, self.kd, self.g],
                       outputs=[self.kx[s], self.kv[s]], device=self.device)
             prev = (self.kx[s], self.kv[s])
-        wp.launch(KD.rk4_combine, n, inputs=[self.x, self.v, self.dt, self.state, self.k,
+        wp.launch(rk4_combine, n, inputs=[self.x, self.v, self.dt, self.state, self.k,
                                              self.kx[0], self.kv[0], self.kx[1], self.kv[1], self.kx[2], self.kv[2],
                                              self.kx[3], self.kv[3]], outputs=[self.err], device=self.device)
 
     def _contact_term(self):
-        from ..kernels import dust as KD
-
         cfg, fr = self.cfg, self.frozen
-        self.wp.launch(KD.dynamic_contacts, self.slots * self.k,
+        self.wp.launch(dynamic_contacts, self.slots * self.k,
                        inputs=[self.x, self.v, self.state, self.k, cfg.diameter, fr.x, self.grid.id, self.use_grid,
                                self.n_grid, self.n_all, cfg.lx, cfg.ly, PEN_TOL],
                        outputs=[self.err], device=self.device)
-        self.wp.launch(KD.stop_landed, self.slots * self.k, inputs=[self.v, self.state, self.k],
+        self.wp.launch(stop_landed, self.slots * self.k, inputs=[self.v, self.state, self.k],
                        outputs=[self.speed], device=self.device)
 
     def step(self):
@@ -126,11 +125,9 @@ class DynamicDust:
         self._contact_term()
 
     def _advance(self):
-        from ..kernels import dust as KD
-
         wp = self.wp
         if self._graph is None:
-            wp.load_module(KD, device=self.device)
+            load_kernels(self.device, rk4_stage)  # compile outside the capture
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(self.check_every):
                     self.step()
@@ -265,7 +262,6 @@ class DynamicDust:
 
     def _boundary_state(self):
         """Host copies of everything a frame changes (the frozen spheres only grow: their count)."""
-        from ..checkpoint import rng_state
 
         nxt = None if self._next is None else [self._next[0].tolist(), self._next[1].tolist()]
         meta = {"rng": rng_state(self.rng), "next": nxt, "n": self.frozen.n, "n_bodies": self.frozen.n_bodies,
@@ -283,7 +279,6 @@ class DynamicDust:
         return {**meta, "elapsed_s": meta["elapsed_s"]}, {**arrays, **frozen}
 
     def restore(self, meta, arrays):
-        from ..checkpoint import set_rng_state
 
         fr, n = self.frozen, meta["n"]
         if n:
@@ -307,11 +302,7 @@ class DynamicDust:
         self.elapsed_s = meta["elapsed_s"]
 
     def _raise(self, err, dt):
-        from ..kernels import deposit as K
-
-        why = []
-        if err & K.ERR_NAN:
-            why.append("a sphere position or velocity became NaN: the step is unstable for these bond constants")
-        if err & K.ERR_PENETRATION:
-            why.append(f"a sphere overlapped a frozen one by more than {PEN_TOL:g} d_p in one step")
+        why = decode(err, {
+            DeviceError.NAN: "a sphere position or velocity became NaN: the step is unstable for these bond constants",
+            DeviceError.PENETRATION: f"a sphere overlapped a frozen one by more than {PEN_TOL:g} d_p in one step"})
         raise SimulationError("dynamic dust: " + "; ".join(why) + f" (dt = {dt:.3g} s, step {self.steps})")

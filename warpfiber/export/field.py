@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import BadInputError
 from .solids import Solids
+from ..kernels.export import close_field, splat_capsules
 
 BAND = 1.5  # grid units: the field is exact within this distance of the surface
 EPS = 1e-4  # grid units: nodes pushed off the iso-level (no zero-area triangles)
@@ -120,7 +121,6 @@ class SDFField:
 
         ``label`` keeps only that body type; ``solids=False`` leaves the capsules out (substrate
         alone); ``substrate`` overrides whether the substrate is in."""
-        from ..kernels.export import close_field, splat_capsules
 
         wp = self.wp
         ni, nj, _ = self.grid.nodes

@@ -16,6 +16,9 @@ import time
 
 import numpy as np
 
+from ..kinds import SceneKind, register
+from ..memory import BYTES_PER_JET_SLOT, HOST_BYTES_PER_JET_SLOT
+from ..progress import Progress
 from ..results import Result
 from .config import JetConfig
 from .engine import JetBatch, JetLog
@@ -96,9 +99,7 @@ def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
 
 
 def run_jet(scene, device: str, progress: bool = False) -> Result:
-    """Spin one jet for ``scene`` on ``device``."""
-    from ..progress import Progress
-
+    """Spin one jet for ``scene`` on ``device`` (jets are short: no checkpoints)."""
     cfg = JetConfig.from_scene(scene)
     t0 = time.perf_counter()
     batch = JetBatch([cfg], device)
@@ -119,3 +120,13 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
     summary["integrator"] = cfg.integrator
     arrays, units = jet_arrays(lg)
     return Result(summary, scene, arrays, units)
+
+
+def estimate_bytes(scene) -> tuple[int, int]:
+    """(device bytes, host bytes) a jet run of ``scene`` needs: its bead slots up to ``jet.max_beads``
+    (:mod:`warpfiber.memory`)."""
+    slots = scene["jet"]["max_beads"]
+    return slots * BYTES_PER_JET_SLOT, slots * HOST_BYTES_PER_JET_SLOT
+
+
+KIND = register(SceneKind("jet", run_jet, estimate_bytes, memory_key="jet.max_beads"))

@@ -16,9 +16,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..device import init_warp
+from ..device import init_warp, load_kernels
 from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, stable_dt
+from ..kernels.errors import DeviceError, decode
+from ..kernels.jet import (JetParams, clock, evaporate, land, lump, maxwell_exact, pump, rates, rk4_combine,
+                           symplectic_update)
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
@@ -55,9 +58,8 @@ class JetBatch:
 
     def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64, fail_fast: bool = True):
         wp = init_warp()
-        from ..kernels import jet as K
 
-        self.wp, self.K, self.device = wp, K, device
+        self.wp, self.device = wp, device
         self.cfgs = list(cfgs)
         self.fail_fast = fail_fast  # False: a failing jet stops with JetLog.error, the others go on
         self.J = len(cfgs)
@@ -69,7 +71,7 @@ class JetBatch:
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
         params = []
         for c, noz in zip(cfgs, self.nozzle):
-            p = K.JetParams()
+            p = JetParams()
             p.nozzle = wp.vec3d(*noz)
             p.field, p.g, p.alpha = c.field, c.gravity, c.surface_tension
             p.rho, p.rho_q = c.density, c.charge_density
@@ -86,7 +88,7 @@ class JetBatch:
                 p.eta0 = c.distance / p.focal
                 p.phi_scale = c.voltage / math.atanh(p.eta0)
             params.append(p)
-        self.params = wp.array(params, dtype=K.JetParams, device=device)
+        self.params = wp.array(params, dtype=JetParams, device=device)
         self.logs = [JetLog() for _ in cfgs]
         self.next_id = np.zeros(self.J, np.int64)
         self.n = np.zeros(self.J, np.int64)
@@ -289,45 +291,45 @@ class JetBatch:
 
     # -- device ----------------------------------------------------------------------------------
     def _launch_lump(self):
-        d, K = self.d, self.K
-        self.wp.launch(K.lump, (self.J, self.C), inputs=[d["n"], self.params, d["vol"], d["vol0"], d["frozen"],
+        d = self.d
+        self.wp.launch(lump, (self.J, self.C), inputs=[d["n"], self.params, d["vol"], d["vol0"], d["frozen"],
                                                          d["x"]], outputs=[d["m"], d["q"], d["soft"], d["q_noz"]],
                        device=self.device)
 
     def _rates(self, c, kin, kout):
-        d, K = self.d, self.K
-        self.wp.launch(K.rates, (self.J, self.C), inputs=[
+        d = self.d
+        self.wp.launch(rates, (self.J, self.C), inputs=[
             d["x"], d["v"], d["sig"], d[kin + "x"], d[kin + "v"], d[kin + "s"], c, d["dt"], d["n"], self.params,
             d["q_noz"], d["m"], d["q"], d["vol"], d["G"], d["theta"], d["frozen"], d["soft"]],
             outputs=[d[kout + "x"], d[kout + "v"], d[kout + "s"]], device=self.device)
 
     def step(self):
         """One time step of every running jet (the ordered physics terms)."""
-        wp, d, K, dim = self.wp, self.d, self.K, (self.J, self.C)
+        wp, d, dim = self.wp, self.d, (self.J, self.C)
         if self.integrator == "rk4":
             self._rates(0.0, "z", "k0")
             self._rates(0.5, "k0", "k1")
             self._rates(0.5, "k1", "k2")
             self._rates(1.0, "k2", "k3")
-            wp.launch(K.rk4_combine, dim, inputs=[d["dt"], d["n"], d["frozen"]] + [
+            wp.launch(rk4_combine, dim, inputs=[d["dt"], d["n"], d["frozen"]] + [
                 d[f"k{s}{c}"] for s in range(4) for c in "xvs"], outputs=[d["x"], d["v"], d["sig"], d["err"]],
                 device=self.device)
         else:
             self._rates(0.0, "z", "k0")
-            wp.launch(K.symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
+            wp.launch(symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
-            wp.launch(K.maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
+            wp.launch(maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
                                                     d["theta"], d["vol"]], outputs=[d["sig"]], device=self.device)
-        wp.launch(K.land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"]],
+        wp.launch(land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"]],
                   outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["land_cp"],
                            d["envelope"]],
                   device=self.device)
         if self.pumped:
-            wp.launch(K.pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
+            wp.launch(pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
                       device=self.device)
-        wp.launch(K.clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
+        wp.launch(clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
         if self.evaporating:
-            wp.launch(K.evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
+            wp.launch(evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
                       outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
         self._launch_lump()
 
@@ -336,7 +338,7 @@ class JetBatch:
         g = self._graphs.get(key)
         if g is None:
             wp = self.wp
-            wp.load_module(self.K, device=self.device)
+            load_kernels(self.device, lump, rates, rk4_combine, symplectic_update)  # compile outside the capture
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
                     self.step()
@@ -388,9 +390,9 @@ class JetBatch:
         lg.steps += steps
         lg.pairs += steps * n_start ** 2 * (4 if self.integrator == "rk4" else 1)
         if err:
-            raise SimulationError(f"jet {j}: a bead position, velocity or stress became NaN or infinite "
-                                  f"at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); use the "
-                                  "automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
+            why = decode(err, {DeviceError.NAN: "a bead position, velocity or stress became NaN or infinite"})
+            raise SimulationError(f"jet {j}: {'; '.join(why)} at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); "
+                                  "use the automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
         n = int(self.n[j])
         if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
             why = ("the jet's own charge outweighs its tension and the field at this resolution; its free-end "

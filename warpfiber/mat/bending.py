@@ -24,10 +24,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..device import init_warp
+from ..device import init_warp, load_kernels
 from ..errors import BadInputError, SimulationError
 from .config import stable_dt
 from .solver import ChainModel, ChainState
+from ..kernels.bending import hold_pinned, max_free_speed, reaction_accel
+from ..kernels.chain import integrate_chains
 
 
 @dataclass(frozen=True)
@@ -80,19 +82,16 @@ class BendingTest:
         self._graph = None
 
     def _chunk(self, n):
-        from ..kernels import bending as KB
-        from ..kernels import deposit as K
-
         wp, m, s, t = self.wp, self.model, self.state, self._tmp
         zero = wp.vec3d(0.0, 0.0, 0.0)
         for _ in range(n // 2):  # ping-pong between the two states: no copies
             for a, b in ((s, t), (t, s)):
-                wp.launch(K.integrate_chains, m.n, inputs=[a.x, a.v, m.first, m.last, m.rest1, m.rest2,
+                wp.launch(integrate_chains, m.n, inputs=[a.x, a.v, m.first, m.last, m.rest1, m.rest2,
                                                            self.ks, self.kd, zero, self.dt, m.chain, self._on],
                           outputs=[b.x, b.v], device=self.device)
-                wp.launch(KB.hold_pinned, m.n, inputs=[self.pinned, self.x_pin], outputs=[b.x, b.v],
+                wp.launch(hold_pinned, m.n, inputs=[self.pinned, self.x_pin], outputs=[b.x, b.v],
                           device=self.device)
-        wp.launch(KB.max_free_speed, m.n, inputs=[self.pinned, s.v], outputs=[self.speed], device=self.device)
+        wp.launch(max_free_speed, m.n, inputs=[self.pinned, s.v], outputs=[self.speed], device=self.device)
 
     def deflect(self, delta: float, rtol: float = 1e-7, max_steps: int = 5_000_000, chunk: int = 2000,
                 start=None) -> BendingResult:
@@ -101,7 +100,6 @@ class BendingTest:
         Rest: the tip force changes by less than ``rtol`` relative over a chunk of steps. ``start``
         ((n, 3) m) is an initial shape (e.g. the previous, smaller deflection's) to relax from.
         """
-        from ..kernels import bending as KB
 
         wp = self.wp
         x = (self.x0 if start is None else start).copy()
@@ -114,9 +112,7 @@ class BendingTest:
         self.x_pin.assign(pin)
         self.state.assign(x, np.zeros_like(x))
         if self._graph is None:  # compile outside the capture
-            from ..kernels import deposit as K
-            wp.load_module(K, device=self.device)
-            wp.load_module(KB, device=self.device)
+            load_kernels(self.device, integrate_chains, hold_pinned, reaction_accel, max_free_speed)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 self._chunk(chunk)
             self._graph = cap.graph
@@ -135,10 +131,9 @@ class BendingTest:
 
     def force(self) -> float:
         """N: downward force the tip applies to hold the mid bead where it is."""
-        from ..kernels import bending as KB
 
         m, s = self.model, self.state
-        self.wp.launch(KB.reaction_accel, 1, inputs=[self.mid, s.x, s.v, m.first, m.last, m.rest1, m.rest2,
+        self.wp.launch(reaction_accel, 1, inputs=[self.mid, s.x, s.v, m.first, m.last, m.rest1, m.rest2,
                                                      self.ks, self.kd], outputs=[self.reac], device=self.device)
         return float(self.reac.numpy()[0][2]) * self.mass  # chain pulls the tip up (+z): tip pushes down
 

@@ -8,6 +8,10 @@ import numpy as np
 
 from ..analysis.structure import height_map_cells
 from ..device import init_warp
+from ..kernels.contact import measure_overlap
+from ..kernels.deposit import freeze_chain
+from ..kernels.heightmap import raster_height, raster_spheres
+from ..kernels.spheres import drop_on_capsules, drop_on_spheres, sphere_overlap
 
 
 class Deposit:
@@ -79,16 +83,15 @@ class Deposit:
         """Drop a sphere (radius m) straight down the vertical through (x, y) (m, in the domain),
         freeze it where it first touches the deposit, a frozen sphere or the substrate, and return
         its centre height (m). Exact: the fall is a straight line, no time stepping."""
-        from ..kernels import spheres as KS
 
         wp = self.wp
         c = wp.vec3d(float(x), float(y), 0.0)
         top = wp.full(1, float(radius), dtype=wp.float64, device=self.device)  # resting on the substrate
         if self.n:
-            wp.launch(KS.drop_on_capsules, self.n, inputs=[c, float(radius), self.x, self.w, self.next, self.r,
+            wp.launch(drop_on_capsules, self.n, inputs=[c, float(radius), self.x, self.w, self.next, self.r,
                                                            self.lx, self.ly], outputs=[top], device=self.device)
         if self.n_sp:
-            wp.launch(KS.drop_on_spheres, self.n_sp, inputs=[c, float(radius), self.sp_x, self.sp_r, self.lx,
+            wp.launch(drop_on_spheres, self.n_sp, inputs=[c, float(radius), self.sp_x, self.sp_r, self.lx,
                                                              self.ly], outputs=[top], device=self.device)
         z = float(top.numpy()[0])
         if self.n_sp + 1 > self.sp_capacity:
@@ -105,8 +108,7 @@ class Deposit:
             self.sp_query = q
             self.sp_query_dev.fill_(q)
         self.sp_grid.build(self.sp_x[: self.n_sp], self.sp_query)
-        from ..kernels import deposit as K
-        wp.launch(K.raster_spheres, 1, inputs=[self.sp_x, self.sp_r, k, self.hcell, self.nx, self.ny],
+        wp.launch(raster_spheres, 1, inputs=[self.sp_x, self.sp_r, k, self.hcell, self.nx, self.ny],
                   outputs=[self.hmap], device=self.device)
         return z
 
@@ -123,17 +125,16 @@ class Deposit:
         """Append mobile beads ``start`` … ``start + count − 1`` (whole chains; default all) of
         ``mobile`` (positions and topology, see :meth:`~warpfiber.mat.solver.ChainSolver.mobile`)
         as one body; update the height map and the grid. Returns the new body's id."""
-        from ..kernels import deposit as K
 
         wp = self.wp
         n = mobile.n - start if count is None else count
         self.reserve(n)
         off = self.n
         body = self.n_bodies
-        wp.launch(K.freeze_chain, n, inputs=[mobile.x, mobile.first, mobile.last, mobile.radius, body, start, off,
+        wp.launch(freeze_chain, n, inputs=[mobile.x, mobile.first, mobile.last, mobile.radius, body, start, off,
                                              self.lx, self.ly],
                   outputs=[self.x, self.w, self.next, self.r, self.body], device=self.device)
-        wp.launch(K.raster_height, n, inputs=[self.x, self.next, self.r, off, self.hcell, self.nx, self.ny],
+        wp.launch(raster_height, n, inputs=[self.x, self.next, self.r, off, self.hcell, self.nx, self.ny],
                   outputs=[self.hmap], device=self.device)
         self.n += n
         self.n_bodies += 1
@@ -144,32 +145,29 @@ class Deposit:
         """The height map (nx, ny) float32, m, of the first ``n`` frozen beads and ``n_sp`` spheres
         alone, rastered afresh: the same values the incremental map had at those counts (the
         raster is a max, so order does not matter)."""
-        from ..kernels import deposit as K
 
         wp = self.wp
         h = wp.zeros((self.nx, self.ny), dtype=wp.float32, device=self.device)
         if n:
-            wp.launch(K.raster_height, n, inputs=[self.x, self.next, self.r, 0, self.hcell, self.nx, self.ny],
+            wp.launch(raster_height, n, inputs=[self.x, self.next, self.r, 0, self.hcell, self.nx, self.ny],
                       outputs=[h], device=self.device)
         if n_sp:
-            wp.launch(K.raster_spheres, n_sp, inputs=[self.sp_x, self.sp_r, 0, self.hcell, self.nx, self.ny],
+            wp.launch(raster_spheres, n_sp, inputs=[self.sp_x, self.sp_r, 0, self.hcell, self.nx, self.ny],
                       outputs=[h], device=self.device)
         return h.numpy()
 
     def max_overlap(self) -> float:
         """Largest overlap between non-bonded frozen elements, fraction of the contact distance."""
-        from ..kernels import deposit as K
 
-        from ..kernels import spheres as KS
 
         wp = self.wp
         out = wp.zeros(1, dtype=wp.float32, device=self.device)
         if self.n >= 2:
-            wp.launch(K.measure_overlap, self.n,
+            wp.launch(measure_overlap, self.n,
                       inputs=[self.x, self.w, self.next, self.r, self.body, self.grid.id, self.query_radius,
                               self.lx, self.ly], outputs=[out], device=self.device)
         if self.n_sp:
-            wp.launch(KS.sphere_overlap, self.n_sp, inputs=[self.sp_x, self.sp_r, self.n_sp, self.x, self.w,
+            wp.launch(sphere_overlap, self.n_sp, inputs=[self.sp_x, self.sp_r, self.n_sp, self.x, self.w,
                                                             self.next, self.r, self.n, self.lx, self.ly],
                       outputs=[out], device=self.device)
         return max(0.0, float(out.numpy()[0]))

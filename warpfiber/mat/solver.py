@@ -17,8 +17,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..device import init_warp
+from ..device import init_warp, load_kernels
 from ..errors import SimulationError, StaleListError
+from ..kernels.chain import chain_max_speed, chain_max_travel, integrate_chains
+from ..kernels.chain_implicit import implicit_chains
+from ..kernels.chain_pcr import Blk, V6, pcr_assemble, pcr_finish, pcr_level
+from ..kernels.contact import project_contacts
+from ..kernels.errors import DeviceError, decode
+from ..kernels.mobile_list import build_mobile_list
+from ..kernels.periodic import wrap_points
 
 
 class ChainModel:
@@ -147,14 +154,13 @@ class MobileContactList:
         """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
         their host copy, kept for :meth:`check`; ``chain_on`` (n_chains,) int32 device array of
         active chains."""
-        from ..kernels import deposit as K
 
         wp, m = self.wp, self.model
-        wp.launch(K.wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
+        wp.launch(wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
         if self.use_grid:
             self.grid.build(self._xw, self.list_radius)
         while True:
-            wp.launch(K.build_mobile_list, m.n,
+            wp.launch(build_mobile_list, m.n,
                       inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
                               self.use_grid, self.list_radius, m.n, self.lx, self.ly],
                       outputs=[self.nbr, self.cnt], device=m.device)
@@ -249,7 +255,6 @@ class ChainSolver:
 
     def _pcr_setup(self):
         """Superblocks (bead pairs) of every chain and the reduction's double buffers."""
-        from ..kernels import chain_pcr as KP
 
         wp, st = self.wp, self.model.starts_np
         bead, start, end, k, m, chain = [], [], [], [], [], []
@@ -266,49 +271,43 @@ class ChainSolver:
                     "chain": arr(chain)}
         self._n_sb = len(bead)
         self._pcr_levels = int(np.ceil(np.log2(max(m)))) if max(m) > 1 else 0
-        self._pcr = [[wp.zeros(self._n_sb, dtype=KP.Blk, device=self.device) for _ in range(3)]
-                     + [wp.zeros(self._n_sb, dtype=KP.V6, device=self.device)] for _ in range(2)]
+        self._pcr = [[wp.zeros(self._n_sb, dtype=Blk, device=self.device) for _ in range(3)]
+                     + [wp.zeros(self._n_sb, dtype=V6, device=self.device)] for _ in range(2)]
 
     def _implicit_pcr(self):
-        from ..kernels import chain_pcr as KP
-
         wp, m, s, t, sb = self.wp, self.model, self.state, self._tmp, self._sb
         a, b = self._pcr
-        wp.launch(KP.pcr_assemble, self._n_sb,
+        wp.launch(pcr_assemble, self._n_sb,
                   inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks,
                           self.kd, self.accel, self.dt, self.theta, self.chain_on], outputs=a, device=self.device)
         for lev in range(self._pcr_levels):
-            wp.launch(KP.pcr_level, self._n_sb, inputs=[*a, sb["k"], sb["m"], 1 << lev], outputs=b,
+            wp.launch(pcr_level, self._n_sb, inputs=[*a, sb["k"], sb["m"], 1 << lev], outputs=b,
                       device=self.device)
             a, b = b, a
-        wp.launch(KP.pcr_finish, self._n_sb,
+        wp.launch(pcr_finish, self._n_sb,
                   inputs=[a[0], a[3], sb["bead"], sb["end"], sb["chain"], self.chain_on, s.x, s.v, self.theta,
                           self.dt], outputs=[t.x, t.v], device=self.device)
 
     # -- physics terms, in the order of a step -------------------------------------------------
     def _chain_term(self):
-        from ..kernels import deposit as K
-
         m, s, t = self.model, self.state, self._tmp
         if self.integrator == "implicit" and self.implicit_solver == "pcr":
             self._implicit_pcr()
             return
         if self.integrator == "implicit":
-            self.wp.launch(K.implicit_chains, m.n_chains,
+            self.wp.launch(implicit_chains, m.n_chains,
                            inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
                                    self.theta, *self._fac, self.chain_on], outputs=[t.x, t.v], device=self.device)
             return
-        self.wp.launch(K.integrate_chains, m.n,
+        self.wp.launch(integrate_chains, m.n,
                        inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def _contact_term(self):
-        from ..kernels import deposit as K
-
         m, s, t, d = self.model, self.state, self._tmp, self.deposit
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self._no_nbr, self._no_cnt)
-        self.wp.launch(K.project_contacts, m.n,
+        self.wp.launch(project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
                                self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
                                d.sp_x, d.sp_r, d.n_sp_dev, d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain,
@@ -322,23 +321,16 @@ class ChainSolver:
 
     # -- frames ---------------------------------------------------------------------------------
     def _frame_stats(self, n):
-        from ..kernels import deposit as K
-
-        self.wp.launch(K.chain_max_speed, self.model.n, inputs=[self.state.v, self.model.chain],
+        self.wp.launch(chain_max_speed, self.model.n, inputs=[self.state.v, self.model.chain],
                        outputs=[self.stats_speed], device=self.device)
-        self.wp.launch(K.chain_max_travel, self.model.n,
+        self.wp.launch(chain_max_travel, self.model.n,
                        inputs=[self.state.x, self._x_frame0, self.model.chain, 1.0 / (n * self.dt)],
                        outputs=[self.stats_travel], device=self.device)
 
     def _capture(self, n):
-        from ..kernels import deposit as K
-
         wp = self.wp
-        wp.load_module(K, device=self.device)  # compile outside the capture
-        if getattr(self, "_pcr", None) is not None:
-            from ..kernels import chain_pcr as KP
-
-            wp.load_module(KP, device=self.device)
+        load_kernels(self.device, integrate_chains, implicit_chains, project_contacts, chain_max_speed,
+                     pcr_assemble)  # compile outside the capture
         with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
             wp.copy(self._x_frame0, self.state.x)
             wp.copy(self._v_frame0, self.state.v)
@@ -392,17 +384,12 @@ class ChainSolver:
         self.steps -= n
 
     def _raise(self, err, pen):
-        from ..kernels import deposit as K
-
-        why = []
-        if err & K.ERR_NAN:
-            why.append("a bead position or velocity became NaN or infinite: the time step is unstable for "
-                       "these constants (use the automatic step, solver.dt_s = 0)")
-        if err & K.ERR_PENETRATION:
-            why.append(f"a bead penetrated a solid by {pen:.3g} of the contact distance in one step "
-                       "(the impact is too fast for the step, or the step is unstable for these constants)")
-        if err & K.ERR_ESCAPED:
-            why.append("a bead left the domain upward (a rebound, or the step is unstable for these constants)")
+        why = decode(err, {
+            DeviceError.NAN: "a bead position or velocity became NaN or infinite: the time step is unstable for "
+                             "these constants (use the automatic step, solver.dt_s = 0)",
+            DeviceError.PENETRATION: f"a bead penetrated a solid by {pen:.3g} of the contact distance in one step "
+                                     "(the impact is too fast for the step, or the step is unstable for these constants)",
+            DeviceError.ESCAPED: "a bead left the domain upward (a rebound, or the step is unstable for these constants)"})
         raise SimulationError("; ".join(why) + f" after {self.steps} steps at dt = {self.dt:.3g} s")
 
     def set_escape_height(self, z: float):

@@ -1,0 +1,363 @@
+"""The non-penetration contact law of the mat (fibre capsules, spacer spheres, the substrate) and
+the kernels that apply and measure it.
+
+Frozen deposit: bead positions ``fz_x`` (M, vec3d, unwrapped per body), their wrapped copies ``fz_w``
+(the hash-grid points, in [0, Lx) × [0, Ly)), ``fz_next`` (M, int32: the next bead of the same fibre,
+−1 at a chain's end), ``fz_r`` (M, m), ``fz_body`` (M, int32). Frozen element k is the capsule from
+bead k to bead ``fz_next[k]`` (a sphere when −1). Error bits: :mod:`.errors`.
+"""
+
+import warp as wp
+
+from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
+from .laws import closest_segment_segment
+from .periodic import min_image, neighbour_loops, wrap_xy
+
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.struct
+class ContactSum:
+    """Jacobi accumulators of one bead's contact corrections."""
+
+    dx: wp.vec3d  # position correction, m
+    dv: wp.vec3d  # velocity correction, m/s
+    w: wp.float64  # summed constraint weights of this bead
+    pen: wp.float64  # deepest penetration seen, as a fraction of the contact distance
+
+
+@wp.func
+def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, vb: wp.vec3d,
+                    i_is_a: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
+                    mu: wp.float64):
+    """The non-penetration law: mobile capsule a–b (radius ri) against a frozen capsule p0–p1 (rk).
+
+    If they overlap by δ at the closest points (parameter u on a–b), the mobile capsule is moved out
+    by δ along the contact normal, shared between a and b with weights (1−u), u (the least-norm
+    split, divided by (1−u)² + u²), and the approaching normal velocity of the contact point is
+    removed (perfectly inelastic) together with up to ``mu`` times as much of its tangential velocity
+    (Coulomb friction). Returns the accumulators with bead i's share.
+    """
+    rc = ri + rk
+    # exact broad-phase: the capsules can only touch if their centres are within half-lengths + rc
+    half = wp.float64(0.5)
+    dm = half * (xa + xb) - half * (p0 + p1)
+    reach = half * (wp.length(xb - xa) + wp.length(p1 - p0)) + rc
+    if wp.dot(dm, dm) > reach * reach:
+        return acc
+    res = closest_segment_segment(xa, xb, p0, p1)
+    u = res[0]
+    dist = res[2]
+    if dist < rc:
+        one = wp.float64(1.0)
+        c1 = xa + u * (xb - xa)
+        c2 = p0 + res[1] * (p1 - p0)
+        n = wp.vec3d(wp.float64(0.0), wp.float64(0.0), one)
+        if dist > rc * wp.float64(1e-9):
+            n = (c1 - c2) / dist
+        wi = u
+        if i_is_a == 1:
+            wi = one - u
+        denom = (one - u) * (one - u) + u * u
+        delta = rc - dist
+        acc.dx = acc.dx + (wi * delta / denom) * n
+        vc = (one - u) * va + u * vb
+        vn = wp.dot(vc, n)
+        if vn < wp.float64(0.0):
+            # Coulomb friction: the tangential velocity of the contact point loses up to mu times
+            # the normal velocity the contact removed (sticks when that is enough)
+            vt = vc - vn * n
+            vt_len = wp.length(vt)
+            dvt = wp.vec3d()
+            if vt_len > wp.float64(0.0):
+                dvt = -wp.min(vt_len, -mu * vn) / vt_len * vt
+            acc.dv = acc.dv + (wi / denom) * (dvt - vn * n)
+        acc.w = acc.w + wi
+        acc.pen = wp.max(acc.pen, delta / rc)
+    return acc
+
+
+@wp.func
+def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                    f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
+                    vk: wp.vec3d, mu: wp.float64):
+    """All of bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
+    the capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image and moving at
+    ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it."""
+    xi = x[i]
+    vi = v[i] - vk
+    if f == l:
+        acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
+    else:
+        if i > f:
+            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1] - vk, vi, 0, ri, p0, p1, rk, mu)
+        if i < l:
+            acc = capsule_contact(acc, xi, x[i + 1], vi, v[i + 1] - vk, 1, ri, p0, p1, rk, mu)
+    return acc
+
+
+@wp.func
+def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                   f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
+                   fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64):
+    """Bead i against frozen element k, whose first bead lies at displacement ``dw`` (minimum
+    image) from bead i."""
+    p0 = x[i] + dw
+    p1 = p0
+    kn = fz_next[k]
+    if kn >= 0:
+        p1 = p0 + (fz_x[kn] - fz_x[k])
+    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu)
+
+
+@wp.func
+def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+                           f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
+                           lx: wp.float64, ly: wp.float64, mu: wp.float64, share: wp.float64):
+    """Bead i's capsules against the mobile segment j–j+1 (minimum image), velocities relative
+    to the segment's mean velocity; bead i takes ``share`` of the correction (:func:`mobile_share`)."""
+    if share <= wp.float64(0.0):
+        return acc
+    xi = x[i]
+    p0 = xi + min_image(x[j] - xi, lx, ly)
+    p1 = p0 + (x[j + 1] - x[j])
+    vs = wp.float64(0.5) * (v[j] + v[j + 1])
+    one = ContactSum()
+    one.dx = wp.vec3d()
+    one.dv = wp.vec3d()
+    one.w = wp.float64(0.0)
+    one.pen = wp.float64(0.0)
+    one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu)
+    acc.dx = acc.dx + share * one.dx
+    acc.dv = acc.dv + share * one.dv
+    acc.w = acc.w + share * one.w
+    acc.pen = wp.max(acc.pen, one.pen)
+    return acc
+
+
+@wp.func
+def mobile_share(i: int, j: int, x: wp.array(dtype=wp.vec3d), f: int, l: int, chain: wp.array(dtype=wp.int32),
+                 chain_seq: wp.array(dtype=wp.int32)):
+    """Bead i's share of the correction against mobile segment j–j+1. Its own chain (a curl
+    meeting itself): ½, both sides move. Another fibre in flight: as in serial deposition, where a
+    fibre never met the younger ones, a younger fibre lying on an older one takes all of it and
+    the older one none — unless the older one is on top (it came down onto a younger fibre beside
+    it, which then could be pinned against the deposit): then each takes ½. On top = bead i above
+    the segment's midpoint."""
+    share = wp.float64(0.5)
+    if j < f or j > l:
+        up = x[i][2] > wp.float64(0.5) * (x[j][2] + x[j + 1][2])
+        if chain_seq[chain[i]] > chain_seq[chain[j]]:  # i is the younger
+            if up:
+                share = wp.float64(1.0)
+        elif up:
+            share = wp.float64(0.5)
+        else:
+            share = wp.float64(0.0)
+    return share
+
+
+@wp.struct
+class BeadQuery:
+    """What a mobile bead's neighbour actions read: the bead (index i, chain range f..l, radius ri,
+    position xi), the friction coefficient, the squared query radii (m²) of the frozen elements and
+    the spacers, and the arrays they index."""
+
+    i: int
+    f: int
+    l: int
+    ri: wp.float64
+    xi: wp.vec3d
+    mu: wp.float64
+    r2: wp.float64
+    rs2: wp.float64
+    x: wp.array(dtype=wp.vec3d)
+    v: wp.array(dtype=wp.vec3d)
+    fz_x: wp.array(dtype=wp.vec3d)
+    fz_next: wp.array(dtype=wp.int32)
+    fz_r: wp.array(dtype=wp.float64)
+    sp_r: wp.array(dtype=wp.float64)
+
+
+@wp.func(inline=True)
+def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
+    """Frozen element k, whose first bead is within the query radius, against the bead."""
+    if wp.dot(dw, dw) <= c.r2:
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.fz_x, c.fz_next, c.fz_r, c.mu)
+    return acc
+
+
+@wp.func(inline=True)
+def spacer_neighbour(acc: ContactSum, c: BeadQuery, s: int, qs: wp.vec3d, dw: wp.vec3d):
+    """Frozen spacer sphere s, whose centre is within the spacer query radius, against the bead."""
+    if wp.dot(dw, dw) <= c.rs2:
+        cs = c.xi + dw
+        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp_r[s], wp.vec3d(), c.mu)
+    return acc
+
+
+frozen_grid, frozen_brute = neighbour_loops(frozen_neighbour)
+spacer_grid, spacer_brute = neighbour_loops(spacer_neighbour)
+
+
+@wp.kernel
+def project_contacts(
+    x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
+    first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float64),
+    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+    fz_r: wp.array(dtype=wp.float64), n_frozen: wp.array(dtype=wp.int32),
+    grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
+    z_max: wp.array(dtype=wp.float64), mu: wp.float64,
+    sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
+    sp_grid: wp.uint64, sp_query: wp.array(dtype=wp.float64),
+    mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
+    chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
+    x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+    max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
+):
+    """Non-penetration correction of every mobile bead against the frozen deposit, the substrate
+    and the mobile segments of its list.
+
+    Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
+    images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
+    (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
+    bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
+    and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
+    deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
+    ``sp_r``, count ``n_sp[0]``) come from their own hash grid ``sp_grid`` within ``sp_query[0]``
+    (m) of the bead, or from a loop over all of them (``use_grid`` = 0). Mobile contacts
+    (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
+    starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
+    zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
+    bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
+    v_out.
+    """
+    i = wp.tid()
+    if chain_on[chain[i]] == 0:
+        x_out[i] = x[i]
+        v_out[i] = v[i]
+        return
+    xi = x[i]
+    ri = radius[i]
+    f = first[i]
+    l = last[i]
+    acc = ContactSum()
+    acc.dx = wp.vec3d()
+    acc.dv = wp.vec3d()
+    acc.w = wp.float64(0.0)
+    acc.pen = wp.float64(0.0)
+    q = wrap_xy(xi, lx, ly)
+    ctx = BeadQuery()
+    ctx.i = i
+    ctx.f = f
+    ctx.l = l
+    ctx.ri = ri
+    ctx.xi = xi
+    ctx.mu = mu
+    ctx.r2 = query_radius * query_radius
+    ctx.x = x
+    ctx.v = v
+    ctx.fz_x = fz_x
+    ctx.fz_next = fz_next
+    ctx.fz_r = fz_r
+    ctx.sp_r = sp_r
+    if use_grid == 1:
+        acc = frozen_grid(acc, ctx, grid, fz_w, q, query_radius, lx, ly)
+    else:
+        acc = frozen_brute(acc, ctx, 0, n_frozen[0], fz_w, q, lx, ly)
+    rs = sp_query[0]
+    ctx.rs2 = rs * rs
+    if use_grid == 1:
+        if n_sp[0] > 0:
+            acc = spacer_grid(acc, ctx, sp_grid, sp_x, q, rs, lx, ly)
+    else:
+        acc = spacer_brute(acc, ctx, 0, n_sp[0], sp_x, q, lx, ly)
+    for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
+        j = mob_nbr[i, m]
+        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, radius, lx, ly, mu,
+                                     mobile_share(i, j, x, f, l, chain, chain_seq))
+    scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
+    xn = xi + acc.dx * scale
+    vn = v[i] + acc.dv * scale
+    # substrate z = 0: bead centres stay at least one radius above it
+    if xn[2] < ri:
+        acc.pen = wp.max(acc.pen, (ri - xn[2]) / ri)
+        xn = wp.vec3d(xn[0], xn[1], ri)
+        if vn[2] < wp.float64(0.0):
+            vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
+            keep = wp.float64(0.0)
+            if vt > wp.float64(0.0):
+                keep = wp.max(wp.float64(0.0), wp.float64(1.0) + mu * vn[2] / vt)
+            vn = wp.vec3d(vn[0] * keep, vn[1] * keep, wp.float64(0.0))
+    x_out[i] = xn
+    v_out[i] = vn
+    wp.atomic_max(max_pen, 0, wp.float32(acc.pen))
+    if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn))):
+        wp.atomic_or(err, 0, ERR_NAN)
+    if acc.pen > wp.float64(0.5):
+        wp.atomic_or(err, 0, ERR_PENETRATION)
+    if xn[2] > z_max[0]:
+        wp.atomic_or(err, 0, ERR_ESCAPED)
+
+
+@wp.struct
+class OverlapQuery:
+    """Frozen element k (capsule pk0–pk1) and the deposit arrays, for :func:`overlap_neighbour`."""
+
+    k: int
+    pk0: wp.vec3d
+    pk1: wp.vec3d
+    r2: wp.float64
+    fz_x: wp.array(dtype=wp.vec3d)
+    fz_next: wp.array(dtype=wp.int32)
+    fz_r: wp.array(dtype=wp.float64)
+    fz_body: wp.array(dtype=wp.int32)
+
+
+@wp.func(inline=True)
+def overlap_neighbour(worst: wp.float64, c: OverlapQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
+    """The overlap of elements k and j (each pair once, bonded neighbours skipped), as a fraction of
+    their contact distance, if it is the largest yet."""
+    if j <= c.k:
+        return worst
+    if c.fz_body[j] == c.fz_body[c.k] and j - c.k < 3:
+        return worst
+    if wp.dot(dw, dw) > c.r2:
+        return worst
+    pj0 = c.pk0 + dw
+    pj1 = pj0
+    if c.fz_next[j] >= 0:
+        pj1 = pj0 + (c.fz_x[c.fz_next[j]] - c.fz_x[j])
+    res = closest_segment_segment(c.pk0, c.pk1, pj0, pj1)
+    rc = c.fz_r[c.k] + c.fz_r[j]
+    return wp.max(worst, (rc - res[2]) / rc)
+
+
+overlap_grid, _overlap_brute = neighbour_loops(overlap_neighbour)
+
+
+@wp.kernel
+def measure_overlap(
+    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
+    fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
+    grid: wp.uint64, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
+    out: wp.array(dtype=wp.float32),
+):
+    """out[0] = largest overlap between two non-bonded frozen elements, as a fraction of their
+    contact distance r_a + r_b. Elements of the same chain less than 3 beads apart are bonded."""
+    k = wp.tid()
+    c = OverlapQuery()
+    c.k = k
+    c.pk0 = fz_x[k]
+    c.pk1 = c.pk0
+    if fz_next[k] >= 0:
+        c.pk1 = fz_x[fz_next[k]]
+    c.r2 = query_radius * query_radius
+    c.fz_x = fz_x
+    c.fz_next = fz_next
+    c.fz_r = fz_r
+    c.fz_body = fz_body
+    worst = overlap_grid(wp.float64(0.0), c, grid, fz_w, fz_w[k], query_radius, lx, ly)
+    wp.atomic_max(out, 0, wp.float32(worst))

@@ -1,0 +1,91 @@
+"""The mobile contact (Verlet) list: the segments of fibres in flight near each mobile bead (a curl
+meeting itself, fibres in flight together), rebuilt every frame."""
+
+import warp as wp
+
+from .periodic import neighbour_loops
+
+# forward-only: nothing here is differentiated, and the adjoint code would double the compile
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32)):
+    """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain,
+    and in bead i's own chain shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2]).
+    (Who yields to whom is decided per contact: :func:`mobile_share`.)"""
+    ok = j < last[j] and chain_on[chain[j]] != 0
+    if ok and first[j] == first[i]:
+        ok = j < i - 3 or j > i + 2
+    return ok
+
+
+@wp.struct
+class MobileQuery:
+    """Bead i, the squared list radius (m²) and the arrays :func:`mobile_neighbour` reads and writes."""
+
+    i: int
+    r2: wp.float64
+    first: wp.array(dtype=wp.int32)
+    last: wp.array(dtype=wp.int32)
+    chain: wp.array(dtype=wp.int32)
+    chain_on: wp.array(dtype=wp.int32)
+    nbr: wp.array2d(dtype=wp.int32)
+
+
+@wp.func(inline=True)
+def mobile_neighbour(count: int, c: MobileQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
+    """List segment j–j+1 for bead i if its first bead is within the list radius and it may be
+    listed (:func:`mobile_candidate`); ``count`` is the true count, written entries stop at the
+    capacity."""
+    if wp.dot(dw, dw) <= c.r2 and mobile_candidate(c.i, j, c.first, c.last, c.chain, c.chain_on):
+        if count < c.nbr.shape[1]:
+            c.nbr[c.i, count] = j
+        count += 1
+    return count
+
+
+mobile_grid, mobile_brute = neighbour_loops(mobile_neighbour)
+
+
+@wp.kernel
+def build_mobile_list(
+    x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
+    last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
+    grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int,
+    lx: wp.float64, ly: wp.float64, nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
+):
+    """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the segments j–j+1 (see
+    :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m, minimum image) of
+    bead i. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
+    images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
+    mobile beads (0, the test oracle): the same list, sorted by j. ``cnt[i]`` is the true
+    count even where it exceeds the capacity ``nbr.shape[1]`` (the host then grows it and builds
+    again: never a silent truncation). Idle chains get empty lists."""
+    i = wp.tid()
+    count = int(0)
+    if chain_on[chain[i]] != 0:
+        cap = nbr.shape[1]
+        c = MobileQuery()
+        c.i = i
+        c.r2 = list_radius * list_radius
+        c.first = first
+        c.last = last
+        c.chain = chain
+        c.chain_on = chain_on
+        c.nbr = nbr
+        if use_grid == 1:
+            count = mobile_grid(count, c, grid, xw, xw[i], list_radius, lx, ly)
+        else:
+            count = mobile_brute(count, c, 0, n, xw, xw[i], lx, ly)
+        # ascending order (insertion sort): the contact sums then add up in the same order on
+        # both search paths and on every device
+        for a in range(1, wp.min(count, cap)):
+            key = nbr[i, a]
+            b = a - 1
+            while b >= 0 and nbr[i, b] > key:
+                nbr[i, b + 1] = nbr[i, b]
+                b -= 1
+            nbr[i, b + 1] = key
+    cnt[i] = count

@@ -1,0 +1,387 @@
+"""The mat engine: fibres placed, stepped in frames, frozen, one after another (or K in flight).
+
+:class:`MatEngine` owns the frozen :class:`~.deposit.Deposit`, the mobile chains' ``ChainModel``
+(one slot per fibre in flight) and their ``ChainSolver``; for each fibre it places it horizontally
+at a random position and in-plane angle just above whatever lies under it (:meth:`place`), runs
+frames of steps (:meth:`frame`) until every bead is slower than the rest speed, and freezes it.
+The result is assembled in :mod:`.result`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..checkpoint import rng_state, set_rng_state
+from ..errors import BadInputError, SimulationError, StaleListError
+from ..progress import Progress
+from .config import MatConfig
+from .deposit import Deposit
+from .shapes import curly_fiber, straight_fiber
+from .solver import ChainModel, ChainSolver, MobileContactList
+from ..kernels.heightmap import column_blocked, footprint_height, mobile_footprint_height
+
+class MatEngine:
+    """Fibre-by-fibre deposition with up to ``fibers_in_flight`` fibres falling at once.
+
+    Slot s of the mobile chains holds one fibre in flight. A fibre is placed just above whatever
+    lies under it (the deposit and the fibres in flight), falls, touches, comes to rest (every
+    bead slower than the rest speed, frame after frame, for the rest window; a bead's speed over a
+    frame is its displacement over the frame / the frame's time) and freezes on its own; its slot is then
+    refilled with the next fibre. Fibres in flight meet through the mobile contact list; a younger
+    fibre lying on an older one takes the whole correction and the older none, as in serial
+    deposition, where the younger did not exist while the older settled (an older one that comes
+    down onto a younger one shares it: ``kernels/deposit.py`` ``mobile_share``). Letting both yield
+    always pressed the older, still sagging fibres down and made 80 µm ps-mats ~18 % thinner at 4 in
+    flight. With one slot this is the dissertation's strictly serial deposition;
+    ``tools/mat_integrators.py --in-flight`` measures what more slots do to the statistics
+    (docs/performance.md).
+    """
+
+    def __init__(self, cfg: MatConfig, device: str):
+        self.cfg, self.device = cfg, device
+        d = cfg.diameter
+        self.query_radius = cfg.contact_query_radius
+        cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
+        self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
+        self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber
+        self.slots = int(max(1, min(cfg.fibers_in_flight, cfg.n_fibers)))
+        template = self.shape(cfg, np.random.default_rng(0))
+        self.model = ChainModel.from_polylines([template] * self.slots, [cfg.radius] * self.slots, device)
+        self.nb = cfg.n_beads
+        mobile = None
+        self.frame_steps = cfg.check_every
+        # a curl can meet itself, fibres in flight together each other (a straight fibre is shorter
+        # than the domain, so alone it needs no list)
+        if cfg.shape == "curly" or self.slots > 1:
+            # frames short enough that an arriving fibre falls at most one diameter in one: the
+            # list's margin (twice the travel, plus d_f) then stays ~3 d_f
+            self.frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
+            frame = self.frame_steps * cfg.dt
+            margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
+            reach = 2 * cfg.bead_spacing + cfg.diameter
+            if reach + margin >= 0.5 * min(cfg.lx, cfg.ly):
+                why = "a curly fibre" if cfg.shape == "curly" else "fibres in flight together"
+                raise BadInputError(
+                    f"the domain is too small for {why}: their contact list reaches {1e6 * (reach + margin):.3g} µm, "
+                    f"which must be under half the domain; use a domain of at least "
+                    f"{2e6 * (reach + margin) * 1.01:.0f} µm" + ("" if cfg.shape == "curly" else
+                                                                 " or solver.fibers_in_flight = 1"),
+                    key="domain.size_um")
+            mobile = MobileContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin,
+                                       search=cfg.contact_search)
+        self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
+                                  cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
+                                  cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
+        self.rng = np.random.default_rng(cfg.seed)
+        # the step is dt · 2**level (level 0 while anything in flight is fast: _choose_level)
+        self.level = 0
+        self.dt_max = cfg.dt
+        # per slot: in flight?, steps since placed, time since placed and time slower than the rest
+        # speed (both in base steps of cfg.dt: exact integers), escape height
+        self.slot_on = np.zeros(self.slots, bool)
+        self.slot_steps = np.zeros(self.slots, np.int64)
+        self.slot_base = np.zeros(self.slots, np.int64)
+        self.slot_still = np.zeros(self.slots, np.int64)
+        self.slot_zmax = np.zeros(self.slots)
+        self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (who yields: mobile_share)
+        self.n_placed = 0
+        self.solver.set_active(self.slot_on)
+        self.n_spawned = 0  # fibres drawn so far
+        self.pending = []  # spacer positions (x, y) drawn but not yet released (their column is busy)
+        self.settle_steps = []
+        self.max_pen = 0.0
+        self.n_unsettled = 0
+        self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
+        self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
+        self._t0 = time.perf_counter()
+        self._boundary = self._boundary_state()
+
+    def engine_seconds(self) -> float:
+        """Wall seconds spent in this engine, earlier sessions of a resumed run included."""
+        return self.elapsed_s + time.perf_counter() - self._t0
+
+    # -- placing, stepping and freezing fibres --------------------------------------------------
+    def _place(self, slot: int, pts: np.ndarray):
+        """Put ``pts`` into ``slot``, lifted so the fibre's lowest point is a small gap above the
+        deposit and any fibre in flight under it, moving down at the deposition velocity."""
+
+        wp = self.solver.wp
+        cfg, dep, st, m = self.cfg, self.deposit, self.solver.state, self.model
+        a, b = slot * self.nb, (slot + 1) * self.nb
+        if cfg.shape == "curly":
+            m.set_rest_shape([pts], slot)
+        v = np.zeros_like(pts)
+        v[:, 2] = -cfg.velocity
+        st.x[a:b].assign(np.ascontiguousarray(pts, np.float64))
+        st.v[a:b].assign(v)
+        floor = wp.zeros(1, dtype=wp.float32, device=self.device)
+        wp.launch(footprint_height, self.nb, inputs=[st.x[a:b], m.radius[a:b], dep.hcell, dep.nx, dep.ny,
+                                                       dep.hmap], outputs=[floor], device=self.device)
+        if self.slot_on.any():
+            wp.launch(mobile_footprint_height, self.nb,
+                      inputs=[st.x, m.radius, m.chain, self.solver.chain_on, a, b, m.n, dep.lx, dep.ly],
+                      outputs=[floor], device=self.device)
+        z0 = float(floor.numpy()[0])
+        gap = 0.1 * cfg.diameter
+        pts = pts.copy()
+        pts[:, 2] = z0 + gap + cfg.radius + (pts[:, 2] - pts[:, 2].min())
+        st.x[a:b].assign(pts)
+        self.slot_on[slot] = True
+        self.slot_steps[slot] = self.slot_base[slot] = self.slot_still[slot] = 0
+        self.level = 0  # it arrives at the deposition velocity
+        self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
+        self.slot_seq[slot] = self.n_placed
+        self.n_placed += 1
+        self.solver.set_active(self.slot_on, self.slot_seq)
+        self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
+
+    def _frame_len(self, level: int) -> int:
+        """Steps of a frame at ``level``: ``frame_steps`` (``check_every``, or fewer with a mobile
+        contact list, so a bead travels at most ~d_f per frame), fewer at the longer steps of a
+        level when needed to keep the frame within ``check_every`` base steps (the rest test
+        samples the speed at least as often as at the base step)."""
+        return max(1, min(self.frame_steps, self.cfg.check_every >> level))
+
+    def _frame(self):
+        """One frame of ``_frame_len(level)`` steps of ``cfg.dt · 2**level``; updates each slot's
+        step and rest counters and picks the next frame's step."""
+        cfg = self.cfg
+        n, dt = self._frame_len(self.level), cfg.dt * (1 << self.level)
+        while True:
+            try:
+                speed, pen = self.solver.advance(n, dt)
+                break
+            except StaleListError as e:
+                # a bead outran the contact list's margin (a stiff fibre springing loose): void the
+                # frame and run it again at the base step over half its time, down to one step
+                if n == 1 and self.level == 0:
+                    raise SimulationError(f"{e}{self._impact_hint()}") from None
+                self.solver.rewind(n)
+                n, dt = max(1, min(self.frame_steps, (n << self.level) // 2)), cfg.dt
+                self.level = 0
+                self.n_rewinds += 1
+            except SimulationError as e:
+                raise SimulationError(f"{e}{self._impact_hint()}") from None
+        self.max_pen = max(self.max_pen, pen)
+        self.dt_max = max(self.dt_max, dt)
+        on = self.slot_on
+        self.slot_steps[on] += n
+        self.slot_base[on] += n << self.level
+        # at rest: no bead got further than rest_speed × the frame's time from where it began it
+        # (the end-of-frame speed would also see the per-step pull that the contacts take back,
+        # ~a·dt: a longer step could then never pass)
+        travel = self.solver.travel_speed
+        slow = travel < cfg.rest_speed
+        self.slot_still[on & slow] += n << self.level
+        self.slot_still[on & ~slow] = 0
+        self._choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
+
+    def _choose_level(self, v: float):
+        """The next frame's step level from ``v`` (m/s), the fastest bead in flight over this frame
+        (the larger of its speed at the end and its mean speed): the largest step at which a bead at ``v`` plus what the field adds in one frame
+        still moves at most the contact bound (cfg.velocity · cfg.dt) per step, one level up per
+        frame at most (down at once)."""
+        cfg = self.cfg
+        k = min(cfg.dt_levels, self.level + 1)
+        while k > 0:
+            t_frame = self._frame_len(k) * cfg.dt * (1 << k)
+            if (v + cfg.field_accel * t_frame) * (1 << k) <= cfg.velocity:
+                break
+            k -= 1
+        self.level = k
+
+    def _freeze_settled(self) -> int:
+        """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
+        returns how many."""
+        cfg = self.cfg
+        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))  # base steps
+        max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
+        done = 0
+        for s in np.flatnonzero(self.slot_on):
+            if self.slot_still[s] >= rest_steps or self.slot_base[s] >= max_steps:
+                if self.slot_still[s] < rest_steps:
+                    self.n_unsettled += 1
+                self.settle_steps.append(int(self.slot_steps[s]))
+                self.deposit.freeze(self.solver.mobile(), s * self.nb, self.nb)
+                self.slot_on[s] = False
+                done += 1
+        if done:
+            self.solver.set_active(self.slot_on)
+        return done
+
+    def _impact_hint(self) -> str:
+        """The similarity groups of an arriving fibre, for an error message: impact number
+        v / (d_f √κ_s) (arrival speed over the elastic wave speed across a bead), damping ratio
+        κ_d / (2 √κ_s), and pull number a d_f / v² (the field pull over the arrival's kinetic
+        scale). The bundled 3 µm PS mat (20 m/s, κ_s 1e17–2e19, κ_d 1e8, 1.1e5 N/kg) has 0.001–0.02,
+        0.01–0.16 and 8e-4; a case far outside rebounds (high impact, low damping) or is hardly
+        pulled back down (low pull) — thin fibres at the thick fibres' constants are all three."""
+        cfg = self.cfg
+        imp = cfg.velocity / (cfg.diameter * math.sqrt(cfg.ks))
+        zeta = cfg.kd / (2 * math.sqrt(cfg.ks))
+        pull = cfg.field_accel * cfg.diameter / cfg.velocity**2
+        return (f"; similarity groups of this fibre: impact v/(d_f √κ_s) = {imp:.2g}, damping κ_d/(2√κ_s) = "
+                f"{zeta:.2g}, pull a d_f/v² = {pull:.2g} (the bundled 3 µm PS mat: ≤ 0.02, ≥ 0.01, 8e-4). A "
+                "rebound means high impact, low damping or low pull: scale fibers.spring_N_m_kg ∝ 1/d_f², "
+                "fibers.damping_N_s_m_kg and fibers.field_force_N_kg ∝ 1/d_f to keep them")
+
+    def deposit_one(self):
+        """Deposit the next random fibre on its own (no other fibre in flight)."""
+        self.deposit_fiber(self.shape(self.cfg, self.rng))
+
+    def deposit_fiber(self, pts: np.ndarray):
+        """Drop a fibre with centreline ``pts`` ((n_beads, 3), m; z relative to its lowest point,
+        0 for a flat fibre) from just above the deposit under it, integrate until it is at rest, and
+        freeze it, with no other fibre in flight. The centreline is also the fibre's rest shape."""
+        if self.slot_on.any():
+            raise RuntimeError("deposit_fiber needs every slot idle")
+        self._place(0, pts)
+        while self.slot_on[0]:
+            self._frame()
+            self._freeze_settled()
+
+    # -- spacers --------------------------------------------------------------------------------
+    def _column_busy(self, x: float, y: float) -> bool:
+        """Whether a fibre in flight lies in the column of a spacer released at (x, y) (m)."""
+
+        if not self.slot_on.any():
+            return False
+        wp, m = self.solver.wp, self.model
+        out = wp.zeros(1, dtype=wp.int32, device=self.device)
+        wp.launch(column_blocked, m.n, inputs=[self.solver.state.x, m.radius, m.chain, self.solver.chain_on,
+                                                 wp.vec3d(x, y, 0.0), 0.5 * self.cfg.spacer_diameter,
+                                                 self.cfg.lx, self.cfg.ly], outputs=[out], device=self.device)
+        return bool(out.numpy()[0])
+
+    def _release_spacers(self, due: int):
+        """Release spacers in order until ``due`` have been drawn: each at a uniform random position,
+        freezing where it first touches the deposit; one whose column holds a fibre in flight waits
+        (with every later one) until the column is clear, since it would have met that fibre."""
+        cfg = self.cfg
+        while self.deposit.n_sp + len(self.pending) < due:
+            self.pending.append(tuple(self.rng.uniform((0.0, 0.0), (cfg.lx, cfg.ly))))
+        while self.pending and not self._column_busy(*self.pending[0]):
+            x, y = self.pending.pop(0)
+            self.deposit.drop_sphere(x, y, 0.5 * cfg.spacer_diameter)
+
+    def drop_spacer(self):
+        """Release one spacer at a uniform random position; it freezes where it first touches."""
+        self._release_spacers(self.deposit.n_sp + 1)
+
+    # -- the run --------------------------------------------------------------------------------
+    def _fill(self):
+        """Release the spacers due and refill idle slots with the next fibres, in order. Before
+        fibre i, round(n_spacers · (i + ½) / n_fibers) spacers have been released; a spacer waiting
+        for its column holds back the next fibre too."""
+        cfg = self.cfg
+        n_f, n_s = cfg.n_fibers, cfg.n_spacers
+        for s in range(self.slots):
+            if self.slot_on[s] or self.n_spawned >= n_f:
+                continue
+            self._release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
+            if self.pending:
+                return
+            self._place(s, self.shape(cfg, self.rng))
+            self.n_spawned += 1
+        if self.n_spawned >= n_f:
+            self._release_spacers(n_s if not self.slot_on.any() else self.deposit.n_sp + len(self.pending))
+
+    def run(self, progress=False, checkpointer=None):
+        """Deposit ``n_fibers`` fibres and ``n_spacers`` spacers (see :meth:`_fill`). Continues
+        from a restored snapshot; ``checkpointer.tick(self)`` is called after every frame that
+        froze or released something."""
+        cfg = self.cfg
+        with Progress(cfg.n_fibers, "fibre", enabled=progress, desc="depositing", initial=self.deposit.n_bodies) as bar:
+            while True:
+                self._fill()
+                self._boundary = self._boundary_state() if checkpointer is not None else self._boundary
+                if checkpointer is not None:
+                    checkpointer.tick(self)
+                if not self.slot_on.any():
+                    break
+                while True:
+                    self._frame()
+                    n = self._freeze_settled()
+                    if n:
+                        bar.update(n)
+                        break
+        self._boundary = self._boundary_state()
+
+    # -- checkpoints (warpfiber.checkpoint) ---------------------------------------------------
+    def _boundary_state(self):
+        """Host copies of what changes between two frames; of the frozen deposit, which only
+        grows, just its counts (read back at save time)."""
+
+        st, m, dep = self.solver.state, self.model, self.deposit
+        meta = {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
+                "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
+                "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
+                "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
+                "dt_level": self.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
+        arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
+                  "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
+                  "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
+                  "slot_base": self.slot_base.copy(),
+                  "slot_zmax": self.slot_zmax.copy(), "slot_seq": self.slot_seq.copy()}
+        return meta, arrays
+
+    def snapshot(self):
+        """(meta, arrays) of the last boundary: the frozen deposit, the fibres in flight, the random
+        generator's state and the counters."""
+        dep = self.deposit
+        meta, fly = self._boundary
+        n, m = meta["n"], meta["n_sp"]
+        # a Ctrl-C between a freeze and the next boundary: the height map is rastered again from
+        # the boundary's beads alone
+        grown = (dep.n, dep.n_sp) != (n, m)
+        arrays = {"x": dep.x.numpy()[:n], "w": dep.w.numpy()[:n], "next": dep.next.numpy()[:n],
+                  "r": dep.r.numpy()[:n], "body": dep.body.numpy()[:n],
+                  "hmap": dep.height_map_of(n, m) if grown else dep.hmap.numpy(),
+                  "sp_x": dep.sp_x.numpy()[:m], "sp_r": dep.sp_r.numpy()[:m], **fly}
+        return {**meta, "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}, arrays
+
+    def restore(self, meta, arrays):
+
+        wp, dep = self.solver.wp, self.deposit
+        if meta.get("slots", 1) != self.slots or "slot_base" not in arrays:
+            raise SimulationError("the checkpoint was written with another number of fibres in flight "
+                                  "(solver.fibers_in_flight) or by an older version; run without --resume")
+        n, m = meta["n"], meta["n_sp"]
+        dep.reserve(n)
+        for name in ("x", "w", "next", "r", "body"):
+            if n:
+                getattr(dep, name)[:n].assign(arrays[name])
+        dep.hmap.assign(arrays["hmap"])
+        if m > dep.sp_capacity:
+            dep._alloc_spheres(m)
+        if m:
+            dep.sp_x[:m].assign(arrays["sp_x"])
+            dep.sp_r[:m].assign(arrays["sp_r"])
+        dep.n, dep.n_bodies, dep.n_sp = n, meta["n_bodies"], m
+        dep.n_sp_dev.fill_(m)
+        dep.rebuild_grid()
+        st, mod = self.solver.state, self.model
+        st.x.assign(arrays["fly_x"])
+        st.v.assign(arrays["fly_v"])
+        mod.rest1.assign(arrays["fly_rest1"])
+        mod.rest2.assign(arrays["fly_rest2"])
+        self.slot_on = arrays["slot_on"].astype(bool)
+        self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
+        self.slot_base = arrays["slot_base"].copy()
+        self.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
+        self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
+        self.n_placed = meta["n_placed"]
+        self.solver.set_active(self.slot_on, self.slot_seq)
+        if self.slot_on.any():
+            self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
+        set_rng_state(self.rng, meta["rng"])
+        self.solver.steps = meta["steps"]
+        self.settle_steps = list(meta["settle_steps"])
+        self.max_pen, self.n_unsettled = meta["max_pen"], meta["n_unsettled"]
+        self.n_spawned, self.pending = meta["n_spawned"], [tuple(p) for p in meta["pending"]]
+        self.elapsed_s = meta["elapsed_s"]
+        self._boundary = self._boundary_state()
+        wp.synchronize_device(self.device)
