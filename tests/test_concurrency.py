@@ -19,8 +19,8 @@ def engine(overrides):
 
 def settle_all(eng):
     while eng.slot_on.any():
-        eng._frame()
-        eng._freeze_settled()
+        eng.frame()
+        eng.freeze_settled()
 
 
 def test_crossing_fibres_in_flight_together_stack_without_penetrating():
@@ -29,8 +29,8 @@ def test_crossing_fibres_in_flight_together_stack_without_penetrating():
     eng = engine({"solver.fibers_in_flight": 2})
     cfg = eng.cfg
     L, d = cfg.fiber_length, cfg.diameter
-    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
-    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    eng.place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
     x = eng.solver.state.x.numpy()
     assert x[cfg.n_beads:, 2].min() >= x[:cfg.n_beads, 2].max() + d  # placed above the one in flight
     settle_all(eng)
@@ -51,8 +51,8 @@ def test_a_stale_frame_is_rewound_and_run_again_shorter():
     eng = engine({"solver.fibers_in_flight": 2})
     cfg = eng.cfg
     L = cfg.fiber_length
-    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
-    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
+    eng.place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
     s = eng.solver
     x0, v0, steps = s.state.x.numpy().copy(), s.state.v.numpy().copy(), s.steps
     s.advance(eng.frame_steps, cfg.dt)
@@ -99,12 +99,12 @@ def test_spacer_waits_while_a_fibre_is_in_flight_over_its_column():
     eng = engine({"solver.fibers_in_flight": 2, "spacers.diameter_um": 8.0, "spacers.basis_weight_gsm": 1.0})
     cfg = eng.cfg
     L = cfg.fiber_length
-    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
+    eng.place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))
     eng.pending.append((30e-6, 31e-6))  # under the fibre
-    eng._release_spacers(1)
+    eng.release_spacers(1)
     assert eng.deposit.n_sp == 0 and len(eng.pending) == 1  # column busy: it waits
     settle_all(eng)
-    eng._release_spacers(1)
+    eng.release_spacers(1)
     assert eng.deposit.n_sp == 1 and not eng.pending
     z = eng.deposit.sp_x.numpy()[0, 2]
     r = 0.5 * cfg.spacer_diameter
@@ -150,8 +150,8 @@ def test_older_fibre_coming_down_onto_a_younger_one_does_not_pin_it():
     eng = engine({"solver.fibers_in_flight": 2})
     cfg = eng.cfg
     L, d = cfg.fiber_length, cfg.diameter
-    eng._place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))  # lower
-    eng._place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))  # above it
+    eng.place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))  # lower
+    eng.place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))  # above it
     eng.slot_seq[:] = [1, 0]  # the upper one is the older
     eng.solver.set_active(eng.slot_on, eng.slot_seq)
     settle_all(eng)

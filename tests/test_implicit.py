@@ -82,13 +82,13 @@ def test_banded_solve_matches_dense_numpy_solve(wp, theta, solver):
     x = np.concatenate(chains) + rng.normal(scale=0.3e-6, size=(n, 3))  # off the rest shape
     v = rng.normal(scale=2.0, size=(n, 3))
     sol.state.assign(x, v)
-    sol._chain_term()
-    got = sol._tmp.v.numpy()
+    sol.chain_term()
+    got = sol.stage.v.numpy()
     want, want_x = _dense_step(x, v, model.rest1.numpy(), model.rest2.numpy(), [(0, 7), (7, 19), (19, 52)],
                                ks, kd, h, g, theta)
     want[52:], want_x[52:] = v[52:], x[52:]  # idle
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.abs(want).max())
-    np.testing.assert_allclose(sol._tmp.x.numpy(), want_x, rtol=1e-12, atol=1e-18)
+    np.testing.assert_allclose(sol.stage.x.numpy(), want_x, rtol=1e-12, atol=1e-18)
     if theta == 1.0:  # backward Euler: x' = x + h v'
         np.testing.assert_allclose(want_x[:52], x[:52] + h * want[:52], rtol=1e-12, atol=1e-18)
 
@@ -212,7 +212,7 @@ def test_growing_step_keeps_the_drape_of_the_fixed_step_in_fewer_steps():
 
 
 def test_step_level_rule():
-    """_choose_level: up one level a frame while the fastest bead (plus the field's pull over a
+    """choose_level: up one level a frame while the fastest bead (plus the field's pull over a
     frame) stays under v / 2**level; straight back to the base step when something is fast."""
     sc = wf.Scene.from_toml(BASE).with_overrides({"solver.integrator": "implicit", "solver.dt_growth": 8})
     eng = MatEngine(MatConfig.from_scene(sc), "cpu")
@@ -220,12 +220,12 @@ def test_step_level_rule():
     assert eng.cfg.dt_levels == 3
     levels = []
     for _ in range(5):
-        eng._choose_level(1e-3 * v)
+        eng.choose_level(1e-3 * v)
         levels.append(eng.level)
     assert levels == [1, 2, 3, 3, 3]
-    eng._choose_level(0.3 * v)  # 0.3 v at 2 dt would move 0.6 of the contact bound: level 1 at most
+    eng.choose_level(0.3 * v)  # 0.3 v at 2 dt would move 0.6 of the contact bound: level 1 at most
     assert eng.level == 1
-    eng._choose_level(v)
+    eng.choose_level(v)
     assert eng.level == 0
     fixed = MatConfig.from_scene(sc.with_overrides({"solver.dt_growth": 1}))
     assert fixed.dt_levels == 0

@@ -41,7 +41,7 @@ def run_fixed(b, dt, t_end, chunk=1000):
     b.dt[:] = dt
     b.d["dt"].assign(b.dt)
     n = int(round(t_end / dt))
-    g = b._graph(min(chunk, n))
+    g = b.graph(min(chunk, n))
     for _ in range(n // min(chunk, n)):
         b.wp.capture_launch(g)
 
@@ -80,7 +80,7 @@ def test_maxwell_relaxation_closed_form():
         b = JetBatch([cfg], "cpu")
         b.h["frozen"][0, 0] = 2
         b.h["sig"][0, 0] = 1e4
-        b._upload()
+        b.upload()
         run_fixed(b, 2e-5, 2e-3, chunk=100)
         assert b.d["sig"].numpy()[0, 0] == pytest.approx(1e4 * math.exp(-2.0), rel=1e-6)
 
@@ -117,7 +117,7 @@ def test_dried_segment_turns_elastic_with_a_solid_modulus(wp):
         vmin = b.h["vol0"][0, 0] * cfg.cp0 / cfg.solid_fraction
         b.h["vol"][0, 0] = 1.0001 * vmin  # one step of this evaporation dries it
         b.h["v"][0, 0] = [0.0, 0.0, -1.0]
-        b._upload()
+        b.upload()
         b.d["dt"].assign(np.array([1e-3]))
         d = b.d
         launch = lambda: wp.launch(evaporate, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"],  # noqa: E731
@@ -185,8 +185,8 @@ def test_pump_feed_conserves_what_the_pump_delivers():
     np.testing.assert_allclose(lg.fed_volume, V, rtol=1e-9)
     np.testing.assert_allclose(q_all, q_fed, rtol=1e-12)
     before = _totals(b)
-    b._split_at_nozzle(0, 0.25 * cfg.insert_length)
-    b._upload()
+    b.split_at_nozzle(0, 0.25 * cfg.insert_length)
+    b.upload()
     after = _totals(b)
     for x0, x1 in zip(before[:4], after[:4]):
         np.testing.assert_allclose(x1, x0, rtol=1e-12)
@@ -277,13 +277,13 @@ def test_coulomb_against_brute_force():
     b = JetBatch([cfg], "cpu")
     n = 40
     for _ in range(n - 1):
-        b._append_at_nozzle(0, 1e-3)
+        b.append_at_nozzle(0, 1e-3)
     h = b.h
     h["x"][0, :n] = rng.uniform(-1e-3, 1e-3, (n, 3)) + [0, 0, 0.5]
     h["vol"][0, :n] = h["vol0"][0, :n] = rng.uniform(1e-12, 1e-11, n)
     h["frozen"][0, 5] = 2  # a landed bead is grounded
-    b._upload()
-    b._rates(0.0, "z", "k0")
+    b.upload()
+    b.rate_stage(0.0, "z", "k0")
     m, q, soft = (b.d[k].numpy()[0, :n] for k in ("m", "q", "soft"))
     qn = float(b.d["q_noz"].numpy()[0])
     acc = b.d["k0v"].numpy()[0, :n]
@@ -338,8 +338,8 @@ def test_refinement_conserves_volume_mass_charge_momentum():
     before = _totals(b)
     c = b.cfgs[0]
     b.cfgs[0] = c.with_(max_segment=0.3 * c.max_segment)
-    b._refine(0)
-    b._upload()
+    b.refine(0)
+    b.upload()
     after = _totals(b)
     assert b.logs[0].refined > 0
     for x0, x1 in zip(before, after):

@@ -55,21 +55,24 @@ def interrupt_after(monkeypatch, cls, method, n):
     monkeypatch.setattr(cls, method, wrapped)
 
 
-@pytest.mark.parametrize("kind", ["mat", "mat-concurrent", "dust", "dust-dynamic"])
+@pytest.mark.parametrize("kind", ["mat", "mat-concurrent", "mat-spacers", "dust", "dust-dynamic"])
 def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, monkeypatch):
     from warpfiber.dust import BallisticDust
     from warpfiber.dust.dynamic import DynamicDust
     from warpfiber.mat import MatEngine
 
     scene = {"mat": MAT, "dust": DUST, "mat-concurrent": MAT.with_overrides({"solver.fibers_in_flight": 3}),
+             # a resumed run must see the spacers frozen before the boundary (their grid and reach)
+             "mat-spacers": MAT.with_overrides({"spacers.diameter_um": 8.0, "spacers.basis_weight_gsm": 1.0}),
              "dust-dynamic": DUST.with_overrides({"dust.mode": "dynamic", "dust.basis_weight_gsm": 5.0,
                                                   "solver.bodies_in_flight": 4})}[kind]
     ref = wf.run(scene, device="cpu")
     ckpt = tmp_path / "r.h5.ckpt"
     # mats: interrupted while placing the 7th fibre, i.e. after the 6th froze (one at a time) or
     # amid a refill of the slots (three in flight): a freeze after the last boundary is not saved
-    cls, method, n = {"mat": (MatEngine, "_place", 6), "mat-concurrent": (MatEngine, "_place", 6),
-                      "dust": (BallisticDust, "drop_random", 20), "dust-dynamic": (DynamicDust, "_advance", 12)}[kind]
+    cls, method, n = {"mat": (MatEngine, "place", 6), "mat-concurrent": (MatEngine, "place", 6),
+                      "mat-spacers": (MatEngine, "place", 7),
+                      "dust": (BallisticDust, "drop_random", 20), "dust-dynamic": (DynamicDust, "advance", 12)}[kind]
     with monkeypatch.context() as m:
         interrupt_after(m, cls, method, n)
         with pytest.raises(KeyboardInterrupt):
@@ -80,6 +83,8 @@ def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, m
         assert meta["n_bodies"] == n - 1 and meta["n_spawned"] == n  # the 6th was in flight at the boundary
     elif kind == "mat-concurrent":
         assert meta["n_spawned"] <= n and meta["n_bodies"] <= n - 3
+    elif kind == "mat-spacers":
+        assert meta["n_sp"] > 0 and meta["n_bodies"] == n - 1
     elif kind == "dust":
         assert meta["n_bodies"] == n  # the body in flight is lost, nothing before it
     else:
@@ -121,7 +126,7 @@ def test_checkpoint_of_another_scene_is_refused(tmp_path, capsys):
     from warpfiber.mat import MatEngine
 
     with pytest.MonkeyPatch.context() as m:
-        interrupt_after(m, MatEngine, "_place", 2)
+        interrupt_after(m, MatEngine, "place", 2)
         with pytest.raises(KeyboardInterrupt):
             wf.run(MAT, device="cpu", checkpoint=ckpt)
     other = MAT.with_overrides({"scene.seed": 6})
@@ -177,7 +182,7 @@ def test_infeasible_explicit_step_is_refused_with_the_reason():
 # fibres is there only: stable, but 20+ min even at 60 µm)
 HARD = {
     "fast-impact-50m_s": ("ps-mat", {"fibers.velocity_m_s": 50.0}),
-    # the 3 µm case scaled to 0.1 µm at equal similarity groups (MatEngine._impact_hint): κ_s ∝ 1/d²,
+    # the 3 µm case scaled to 0.1 µm at equal similarity groups (MatEngine.impact_hint): κ_s ∝ 1/d²,
     # κ_d and the field pull ∝ 1/d
     "thin-0.1um": ("ps-mat", {"fibers.diameter_um": 0.1, "domain.size_um": [3.0, 3.0], "fibers.spring_N_m_kg": 9e19,
                               "fibers.damping_N_s_m_kg": 3e9, "fibers.field_force_N_kg": 3.3e6,
@@ -216,3 +221,22 @@ def test_tall_dust_deposit():
                                                             "domain.size_um": [80.0, 80.0]}), device="cpu").summary
     assert s["max_overlap_frac"] <= 1e-9
     assert s["basis_weight_gsm"] == pytest.approx(100.0, rel=0.02)
+
+
+def test_resumed_deposit_keeps_the_spacers_reach():
+    """A checkpoint restored into a fresh engine holds the spacers' contact reach and grid, as the
+    run that wrote it had them (without them a resumed fibre fell through every spacer frozen
+    before the checkpoint until the next spacer was dropped)."""
+    from warpfiber.mat import MatConfig, MatEngine
+
+    scene = MAT.with_overrides({"spacers.diameter_um": 8.0, "spacers.basis_weight_gsm": 1.0})
+    eng = MatEngine(MatConfig.from_scene(scene), "cpu")
+    eng.release_spacers(3)
+    arrays = eng.deposit.snapshot(eng.deposit.n, eng.deposit.n_sp)
+    fresh = MatEngine(MatConfig.from_scene(scene), "cpu")
+    fresh.deposit.restore(eng.deposit.n, eng.deposit.n_bodies, eng.deposit.n_sp, arrays)
+    a, b = eng.deposit, fresh.deposit
+    assert b.n_sp == a.n_sp == 3
+    assert b.sp_query == a.sp_query > 0
+    assert b.sp_query_dev.numpy()[0] == a.sp_query_dev.numpy()[0]
+    np.testing.assert_array_equal(b.height_map_of(0, 3), a.height_map_of(0, 3))

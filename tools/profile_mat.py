@@ -59,17 +59,17 @@ def main():
     s = eng.solver
     n = eng.frame_steps
     for slot in range(eng.slots):
-        eng._place(slot, eng.shape(cfg, eng.rng))
+        eng.place(slot, eng.shape(cfg, eng.rng))
     s.advance(n, cfg.dt)  # capture, at the base step (deposit_one may have left a grown one)
     rows = {"device": a.device, "n_beads": eng.model.n, "n_frozen": eng.deposit.n, "frame_steps": n,
             "in_flight": eng.slots, "integrator": cfg.integrator, "implicit_solver": s.implicit_solver}
     rows["advance_us_per_step"] = min(timed(lambda: s.advance(n), n, wp, a.device) for _ in range(3))
 
-    m, st, t, d = s.model, s.state, s._tmp, s.deposit
+    m, st, t, d = s.model, s.state, s.stage, s.deposit
 
     def chain():
         for _ in range(n):
-            s._chain_term()
+            s.chain_term()
 
     def contact():
         for _ in range(n):

@@ -124,7 +124,7 @@ class DynamicDust:
         self._integrate_term()
         self._contact_term()
 
-    def _advance(self):
+    def advance(self):
         wp = self.wp
         if self._graph is None:
             load_kernels(self.device, rk4_stage)  # compile outside the capture
@@ -242,7 +242,7 @@ class DynamicDust:
                 self._release(state)
                 self.speed.zero_()
                 before = self.frozen.n_bodies
-                self._advance()
+                self.advance()
                 err = int(self.err.numpy()[0])
                 if err:
                     self._raise(err, dt)

@@ -98,7 +98,7 @@ class JetBatch:
         self._alloc(capacity)
         for j, c in enumerate(cfgs):
             self._initial_jet(j)
-        self._upload()
+        self.upload()
 
     # -- storage ---------------------------------------------------------------------------------
     def _alloc(self, cap: int):
@@ -132,7 +132,7 @@ class JetBatch:
         self.d = d
         self._graphs = {}
 
-    def _upload(self):
+    def upload(self):
         for k in BEAD:
             self.d[k].assign(np.ascontiguousarray(self.h[k]))
         running = np.array([0 if lg.done else n for lg, n in zip(self.logs, self.n)], np.int32)
@@ -198,7 +198,7 @@ class JetBatch:
         A = c.perturbation_amplitude
         return np.array([A * math.cos(w), A * math.sin(w), 0.0])
 
-    def _append_at_nozzle(self, j: int, depth: float):
+    def append_at_nozzle(self, j: int, depth: float):
         """A new newest bead at ``depth`` below the nozzle, displaced by the nozzle perturbation; its
         segment to the nozzle is new fluid at the nozzle radius (volume π a₀² l)."""
         c = self.cfgs[j]
@@ -206,7 +206,7 @@ class JetBatch:
         l = float(np.linalg.norm(self.nozzle[j] - pos))
         self._feed(j, pos, math.pi * c.nozzle_radius**2 * l)
 
-    def _split_at_nozzle(self, j: int, depth: float):
+    def split_at_nozzle(self, j: int, depth: float):
         """Pumped feed: cut the top segment (its fluid is what the pump delivered and the jet drew out)
         with a new newest bead ``depth`` below the nozzle, displaced by the nozzle perturbation. The
         fluid is shared by length (uniform cross-section), both parts keep the stress and rheology, and
@@ -228,7 +228,7 @@ class JetBatch:
         self._insert(j, n, vals)
         self.logs[j].inserted += 1
 
-    def _refine(self, j: int):
+    def refine(self, j: int):
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
         the chord where neighbouring segments differ much in length, and can then split again);
         each half keeps half the volume (and charge), the stress and the rheology; the new bead moves
@@ -296,7 +296,7 @@ class JetBatch:
                                                          d["x"]], outputs=[d["m"], d["q"], d["soft"], d["q_noz"]],
                        device=self.device)
 
-    def _rates(self, c, kin, kout):
+    def rate_stage(self, c, kin, kout):
         d = self.d
         self.wp.launch(rates, (self.J, self.C), inputs=[
             d["x"], d["v"], d["sig"], d[kin + "x"], d[kin + "v"], d[kin + "s"], c, d["dt"], d["n"], self.params,
@@ -307,15 +307,15 @@ class JetBatch:
         """One time step of every running jet (the ordered physics terms)."""
         wp, d, dim = self.wp, self.d, (self.J, self.C)
         if self.integrator == "rk4":
-            self._rates(0.0, "z", "k0")
-            self._rates(0.5, "k0", "k1")
-            self._rates(0.5, "k1", "k2")
-            self._rates(1.0, "k2", "k3")
+            self.rate_stage(0.0, "z", "k0")
+            self.rate_stage(0.5, "k0", "k1")
+            self.rate_stage(0.5, "k1", "k2")
+            self.rate_stage(1.0, "k2", "k3")
             wp.launch(rk4_combine, dim, inputs=[d["dt"], d["n"], d["frozen"]] + [
                 d[f"k{s}{c}"] for s in range(4) for c in "xvs"], outputs=[d["x"], d["v"], d["sig"], d["err"]],
                 device=self.device)
         else:
-            self._rates(0.0, "z", "k0")
+            self.rate_stage(0.0, "z", "k0")
             wp.launch(symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
             wp.launch(maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
@@ -333,7 +333,7 @@ class JetBatch:
                       outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
         self._launch_lump()
 
-    def _graph(self, n: int):
+    def graph(self, n: int):
         key = (n, self.C)
         g = self._graphs.get(key)
         if g is None:
@@ -370,7 +370,7 @@ class JetBatch:
         """Advance every running jet by one frame; returns True while any jet still runs."""
         steps = self._choose_steps()
         n_start = [int(n) for n in self.n]
-        self.wp.capture_launch(self._graph(steps))
+        self.wp.capture_launch(self.graph(steps))
         err = self._download()
         for j, lg in enumerate(self.logs):
             if lg.done:
@@ -381,7 +381,7 @@ class JetBatch:
                 if self.fail_fast:
                     raise
                 lg.error, lg.done, lg.t = str(e), True, float(self.t[j])  # the rest of the batch goes on
-        self._upload()
+        self.upload()
         return not all(lg.done for lg in self.logs)
 
     def _host_terms(self, j: int, steps: int, n_start: int, err: int):
@@ -412,9 +412,9 @@ class JetBatch:
         if c.feed == "pump":
             lg.fed_volume += c.flow_rate * steps * self.dt[j]
         if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
-            insert = self._split_at_nozzle if c.feed == "pump" else self._append_at_nozzle
+            insert = self.split_at_nozzle if c.feed == "pump" else self.append_at_nozzle
             insert(j, 0.5 * c.insert_length)
-        self._refine(j)
+        self.refine(j)
         if self.n[j] > c.max_beads:
             raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
                                   f"t = {self.t[j] * 1e3:.4g} ms; raise it or coarsen jet.max_segment_um / "

@@ -73,7 +73,7 @@ class BendingTest:
         pinned = np.zeros(n_seg + 1, np.int32)
         pinned[held] = 1
         self.model = ChainModel.from_polylines([self.x0], [diameter / 2], device)
-        self.state, self._tmp = ChainState(self.model.n, device), ChainState(self.model.n, device)
+        self.state, self.stage = ChainState(self.model.n, device), ChainState(self.model.n, device)
         self.pinned = wp.array(pinned, dtype=wp.int32, device=device)
         self.x_pin = wp.zeros(self.model.n, dtype=wp.vec3d, device=device)
         self.speed = wp.zeros(1, dtype=wp.float32, device=device)
@@ -82,7 +82,7 @@ class BendingTest:
         self._graph = None
 
     def _chunk(self, n):
-        wp, m, s, t = self.wp, self.model, self.state, self._tmp
+        wp, m, s, t = self.wp, self.model, self.state, self.stage
         zero = wp.vec3d(0.0, 0.0, 0.0)
         for _ in range(n // 2):  # ping-pong between the two states: no copies
             for a, b in ((s, t), (t, s)):

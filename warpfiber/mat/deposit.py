@@ -112,6 +112,37 @@ class Deposit:
                   outputs=[self.hmap], device=self.device)
         return z
 
+    def snapshot(self, n: int, n_sp: int) -> dict:
+        """The arrays of the first ``n`` beads and ``n_sp`` spheres (a checkpoint's boundary), with the
+        height map of exactly those (rastered again if more have frozen since)."""
+        grown = (self.n, self.n_sp) != (n, n_sp)
+        return {"x": self.x.numpy()[:n], "w": self.w.numpy()[:n], "next": self.next.numpy()[:n],
+                "r": self.r.numpy()[:n], "body": self.body.numpy()[:n],
+                "hmap": self.height_map_of(n, n_sp) if grown else self.hmap.numpy(),
+                "sp_x": self.sp_x.numpy()[:n_sp], "sp_r": self.sp_r.numpy()[:n_sp]}
+
+    def restore(self, n: int, n_bodies: int, n_sp: int, arrays: dict):
+        """Hold exactly what :meth:`snapshot` returned (capacities grown as needed): the beads, the
+        spheres, the height map, both hash grids and the spheres' query radius."""
+        self.reserve(n - self.n)
+        for name in ("x", "w", "next", "r", "body"):
+            if n:
+                getattr(self, name)[:n].assign(arrays[name])
+        self.hmap.assign(arrays["hmap"])
+        if n_sp > self.sp_capacity:
+            self._alloc_spheres(n_sp)
+        self.n, self.n_bodies, self.n_sp = n, n_bodies, n_sp
+        self.n_sp_dev.fill_(n_sp)
+        if n_sp:
+            self.sp_x[:n_sp].assign(arrays["sp_x"])
+            self.sp_r[:n_sp].assign(arrays["sp_r"])
+            # the spheres' contact reach, as drop_sphere left it (a resumed run without it would let
+            # fibres pass through the spacers)
+            self.sp_query = self.query_radius + float(np.max(arrays["sp_r"]))
+            self.sp_query_dev.fill_(self.sp_query)
+            self.sp_grid.build(self.sp_x[:n_sp], self.sp_query)
+        self.rebuild_grid()
+
     def reserve(self, extra: int):
         """Make room for ``extra`` more beads (grows by 1.5× at least)."""
         if self.n + extra > self.capacity:

@@ -76,7 +76,7 @@ class MatEngine:
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
         self.rng = np.random.default_rng(cfg.seed)
-        # the step is dt · 2**level (level 0 while anything in flight is fast: _choose_level)
+        # the step is dt · 2**level (level 0 while anything in flight is fast: choose_level)
         self.level = 0
         self.dt_max = cfg.dt
         # per slot: in flight?, steps since placed, time since placed and time slower than the rest
@@ -104,7 +104,7 @@ class MatEngine:
         return self.elapsed_s + time.perf_counter() - self._t0
 
     # -- placing, stepping and freezing fibres --------------------------------------------------
-    def _place(self, slot: int, pts: np.ndarray):
+    def place(self, slot: int, pts: np.ndarray):
         """Put ``pts`` into ``slot``, lifted so the fibre's lowest point is a small gap above the
         deposit and any fibre in flight under it, moving down at the deposition velocity."""
 
@@ -145,7 +145,7 @@ class MatEngine:
         samples the speed at least as often as at the base step)."""
         return max(1, min(self.frame_steps, self.cfg.check_every >> level))
 
-    def _frame(self):
+    def frame(self):
         """One frame of ``_frame_len(level)`` steps of ``cfg.dt · 2**level``; updates each slot's
         step and rest counters and picks the next frame's step."""
         cfg = self.cfg
@@ -158,13 +158,13 @@ class MatEngine:
                 # a bead outran the contact list's margin (a stiff fibre springing loose): void the
                 # frame and run it again at the base step over half its time, down to one step
                 if n == 1 and self.level == 0:
-                    raise SimulationError(f"{e}{self._impact_hint()}") from None
+                    raise SimulationError(f"{e}{self.impact_hint()}") from None
                 self.solver.rewind(n)
                 n, dt = max(1, min(self.frame_steps, (n << self.level) // 2)), cfg.dt
                 self.level = 0
                 self.n_rewinds += 1
             except SimulationError as e:
-                raise SimulationError(f"{e}{self._impact_hint()}") from None
+                raise SimulationError(f"{e}{self.impact_hint()}") from None
         self.max_pen = max(self.max_pen, pen)
         self.dt_max = max(self.dt_max, dt)
         on = self.slot_on
@@ -177,9 +177,9 @@ class MatEngine:
         slow = travel < cfg.rest_speed
         self.slot_still[on & slow] += n << self.level
         self.slot_still[on & ~slow] = 0
-        self._choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
+        self.choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
 
-    def _choose_level(self, v: float):
+    def choose_level(self, v: float):
         """The next frame's step level from ``v`` (m/s), the fastest bead in flight over this frame
         (the larger of its speed at the end and its mean speed): the largest step at which a bead at ``v`` plus what the field adds in one frame
         still moves at most the contact bound (cfg.velocity · cfg.dt) per step, one level up per
@@ -193,7 +193,7 @@ class MatEngine:
             k -= 1
         self.level = k
 
-    def _freeze_settled(self) -> int:
+    def freeze_settled(self) -> int:
         """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
         returns how many."""
         cfg = self.cfg
@@ -212,7 +212,7 @@ class MatEngine:
             self.solver.set_active(self.slot_on)
         return done
 
-    def _impact_hint(self) -> str:
+    def impact_hint(self) -> str:
         """The similarity groups of an arriving fibre, for an error message: impact number
         v / (d_f √κ_s) (arrival speed over the elastic wave speed across a bead), damping ratio
         κ_d / (2 √κ_s), and pull number a d_f / v² (the field pull over the arrival's kinetic
@@ -238,10 +238,10 @@ class MatEngine:
         freeze it, with no other fibre in flight. The centreline is also the fibre's rest shape."""
         if self.slot_on.any():
             raise RuntimeError("deposit_fiber needs every slot idle")
-        self._place(0, pts)
+        self.place(0, pts)
         while self.slot_on[0]:
-            self._frame()
-            self._freeze_settled()
+            self.frame()
+            self.freeze_settled()
 
     # -- spacers --------------------------------------------------------------------------------
     def _column_busy(self, x: float, y: float) -> bool:
@@ -256,7 +256,7 @@ class MatEngine:
                                                  self.cfg.lx, self.cfg.ly], outputs=[out], device=self.device)
         return bool(out.numpy()[0])
 
-    def _release_spacers(self, due: int):
+    def release_spacers(self, due: int):
         """Release spacers in order until ``due`` have been drawn: each at a uniform random position,
         freezing where it first touches the deposit; one whose column holds a fibre in flight waits
         (with every later one) until the column is clear, since it would have met that fibre."""
@@ -269,7 +269,7 @@ class MatEngine:
 
     def drop_spacer(self):
         """Release one spacer at a uniform random position; it freezes where it first touches."""
-        self._release_spacers(self.deposit.n_sp + 1)
+        self.release_spacers(self.deposit.n_sp + 1)
 
     # -- the run --------------------------------------------------------------------------------
     def _fill(self):
@@ -281,13 +281,13 @@ class MatEngine:
         for s in range(self.slots):
             if self.slot_on[s] or self.n_spawned >= n_f:
                 continue
-            self._release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
+            self.release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
             if self.pending:
                 return
-            self._place(s, self.shape(cfg, self.rng))
+            self.place(s, self.shape(cfg, self.rng))
             self.n_spawned += 1
         if self.n_spawned >= n_f:
-            self._release_spacers(n_s if not self.slot_on.any() else self.deposit.n_sp + len(self.pending))
+            self.release_spacers(n_s if not self.slot_on.any() else self.deposit.n_sp + len(self.pending))
 
     def run(self, progress=False, checkpointer=None):
         """Deposit ``n_fibers`` fibres and ``n_spacers`` spacers (see :meth:`_fill`). Continues
@@ -303,8 +303,8 @@ class MatEngine:
                 if not self.slot_on.any():
                     break
                 while True:
-                    self._frame()
-                    n = self._freeze_settled()
+                    self.frame()
+                    n = self.freeze_settled()
                     if n:
                         bar.update(n)
                         break
@@ -331,38 +331,18 @@ class MatEngine:
     def snapshot(self):
         """(meta, arrays) of the last boundary: the frozen deposit, the fibres in flight, the random
         generator's state and the counters."""
-        dep = self.deposit
         meta, fly = self._boundary
-        n, m = meta["n"], meta["n_sp"]
-        # a Ctrl-C between a freeze and the next boundary: the height map is rastered again from
-        # the boundary's beads alone
-        grown = (dep.n, dep.n_sp) != (n, m)
-        arrays = {"x": dep.x.numpy()[:n], "w": dep.w.numpy()[:n], "next": dep.next.numpy()[:n],
-                  "r": dep.r.numpy()[:n], "body": dep.body.numpy()[:n],
-                  "hmap": dep.height_map_of(n, m) if grown else dep.hmap.numpy(),
-                  "sp_x": dep.sp_x.numpy()[:m], "sp_r": dep.sp_r.numpy()[:m], **fly}
-        return {**meta, "elapsed_s": self.elapsed_s + time.perf_counter() - self._t0}, arrays
+        # a Ctrl-C between a freeze and the next boundary: the deposit as it was at the boundary
+        arrays = {**self.deposit.snapshot(meta["n"], meta["n_sp"]), **fly}
+        return {**meta, "elapsed_s": self.engine_seconds()}, arrays
 
     def restore(self, meta, arrays):
-
+        """Continue from a :meth:`snapshot` (a checkpoint of the same scene)."""
         wp, dep = self.solver.wp, self.deposit
         if meta.get("slots", 1) != self.slots or "slot_base" not in arrays:
             raise SimulationError("the checkpoint was written with another number of fibres in flight "
                                   "(solver.fibers_in_flight) or by an older version; run without --resume")
-        n, m = meta["n"], meta["n_sp"]
-        dep.reserve(n)
-        for name in ("x", "w", "next", "r", "body"):
-            if n:
-                getattr(dep, name)[:n].assign(arrays[name])
-        dep.hmap.assign(arrays["hmap"])
-        if m > dep.sp_capacity:
-            dep._alloc_spheres(m)
-        if m:
-            dep.sp_x[:m].assign(arrays["sp_x"])
-            dep.sp_r[:m].assign(arrays["sp_r"])
-        dep.n, dep.n_bodies, dep.n_sp = n, meta["n_bodies"], m
-        dep.n_sp_dev.fill_(m)
-        dep.rebuild_grid()
+        dep.restore(meta["n"], meta["n_bodies"], meta["n_sp"], arrays)
         st, mod = self.solver.state, self.model
         st.x.assign(arrays["fly_x"])
         st.v.assign(arrays["fly_v"])

@@ -208,7 +208,7 @@ class ChainSolver:
         self.friction = float(friction)
         self.use_grid = 1 if contact_search == "grid" else 0
         self.state = ChainState(model.n, self.device)  # result of every step
-        self._tmp = ChainState(model.n, self.device)  # after the chain term, before contacts
+        self.stage = ChainState(model.n, self.device)  # after the chain term, before contacts
         if integrator not in ("symplectic", "implicit"):
             raise ValueError(f"unknown chain integrator {integrator!r}")
         self.integrator = integrator
@@ -275,7 +275,7 @@ class ChainSolver:
                      + [wp.zeros(self._n_sb, dtype=V6, device=self.device)] for _ in range(2)]
 
     def _implicit_pcr(self):
-        wp, m, s, t, sb = self.wp, self.model, self.state, self._tmp, self._sb
+        wp, m, s, t, sb = self.wp, self.model, self.state, self.stage, self._sb
         a, b = self._pcr
         wp.launch(pcr_assemble, self._n_sb,
                   inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks,
@@ -289,8 +289,8 @@ class ChainSolver:
                           self.dt], outputs=[t.x, t.v], device=self.device)
 
     # -- physics terms, in the order of a step -------------------------------------------------
-    def _chain_term(self):
-        m, s, t = self.model, self.state, self._tmp
+    def chain_term(self):
+        m, s, t = self.model, self.state, self.stage
         if self.integrator == "implicit" and self.implicit_solver == "pcr":
             self._implicit_pcr()
             return
@@ -304,7 +304,7 @@ class ChainSolver:
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def _contact_term(self):
-        m, s, t, d = self.model, self.state, self._tmp, self.deposit
+        m, s, t, d = self.model, self.state, self.stage, self.deposit
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self._no_nbr, self._no_cnt)
         self.wp.launch(project_contacts, m.n,
@@ -316,7 +316,7 @@ class ChainSolver:
 
     def step(self):
         """One time step: chain forces + integration, then non-penetration."""
-        self._chain_term()
+        self.chain_term()
         self._contact_term()
 
     # -- frames ---------------------------------------------------------------------------------
