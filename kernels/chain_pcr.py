@@ -1,6 +1,6 @@
 """The implicit chain step's linear system solved by parallel cyclic reduction (for GPUs).
 
-The linearly implicit θ-step (``kernels/deposit.py`` ``implicit_chains``) solves, per chain, the
+The linearly implicit θ-step (``kernels/chain_implicit.py`` ``implicit_chains``) solves, per chain, the
 block-pentadiagonal system (I + θh κ_d L + θ²h² K) Δ = rhs with 3×3 blocks. ``implicit_chains``
 does it in one serial sweep per chain (one thread a chain: optimal on a CPU, but on a GPU 64
 chains of 333 beads are 64 threads, each ~2 ms a step). Here bead pairs (2k, 2k+1) form 6×6

@@ -1,4 +1,4 @@
-"""The mats' linearly implicit Euler integrator (kernels/deposit.py: implicit_chains)."""
+"""The mats' linearly implicit Euler integrator (kernels/chain_implicit.py: implicit_chains)."""
 
 import numpy as np
 import pytest

@@ -33,7 +33,7 @@ class MatEngine:
     refilled with the next fibre. Fibres in flight meet through the mobile contact list; a younger
     fibre lying on an older one takes the whole correction and the older none, as in serial
     deposition, where the younger did not exist while the older settled (an older one that comes
-    down onto a younger one shares it: ``kernels/deposit.py`` ``mobile_share``). Letting both yield
+    down onto a younger one shares it: ``kernels/contact.py`` ``mobile_share``). Letting both yield
     always pressed the older, still sagging fibres down and made 80 µm ps-mats ~18 % thinner at 4 in
     flight. With one slot this is the dissertation's strictly serial deposition;
     ``tools/mat_integrators.py --in-flight`` measures what more slots do to the statistics

@@ -118,12 +118,12 @@ class _Mobile:
 class MobileContactList:
     """Candidate mobile segments of every mobile bead (a curly fibre meeting itself, fibres in
     flight together): a Verlet list built on the device at the start of every frame
-    (``kernels/deposit.py`` ``build_mobile_list``; ``search`` "grid" via a hash grid, "brute" the
+    (``kernels/mobile_list.py`` ``build_mobile_list``; ``search`` "grid" via a hash grid, "brute" the
     test oracle).
 
     Bead i lists segment j–j+1 of any active chain (of its own only if j ∉ [i − 3, i + 2]) if bead
     j is within ``list_radius`` = contact reach + ``margin`` (minimum image); who yields to whom
-    is decided per contact (``kernels/deposit.py`` ``mobile_share``). The list stays
+    is decided per contact (``kernels/contact.py`` ``mobile_share``). The list stays
     complete while no bead moves more than ``margin``/2 relative to the mean motion of the mobile
     beads within the frame; :meth:`check` verifies that after the frame (SimulationError, never a
     silent miss). The capacity per bead grows as needed (the graph is then re-captured:
