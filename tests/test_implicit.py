@@ -251,5 +251,7 @@ def test_process_scene_passes_its_mat_integrator():
     assert sc["solver"]["integrator"] == "rk4"  # the jet's ("auto")
     mat = mat_scene_of(sc, 3.0, 20.0)
     assert mat["solver"]["integrator"] == "implicit"
-    assert mat_scene_of(wf.load_scene("ps-process"), 3.0, 20.0)["solver"]["integrator"] == "symplectic"
+    auto = mat_scene_of(wf.load_scene("ps-process"), 3.0, 20.0)
+    assert auto["solver"]["integrator"] == "auto"  # chosen from the stiffness: κ_s 4.1e14 is soft
+    assert MatConfig.from_scene(auto).integrator == "symplectic"
     assert (mat["fibers"]["diameter_um"], mat["fibers"]["velocity_m_s"]) == (3.0, 20.0)

@@ -224,39 +224,72 @@ def test_caliper_thickness_closed_form():
 
 
 def test_calibration_table_interpolates_and_refuses_outside():
+    """One PS calibration: "calibrated" is the 1 mm² table, 2-6 µm, log-linear between its points,
+    refused (never extrapolated) outside its diameters and damping, naming the key and the range."""
     from warpfiber.errors import BadInputError
     from warpfiber.mat.calibration import load_table, ps_spring_constant
 
     pts = {p["d_um"]: p["ks"] for p in load_table()}
+    assert sorted(pts) == [2.0, 3.0, 4.0, 5.0, 6.0]
     assert ps_spring_constant(3.0, 1e8) == pytest.approx(pts[3.0])
-    mid = ps_spring_constant(3.5, 1e8)
-    assert mid == pytest.approx(math.sqrt(pts[3.0] * pts[4.0]))  # log-linear in d_f
-    for d, kd in ((2.0, 1e8), (7.0, 1e8), (3.0, 1e9)):
-        with pytest.raises(BadInputError, match="calibrated"):
+    assert ps_spring_constant(2.0, 1e8) == pytest.approx(pts[2.0])  # Eq. 2.15's whole 2-6 µm
+    for a, b in ((2.0, 3.0), (3.0, 4.0), (5.0, 6.0)):
+        assert ps_spring_constant(0.5 * (a + b), 1e8) == pytest.approx(math.sqrt(pts[a] * pts[b]))  # log-linear
+    for d, kd in ((1.9, 1e8), (6.1, 1e8), (3.0, 1e9)):
+        with pytest.raises(BadInputError, match="never extrapolated") as e:
             ps_spring_constant(d, kd)
-    # each bundled point brackets Eq. 2.15's target between two scanned τ values
-    for p in load_table():
-        lo, hi = p["bracket_tau"]
-        assert min(lo, hi) <= p["target"] <= max(lo, hi)
+        assert e.value.key == "fibers.spring_N_m_kg" and "[2, 6] µm" in e.value.message
+    # the former name is the same table
+    assert ps_spring_constant(3.5, 1e8, table="calibrated-1mm") == ps_spring_constant(3.5, 1e8)
 
 
 def test_full_size_calibration_table():
-    """The 1 mm² table (``"calibrated-1mm"``): each point brackets Eq. 2.15's target between two
-    serial mats, and at every diameter it is stiffer than the 33 d_f table (longer fibres sag over
-    more crossings); a scene picks it by name, and outside its range it refuses."""
-    from warpfiber.errors import BadInputError
-    from warpfiber.mat.calibration import load_table, ps_spring_constant
+    """The bundled table: each point brackets Eq. 2.15's target between two serial 1 mm² mats, and at
+    every diameter it is stiffer than the old 33 d_f table ("calibrated-33df": shorter fibres sag over
+    fewer crossings, a finite-size artefact); a scene picks either by name."""
+    from warpfiber.mat.calibration import load_table
 
-    small = {p["d_um"]: p["ks"] for p in load_table("calibrated")}
-    full = load_table("calibrated-1mm")
-    assert sorted(p["d_um"] for p in full) == [2.0, 3.0, 4.0, 5.0, 6.0]
+    small = {p["d_um"]: p["ks"] for p in load_table("calibrated-33df")}
+    full = load_table("calibrated")
     for p in full:
         lo, hi = p["bracket_tau"]
         assert min(lo, hi) <= p["target"] <= max(lo, hi) and p["size_um"] == 1000.0
         assert p["d_um"] not in small or p["ks"] > small[p["d_um"]]
     ks = [p["ks"] for p in sorted(full, key=lambda p: p["d_um"])]
     assert all(a > b for a, b in zip(ks, ks[1:]))  # thinner fibres need stiffer springs
-    sc = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": "calibrated-1mm"})
-    assert MatConfig.from_scene(sc).ks == pytest.approx(next(p["ks"] for p in full if p["d_um"] == 3.0))
-    with pytest.raises(BadInputError, match="calibrated-1mm"):
-        ps_spring_constant(1.5, 1e8, table="calibrated-1mm")
+    for name, table in (("calibrated", full), ("calibrated-33df", load_table("calibrated-33df"))):
+        sc = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": name})
+        assert MatConfig.from_scene(sc).ks == pytest.approx(next(p["ks"] for p in table if p["d_um"] == 3.0))
+
+
+def test_auto_integrator_follows_the_stiffness():
+    """solver.integrator = "auto" (the default): explicit where its stable step is within a tenth of
+    the contact bound (soft fibres: cheaper), implicit where the springs would force it far below
+    (the calibrated PS fibres: κ_s 9.4e19 at 3 µm, the explicit step ~150x under the contact bound)."""
+    from warpfiber.mat.config import AUTO_IMPLICIT_RATIO, CONTACT_STEP_FRAC, stable_dt
+
+    soft = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": 1e13})
+    stiff = wf.load_scene("ps-mat").with_overrides({"solver.integrator": "auto"})
+    for sc, want in ((soft, "symplectic"), (stiff, "implicit")):
+        cfg = MatConfig.from_scene(sc)
+        ratio = CONTACT_STEP_FRAC * cfg.diameter / cfg.velocity / stable_dt(cfg.ks, cfg.kd, 0.5)
+        assert cfg.integrator == want and (ratio > AUTO_IMPLICIT_RATIO) == (want == "implicit")
+    # an explicit choice is kept
+    assert MatConfig.from_scene(stiff.with_overrides({"solver.integrator": "symplectic"})).integrator == "symplectic"
+
+
+@pytest.mark.parametrize("name", ["ps-mat", "spacer-mat", "pcl-curly-mat"])
+def test_headline_uses_one_box(name):
+    """Every bundled mat's headline: thickness_um is the caliper, and svf, porosity and τ are over the
+    same box, so τ·svf = 1 and porosity = 1 − svf exactly; the mean surface keeps its own keys."""
+    small = {"ps-mat": {"domain.size_um": [40.0, 40.0], "fibers.basis_weight_gsm": 1.0},
+             "spacer-mat": {"domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 1.0,
+                            "spacers.basis_weight_gsm": 1.0},
+             "pcl-curly-mat": {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014}}[name]
+    s = wf.run(wf.load_scene(name).with_overrides(small), device="cpu").summary
+    assert s["thickness_definition"] == "caliper" and s["thickness_um"] == s["thickness_caliper_um"]
+    assert s["dimensionless_thickness"] * s["svf"] == pytest.approx(1.0, rel=1e-12)
+    assert s["porosity"] == pytest.approx(1.0 - s["svf"], rel=1e-12)
+    assert s["thickness_mean_um"] < s["thickness_um"] <= s["thickness_max_um"]
+    assert s["svf_mean_surface"] > s["svf"]
+    assert s["finite_size_warning"] is (name != "pcl-curly-mat")  # small calibrated straight mats warn

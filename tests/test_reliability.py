@@ -172,9 +172,14 @@ def test_jet_and_process_memory_is_estimated_and_checked():
 
 
 def test_infeasible_explicit_step_is_refused_with_the_reason():
+    """The dissertation's κ_d = 3e12 forces an explicit step of 5e-14 s: asked for explicitly, it is
+    refused with the reason; the automatic integrator takes the implicit step instead."""
+    from warpfiber.mat import MatConfig
+
     sc = wf.Scene.from_toml(TINY_MAT).with_overrides({"fibers.spring_N_m_kg": 3e20, "fibers.damping_N_s_m_kg": 3e12})
     with pytest.raises(wf.BadInputError, match="damping"):
-        wf.run(sc, device="cpu")
+        wf.run(sc.with_overrides({"solver.integrator": "symplectic"}), device="cpu")
+    assert MatConfig.from_scene(sc).integrator == "implicit"
 
 
 # hard cases on small domains: each runs stably (no NaN, the error word clean, no interpenetration

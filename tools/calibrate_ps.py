@@ -134,7 +134,7 @@ def main():
     ap.add_argument("--size-um", type=float, default=0.0,
                     help="a fixed domain side for every d_f, µm (e.g. 1000: Fig. 2.11's); overrides --size-per-d")
     ap.add_argument("--table", default="calibrated", choices=sorted(TABLES),
-                    help="which bundled table --write replaces (calibrated: 33 d_f domains; calibrated-1mm)")
+                    help="which bundled table --write replaces (calibrated = calibrated-1mm: 1 mm² domains; calibrated-33df)")
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--lo", type=float, default=16.0, help="log10 κ_s lower bracket (bisection)")
     ap.add_argument("--hi", type=float, default=20.0, help="log10 κ_s upper bracket (bisection)")

@@ -44,7 +44,7 @@ REFERENCE = {
 
 def points(fig, calibration="calibrated"):
     """(label, bundled scene, overrides) of each point of a figure; ``calibration``: the bundled PS
-    table of fig2.11c's κ_s ("calibrated": 33 d_f domains, "calibrated-1mm": 1 mm²)."""
+    table of fig2.11c's κ_s ("calibrated": the 1 mm² table; "calibrated-33df": 33 d_f domains)."""
     if fig == "fig2.11c":  # the diameters the bundled PS calibration covers
         from warpfiber.mat.calibration import load_table
 
@@ -129,7 +129,7 @@ def main():
     ap.add_argument("--only", nargs="+", default=None, metavar="LABEL", help="run only these points")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE",
                     help="overrides for every point, e.g. solver.integrator=implicit")
-    ap.add_argument("--calibration", default="calibrated", choices=("calibrated", "calibrated-1mm"),
+    ap.add_argument("--calibration", default="calibrated", choices=("calibrated", "calibrated-1mm", "calibrated-33df"),
                     help="fig2.11c: the bundled PS κ_s table (33 d_f domains, or 1 mm²)")
     a = ap.parse_args()
     out = Path(a.out or f"{a.figure}.jsonl")

@@ -116,7 +116,9 @@ def _parser() -> argparse.ArgumentParser:
     f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf")
     f.add_argument("--diffusion-guard", default="clamp",
                    help="clamp (default: each single-fibre efficiency capped at 1) | none")
-    f.add_argument("--thickness", default="mean", help="from a result: mean (default) | caliper top envelope")
+    f.add_argument("--thickness", default="caliper",
+                   help="from a result: caliper (default: the headline thickness_um, the top envelope a "
+                        "micrometer reads) | mean (the mean top-surface height)")
     f.add_argument("--air-viscosity-Pa-s", type=_number(0.0, AIR_RANGES["viscosity_Pa_s"][1], lo_open=True),
                    default=1.81e-5)
     f.add_argument("--mean-free-path-nm", type=_number(0.0, AIR_RANGES["mean_free_path_m"][1] * 1e9, lo_open=True),

@@ -19,7 +19,7 @@ from pathlib import Path
 from .errors import BadInputError
 
 DEFAULT_KEYS = ("thickness_um", "svf", "porosity", "dimensionless_thickness", "basis_weight_gsm",
-                "thickness_caliper_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s")
+                "thickness_mean_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s")
 
 
 def _number(v):

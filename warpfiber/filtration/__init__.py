@@ -182,12 +182,14 @@ class FiltrationReport:
         plt.close(fig)
 
 
-def media_from_result(result, thickness: str = "mean") -> Media:
+def media_from_result(result, thickness: str = "caliper") -> Media:
     """The fibre-only medium of a mat result: d_f, α_f and t from its summary.
 
-    ``thickness``: "mean" (``thickness_um``, the mean top-surface height) or "caliper"
-    (``thickness_caliper_um``); α_f is re-expressed over the chosen thickness so α_f t (the fibre
-    volume per area) is what the structure holds either way.
+    ``thickness``: "caliper" (the default: the headline ``thickness_um``, the top envelope the
+    dissertation's thicknesses are) or "mean" (``thickness_mean_um``, the mean top-surface height);
+    α_f is re-expressed over the chosen thickness so α_f t (the fibre volume per area) is what the
+    structure holds either way. Results written before the headline changed (no
+    ``thickness_definition`` key: their ``thickness_um`` is the mean surface) are read as such.
     """
     s = result.summary
     src = getattr(result, "path", None)
@@ -195,15 +197,17 @@ def media_from_result(result, thickness: str = "mean") -> Media:
         raise BadInputError(f"filtration needs a fibre mat; this result is kind {s.get('kind')!r} with "
                             f"{s.get('n_fibers', 0)} fibres", file=src)
     if thickness not in ("mean", "caliper"):
-        raise BadInputError(f'thickness must be "mean" or "caliper", got {thickness!r}', key="thickness")
-    need = ["thickness_um", "svf", "fiber_diameter_um"] + (["thickness_caliper_um"] if thickness == "caliper" else [])
+        raise BadInputError(f'thickness must be "caliper" or "mean", got {thickness!r}', key="thickness")
+    legacy = "thickness_definition" not in s
+    mean_key = "thickness_um" if legacy else "thickness_mean_um"
+    need = ["thickness_um", "svf", "fiber_diameter_um", "thickness_caliper_um", mean_key]
     missing = [k for k in need if not isinstance(s.get(k), (int, float)) or isinstance(s.get(k), bool)]
     if missing:
         raise BadInputError(f"the result's summary lacks {', '.join(missing)} (a damaged or hand-edited file); "
                             "rerun the scene", file=src)
-    t_mean = s["thickness_um"] * 1e-6
-    vol_per_area = s.get("svf_fibers", s["svf"]) * t_mean
-    t = t_mean if thickness == "mean" else s["thickness_caliper_um"] * 1e-6
+    # svf_fibers is over the headline thickness (the mean surface in a legacy file)
+    vol_per_area = s.get("svf_fibers", s["svf"]) * s["thickness_um"] * 1e-6
+    t = (s["thickness_caliper_um"] if thickness == "caliper" else s[mean_key]) * 1e-6
     return Media(fiber_diameter=s["fiber_diameter_um"] * 1e-6, svf=vol_per_area / t, thickness=t)
 
 
@@ -263,7 +267,7 @@ def parse_particles(spec) -> np.ndarray:
 
 
 def filtration(obj, velocity_cm_s: float = 10.0, particle_nm="10:5000", air: Air | None = None,
-               model: FiltrationModel | None = None, thickness: str = "mean") -> FiltrationReport:
+               model: FiltrationModel | None = None, thickness: str = "caliper") -> FiltrationReport:
     """Filtration performance of a mat :class:`~warpfiber.results.Result` or a :class:`Media`.
 
     ``velocity_cm_s``: face velocity; ``particle_nm``: diameters (see :func:`parse_particles`).

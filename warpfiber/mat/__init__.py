@@ -15,6 +15,8 @@ from ..errors import BadInputError
 from ..kinds import SceneKind, register
 from ..memory import BYTES_PER_BEAD, BYTES_PER_MOBILE_BEAD, GRID_TABLE
 from ..results import Result
+from ..safety import warn
+from .calibration import finite_size_warning
 from .config import MatConfig
 from .engine import MatEngine
 from .result import mat_result
@@ -26,14 +28,17 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
     """Deposit a fibre mat for ``scene`` on ``device``; returns the :class:`Result`. ``restore``:
     (meta, arrays) of a checkpoint to continue from; ``checkpointer``: see warpfiber.checkpoint."""
     cfg = MatConfig.from_scene(scene)
+    small = finite_size_warning(scene)
+    if small:
+        warn(small)
     try:
         eng = MatEngine(cfg, device)
     except BadInputError as e:  # the engine's own checks know the key, the scene knows the file
         raise BadInputError(e.message, file=e.file or scene.source, key=e.key) from None
     run_engine(eng, progress, checkpointer, restore)
-    return mat_result(scene, cfg, eng, eng.engine_seconds())
-
-
+    res = mat_result(scene, cfg, eng, eng.engine_seconds())
+    res.summary["finite_size_warning"] = small is not None
+    return res
 
 
 def estimate_bytes(scene) -> tuple[int, int]:

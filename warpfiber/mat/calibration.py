@@ -5,10 +5,14 @@ bead chain needs, so the package ships its own calibration: ``ps_calibration.jso
 by ``tools/calibrate_ps.py`` such that the simulated τ matches τ = −1.75 d_f + 25 (Eq. 2.15) at
 each (d_f, κ_d); between points κ_s is interpolated in log κ_s against d_f and log κ_d.
 
-Two tables, because the calibration depends on the domain (a fibre is as long as the domain and
-sags over more crossings when longer): ``"calibrated"`` (``ps_calibration.json``) was found on
-33 d_f domains (the bundled 100 µm ps-mat), ``"calibrated-1mm"`` (``ps_calibration_1mm.json``) on
-the dissertation's 1 mm² (Fig. 2.11). docs/calibration.md.
+One calibration: ``"calibrated"`` is the table found on the dissertation's 1 mm² domains
+(``ps_calibration_1mm.json``, Fig. 2.11 at full size), 2–6 µm at κ_d = 1e8, interpolated between
+its points and never extrapolated. On domains from ~200 µm up it gives the same caliper τ within
+the seed scatter (the finite-size study in docs/calibration.md); smaller domains get a warning.
+``"calibrated-1mm"`` is the same table under its former name. ``"calibrated-33df"``
+(``ps_calibration.json``) is the earlier table found on 33 d_f domains: a finite-size artefact
+(a fibre as long as the domain sags over fewer crossings), kept only to reproduce older results;
+no bundled scene uses it.
 """
 
 from __future__ import annotations
@@ -19,9 +23,10 @@ from pathlib import Path
 
 from ..errors import BadInputError
 
-TABLE = Path(__file__).with_name("ps_calibration.json")
+TABLE = Path(__file__).with_name("ps_calibration_1mm.json")
 #: fibers.spring_N_m_kg value -> its bundled table
-TABLES = {"calibrated": TABLE, "calibrated-1mm": Path(__file__).with_name("ps_calibration_1mm.json")}
+TABLES = {"calibrated": TABLE, "calibrated-1mm": TABLE,
+          "calibrated-33df": Path(__file__).with_name("ps_calibration.json")}
 
 
 def tau_experimental(d_um: float) -> float:
@@ -38,7 +43,7 @@ def load_table(name: str = "calibrated"):
 
 def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibrated") -> float:
     """κ_s (s⁻²) for a PS fibre of diameter ``d_um`` (µm) and damping ``kd`` (s⁻¹) from the bundled
-    table ``table`` ("calibrated": 33 d_f domains; "calibrated-1mm": 1 mm² domains)."""
+    table ``table`` ("calibrated" = "calibrated-1mm": 1 mm² domains; "calibrated-33df": 33 d_f)."""
     pts = load_table(table)
     if not pts:
         raise BadInputError('no PS calibration is bundled; give fibers.spring_N_m_kg explicitly',
@@ -49,7 +54,7 @@ def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibr
         raise BadInputError(
             f'spring_N_m_kg = "{table}" covers d_f in [{ds[0]:g}, {ds[-1]:g}] µm and '
             f"κ_d in [{kds[0]:.3g}, {kds[-1]:.3g}] N·s/(m·kg); got d_f = {d_um:g} µm, κ_d = {kd:.3g}; "
-            "give fibers.spring_N_m_kg explicitly", file=source, key="fibers.spring_N_m_kg")
+            "it is never extrapolated: give fibers.spring_N_m_kg explicitly", file=source, key="fibers.spring_N_m_kg")
 
     def along_d(kd_value):
         row = sorted((p["d_um"], math.log(p["ks"])) for p in pts if p["kd"] == kd_value)
@@ -66,3 +71,30 @@ def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibr
             t = (math.log(kd) - math.log(k0)) / (math.log(k1) - math.log(k0))
             return math.exp((1 - t) * along_d(k0) + t * along_d(k1))
     raise AssertionError("unreachable")
+
+
+#: the smallest domain side, in fibre diameters, from which a straight-fibre mat at the bundled
+#: calibration gives a caliper τ within 3 % of its 1 mm² value: measured 300 µm at 3 µm and 500 µm
+#: at 5 µm (tools/finite_size.py, docs/calibration.md "Finite size": 3 seeds per size, CPU), i.e. a
+#: fibre of ~100 d_f; 200 µm (3 µm) and 300 µm (5 µm) were 4.6 % and 6.6 % thicker.
+FINITE_SIZE_MIN_D = 100.0
+
+
+def finite_size_min_um(d_um: float) -> float:
+    """The smallest domain side (µm) of the calibration's domain independence at diameter ``d_um``."""
+    return FINITE_SIZE_MIN_D * d_um
+
+
+def finite_size_warning(scene) -> str | None:
+    """The warning for a straight-fibre mat at a bundled calibration on a domain smaller than
+    :func:`finite_size_min_um`, or None. (Curly fibres and explicit κ_s were not studied.)"""
+    f = scene["fibers"]
+    if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
+        return None
+    side = min(scene["domain"]["size_um"])
+    need = finite_size_min_um(f["diameter_um"])
+    if side >= need:
+        return None
+    return (f"a {side:g} µm domain is under the {need:.0f} µm from which the calibrated PS mat's thickness no "
+            f"longer depends on the domain (within 3 %, docs/calibration.md): thickness and τ may differ from "
+            f"the full-size values by more (the summary says finite_size_warning = true)")

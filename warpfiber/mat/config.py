@@ -14,6 +14,9 @@ CHAIN_EIGEN_MAX = 6.25
 
 
 CONTACT_STEP_FRAC = 0.02  # largest travel of an arriving bead per automatic step, fraction of d_f
+#: solver.integrator = "auto" takes the implicit step where the contact bound is more than this many
+#: explicit stable steps (below it the explicit step is cheaper: docs/performance.md, "implicit")
+AUTO_IMPLICIT_RATIO = 10.0
 MAX_REST_STEPS = 2e7  # steps one fibre may need to come to rest before a scene is refused as infeasible
 
 
@@ -149,6 +152,13 @@ class MatConfig:
         dt_auto = s["dt_s"] == 0.0
         v0 = f["velocity_m_s"]
         integrator = s["integrator"]
+        if integrator == "auto":
+            # the explicit step where it is about as long as the contact bound; the implicit one where
+            # the springs would force the explicit step far below it (stiff, calibrated fibres)
+            ratio = (CONTACT_STEP_FRAC * d / v0) / stable_dt(ks if not isinstance(ks, str) else
+                                                            ps_spring_constant(f["diameter_um"], kd, scene.source, ks),
+                                                            kd, s["dt_safety"])
+            integrator = "implicit" if ratio > AUTO_IMPLICIT_RATIO else "symplectic"
         # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
         # fibres: the contact projection must not jump), and for the explicit scheme stable for the
         # springs; the implicit one is stable at any step (the contacts bound it)

@@ -28,12 +28,17 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
     spacer_mass = n_s * cfg.spacer_mass
     v_fib = fiber_mass / cfg.density
     v_sp = spacer_mass / cfg.spacer_density if n_s else 0.0
-    thickness = thickness_from_heightmap(h["hmap"])
+    # the headline thickness is the dissertation's: the top envelope a micrometer reads (the caliper,
+    # Fig. 2.11's 78 µm and Eq. 2.15's τ); svf, porosity and τ are over the same box, so τ·svf = 1
+    # and porosity = 1 − svf exactly. The mean top-surface height keeps its own key.
+    t_mean = thickness_from_heightmap(h["hmap"])
+    thickness = caliper_thickness(h["hmap"], dep.hcell, 10 * cfg.diameter)
     meas = deposit_measures(v_fib + v_sp, cfg.area, thickness, fiber_mass + spacer_mass)
     z, prof = svf_profile(p0, p1, r[seg], cfg.area, dz=0.25 * cfg.diameter, spheres=(sp_x[:, 2], sp_r))
     summary = {
         "steps": eng.solver.steps,
         "thickness_um": thickness * 1e6,
+        "thickness_definition": "caliper",
         "svf": meas["svf"],
         "porosity": meas["porosity"],
         "dimensionless_thickness": meas["dimensionless_thickness"],
@@ -47,8 +52,10 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
         "n_beads": int(dep.n) + n_s,
         "max_overlap_frac": dep.max_overlap(),
         "svf_fibers": v_fib / (cfg.area * thickness) if thickness > 0 else float("nan"),
+        "thickness_caliper_um": thickness * 1e6,
+        "thickness_mean_um": t_mean * 1e6,
+        "svf_mean_surface": (v_fib + v_sp) / (cfg.area * t_mean) if t_mean > 0 else float("nan"),
         "thickness_max_um": float(h["hmap"].max()) * 1e6,
-        "thickness_caliper_um": caliper_thickness(h["hmap"], dep.hcell, 10 * cfg.diameter) * 1e6,
         "fiber_diameter_um": cfg.diameter * 1e6,
         "fiber_length_um": cfg.fiber_length * 1e6,
         "fiber_length_measured_um": float(np.mean(lengths)) * 1e6 if n_f else 0.0,

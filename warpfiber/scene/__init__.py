@@ -22,7 +22,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from ..errors import BadInputError
-from .schema import INTEGRATORS, KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
+from .schema import AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
 
 __all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "to_toml"]
 
@@ -226,7 +226,9 @@ def _cross_checks(t: dict[str, dict], file) -> None:
     if "solver" in t and kind in INTEGRATORS:
         allowed = INTEGRATORS[kind]
         integ = t["solver"]["integrator"]
-        if integ == "auto":
+        if integ == "auto" and kind in AUTO_RESOLVED_LATER:
+            pass  # chosen from the stiffness by the kind's config
+        elif integ == "auto":
             t["solver"]["integrator"] = allowed[0]
         elif integ not in allowed:
             raise BadInputError(f'a {kind} scene integrates with one of {", ".join(map(repr, ("auto",) + allowed))}'

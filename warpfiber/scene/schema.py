@@ -77,10 +77,11 @@ FIBERS = {
     "spring_N_m_kg": Key(
         float, "calibrated",
         "normalized spring constant κ_s, N/(m·kg) = s⁻²; \"calibrated\" takes the PS calibration "
-        "κ_s(d_f, κ_d) bundled with the package, found on 33 d_f domains (the 100 µm ps-mat); "
-        "\"calibrated-1mm\" the one found on 1 mm² domains (Fig. 2.11 at full size: stiffer, since "
-        "longer fibres sag over more crossings; docs/calibration.md)",
-        lo=0.0, lo_open=True, hi=1e24, choices=("calibrated", "calibrated-1mm"),
+        "κ_s(d_f, κ_d) bundled with the package, found on the dissertation's 1 mm² domains (Fig. 2.11), "
+        "for 2-6 µm at κ_d = 1e8 (\"calibrated-1mm\" is the same table); \"calibrated-33df\" the earlier "
+        "table found on 33 d_f domains, a finite-size artefact kept to reproduce older results "
+        "(docs/calibration.md)",
+        lo=0.0, lo_open=True, hi=1e24, choices=("calibrated", "calibrated-1mm", "calibrated-33df"),
     ),
     "damping_N_s_m_kg": _pos(1e8, "normalized damping constant κ_d, N·s/(m·kg) = s⁻¹", hi=1e14),
     "length_um": Key(float, 0.0, "fibre length, µm; 0 = the shorter domain side", lo=0.0, hi=1e5),
@@ -200,9 +201,13 @@ PROCESS = {
                           choices=("auto", "symplectic", "implicit")),
 }
 
-#: solver.integrator values each kind accepts; the first is what "auto" means
+#: solver.integrator values each kind accepts; the first is what "auto" means, except for mats,
+#: whose "auto" is chosen from the stiffness (mat/config.py: implicit when the explicit step would be
+#: under a tenth of the contact bound)
 INTEGRATORS = {"jet": ("rk4", "symplectic"), "process": ("rk4", "symplectic"),
                "mat": ("symplectic", "implicit"), "dust": ("rk4",)}
+#: kinds whose solver.integrator = "auto" stays "auto" in the validated scene (resolved by the config)
+AUTO_RESOLVED_LATER = ("mat",)
 
 SOLVER = {
     "dt_s": Key(float, 0.0, "time step, s; 0 = automatic from the stiffness and damping "
@@ -229,8 +234,10 @@ SOLVER = {
     "integrator": Key(str, "auto", "time integrator: jets rk4 (classical RK4 on (x, v, σ), the dissertation's; "
                       "the default) or symplectic (Euler, the Maxwell stress integrated exactly, one force "
                       "evaluation per step); mats symplectic (explicit Euler, step bounded by the stiffest "
-                      "bond; the default) or implicit (linearly implicit θ-method, one block-LDLᵀ sweep per fibre "
-                      "and step, step bounded by the contacts); auto = the kind's default",
+                      "bond) or implicit (linearly implicit θ-method, one block-LDLᵀ sweep per fibre "
+                      "and step, step bounded by the contacts); auto = the kind's default (mats: implicit when "
+                      "the explicit step would be under a tenth of the contact bound, i.e. stiff fibres, else "
+                      "symplectic)",
                       choices=("auto", "rk4", "symplectic", "implicit")),
     "implicit_theta": Key(float, 0.6, "mats, integrator = implicit: θ of the linearly implicit θ-method "
                           "(1 = backward Euler, the most dissipative; towards 0.5 less numerical damping: 0.6 halves "
