@@ -34,7 +34,7 @@ def run(scene: Scene | str, device: str = "auto", progress: bool = False, checkp
     t0 = time.perf_counter()
     ckpt, restore, resumed_from = None, None, None
     if checkpoint is not None and kind.checkpoints:
-        ckpt = Checkpointer(checkpoint, scene, dev, scene.get("output.checkpoint_s", 300.0))
+        ckpt = Checkpointer(checkpoint, scene, dev, scene["output"]["checkpoint_s"])
         if resume and Path(checkpoint).is_file():
             meta, arrays, resumed_from = load_checkpoint(checkpoint, scene)
             restore = (meta, arrays)

@@ -25,15 +25,15 @@ def run_dust(scene, device: str, progress: bool = False, checkpointer=None, rest
     """Deposit a dust cake. ``restore``/``checkpointer``: see warpfiber.checkpoint (ballistic: at body
     boundaries; dynamic: at frame boundaries, bodies in flight included)."""
     cfg = DustConfig.from_scene(scene)
-    search = scene.get("solver.contact_search", "grid")
+    solver = scene["solver"]  # validated: every key present, the schema's defaults filled in
+    search = solver["contact_search"]
     t0 = time.perf_counter()
     extra = {}
     if cfg.mode == "dynamic":
         # on the CPU all slots run on one thread, so concurrency only adds empty slots to each step
-        flight = scene.get("solver.bodies_in_flight", 0) or (1 if device == "cpu" else 1024)
+        flight = solver["bodies_in_flight"] or (1 if device == "cpu" else 1024)
         dyn = DynamicDust(cfg, device, search, in_flight=flight,
-                          check_every=scene.get("solver.check_every", 200), dt_safety=scene.get("solver.dt_safety", 0.5),
-                          dt_fixed=scene.get("solver.dt_s", 0.0))
+                          check_every=solver["check_every"], dt_safety=solver["dt_safety"], dt_fixed=solver["dt_s"])
         run_engine(dyn, progress, checkpointer, restore)
         t0 -= dyn.elapsed_s
         eng = dyn.frozen

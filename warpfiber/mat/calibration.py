@@ -76,7 +76,7 @@ def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibr
 #: the smallest domain side, in fibre diameters, from which a straight-fibre mat at the bundled
 #: calibration gives a caliper τ within 3 % of its 1 mm² value: measured 300 µm at 3 µm and 500 µm
 #: at 5 µm (tools/finite_size.py, docs/calibration.md "Finite size": 3 seeds per size, CPU), i.e. a
-#: fibre of ~100 d_f; 200 µm (3 µm) and 300 µm (5 µm) were 4.6 % and 6.6 % thicker.
+#: fibre of ~100 d_f; 200 µm (3 µm) and 300 µm (5 µm) were 5.4 % and 7.8 % thicker.
 FINITE_SIZE_MIN_D = 100.0
 
 
