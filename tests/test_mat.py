@@ -293,3 +293,22 @@ def test_headline_uses_one_box(name):
     assert s["thickness_mean_um"] < s["thickness_um"] <= s["thickness_max_um"]
     assert s["svf_mean_surface"] > s["svf"]
     assert s["finite_size_warning"] is (name != "pcl-curly-mat")  # small calibrated straight mats warn
+
+
+def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):
+    """A calibrated straight mat under 100 d_f warns once on stderr and says so in its summary; at the
+    threshold it does not (docs/calibration.md, the finite-size study)."""
+    from warpfiber.cli import main
+    from warpfiber.mat.calibration import finite_size_min_um, finite_size_warning
+
+    assert finite_size_min_um(3.0) == 300.0 and finite_size_min_um(5.0) == 500.0
+    assert finite_size_warning(wf.load_scene("ps-mat")) is None  # the bundled 300 µm
+    assert finite_size_warning(wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": 9e19,
+                                                                       "domain.size_um": [40.0, 40.0]})) is None
+    out = tmp_path / "m.h5"
+    assert main(["run", "ps-mat", "-o", str(out), "--quiet", "--device", "cpu", "--set", "domain.size_um=[40,40]",
+                 "--set", "fibers.basis_weight_gsm=1"]) == 0
+    err = capsys.readouterr().err
+    lines = [x for x in err.splitlines() if "warning" in x]
+    assert len(lines) == 1 and "40 µm domain is under the 300 µm" in lines[0]
+    assert wf.load_result(out, arrays=False).summary["finite_size_warning"] is True
