@@ -33,7 +33,9 @@ class JetParams:
     (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius;
     ``feed``: the pump's flow into the top segment (m³/s; 0 = the dissertation's drawn feed, where the
     jet pulls fluid out only by inserting beads); ``solid_G``: modulus (Pa) of a segment once it has
-    dried to ``cp_solid`` (it turns elastic, θ = ``SOLID_THETA``; 0 = it keeps the solution's law)."""
+    dried to ``cp_solid`` (it turns elastic, θ = ``SOLID_THETA``; 0 = it keeps the solution's law);
+    ``insert_length``: distance (m) of the newest bead from the nozzle at which a bead is inserted
+    (0 = no insertion), checked every step by :func:`hold_for_insertion`."""
 
     nozzle: wp.vec3d
     field: wp.float64
@@ -59,6 +61,7 @@ class JetParams:
     eta0: wp.float64
     phi_scale: wp.float64
     solid_G: wp.float64
+    insert_length: wp.float64
 
 
 # relaxation time (s) of a solidified segment: ≫ any flight (ms), so it is elastic, yet dt/θ stays
@@ -451,3 +454,20 @@ def lump(
     soft[j, i] = jet_radius(vol[j, i], wp.length(top(x, j, i, n, p.nozzle) - x[j, i]))
     if i == n - 1:
         q_noz[j] = half * p.rho_q * vol0[j, i]
+
+
+@wp.kernel
+def hold_for_insertion(x: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int32),
+                       params: wp.array(dtype=JetParams)):
+    """Insertion checked every step, not once a frame: a jet whose newest bead is more than its
+    insertion length (m) from the nozzle stops for the rest of the frame (``n_b`` = 0 on the device,
+    so every kernel and its clock skip it); the host then inserts the bead and restores ``n_b``. The
+    newest bead so overshoots the insertion point by at most one step's travel, whatever the frame's
+    length (it used to run on for the whole frame, sized from the bead's speed at the frame's start:
+    several insertion lengths for a bead that accelerates)."""
+    j = wp.tid()
+    n = n_b[j]
+    p = params[j]
+    if n > 0 and p.insert_length > wp.float64(0.0):
+        if wp.length(x[j, n - 1] - p.nozzle) > p.insert_length:
+            n_b[j] = 0

@@ -8,7 +8,7 @@ import pytest
 
 import warpfiber as wf
 from warpfiber.jet import JetBatch, JetConfig, jet_summary
-from warpfiber.kernels.jet import JetParams, curvature_vector, evaporate, maxwell_exact, needle_field, pump
+from warpfiber.kernels.jet import JetParams, clock, curvature_vector, evaporate, maxwell_exact, needle_field, pump
 
 EPS0 = 8.8541878128e-12
 
@@ -622,3 +622,28 @@ def test_bead_pushed_past_the_nozzle_is_an_error():
     with pytest.raises(wf.SimulationError, match="past the nozzle.*its ends can hold.*needle_radius_um"):
         for _ in range(5000):
             b.frame()
+
+
+def test_insertion_checked_every_step_holds_the_jet(wp):
+    """jet.insertion_check = "step": the device stops a jet in the step its newest bead passes the
+    insertion length (kernels/jet.py hold_for_insertion), so the host's insertion comes at most one
+    step late, however long the frame; "frame" keeps today's once-a-frame check."""
+    from warpfiber.kernels.jet import hold_for_insertion
+
+    for check, held in (("step", True), ("frame", False)):
+        cfg = base_cfg(insertion=True, insertion_check=check, insert_length=1e-3)
+        b = JetBatch([cfg, cfg], "cpu")
+        n = int(b.n[0])
+        x = b.h["x"]
+        x[0, n - 1] = b.nozzle[0] - [0.0, 0.0, 1.5e-3]  # jet 0: past its insertion length
+        x[1, n - 1] = b.nozzle[1] - [0.0, 0.0, 0.5e-3]  # jet 1: not yet
+        b.upload()
+        wp.launch(hold_for_insertion, 2, inputs=[b.d["x"], b.d["n"], b.params], device="cpu")
+        got = b.d["n"].numpy()
+        assert got[1] == b.n[1] and bool(got[0] == 0) is held
+        # a held jet's clock stands still for the rest of the frame; the other's runs
+        if held:
+            t0 = b.d["t"].numpy().copy()
+            wp.launch(clock, 2, inputs=[b.d["t"], b.d["dt"], b.d["n"]], device="cpu")
+            t1 = b.d["t"].numpy()
+            assert t1[0] == t0[0] and (t1[1] > t0[1] or b.dt[1] == 0)

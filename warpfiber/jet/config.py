@@ -59,6 +59,7 @@ class JetConfig:
     initial_length: float = 0.0  # m, straight jet at t = 0; 0 = one insertion length
     needle_radius: float = 0.0  # m, tip radius of the hyperboloidal needle; 0 = the uniform field V₀/H
     feed: str = "drawn"  # "pump": Q flows into the top segment; "drawn": beads inserted with new fluid
+    insertion_check: str = "frame"  # "step": the newest bead is checked every step (issue 24); "frame": once a frame
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
 
@@ -123,7 +124,7 @@ class JetConfig:
             solid_fraction=max(j["solid_fraction"], j["concentration_wt"]), insert_length=ins, max_segment=max_seg,
             coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
-            initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"],
+            initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"], insertion_check=j["insertion_check"],
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
             solid_modulus=j["solid_modulus_Pa"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,

@@ -20,8 +20,8 @@ from ..device import init_warp, load_kernels
 from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, stable_dt
 from ..kernels.errors import DeviceError, decode
-from ..kernels.jet import (JetParams, clock, evaporate, land, lump, maxwell_exact, pump, rates, rk4_combine,
-                           symplectic_update)
+from ..kernels.jet import (JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
+                           rk4_combine, symplectic_update)
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
@@ -68,6 +68,7 @@ class JetBatch:
         self.integrator = cfgs[0].integrator
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
+        self.step_insertion = any(c.insertion and c.insertion_check == "step" for c in cfgs)
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
         params = []
         for c, noz in zip(cfgs, self.nozzle):
@@ -82,6 +83,7 @@ class JetBatch:
             p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
             p.feed = c.flow_rate if c.feed == "pump" else 0.0
             p.solid_G = c.solid_modulus
+            p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             if c.needle_radius > 0:  # the hyperboloidal needle's field (kernels/jet.py: needle_field)
                 p.needle = 1
                 p.focal = math.sqrt(c.distance * (c.distance + c.needle_radius))
@@ -332,6 +334,8 @@ class JetBatch:
             wp.launch(evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
                       outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
         self._launch_lump()
+        if self.step_insertion:
+            wp.launch(hold_for_insertion, self.J, inputs=[d["x"], d["n"], self.params], device=self.device)
 
     def graph(self, n: int):
         key = (n, self.C)
@@ -348,7 +352,9 @@ class JetBatch:
     # -- frames ----------------------------------------------------------------------------------
     def _choose_steps(self):
         """Per-jet stable steps from the current state; the frame length keeps the newest bead's
-        travel per frame under a tenth of the insertion length (insertion happens between frames)."""
+        travel per frame near a tenth of the insertion length (insertion is checked every step on the
+        device, :func:`~warpfiber.kernels.jet.hold_for_insertion`: this only bounds the steps a jet
+        held for its insertion waits)."""
         h, m, q = self.h, self.d["m"].numpy(), self.d["q"].numpy()
         steps = 256
         for j, c in enumerate(self.cfgs):
@@ -370,13 +376,16 @@ class JetBatch:
         """Advance every running jet by one frame; returns True while any jet still runs."""
         steps = self._choose_steps()
         n_start = [int(n) for n in self.n]
+        t_start = self.t.copy()
         self.wp.capture_launch(self.graph(steps))
         err = self._download()
         for j, lg in enumerate(self.logs):
             if lg.done:
                 continue
+            # the steps jet j ran: all of the frame's, or fewer if it stopped for an insertion
+            ran = min(steps, int(round((self.t[j] - t_start[j]) / self.dt[j]))) if self.dt[j] > 0 else steps
             try:
-                self._host_terms(j, steps, n_start[j], err[j])
+                self._host_terms(j, ran, n_start[j], err[j])
             except SimulationError as e:
                 if self.fail_fast:
                     raise

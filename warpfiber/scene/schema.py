@@ -174,6 +174,14 @@ JET = {
                 "is inserted when the newest one is insert_length_um away, whatever the pump delivers) or \"pump\" "
                 "(flow_rate_mL_h flows into the top segment, which is cut by a new bead when it is insert_length_um "
                 "long: the jet carries exactly the pumped fluid)", choices=("drawn", "pump")),
+    "insertion_check": Key(str, "frame", "when the nozzle's insertion condition is tested: \"step\" (every step on "
+                           "the device: the newest bead overshoots by at most one step, so the bead count no longer "
+                           "depends on the step; tools/jet_step_ladder.py, docs/jet.md) or \"frame\" (once a frame, "
+                           "the behaviour the bundled jets and their tests were made with: a bead that accelerates "
+                           "can travel several insertion lengths between checks, and the count changes with "
+                           "solver.dt_safety). \"step\" will become the default once the Table 2.1/3.1 jets are "
+                           "re-parametrized: with it they fail at once (their charge is beyond the physical bound)",
+                           choices=("frame", "step")),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0, hi=2e6),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
