@@ -59,6 +59,9 @@ def test_sweep_2x2_table_resume_and_report(tmp_path):
         s = wf.load_result(out / "runs" / f"{r['run']}.h5", arrays=False).summary
         assert float(r["thickness_um"]) == pytest.approx(s["thickness_um"], rel=1e-12)
         assert float(r["fiber_diameter_um"]) == float(r["fibers.diameter_um"])
+    df = res.to_pandas()  # the README's call: pandas comes with the sweep extra
+    assert list(df.columns) == res.columns and len(df) == 4
+    assert df["thickness_um"].tolist() == [r["thickness_um"] for r in res.rows]
     by = {(float(r["fibers.diameter_um"]), float(r["fibers.basis_weight_gsm"])): float(r["thickness_um"]) for r in rows}
     assert by[(2.5, 2.0)] > by[(2.5, 1.0)] and by[(3.0, 2.0)] > by[(3.0, 1.0)]  # more fibre, thicker mat
     mtimes = {p: p.stat().st_mtime_ns for p in (out / "runs").iterdir()}
