@@ -105,3 +105,17 @@ def test_every_error_bit_is_decoded_and_none_dropped():
     assert decode(int(DeviceError.NAN), {DeviceError.NAN: "mine"}) == ["mine"]
     assert decode(64) == ["unknown device error bits 0x40"]
     assert decode(0) == []
+
+
+def test_solver_keys_are_per_kind_and_old_results_still_load(tmp_path):
+    """Each kind's [solver] holds only the keys its config reads; a stored scene of an older version
+    (every [solver] key in every scene) still loads, its foreign keys dropped."""
+    from warpfiber.scene.schema import SOLVER_KEYS
+
+    for name in wf.bundled_scenes():
+        sc = wf.load_scene(name)
+        assert set(sc["solver"]) == set(SOLVER_KEYS[sc.kind]), name
+    old = wf.load_scene("ps-jet").to_toml().replace("[solver]\n", "[solver]\ncheck_every = 200\nbodies_in_flight = 0\n")
+    with pytest.raises(wf.BadInputError, match="not of a jet scene"):
+        wf.Scene.from_toml(old)
+    assert wf.Scene.from_toml(old, stored=True) == wf.load_scene("ps-jet")

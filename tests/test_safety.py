@@ -163,6 +163,10 @@ BAD = [
     (["run", "dust-brick", "--set", "dust.legs=4"], 2, ["dust.legs"]),
     (["run", "dust-brick", "--set", "dust.aspect_ratio=1e308"], 2, ["dust.aspect_ratio"]),
     (["run", "pcl-curly-mat", "--set", "fibers.curl.R_um=1e308"], 2, ["fibers.curl.R_um"]),
+    # run: [solver] keys belong to their kind (and say where they belong)
+    (["run", "dust-brick", "--set", "solver.fibers_in_flight=4"], 2, ["solver.fibers_in_flight", "mat"]),
+    (["run", "ps-jet", "--set", "solver.check_every=10"], 2, ["solver.check_every", "mat and dust"]),
+    (R + ["--set", "solver.bodies_in_flight=4"], 2, ["solver.bodies_in_flight", "dust"]),
     # info
     (["info", "missing.h5"], 2, ["missing.h5", "no such"]),
     (["info", "adir"], 2, ["adir", "folder"]),

@@ -19,6 +19,7 @@ from .mat import run_mat
 from .memory import check_fits
 from .results import Result
 from .scene import Scene
+from .scene.schema import SOLVER_KEYS
 
 
 def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
@@ -41,6 +42,7 @@ def mat_scene_of(scene: Scene, diameter_um: float, velocity_m_s: float) -> Scene
     (m/s) (each used where ``[process]`` says so: ``diameter_from_jet``, ``velocity_from_jet``)."""
     t = {k: dict(v) for k, v in scene.tables.items() if k not in ("jet", "process")}
     t["scene"]["kind"] = "mat"
+    t["solver"] = {k: v for k, v in t["solver"].items() if k in SOLVER_KEYS["mat"]}
     pr = scene["process"]
     t["solver"]["integrator"] = pr["mat_integrator"]
     d, v = diameter_um, velocity_m_s
@@ -61,6 +63,7 @@ def jet_scene_of(scene: Scene) -> Scene:
     """The jet scene a process scene spins first."""
     t = {k: dict(scene.tables[k]) for k in ("scene", "jet", "solver", "output")}
     t["scene"]["kind"] = "jet"
+    t["solver"] = {k: v for k, v in t["solver"].items() if k in SOLVER_KEYS["jet"]}
     return Scene.from_dict(t, scene.source, scene.name)
 
 

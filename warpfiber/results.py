@@ -146,7 +146,8 @@ def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
             summary = {k: _plain(v) for k, v in f["summary"].attrs.items()}
             summary = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in summary.items()}
             toml = f["scene"].attrs["toml"]
-            scene = Scene.from_toml(toml.decode() if isinstance(toml, bytes) else str(toml), source=f"{path}:/scene")
+            scene = Scene.from_toml(toml.decode() if isinstance(toml, bytes) else str(toml), source=f"{path}:/scene",
+                                    stored=True)
             data, units = {}, {}
             if arrays:
                 def visit(name, obj):

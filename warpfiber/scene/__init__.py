@@ -22,7 +22,7 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from ..errors import BadInputError
-from .schema import AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, OPTIONAL_TABLES, REQUIRED, TABLES, Key
+from .schema import AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, SOLVER_KEYS, solver_table, OPTIONAL_TABLES, REQUIRED, TABLES, Key
 
 __all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "to_toml"]
 
@@ -162,9 +162,14 @@ def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
             if t in ("spacers",) or (t == "fibers.curl"):
                 continue  # only carried when the scene uses them
             given = {}
-        schema = TABLES[t]
+        schema = solver_table(kind) if t == "solver" else TABLES[t]
         for k in given:
             if k not in schema:
+                if t == "solver" and k in TABLES["solver"]:
+                    homes = [kd for kd, keys in SOLVER_KEYS.items() if k in keys and kd != "process"]
+                    raise BadInputError(
+                        f'"{k}" is a [solver] key of {" and ".join(homes)} scenes, not of a {kind} scene; the '
+                        f"[solver] keys of a {kind} scene: " + ", ".join(schema), file=file, key=f"{t}.{k}")
                 raise BadInputError(
                     f'unknown key "{k}"{_closest(k, schema)}; keys of [{t}]: ' + ", ".join(schema),
                     file=file, key=f"{t}.{k}")
@@ -339,11 +344,17 @@ class Scene:
         return cls(_validate(tables, source, name_hint), source, given)
 
     @classmethod
-    def from_toml(cls, text: str, source: str | None = None, name_hint: str = "scene") -> "Scene":
+    def from_toml(cls, text: str, source: str | None = None, name_hint: str = "scene",
+                  stored: bool = False) -> "Scene":
+        """``stored``: the text is a scene a result or checkpoint holds: [solver] keys of other kinds,
+        which versions before per-kind solver tables wrote into every scene, are dropped, not refused."""
         try:
             raw = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
             raise BadInputError(f"not valid TOML: {e}", file=source) from None
+        kind = raw.get("scene", {}).get("kind") if isinstance(raw.get("scene"), dict) else None
+        if stored and kind in SOLVER_KEYS and isinstance(raw.get("solver"), dict):
+            raw["solver"] = {k: v for k, v in raw["solver"].items() if k in SOLVER_KEYS[kind] or k not in TABLES["solver"]}
         return cls.from_dict(raw, source, name_hint)
 
     def with_overrides(self, overrides: Mapping[str, Any] | list[str]) -> "Scene":

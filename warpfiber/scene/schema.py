@@ -266,6 +266,30 @@ SOLVER = {
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),
 }
 
+# Which [solver] keys each kind reads (its config is their only reader). A key of another kind is
+# an error naming the kinds it belongs to; a process scene's [solver] serves its jet and its mat.
+_SOLVER_JET = ("dt_s", "dt_safety", "integrator")
+_SOLVER_MAT = ("dt_s", "dt_safety", "integrator", "contact_search", "rest_speed_frac", "max_settle_time_s",
+               "dt_growth", "check_every", "implicit_theta", "implicit_solver", "fibers_in_flight")
+_SOLVER_DUST = ("dt_s", "dt_safety", "integrator", "contact_search", "check_every", "bodies_in_flight")
+SOLVER_KEYS = {"jet": _SOLVER_JET, "mat": _SOLVER_MAT, "dust": _SOLVER_DUST,
+               "process": tuple(dict.fromkeys(_SOLVER_JET + _SOLVER_MAT))}
+
+#: what dt_safety means for each kind (the key's documentation, per kind)
+DT_SAFETY_MEANING = {
+    "mat": "fraction of the explicit stability bound; with the implicit step, the contact bound 0.02 d_f / v "
+           "times dt_safety / 0.5",
+    "dust": "dynamic mode: fraction of the RK4 stability bound of the bonds and of the contact step",
+    "jet": "fraction of the stable step of the jet's stiffest term (Maxwell, Coulomb, surface tension)",
+    "process": "the jet's and the mat's, as in their own kinds",
+}
+
+
+def solver_table(kind: str) -> dict:
+    """The [solver] keys of a scene kind (a per-kind view of :data:`SOLVER`)."""
+    return {k: SOLVER[k] for k in SOLVER_KEYS[kind]}
+
+
 OUTPUT = {
     "path": Key(str, "", "result file; empty = <scene name>.h5 in the working directory"),
     "mesh": Key(str, "", "also export the geometry to this path after the run (any export format, "
