@@ -41,18 +41,20 @@ def integrate_chains(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
-    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt: wp.float64,
+    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
     """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains (:func:`chain_accel`);
-    ``accel_ext`` is the body force per mass (m/s²). Beads of chains with ``chain_on[chain[i]]``
+    ``accel_ext`` is the body force per mass (m/s²); ``dt_s[0]`` the step (s), a device scalar so that
+    a captured graph serves every step size. Beads of chains with ``chain_on[chain[i]]``
     = 0 (idle slots) are copied unchanged. Reads x, v; writes x_out, v_out."""
     i = wp.tid()
     if chain_on[chain[i]] == 0:
         x_out[i] = x[i]
         v_out[i] = v[i]
         return
+    dt = dt_s[0]
     a = accel_ext + chain_accel(i, x, v, first, last, rest1, rest2, ks, kd)
     vn = v[i] + a * dt
     v_out[i] = vn
@@ -69,8 +71,9 @@ def chain_max_speed(v: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32)
 
 @wp.kernel
 def chain_max_travel(x: wp.array(dtype=wp.vec3d), x0: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32),
-                     inv_t: wp.float64, out: wp.array(dtype=wp.float32)):
-    """out[c] = max over the beads of chain c of |x − x0| · inv_t: the mean speed over a frame
-    (m/s) from its start positions x0 (m); out (n_chains,) must be zeroed first."""
+                     inv_t_s: wp.array(dtype=wp.float64), out: wp.array(dtype=wp.float32)):
+    """out[c] = max over the beads of chain c of |x − x0| · inv_t_s[0] (1/s, the frame's inverse
+    duration, a device scalar): the mean speed over a frame (m/s) from its start positions x0 (m);
+    out (n_chains,) must be zeroed first."""
     i = wp.tid()
-    wp.atomic_max(out, chain[i], wp.float32(wp.length(x[i] - x0[i]) * inv_t))
+    wp.atomic_max(out, chain[i], wp.float32(wp.length(x[i] - x0[i]) * inv_t_s[0]))

@@ -145,7 +145,7 @@ def pcr_assemble(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), sb_bead: wp.array(dtype=wp.int32),
     sb_start: wp.array(dtype=wp.int32), sb_end: wp.array(dtype=wp.int32), sb_chain: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64), ks: wp.float64, kd: wp.float64,
-    accel_ext: wp.vec3d, dt: wp.float64, theta: wp.float64, chain_on: wp.array(dtype=wp.int32),
+    accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64), theta: wp.float64, chain_on: wp.array(dtype=wp.int32),
     s_out: wp.array(dtype=Blk), l_out: wp.array(dtype=Blk), u_out: wp.array(dtype=Blk), b_out: wp.array(dtype=V6),
 ):
     """Superblock ``tid`` of the θ-step's system (see module docstring); an idle chain's rows are
@@ -161,6 +161,7 @@ def pcr_assemble(
     U = blk(O, O, O, O)
     b = V6()
     if chain_on[sb_chain[k]] != 0:
+        dt = dt_s[0]  # s, a device scalar (one captured graph for every step size)
         ht = theta * dt
         i1 = i0 + 1
         d0 = bead_diag(i0, s0, end, x, rest1, rest2, ks, kd, ht)
@@ -223,7 +224,7 @@ def pcr_finish(
     s_in: wp.array(dtype=Blk), b_in: wp.array(dtype=V6), sb_bead: wp.array(dtype=wp.int32),
     sb_end: wp.array(dtype=wp.int32), sb_chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-    theta: wp.float64, dt: wp.float64, x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
+    theta: wp.float64, dt_s: wp.array(dtype=wp.float64), x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
     """Δ_k = S_k⁻¹ b_k of the fully reduced system, then v' = v + Δ, x' = x + (v + θΔ) h; an idle
     chain's beads are copied unchanged."""
@@ -238,6 +239,7 @@ def pcr_finish(
             x_out[i1] = x[i1]
             v_out[i1] = v[i1]
         return
+    dt = dt_s[0]
     d = blk_vec(blk_inv(s_in[k]), b_in[k])
     v_out[i0] = v[i0] + d.a
     x_out[i0] = x[i0] + (v[i0] + theta * d.a) * dt

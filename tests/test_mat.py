@@ -177,7 +177,6 @@ def test_undamped_chain_energy_bounded_and_step_limit(safety, stable, swing):
 
     dt = stable_dt(cfg.ks, cfg.kd, safety)  # the stiffness bound alone (cfg.dt may be contact-limited)
     eng.solver.dt = dt
-    eng.solver.graph_key = None
     rng = np.random.default_rng(0)
     x = line(cfg, (1e-6, 2e-6, 200e-6), (1, 0, 0))
     v = rng.normal(scale=0.5, size=x.shape)

@@ -21,6 +21,7 @@ from .config import MatConfig
 from .deposit import Deposit
 from .shapes import curly_fiber, straight_fiber
 from .solver import ChainModel, ChainSolver, MobileContactList
+from .step import StepControl
 from ..kernels.heightmap import column_blocked, footprint_height, mobile_footprint_height
 
 class MatEngine:
@@ -76,8 +77,9 @@ class MatEngine:
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
         self.rng = np.random.default_rng(cfg.seed)
-        # the step is dt · 2**level (level 0 while anything in flight is fast: choose_level)
-        self.level = 0
+        # the step: cfg.dt · 2**level, level 0 while anything in flight is fast (.step.StepControl)
+        self.step = StepControl(cfg.dt, cfg.dt_levels, self.frame_steps, cfg.check_every, cfg.velocity,
+                                cfg.field_accel)
         self.dt_max = cfg.dt
         # per slot: in flight?, steps since placed, time since placed and time slower than the rest
         # speed (both in base steps of cfg.dt: exact integers), escape height
@@ -131,25 +133,23 @@ class MatEngine:
         st.x[a:b].assign(pts)
         self.slot_on[slot] = True
         self.slot_steps[slot] = self.slot_base[slot] = self.slot_still[slot] = 0
-        self.level = 0  # it arrives at the deposition velocity
+        self.step.reset()  # it arrives at the deposition velocity
         self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
         self.slot_seq[slot] = self.n_placed
         self.n_placed += 1
         self.solver.set_active(self.slot_on, self.slot_seq)
         self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
 
-    def _frame_len(self, level: int) -> int:
-        """Steps of a frame at ``level``: ``frame_steps`` (``check_every``, or fewer with a mobile
-        contact list, so a bead travels at most ~d_f per frame), fewer at the longer steps of a
-        level when needed to keep the frame within ``check_every`` base steps (the rest test
-        samples the speed at least as often as at the base step)."""
-        return max(1, min(self.frame_steps, self.cfg.check_every >> level))
+    @property
+    def level(self) -> int:
+        """The current step level (:class:`~.step.StepControl`)."""
+        return self.step.level
 
     def frame(self):
-        """One frame of ``_frame_len(level)`` steps of ``cfg.dt · 2**level``; updates each slot's
-        step and rest counters and picks the next frame's step."""
-        cfg = self.cfg
-        n, dt = self._frame_len(self.level), cfg.dt * (1 << self.level)
+        """One frame of ``step.frame_len()`` steps of ``step.dt``; updates each slot's step and rest
+        counters and picks the next frame's step."""
+        cfg, step = self.cfg, self.step
+        n, dt = step.frame_len(), step.dt
         while True:
             try:
                 speed, pen = self.solver.advance(n, dt)
@@ -157,11 +157,11 @@ class MatEngine:
             except StaleListError as e:
                 # a bead outran the contact list's margin (a stiff fibre springing loose): void the
                 # frame and run it again at the base step over half its time, down to one step
-                if n == 1 and self.level == 0:
+                if n == 1 and step.level == 0:
                     raise SimulationError(f"{e}{self.impact_hint()}") from None
                 self.solver.rewind(n)
-                n, dt = max(1, min(self.frame_steps, (n << self.level) // 2)), cfg.dt
-                self.level = 0
+                n, dt = max(1, min(self.frame_steps, (n << step.level) // 2)), cfg.dt
+                step.reset()
                 self.n_rewinds += 1
             except SimulationError as e:
                 raise SimulationError(f"{e}{self.impact_hint()}") from None
@@ -169,29 +169,20 @@ class MatEngine:
         self.dt_max = max(self.dt_max, dt)
         on = self.slot_on
         self.slot_steps[on] += n
-        self.slot_base[on] += n << self.level
+        self.slot_base[on] += n << step.level
         # at rest: no bead got further than rest_speed × the frame's time from where it began it
         # (the end-of-frame speed would also see the per-step pull that the contacts take back,
         # ~a·dt: a longer step could then never pass)
         travel = self.solver.travel_speed
         slow = travel < cfg.rest_speed
-        self.slot_still[on & slow] += n << self.level
+        self.slot_still[on & slow] += n << step.level
         self.slot_still[on & ~slow] = 0
         self.choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
 
     def choose_level(self, v: float):
         """The next frame's step level from ``v`` (m/s), the fastest bead in flight over this frame
-        (the larger of its speed at the end and its mean speed): the largest step at which a bead at ``v`` plus what the field adds in one frame
-        still moves at most the contact bound (cfg.velocity · cfg.dt) per step, one level up per
-        frame at most (down at once)."""
-        cfg = self.cfg
-        k = min(cfg.dt_levels, self.level + 1)
-        while k > 0:
-            t_frame = self._frame_len(k) * cfg.dt * (1 << k)
-            if (v + cfg.field_accel * t_frame) * (1 << k) <= cfg.velocity:
-                break
-            k -= 1
-        self.level = k
+        (the larger of its speed at the end and its mean speed): :meth:`~.step.StepControl.choose`."""
+        self.step.choose(v)
 
     def freeze_settled(self) -> int:
         """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
@@ -320,7 +311,7 @@ class MatEngine:
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
                 "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
-                "dt_level": self.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
+                "dt_level": self.step.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
                   "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
                   "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
@@ -351,7 +342,7 @@ class MatEngine:
         self.slot_on = arrays["slot_on"].astype(bool)
         self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
         self.slot_base = arrays["slot_base"].copy()
-        self.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
+        self.step.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
         self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
         self.n_placed = meta["n_placed"]
         self.solver.set_active(self.slot_on, self.slot_seq)

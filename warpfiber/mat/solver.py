@@ -204,6 +204,10 @@ class ChainSolver:
         self.model, self.deposit = model, deposit
         self.device = model.device
         self.ks, self.kd, self.dt = float(ks), float(kd), float(dt)
+        # the step and the frame's inverse duration as device scalars: captured graphs read them, so
+        # one graph per frame length serves every step size (the growing step, rewinds)
+        self.dt_dev = self.wp.full(1, self.dt, dtype=self.wp.float64, device=self.device)
+        self.inv_frame_t = self.wp.zeros(1, dtype=self.wp.float64, device=self.device)
         self.accel = wp.vec3d(*[float(a) for a in accel])
         self.friction = float(friction)
         self.use_grid = 1 if contact_search == "grid" else 0
@@ -238,7 +242,7 @@ class ChainSolver:
         # device scalars read by the captured graph: frozen count, escape height (m)
         self.n_frozen = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.z_max = wp.full(1, 1.0, dtype=wp.float64, device=self.device)
-        self._graphs = {}  # (steps, dt, deposit layout, list version) -> captured frame
+        self._graphs = {}  # (steps, (deposit layout, list version)) -> captured frame
         self.steps = 0
         self.mobile_contacts = mobile_contacts
         if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
@@ -279,14 +283,14 @@ class ChainSolver:
         a, b = self._pcr
         wp.launch(pcr_assemble, self._n_sb,
                   inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks,
-                          self.kd, self.accel, self.dt, self.theta, self.chain_on], outputs=a, device=self.device)
+                          self.kd, self.accel, self.dt_dev, self.theta, self.chain_on], outputs=a, device=self.device)
         for lev in range(self._pcr_levels):
             wp.launch(pcr_level, self._n_sb, inputs=[*a, sb["k"], sb["m"], 1 << lev], outputs=b,
                       device=self.device)
             a, b = b, a
         wp.launch(pcr_finish, self._n_sb,
                   inputs=[a[0], a[3], sb["bead"], sb["end"], sb["chain"], self.chain_on, s.x, s.v, self.theta,
-                          self.dt], outputs=[t.x, t.v], device=self.device)
+                          self.dt_dev], outputs=[t.x, t.v], device=self.device)
 
     # -- physics terms, in the order of a step -------------------------------------------------
     def chain_term(self):
@@ -296,11 +300,11 @@ class ChainSolver:
             return
         if self.integrator == "implicit":
             self.wp.launch(implicit_chains, m.n_chains,
-                           inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
+                           inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt_dev,
                                    self.theta, *self._fac, self.chain_on], outputs=[t.x, t.v], device=self.device)
             return
         self.wp.launch(integrate_chains, m.n,
-                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt,
+                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt_dev,
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def _contact_term(self):
@@ -324,7 +328,7 @@ class ChainSolver:
         self.wp.launch(chain_max_speed, self.model.n, inputs=[self.state.v, self.model.chain],
                        outputs=[self.stats_speed], device=self.device)
         self.wp.launch(chain_max_travel, self.model.n,
-                       inputs=[self.state.x, self._x_frame0, self.model.chain, 1.0 / (n * self.dt)],
+                       inputs=[self.state.x, self._x_frame0, self.model.chain, self.inv_frame_t],
                        outputs=[self.stats_travel], device=self.device)
 
     def _capture(self, n):
@@ -343,7 +347,7 @@ class ChainSolver:
         """Run ``n`` steps of ``dt`` (s; default: the last one) as one replayed graph; returns (max
         speed per chain at the frame's end (n_chains,) m/s, max penetration frac); ``travel_speed``
         then holds each chain's largest bead displacement over the frame / its duration (m/s). A
-        graph is kept per (n, dt)."""
+        graph is kept per frame length ``n`` (the step is a device scalar)."""
         wp = self.wp
         if dt is not None:
             self.dt = float(dt)
@@ -353,14 +357,16 @@ class ChainSolver:
         if mc is not None:
             mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
         layout = (self.deposit.layout_key, mc.version if mc else 0)
-        key = (n, self.dt, layout)
+        key = (n, layout)
+        self.dt_dev.fill_(self.dt)
+        self.inv_frame_t.fill_(1.0 / (n * self.dt))
         self.n_frozen.fill_(self.deposit.n)
         self.stats_speed.zero_()
         self.stats_travel.zero_()
         self.stats_pen.zero_()
         if key not in self._graphs:
             # graphs of an older layout hold stale pointers: drop them
-            self._graphs = {k: g for k, g in self._graphs.items() if k[2] == layout}
+            self._graphs = {k: g for k, g in self._graphs.items() if k[1] == layout}
             self._graphs[key] = self._capture(n)
         wp.capture_launch(self._graphs[key])
         self.steps += n
