@@ -18,6 +18,37 @@ wp.set_module_options({"enable_backward": False})
 
 
 @wp.struct
+class FrozenDeposit:
+    """The frozen deposit as the contact kernels read it (layout above): bead positions ``x``
+    (unwrapped per body), their wrapped copies ``w`` (the hash-grid points), ``next``, ``r`` (m),
+    ``body``; the count ``n[0]`` (a device scalar, so a captured graph stays valid as the deposit
+    grows); the hash ``grid`` over ``w`` and its ``query_radius`` (m); the domain ``lx``, ``ly`` (m)."""
+
+    x: wp.array(dtype=wp.vec3d)
+    w: wp.array(dtype=wp.vec3d)
+    next: wp.array(dtype=wp.int32)
+    r: wp.array(dtype=wp.float64)
+    body: wp.array(dtype=wp.int32)
+    n: wp.array(dtype=wp.int32)
+    grid: wp.uint64
+    query_radius: wp.float64
+    lx: wp.float64
+    ly: wp.float64
+
+
+@wp.struct
+class FrozenSpheres:
+    """Frozen spheres larger than the contact reach (spacers): wrapped centres ``x``, radii ``r``
+    (m), count ``n[0]``, their own hash ``grid`` and its query radius ``query[0]`` (m; device scalars)."""
+
+    x: wp.array(dtype=wp.vec3d)
+    r: wp.array(dtype=wp.float64)
+    n: wp.array(dtype=wp.int32)
+    grid: wp.uint64
+    query: wp.array(dtype=wp.float64)
+
+
+@wp.struct
 class ContactSum:
     """Jacobi accumulators of one bead's contact corrections."""
 
@@ -175,17 +206,15 @@ class BeadQuery:
     rs2: wp.float64
     x: wp.array(dtype=wp.vec3d)
     v: wp.array(dtype=wp.vec3d)
-    fz_x: wp.array(dtype=wp.vec3d)
-    fz_next: wp.array(dtype=wp.int32)
-    fz_r: wp.array(dtype=wp.float64)
-    sp_r: wp.array(dtype=wp.float64)
+    dep: FrozenDeposit
+    sp: FrozenSpheres
 
 
 @wp.func(inline=True)
 def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
     """Frozen element k, whose first bead is within the query radius, against the bead."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.fz_x, c.fz_next, c.fz_r, c.mu)
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu)
     return acc
 
 
@@ -194,7 +223,7 @@ def spacer_neighbour(acc: ContactSum, c: BeadQuery, s: int, qs: wp.vec3d, dw: wp
     """Frozen spacer sphere s, whose centre is within the spacer query radius, against the bead."""
     if wp.dot(dw, dw) <= c.rs2:
         cs = c.xi + dw
-        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp_r[s], wp.vec3d(), c.mu)
+        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu)
     return acc
 
 
@@ -206,12 +235,7 @@ spacer_grid, spacer_brute = neighbour_loops(spacer_neighbour)
 def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float64),
-    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-    fz_r: wp.array(dtype=wp.float64), n_frozen: wp.array(dtype=wp.int32),
-    grid: wp.uint64, use_grid: int, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
-    z_max: wp.array(dtype=wp.float64), mu: wp.float64,
-    sp_x: wp.array(dtype=wp.vec3d), sp_r: wp.array(dtype=wp.float64), n_sp: wp.array(dtype=wp.int32),
-    sp_grid: wp.uint64, sp_query: wp.array(dtype=wp.float64),
+    dep: FrozenDeposit, sp: FrozenSpheres, use_grid: int, z_max: wp.array(dtype=wp.float64), mu: wp.float64,
     mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
@@ -220,14 +244,13 @@ def project_contacts(
     """Non-penetration correction of every mobile bead against the frozen deposit, the substrate
     and the mobile segments of its list.
 
-    Candidates come from the hash grid over ``fz_w`` (``use_grid`` = 1), queried at the periodic
-    images of the bead that reach into the domain, or from a loop over all ``n_frozen`` elements
+    Candidates come from the hash grid over ``dep.w`` (``use_grid`` = 1), queried at the periodic
+    images of the bead that reach into the domain, or from a loop over all ``dep.n[0]`` elements
     (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
-    bead lies within ``query_radius`` (minimum image), so they see the same contacts. ``n_frozen``
-    and ``z_max`` (escape height, m) are device scalars so a captured graph stays valid as the
-    deposit grows. Frozen spheres larger than the query reach (spacers: ``sp_x`` wrapped centres,
-    ``sp_r``, count ``n_sp[0]``) come from their own hash grid ``sp_grid`` within ``sp_query[0]``
-    (m) of the bead, or from a loop over all of them (``use_grid`` = 0). Mobile contacts
+    bead lies within ``dep.query_radius`` (minimum image), so they see the same contacts
+    (:func:`~.periodic.neighbour_loops`). ``z_max`` (escape height, m) is a device scalar. Frozen
+    spheres larger than the query reach (spacers, ``sp``) come from their own hash grid within
+    ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0). Mobile contacts
     (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
     starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
     zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
@@ -248,6 +271,8 @@ def project_contacts(
     acc.dv = wp.vec3d()
     acc.w = wp.float64(0.0)
     acc.pen = wp.float64(0.0)
+    lx = dep.lx
+    ly = dep.ly
     q = wrap_xy(xi, lx, ly)
     ctx = BeadQuery()
     ctx.i = i
@@ -256,24 +281,22 @@ def project_contacts(
     ctx.ri = ri
     ctx.xi = xi
     ctx.mu = mu
-    ctx.r2 = query_radius * query_radius
+    ctx.r2 = dep.query_radius * dep.query_radius
     ctx.x = x
     ctx.v = v
-    ctx.fz_x = fz_x
-    ctx.fz_next = fz_next
-    ctx.fz_r = fz_r
-    ctx.sp_r = sp_r
+    ctx.dep = dep
+    ctx.sp = sp
     if use_grid == 1:
-        acc = frozen_grid(acc, ctx, grid, fz_w, q, query_radius, lx, ly)
+        acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)
     else:
-        acc = frozen_brute(acc, ctx, 0, n_frozen[0], fz_w, q, lx, ly)
-    rs = sp_query[0]
+        acc = frozen_brute(acc, ctx, 0, dep.n[0], dep.w, q, lx, ly)
+    rs = sp.query[0]
     ctx.rs2 = rs * rs
     if use_grid == 1:
-        if n_sp[0] > 0:
-            acc = spacer_grid(acc, ctx, sp_grid, sp_x, q, rs, lx, ly)
+        if sp.n[0] > 0:
+            acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
     else:
-        acc = spacer_brute(acc, ctx, 0, n_sp[0], sp_x, q, lx, ly)
+        acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
         j = mob_nbr[i, m]
         acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, radius, lx, ly, mu,
@@ -304,16 +327,13 @@ def project_contacts(
 
 @wp.struct
 class OverlapQuery:
-    """Frozen element k (capsule pk0–pk1) and the deposit arrays, for :func:`overlap_neighbour`."""
+    """Frozen element k (capsule pk0–pk1), the squared query radius (m²) and the deposit."""
 
     k: int
     pk0: wp.vec3d
     pk1: wp.vec3d
     r2: wp.float64
-    fz_x: wp.array(dtype=wp.vec3d)
-    fz_next: wp.array(dtype=wp.int32)
-    fz_r: wp.array(dtype=wp.float64)
-    fz_body: wp.array(dtype=wp.int32)
+    dep: FrozenDeposit
 
 
 @wp.func(inline=True)
@@ -322,16 +342,16 @@ def overlap_neighbour(worst: wp.float64, c: OverlapQuery, j: int, qs: wp.vec3d, 
     their contact distance, if it is the largest yet."""
     if j <= c.k:
         return worst
-    if c.fz_body[j] == c.fz_body[c.k] and j - c.k < 3:
+    if c.dep.body[j] == c.dep.body[c.k] and j - c.k < 3:
         return worst
     if wp.dot(dw, dw) > c.r2:
         return worst
     pj0 = c.pk0 + dw
     pj1 = pj0
-    if c.fz_next[j] >= 0:
-        pj1 = pj0 + (c.fz_x[c.fz_next[j]] - c.fz_x[j])
+    if c.dep.next[j] >= 0:
+        pj1 = pj0 + (c.dep.x[c.dep.next[j]] - c.dep.x[j])
     res = closest_segment_segment(c.pk0, c.pk1, pj0, pj1)
-    rc = c.fz_r[c.k] + c.fz_r[j]
+    rc = c.dep.r[c.k] + c.dep.r[j]
     return wp.max(worst, (rc - res[2]) / rc)
 
 
@@ -339,25 +359,17 @@ overlap_grid, _overlap_brute = neighbour_loops(overlap_neighbour)
 
 
 @wp.kernel
-def measure_overlap(
-    fz_x: wp.array(dtype=wp.vec3d), fz_w: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-    fz_r: wp.array(dtype=wp.float64), fz_body: wp.array(dtype=wp.int32),
-    grid: wp.uint64, query_radius: wp.float64, lx: wp.float64, ly: wp.float64,
-    out: wp.array(dtype=wp.float32),
-):
+def measure_overlap(dep: FrozenDeposit, out: wp.array(dtype=wp.float32)):
     """out[0] = largest overlap between two non-bonded frozen elements, as a fraction of their
     contact distance r_a + r_b. Elements of the same chain less than 3 beads apart are bonded."""
     k = wp.tid()
     c = OverlapQuery()
     c.k = k
-    c.pk0 = fz_x[k]
+    c.pk0 = dep.x[k]
     c.pk1 = c.pk0
-    if fz_next[k] >= 0:
-        c.pk1 = fz_x[fz_next[k]]
-    c.r2 = query_radius * query_radius
-    c.fz_x = fz_x
-    c.fz_next = fz_next
-    c.fz_r = fz_r
-    c.fz_body = fz_body
-    worst = overlap_grid(wp.float64(0.0), c, grid, fz_w, fz_w[k], query_radius, lx, ly)
+    if dep.next[k] >= 0:
+        c.pk1 = dep.x[dep.next[k]]
+    c.r2 = dep.query_radius * dep.query_radius
+    c.dep = dep
+    worst = overlap_grid(wp.float64(0.0), c, dep.grid, dep.w, dep.w[k], dep.query_radius, dep.lx, dep.ly)
     wp.atomic_max(out, 0, wp.float32(worst))

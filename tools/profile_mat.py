@@ -73,17 +73,16 @@ def main():
 
     def contact():
         for _ in range(n):
-            s._contact_term()
+            s.contact_term()
 
     def contact_nogrid():
         sc_ = s.mobile_contacts
-        nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s._no_nbr, s._no_cnt)
+        nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s.no_nbr, s.no_cnt)
         zero = wp.zeros(1, dtype=wp.int32, device=a.device)
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
             wp.launch(project_contacts, m.n,
-                      inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, zero, d.grid.id,
-                              0, d.query_radius, d.lx, d.ly, s.z_max, s.friction, d.sp_x, d.sp_r, d.n_sp_dev,
-                              d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain, s.chain_on, s.chain_seq],
+                      inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(zero), d.spheres_view(), 0, s.z_max,
+                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..analysis.structure import height_map_cells
 from ..device import init_warp
-from ..kernels.contact import measure_overlap
+from ..kernels.contact import FrozenDeposit, FrozenSpheres, measure_overlap
 from ..kernels.deposit import freeze_chain
 from ..kernels.heightmap import raster_height, raster_spheres
 from ..kernels.spheres import drop_on_capsules, drop_on_spheres, sphere_overlap
@@ -73,6 +73,20 @@ class Deposit:
         if old is not None and self.n_sp:
             for new, o in zip((self.sp_x, self.sp_r), old):
                 wp.copy(new, o, count=self.n_sp)
+
+    def view(self, n_dev) -> FrozenDeposit:
+        """The frozen beads as the contact kernels read them (:class:`~warpfiber.kernels.contact.FrozenDeposit`),
+        with the count from the device scalar ``n_dev``; valid until the arrays grow (:attr:`layout_key`)."""
+        v = FrozenDeposit()
+        v.x, v.w, v.next, v.r, v.body = self.x, self.w, self.next, self.r, self.body
+        v.n, v.grid, v.query_radius, v.lx, v.ly = n_dev, self.grid.id, self.query_radius, self.lx, self.ly
+        return v
+
+    def spheres_view(self) -> FrozenSpheres:
+        """The frozen spheres as the contact kernels read them (:class:`~warpfiber.kernels.contact.FrozenSpheres`)."""
+        v = FrozenSpheres()
+        v.x, v.r, v.n, v.grid, v.query = self.sp_x, self.sp_r, self.n_sp_dev, self.sp_grid.id, self.sp_query_dev
+        return v
 
     @property
     def layout_key(self):
@@ -194,9 +208,8 @@ class Deposit:
         wp = self.wp
         out = wp.zeros(1, dtype=wp.float32, device=self.device)
         if self.n >= 2:
-            wp.launch(measure_overlap, self.n,
-                      inputs=[self.x, self.w, self.next, self.r, self.body, self.grid.id, self.query_radius,
-                              self.lx, self.ly], outputs=[out], device=self.device)
+            n_dev = wp.full(1, self.n, dtype=wp.int32, device=self.device)
+            wp.launch(measure_overlap, self.n, inputs=[self.view(n_dev)], outputs=[out], device=self.device)
         if self.n_sp:
             wp.launch(sphere_overlap, self.n_sp, inputs=[self.sp_x, self.sp_r, self.n_sp, self.x, self.w,
                                                             self.next, self.r, self.n, self.lx, self.ly],

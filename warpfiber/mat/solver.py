@@ -246,8 +246,8 @@ class ChainSolver:
         self.steps = 0
         self.mobile_contacts = mobile_contacts
         if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
-            self._no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
-            self._no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
+            self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
+            self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
 
     def set_active(self, on, seq=None):
         """Which chains are in flight: (n_chains,) bools (host); idle ones are frozen in place.
@@ -307,21 +307,20 @@ class ChainSolver:
                        inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt_dev,
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
-    def _contact_term(self):
+    def contact_term(self):
         m, s, t, d = self.model, self.state, self.stage, self.deposit
         mc = self.mobile_contacts
-        nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self._no_nbr, self._no_cnt)
+        nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self.no_nbr, self.no_cnt)
         self.wp.launch(project_contacts, m.n,
-                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.x, d.w, d.next, d.r, self.n_frozen, d.grid.id,
-                               self.use_grid, d.query_radius, d.lx, d.ly, self.z_max, self.friction,
-                               d.sp_x, d.sp_r, d.n_sp_dev, d.sp_grid.id, d.sp_query_dev, nbr, cnt, m.chain,
-                               self.chain_on, self.chain_seq],
+                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(),
+                               self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
+                               self.chain_seq],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
         """One time step: chain forces + integration, then non-penetration."""
         self.chain_term()
-        self._contact_term()
+        self.contact_term()
 
     # -- frames ---------------------------------------------------------------------------------
     def _frame_stats(self, n):
