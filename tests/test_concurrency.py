@@ -18,7 +18,7 @@ def engine(overrides):
 
 
 def settle_all(eng):
-    while eng.slot_on.any():
+    while eng.flight.on.any():
         eng.frame()
         eng.freeze_settled()
 
@@ -152,8 +152,8 @@ def test_older_fibre_coming_down_onto_a_younger_one_does_not_pin_it():
     L, d = cfg.fiber_length, cfg.diameter
     eng.place(0, line(cfg, (30e-6 - L / 2, 30e-6, 0), (1, 0, 0)))  # lower
     eng.place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))  # above it
-    eng.slot_seq[:] = [1, 0]  # the upper one is the older
-    eng.solver.set_active(eng.slot_on, eng.slot_seq)
+    eng.flight.seq[:] = [1, 0]  # the upper one is the older
+    eng.solver.set_active(eng.flight.on, eng.flight.seq)
     settle_all(eng)
     a, b = chain(eng, 0), chain(eng, 1)
     lower, upper = (a, b) if a[:, 2].max() < b[:, 2].max() else (b, a)

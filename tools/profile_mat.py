@@ -110,8 +110,8 @@ def main():
     r2 = (dd * dd).sum(-1)
     rows["candidates_per_bead_in_radius"] = float((r2 <= d.query_radius**2).sum(1).mean())
     rows["frozen_in_27_cells_per_bead"] = float((abs(dd) <= 1.5 * d.cell).all(-1).sum(1).mean())
-    eng.slot_on[:] = False  # drop the timed fibre, then profile a whole new one
-    s.set_active(eng.slot_on)
+    eng.flight.on[:] = False  # drop the timed fibre, then profile a whole new one
+    s.set_active(eng.flight.on)
     pr = cProfile.Profile()
     t0 = time.perf_counter()
     pr.enable()

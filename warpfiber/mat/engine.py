@@ -24,6 +24,35 @@ from .solver import ChainModel, ChainSolver, MobileContactList
 from .step import StepControl
 from ..kernels.heightmap import column_blocked, footprint_height, mobile_footprint_height
 
+class FlightSlots:
+    """Per slot of the fibres in flight (arrays of ``k``): ``on`` (in flight?), ``steps`` since placed,
+    ``base`` time since placed and ``still`` time slower than the rest speed (both in base steps of
+    cfg.dt: exact integers), ``zmax`` escape height (m), ``seq`` placement order (who yields to whom:
+    kernels/contact.py ``mobile_share``)."""
+
+    NAMES = ("on", "steps", "base", "still", "zmax", "seq")
+
+    def __init__(self, k: int):
+        self.on = np.zeros(k, bool)
+        self.steps = np.zeros(k, np.int64)
+        self.base = np.zeros(k, np.int64)
+        self.still = np.zeros(k, np.int64)
+        self.zmax = np.zeros(k)
+        self.seq = np.zeros(k, np.int64)
+
+    def arrays(self) -> dict:
+        """The checkpoint's ``slot_*`` arrays."""
+        return {f"slot_{n}": (getattr(self, n).astype(np.int32) if n == "on" else getattr(self, n).copy())
+                for n in self.NAMES}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict) -> "FlightSlots":
+        f = cls(len(arrays["slot_on"]))
+        for n in cls.NAMES:
+            setattr(f, n, arrays[f"slot_{n}"].astype(bool) if n == "on" else arrays[f"slot_{n}"].copy())
+        return f
+
+
 class MatEngine:
     """Fibre-by-fibre deposition with up to ``fibers_in_flight`` fibres falling at once.
 
@@ -81,16 +110,9 @@ class MatEngine:
         self.step = StepControl(cfg.dt, cfg.dt_levels, self.frame_steps, cfg.check_every, cfg.velocity,
                                 cfg.field_accel)
         self.dt_max = cfg.dt
-        # per slot: in flight?, steps since placed, time since placed and time slower than the rest
-        # speed (both in base steps of cfg.dt: exact integers), escape height
-        self.slot_on = np.zeros(self.slots, bool)
-        self.slot_steps = np.zeros(self.slots, np.int64)
-        self.slot_base = np.zeros(self.slots, np.int64)
-        self.slot_still = np.zeros(self.slots, np.int64)
-        self.slot_zmax = np.zeros(self.slots)
-        self.slot_seq = np.zeros(self.slots, np.int64)  # placement order (who yields: mobile_share)
+        self.flight = FlightSlots(self.slots)  # the slots of the fibres in flight
         self.n_placed = 0
-        self.solver.set_active(self.slot_on)
+        self.solver.set_active(self.flight.on)
         self.n_spawned = 0  # fibres drawn so far
         self.pending = []  # spacer positions (x, y) drawn but not yet released (their column is busy)
         self.settle_steps = []
@@ -122,7 +144,7 @@ class MatEngine:
         floor = wp.zeros(1, dtype=wp.float32, device=self.device)
         wp.launch(footprint_height, self.nb, inputs=[st.x[a:b], m.radius[a:b], dep.hcell, dep.nx, dep.ny,
                                                        dep.hmap], outputs=[floor], device=self.device)
-        if self.slot_on.any():
+        if self.flight.on.any():
             wp.launch(mobile_footprint_height, self.nb,
                       inputs=[st.x, m.radius, m.chain, self.solver.chain_on, a, b, m.n, dep.lx, dep.ly],
                       outputs=[floor], device=self.device)
@@ -131,14 +153,14 @@ class MatEngine:
         pts = pts.copy()
         pts[:, 2] = z0 + gap + cfg.radius + (pts[:, 2] - pts[:, 2].min())
         st.x[a:b].assign(pts)
-        self.slot_on[slot] = True
-        self.slot_steps[slot] = self.slot_base[slot] = self.slot_still[slot] = 0
+        self.flight.on[slot] = True
+        self.flight.steps[slot] = self.flight.base[slot] = self.flight.still[slot] = 0
         self.step.reset()  # it arrives at the deposition velocity
-        self.slot_zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
-        self.slot_seq[slot] = self.n_placed
+        self.flight.zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
+        self.flight.seq[slot] = self.n_placed
         self.n_placed += 1
-        self.solver.set_active(self.slot_on, self.slot_seq)
-        self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
+        self.solver.set_active(self.flight.on, self.flight.seq)
+        self.solver.set_escape_height(float(self.flight.zmax[self.flight.on].max()))
 
     @property
     def level(self) -> int:
@@ -167,16 +189,16 @@ class MatEngine:
                 raise SimulationError(f"{e}{self.impact_hint()}") from None
         self.max_pen = max(self.max_pen, pen)
         self.dt_max = max(self.dt_max, dt)
-        on = self.slot_on
-        self.slot_steps[on] += n
-        self.slot_base[on] += n << step.level
+        on = self.flight.on
+        self.flight.steps[on] += n
+        self.flight.base[on] += n << step.level
         # at rest: no bead got further than rest_speed × the frame's time from where it began it
         # (the end-of-frame speed would also see the per-step pull that the contacts take back,
         # ~a·dt: a longer step could then never pass)
         travel = self.solver.travel_speed
         slow = travel < cfg.rest_speed
-        self.slot_still[on & slow] += n << step.level
-        self.slot_still[on & ~slow] = 0
+        self.flight.still[on & slow] += n << step.level
+        self.flight.still[on & ~slow] = 0
         self.choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
 
     def choose_level(self, v: float):
@@ -191,16 +213,16 @@ class MatEngine:
         rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))  # base steps
         max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
         done = 0
-        for s in np.flatnonzero(self.slot_on):
-            if self.slot_still[s] >= rest_steps or self.slot_base[s] >= max_steps:
-                if self.slot_still[s] < rest_steps:
+        for s in np.flatnonzero(self.flight.on):
+            if self.flight.still[s] >= rest_steps or self.flight.base[s] >= max_steps:
+                if self.flight.still[s] < rest_steps:
                     self.n_unsettled += 1
-                self.settle_steps.append(int(self.slot_steps[s]))
+                self.settle_steps.append(int(self.flight.steps[s]))
                 self.deposit.freeze(self.solver.mobile(), s * self.nb, self.nb)
-                self.slot_on[s] = False
+                self.flight.on[s] = False
                 done += 1
         if done:
-            self.solver.set_active(self.slot_on)
+            self.solver.set_active(self.flight.on)
         return done
 
     def impact_hint(self) -> str:
@@ -227,10 +249,10 @@ class MatEngine:
         """Drop a fibre with centreline ``pts`` ((n_beads, 3), m; z relative to its lowest point,
         0 for a flat fibre) from just above the deposit under it, integrate until it is at rest, and
         freeze it, with no other fibre in flight. The centreline is also the fibre's rest shape."""
-        if self.slot_on.any():
+        if self.flight.on.any():
             raise RuntimeError("deposit_fiber needs every slot idle")
         self.place(0, pts)
-        while self.slot_on[0]:
+        while self.flight.on[0]:
             self.frame()
             self.freeze_settled()
 
@@ -238,7 +260,7 @@ class MatEngine:
     def _column_busy(self, x: float, y: float) -> bool:
         """Whether a fibre in flight lies in the column of a spacer released at (x, y) (m)."""
 
-        if not self.slot_on.any():
+        if not self.flight.on.any():
             return False
         wp, m = self.solver.wp, self.model
         out = wp.zeros(1, dtype=wp.int32, device=self.device)
@@ -270,7 +292,7 @@ class MatEngine:
         cfg = self.cfg
         n_f, n_s = cfg.n_fibers, cfg.n_spacers
         for s in range(self.slots):
-            if self.slot_on[s] or self.n_spawned >= n_f:
+            if self.flight.on[s] or self.n_spawned >= n_f:
                 continue
             self.release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
             if self.pending:
@@ -278,7 +300,7 @@ class MatEngine:
             self.place(s, self.shape(cfg, self.rng))
             self.n_spawned += 1
         if self.n_spawned >= n_f:
-            self.release_spacers(n_s if not self.slot_on.any() else self.deposit.n_sp + len(self.pending))
+            self.release_spacers(n_s if not self.flight.on.any() else self.deposit.n_sp + len(self.pending))
 
     def run(self, progress=False, checkpointer=None):
         """Deposit ``n_fibers`` fibres and ``n_spacers`` spacers (see :meth:`_fill`). Continues
@@ -291,7 +313,7 @@ class MatEngine:
                 self._boundary = self._boundary_state() if checkpointer is not None else self._boundary
                 if checkpointer is not None:
                     checkpointer.tick(self)
-                if not self.slot_on.any():
+                if not self.flight.on.any():
                     break
                 while True:
                     self.frame()
@@ -313,10 +335,7 @@ class MatEngine:
                 "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
                 "dt_level": self.step.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
-                  "fly_rest2": m.rest2.numpy().copy(), "slot_on": self.slot_on.astype(np.int32),
-                  "slot_steps": self.slot_steps.copy(), "slot_still": self.slot_still.copy(),
-                  "slot_base": self.slot_base.copy(),
-                  "slot_zmax": self.slot_zmax.copy(), "slot_seq": self.slot_seq.copy()}
+                  "fly_rest2": m.rest2.numpy().copy(), **self.flight.arrays()}
         return meta, arrays
 
     def snapshot(self):
@@ -339,15 +358,12 @@ class MatEngine:
         st.v.assign(arrays["fly_v"])
         mod.rest1.assign(arrays["fly_rest1"])
         mod.rest2.assign(arrays["fly_rest2"])
-        self.slot_on = arrays["slot_on"].astype(bool)
-        self.slot_steps, self.slot_still = arrays["slot_steps"].copy(), arrays["slot_still"].copy()
-        self.slot_base = arrays["slot_base"].copy()
+        self.flight = FlightSlots.from_arrays(arrays)
         self.step.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
-        self.slot_zmax, self.slot_seq = arrays["slot_zmax"].copy(), arrays["slot_seq"].copy()
         self.n_placed = meta["n_placed"]
-        self.solver.set_active(self.slot_on, self.slot_seq)
-        if self.slot_on.any():
-            self.solver.set_escape_height(float(self.slot_zmax[self.slot_on].max()))
+        self.solver.set_active(self.flight.on, self.flight.seq)
+        if self.flight.on.any():
+            self.solver.set_escape_height(float(self.flight.zmax[self.flight.on].max()))
         set_rng_state(self.rng, meta["rng"])
         self.solver.steps = meta["steps"]
         self.settle_steps = list(meta["settle_steps"])
