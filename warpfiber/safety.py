@@ -49,6 +49,12 @@ def pid_alive(pid: int) -> bool:
     """Whether a process with this id runs on this machine (a zombie counts as running)."""
     if pid <= 0:
         return False
+    if os.name == "nt":  # os.kill(pid, 0) would terminate it there; without psutil assume it runs
+        try:
+            import psutil
+        except ImportError:
+            return True
+        return psutil.pid_exists(pid)
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
