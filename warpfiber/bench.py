@@ -18,6 +18,9 @@ reference computed in the same run:
 - ``mat/step-growth``: the same mat, one in flight, at the fixed step and with the step growing
   to 8× while the fibre is slow (``solver.dt_growth``); error = |thickness ratio − 1| for one seed
   (``tools/mat_integrators.py`` variants ``implicit@0.5@0.6@8`` give the statistics). Fibres/s.
+- ``mat/default`` (full run only): the mats' default integrator (``auto``, at the calibrated PS
+  stiffness the implicit θ-step growing to 8×) against the explicit reference on one small mat;
+  error = |caliper thickness ratio − 1| for one seed. Fibres/s.
 - ``dust/ballistic``: bricks by exact first contact through the column grid vs the brute-force
   loop; error = largest sphere-position difference / d_p. Bodies/s.
 - ``dust/modes``: the same bricks (same seed) time-stepped with RK4 and by
@@ -134,6 +137,30 @@ def _oracle_rows(device, dev, case, text, variant, d_f):
             for search, (_, s) in out.items()]
 
 
+def _default_rows(device, dev) -> list[dict]:
+    """``mat/default``: the mats' default integrator (``auto``: at the calibrated PS stiffness the
+    implicit θ-step, growing to 8×) against the explicit reference on the same small mat and seed:
+    what the fast default costs in caliper thickness, and what it saves in time."""
+    import warpfiber as wf
+    from .mat.calibration import ps_spring_constant
+
+    # the table's κ_s as a number: the finite-size warning is about the calibration's claim, not this
+    base = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [40.0, 40.0], "fibers.basis_weight_gsm": 1.0,
+                                                   "fibers.spring_N_m_kg": ps_spring_constant(3.0, 1e8)})
+    out = []
+    ref = None
+    for name, integ in (("explicit (the reference)", "symplectic"), ("auto (the default)", "auto")):
+        s = wf.run(base.with_overrides({"solver.integrator": integ}), device=device).summary
+        ref = ref or s
+        out.append({"case": "mat/default", "device": dev, "variant": f"{name}: {s['integrator']} (κ_s 9.4e19, 40 µm, "
+                                                                     "1 g/m²)",
+                    "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
+                    "throughput_unit": "fibres/s",
+                    "error": abs(s["thickness_caliper_um"] / ref["thickness_caliper_um"] - 1.0),
+                    "error_metric": "|caliper thickness / explicit's − 1| (one seed)"})
+    return out
+
+
 def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     """Rows of the contract's bench table (see module docstring)."""
     from .device import device_name
@@ -188,6 +215,8 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                      "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
                      "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
                      "error_metric": "|thickness / thickness at the fixed step − 1| (one seed)"})
+    if not quick:
+        rows += _default_rows(device, dev)
     dust = DustConfig.from_scene(wf.Scene.from_toml(
         f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{150.0 if quick else 300.0}, {150.0 if quick else 300.0}]\n"
         "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\nbasis_weight_gsm=40.0\n"))
