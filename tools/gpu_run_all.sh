@@ -1,0 +1,17 @@
+#!/bin/bash
+# Prepared 2026-12-17 for issue 28 / issue 27 GPU parity; never run (no device started). On the device, after the
+# three install calls: setsid bash tools/gpu_run_all.sh > /tmp/gpuwork.log 2>&1 < /dev/null &  then collect
+# /tmp/gpuwork/*.json. The pre-refactor code goes in .gpu/old: git archive 05a99ed warpfiber kernels scenes | tar -x -C .gpu/old
+# every GPU case, one after another (timings undisturbed), in the background; results in /tmp/gpuwork
+W=/tmp/gpuwork; mkdir -p $W
+cd "$(dirname "$0")/.."
+export PYTHONPATH=/tmp/site:$PWD
+nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
+timeout 420 python3 tools/gpu_check.py --sections mat dust export jet --size-um 100 --full-um --dust-um 150 \
+    --no-dust-gpu-serial --export-um 300 --out $W/gpu_check_new.json > $W/gpu_check_new.log 2>&1
+echo "gpu_check rc=$?" >> $W/status.txt
+timeout 300 python3 tools/gpu_flight.py new > $W/flight_new.log 2>&1
+echo "flight new rc=$?" >> $W/status.txt
+PYTHONPATH=/tmp/site:$PWD/.gpu/old timeout 300 python3 tools/gpu_flight.py old > $W/flight_old.log 2>&1
+echo "flight old rc=$?" >> $W/status.txt
+echo done > $W/DONE
