@@ -305,10 +305,18 @@ class OutputLock:
                                     file=str(self.target)) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError:
+            except BlockingIOError:  # held by a live process
                 info = self._read(fd)
                 os.close(fd)
                 raise self._busy(info) from None
+            except OSError as e:  # a file system without locks (some network mounts): go on unguarded
+                warn(f"{self.target}: the file system cannot lock ({e.strerror or e}); running without the "
+                     "one-writer guard, so do not start a second run on this output")
+                os.ftruncate(fd, 0)
+                os.write(fd, self._info())
+                self.fd = fd
+                clean_stale_temps(self.target)
+                return self
             # the previous holder may have removed the file between our open and our lock: then we
             # hold a lock on a name nobody sees; start again on the current file
             try:
