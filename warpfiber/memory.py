@@ -23,6 +23,8 @@ before the jet has run).
 
 from __future__ import annotations
 
+import math
+
 from .errors import BadInputError
 
 BYTES_PER_BEAD = 80
@@ -31,6 +33,11 @@ BYTES_PER_SPHERE = 84
 GRID_TABLE = 128 * 128 * 64 * 8
 BYTES_PER_JET_SLOT = 460
 HOST_BYTES_PER_JET_SLOT = 140 + 64 * 51
+
+
+def heightmap_bytes(lx: float, ly: float, diameter: float) -> int:
+    """Bytes of a deposit's top-surface height map: float32 cells of d/2 over lx × ly (m)."""
+    return math.ceil(lx / (0.5 * diameter)) * math.ceil(ly / (0.5 * diameter)) * 4
 
 
 def estimate_bytes(scene) -> tuple[int, int]:

@@ -10,13 +10,12 @@ applies to the jet's numbers and names the key that came from the jet.
 
 from __future__ import annotations
 
-from . import jet as _jet
-from . import mat as _mat
 from .errors import BadInputError, SimulationError
 from .jet import run_jet
 from .kinds import SceneKind, register
 from .mat import run_mat
 from .memory import check_fits
+from .memory import estimate_bytes as scene_bytes
 from .results import Result
 from .scene import Scene
 from .scene.schema import SOLVER_KEYS
@@ -92,8 +91,8 @@ def estimate_bytes(scene: Scene) -> tuple[int, int]:
     and ``fibers.velocity_m_s`` (the jet's are known only after the jet: :func:`run_process` checks
     the mat again then)."""
     f = scene["fibers"]
-    jd, jh = _jet.estimate_bytes(jet_scene_of(scene))
-    md, mh = _mat.estimate_bytes(mat_scene_of(scene, f["diameter_um"], f["velocity_m_s"]))
+    jd, jh = scene_bytes(jet_scene_of(scene))  # each through its own kind's estimate
+    md, mh = scene_bytes(mat_scene_of(scene, f["diameter_um"], f["velocity_m_s"]))
     return max(jd, md), jh + mh
 
 

@@ -8,12 +8,11 @@ non-penetration correction: the dissertation's reference). The kind registers it
 
 from __future__ import annotations
 
-import math
 import time
 
 from ..checkpoint import run_engine
 from ..kinds import SceneKind, register
-from ..memory import BYTES_PER_SPHERE, GRID_TABLE
+from ..memory import BYTES_PER_SPHERE, GRID_TABLE, heightmap_bytes
 from ..results import Result
 from .ballistic import BallisticDust, DustConfig, dust_result, bulk_svf, spheres_by_body
 from .dynamic import DynamicDust
@@ -55,7 +54,7 @@ def estimate_bytes(scene) -> tuple[int, int]:
     """(device bytes, host bytes) a dust run of ``scene`` needs (:mod:`warpfiber.memory`)."""
     cfg = DustConfig.from_scene(scene)
     spheres = cfg.n_bodies * len(cfg.template)
-    hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
+    hmap = heightmap_bytes(cfg.lx, cfg.ly, cfg.diameter)
     dev = spheres * BYTES_PER_SPHERE + 2 * GRID_TABLE + hmap
     return dev, 2 * dev
 

@@ -8,12 +8,11 @@ the :class:`~warpfiber.results.Result` (:mod:`.result`). The kind registers itse
 
 from __future__ import annotations
 
-import math
 
 from ..checkpoint import run_engine
 from ..errors import BadInputError
 from ..kinds import SceneKind, register
-from ..memory import BYTES_PER_BEAD, BYTES_PER_MOBILE_BEAD, GRID_TABLE
+from ..memory import BYTES_PER_BEAD, BYTES_PER_MOBILE_BEAD, GRID_TABLE, heightmap_bytes
 from ..results import Result
 from ..safety import warn
 from .calibration import finite_size_warning
@@ -45,7 +44,7 @@ def estimate_bytes(scene) -> tuple[int, int]:
     """(device bytes, host bytes) a mat run of ``scene`` needs (:mod:`warpfiber.memory`)."""
     cfg = MatConfig.from_scene(scene)
     beads = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
-    hmap = math.ceil(cfg.lx / (0.5 * cfg.diameter)) * math.ceil(cfg.ly / (0.5 * cfg.diameter)) * 4
+    hmap = heightmap_bytes(cfg.lx, cfg.ly, cfg.diameter)
     mobile = min(cfg.fibers_in_flight, cfg.n_fibers) * cfg.n_beads * BYTES_PER_MOBILE_BEAD
     dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32 + mobile
     return dev, 2 * dev
