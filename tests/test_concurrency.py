@@ -55,9 +55,9 @@ def test_a_stale_frame_is_rewound_and_run_again_shorter():
     eng.place(1, line(cfg, (30e-6, 30e-6 - L / 2, 0), (0, 1, 0)))
     s = eng.solver
     x0, v0, steps = s.state.x.numpy().copy(), s.state.v.numpy().copy(), s.steps
-    s.advance(eng.frame_steps, cfg.dt)
+    s.advance(eng.step.frame_steps, cfg.dt)
     assert not np.array_equal(s.state.x.numpy(), x0)
-    s.rewind(eng.frame_steps)
+    s.rewind(eng.step.frame_steps)
     np.testing.assert_array_equal(s.state.x.numpy(), x0)
     np.testing.assert_array_equal(s.state.v.numpy(), v0)
     assert s.steps == steps

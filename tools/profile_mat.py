@@ -57,7 +57,7 @@ def main():
     for _ in range(a.pre):
         eng.deposit_one()
     s = eng.solver
-    n = eng.frame_steps
+    n = eng.step.frame_steps
     for slot in range(eng.slots):
         eng.place(slot, eng.shape(cfg, eng.rng))
     s.advance(n, cfg.dt)  # capture, at the base step (deposit_one may have left a grown one)

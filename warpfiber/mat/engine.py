@@ -82,14 +82,14 @@ class MatEngine:
         self.model = ChainModel.from_polylines([template] * self.slots, [cfg.radius] * self.slots, device)
         self.nb = cfg.n_beads
         mobile = None
-        self.frame_steps = cfg.check_every
+        frame_steps = cfg.check_every
         # a curl can meet itself, fibres in flight together each other (a straight fibre is shorter
         # than the domain, so alone it needs no list)
         if cfg.shape == "curly" or self.slots > 1:
             # frames short enough that an arriving fibre falls at most one diameter in one: the
             # list's margin (twice the travel, plus d_f) then stays ~3 d_f
-            self.frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
-            frame = self.frame_steps * cfg.dt
+            frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
+            frame = frame_steps * cfg.dt
             margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
             reach = 2 * cfg.bead_spacing + cfg.diameter
             if reach + margin >= 0.5 * min(cfg.lx, cfg.ly):
@@ -107,7 +107,7 @@ class MatEngine:
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
         self.rng = np.random.default_rng(cfg.seed)
         # the step: cfg.dt · 2**level, level 0 while anything in flight is fast (.step.StepControl)
-        self.step = StepControl(cfg.dt, cfg.dt_levels, self.frame_steps, cfg.check_every, cfg.velocity,
+        self.step = StepControl(cfg.dt, cfg.dt_levels, frame_steps, cfg.check_every, cfg.velocity,
                                 cfg.field_accel)
         self.dt_max = cfg.dt
         self.flight = FlightSlots(self.slots)  # the slots of the fibres in flight
@@ -182,8 +182,8 @@ class MatEngine:
                 if n == 1 and step.level == 0:
                     raise SimulationError(f"{e}{self.impact_hint()}") from None
                 self.solver.rewind(n)
-                n, dt = max(1, min(self.frame_steps, (n << step.level) // 2)), cfg.dt
-                step.reset()
+                n = step.rewind(n)
+                dt = step.dt
                 self.n_rewinds += 1
             except SimulationError as e:
                 raise SimulationError(f"{e}{self.impact_hint()}") from None

@@ -42,6 +42,13 @@ class StepControl:
         """Back to the base step (a fibre arrives at the deposition velocity; a voided frame)."""
         self.level = 0
 
+    def rewind(self, n: int) -> int:
+        """After a voided frame of ``n`` steps: the steps of its replacement, half its time at the base
+        step (at least one, at most a frame), the level back to 0."""
+        n = max(1, min(self.frame_steps, (n << self.level) // 2))
+        self.level = 0
+        return n
+
     def choose(self, v: float):
         """The next frame's level from ``v`` (m/s), the fastest bead in flight over this frame: the
         largest step at which a bead at ``v`` plus what the field adds in one frame still moves at most
