@@ -245,6 +245,8 @@ BAD = [
     (S + ["--batch", "0"], 2, ["--batch"]),
     (S + ["--vary", "fibers.diameter_um=5"], 2, ["fibers.diameter_um", "twice"]),
     (S + ["--set", "fibers.diameter_um=5"], 2, ["fibers.diameter_um", "--set"]),
+    (S + ["--set", "fibers.basis_weight_gsm=1", "--set", "fibers.basis_weight_gsm=2"], 2,
+     ["fibers.basis_weight_gsm", "twice"]),
     (["sweep", "tiny.toml", "--vary", "fibers.diameter_um"], 2, ["fibers.diameter_um"]),
     (["sweep", "tiny.toml", "--vary", "fibers.diameter_um="], 2, ["fibers.diameter_um"]),
     (["sweep", "tiny.toml", "--vary", "fibers.diameter_um=0,3"], 2, ["fibers.diameter_um"]),

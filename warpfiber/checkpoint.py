@@ -89,8 +89,6 @@ def load_checkpoint(path, scene) -> tuple[dict, dict, str]:
             meta = json.loads(f.attrs["meta"])
             arrays = {k: f[k][()] for k in f.keys()}
             device = str(f.attrs["device"])
-    except BadInputError:
-        raise
     except (OSError, KeyError, ValueError, TypeError) as e:  # truncated or hand-edited
         raise BadInputError(f"a damaged checkpoint ({type(e).__name__}: {e}); run without --resume to start over",
                             file=str(path)) from None

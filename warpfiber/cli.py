@@ -280,13 +280,10 @@ def _parse_box(text: str) -> list[float]:
 
 
 def _cmd_export(args) -> int:
-    from .export import check_export_numbers, export, planned_files
+    from .export import export
 
     box = _parse_box(args.box_um) if args.box_um else None
-    check_export_numbers(args.voxel_um, box, args.substrate_um, args.slab_mb)
-    check_outputs([(f, "-o") for f in planned_files(args.output, args.format, args.split, args.ascii, key="-o")],
-                  [args.result])
-    with hold_outputs([args.output]):
+    with hold_outputs([args.output]):  # export() checks its numbers and every file it writes, first
         rep = export(args.result, args.output, format=args.format, voxel_um=args.voxel_um, units=args.units,
                      box_um=box, periodic=not args.no_periodic, substrate_um=args.substrate_um, split=args.split,
                      ascii=args.ascii, device=args.device, slab_mb=args.slab_mb, progress=not args.quiet)

@@ -17,6 +17,8 @@ from collections import defaultdict
 from pathlib import Path
 
 from .errors import BadInputError
+from .results import atomic_write_text, atomic_write_via
+from .safety import hold_outputs
 
 DEFAULT_KEYS = ("thickness_um", "svf", "porosity", "dimensionless_thickness", "basis_weight_gsm",
                 "thickness_mean_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s")
@@ -85,8 +87,6 @@ def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | 
         import matplotlib.pyplot as plt
     except ImportError:
         raise BadInputError("reports need matplotlib: pip install 'warpfiber[plot]'") from None
-    from .results import atomic_write_text, atomic_write_via
-
     plan, rows = load_sweep(folder)
     varied = [k for k in plan["vary"] if k != "scene.seed"]
     if not rows:
@@ -100,15 +100,14 @@ def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | 
                                 key="--keys")
     else:
         keys = [k for k in DEFAULT_KEYS if k in present]
-    from .safety import check_output_dir, hold_outputs
-
-    out = check_output_dir(Path(out) if out else Path(folder) / "report", "-o")
-    with hold_outputs([out]):
+    out = Path(out) if out else Path(folder) / "report"
+    with hold_outputs([out], folders=True):  # checks the folder before its lock is made
         out.mkdir(exist_ok=True)
-        return _write_report(plt, out, plan, rows, keys, varied, atomic_write_text, atomic_write_via)
+        return _write_report(plt, out, plan, rows, keys, varied)
 
 
-def _write_report(plt, out: Path, plan, rows, keys, varied, atomic_write_text, atomic_write_via) -> list[Path]:
+def _write_report(plt, out: Path, plan, rows, keys, varied) -> list[Path]:
+    """The plots and index.html of :func:`report` into the locked folder ``out``."""
     files = []
     for key in keys:
         for x in varied:

@@ -85,13 +85,6 @@ class Result:
                           default=str)
 
 
-def check_output_folder(path: str | os.PathLike, key: str | None = None) -> Path:
-    """``path`` as a Path once it is known to be writable (:func:`warpfiber.safety.check_output_path`):
-    BadInputError (exit 2) if its folder is missing or unwritable or the target is a folder or a
-    special file. Commands call it (through ``check_outputs``) before long work, not after it."""
-    return check_output_path(path, key)
-
-
 def atomic_write_via(path: str | os.PathLike, write) -> Path:
     """Call ``write(tmp_path)`` on a temporary file next to ``path``, then rename it to ``path``
     (``os.replace``): readers see the old file or the complete new one, never a partial one. The
@@ -156,8 +149,6 @@ def load_result(path: str | os.PathLike, arrays: bool = True) -> Result:
                         if "units" in obj.attrs:
                             units[name] = obj.attrs["units"]
                 f.visititems(visit)
-    except BadInputError:
-        raise
     except (OSError, KeyError, ValueError, TypeError, AttributeError) as e:  # truncated or hand-edited
         raise BadInputError(f"a damaged warpfiber result ({type(e).__name__}: {e}); rerun the scene to rebuild it",
                             file=str(path)) from None

@@ -264,8 +264,9 @@ class OutputLock:
     removes the lock file. Also a context manager.
     """
 
-    def __init__(self, target: str | os.PathLike, command: str | None = None):
+    def __init__(self, target: str | os.PathLike, command: str | None = None, folder: bool = False):
         self.target = Path(target)
+        self.folder = folder  # the target is a folder (a sweep, a report), not a file
         self.path = self.target.with_name(f".{self.target.name}.lock")
         self.command = command if command is not None else " ".join(sys.argv)
         self.fd: int | None = None
@@ -295,13 +296,19 @@ class OutputLock:
                              "checkpoint and the last to finish would silently win)", file=str(self.target))
 
     def acquire(self) -> "OutputLock":
+        # the lock file is written beside the target: the target must be a usable output first, so
+        # that no lock is ever created in a missing folder or next to a device node
+        if self.folder:
+            check_output_dir(self.target)
+        else:
+            check_output_path(self.target, probe=False)
         if fcntl is None:  # pragma: no cover
             return self._acquire_exclusive()
         while True:
             try:
                 fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             except OSError as e:
-                raise BadInputError(f"cannot create the lock file {self.path}: {e.strerror or e}",
+                raise BadInputError(f"cannot write in the folder {_show(self.path.parent)}: {e.strerror or e}",
                                     file=str(self.target)) from None
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -378,8 +385,9 @@ class OutputLock:
 
 
 @contextmanager
-def hold_outputs(targets: Sequence[str | os.PathLike | None], command: str | None = None):
-    """Lock every target (None entries skipped) for the block; all are released on any exit."""
+def hold_outputs(targets: Sequence[str | os.PathLike | None], command: str | None = None, folders: bool = False):
+    """Lock every target (None entries skipped; ``folders``: they are folders) for the block; all
+    are released on any exit."""
     with ExitStack() as stack:
-        locks = [stack.enter_context(OutputLock(t, command)) for t in targets if t]
+        locks = [stack.enter_context(OutputLock(t, command, folders)) for t in targets if t]
         yield locks

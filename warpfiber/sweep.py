@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from .errors import BadInputError, WarpfiberError
-from .scene import Scene, load_scene, parse_set
+from .scene import Scene, load_scene, parse_set, parse_sets, unique_keys
 
 STATUS_DONE, STATUS_RESUMED, STATUS_FAILED = "done", "resumed", "failed"
 
@@ -207,20 +207,15 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         import distributed  # noqa: F401
     except ImportError:
         raise BadInputError("sweeps need Dask distributed: pip install 'warpfiber[sweep]'") from None
-    from .safety import check_output_dir, hold_outputs
+    from .safety import hold_outputs
 
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if isinstance(vary, (list, tuple)):
-        pairs = [parse_vary(v) for v in vary]
-        vary = {}
-        for path, values in pairs:
-            if path in vary:
-                raise BadInputError("given twice as --vary; list all its values in one --vary "
-                                    f"{path}=v1,v2,...", key=path)
-            vary[path] = values
+        vary = unique_keys((parse_vary(v) for v in vary), "--vary",
+                           "list all the values of a key in one --vary key.path=v1,v2,...")
     if isinstance(sets, (list, tuple)):
-        sets = dict(parse_set(s) for s in sets)
+        sets = parse_sets(sets)
     both = sorted(set(vary) & set(sets or {}))
     if both:
         raise BadInputError("given both as --vary and as --set; keep one", key=both[0])
@@ -235,12 +230,12 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         from .device import resolve_device
 
         resolve_device(device)
-    out = check_output_dir(out, "-o")
+    out = Path(out)  # checked by its lock (a folder whose parent can be written), before anything is made
     created = not out.exists()
     try:
-        with hold_outputs([out]):
+        with hold_outputs([out], folders=True):
             return _sweep_in(out, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device,
-                             batch, progress, created)
+                             batch, progress)
     except BaseException:
         # a sweep that failed before any run leaves no folder behind
         if created and out.is_dir() and not any((out / "runs").glob("*.h5")):
@@ -251,7 +246,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
 
 
 def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device, batch,
-              progress, created) -> "SweepResult":
+              progress) -> "SweepResult":
     """The body of :func:`sweep` once its plan is valid and its folder is locked."""
     from distributed import Client, LocalCluster, as_completed
 

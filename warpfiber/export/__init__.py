@@ -54,9 +54,9 @@ def _format(path: Path, fmt: str | None, key: str | None = None) -> str:
 def check_target(path, key: str = "output.mesh") -> str:
     """The export format of ``path`` (from its suffix); BadInputError if unknown or its folder is
     missing. ``warpfiber run`` calls it before the run when the scene asks for ``output.mesh``."""
-    from ..results import check_output_folder
+    from ..safety import check_output_path
 
-    return _format(check_output_folder(path, key), None, key)
+    return _format(check_output_path(path, key), None, key)
 
 
 def planned_files(path, format: str | None = None, split: bool = False, ascii: bool = False,
@@ -91,12 +91,10 @@ def check_export_numbers(voxel_um=None, box_um=None, substrate_um: float = 0.0, 
         return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
     lo, hi = VOXEL_UM_RANGE
-    if voxel_um is not None and voxel_um != 0 and not (finite(voxel_um) and lo <= voxel_um <= hi):
-        raise BadInputError(f"the voxel size must be a number between {lo:g} and {hi:g} µm (got {voxel_um:g})",
+    if voxel_um is not None and not (finite(voxel_um) and lo <= voxel_um <= hi):
+        hint = "; leave --voxel-um out for the default" if voxel_um == 0 else ""
+        raise BadInputError(f"the voxel size must be a number between {lo:g} and {hi:g} µm (got {voxel_um:g}){hint}",
                             key="--voxel-um")
-    if voxel_um is not None and voxel_um == 0:
-        raise BadInputError(f"the voxel size must be a number between {lo:g} and {hi:g} µm (got 0); leave "
-                            "--voxel-um out for the default", key="--voxel-um")
     if not (finite(substrate_um) and 0 <= substrate_um <= SUBSTRATE_UM_MAX):
         raise BadInputError(f"the substrate thickness must be a number between 0 and {SUBSTRATE_UM_MAX:g} µm "
                             f"(got {substrate_um:g})", key="--substrate-um")
@@ -106,17 +104,14 @@ def check_export_numbers(voxel_um=None, box_um=None, substrate_um: float = 0.0, 
                             key="--slab-mb")
     if box_um is not None:
         box_um = list(box_um)
+        shown = ", ".join(f"{v:g}" if isinstance(v, (int, float)) else str(v) for v in box_um)
         if len(box_um) != 6 or not all(finite(v) for v in box_um):
-            raise BadInputError(f"the box needs 6 finite numbers x0,y0,z0,x1,y1,z1 in µm (got "
-                                f"{', '.join(f'{v:g}' if finite(v) or isinstance(v, float) else str(v) for v in box_um)})",
-                                key="--box-um")
+            raise BadInputError(f"the box needs 6 finite numbers x0,y0,z0,x1,y1,z1 in µm (got {shown})", key="--box-um")
         if any(abs(v) > BOX_UM_LIMIT for v in box_um):
-            raise BadInputError(f"the box's corners must lie within ±{BOX_UM_LIMIT:g} µm (got "
-                                f"{', '.join(f'{v:g}' for v in box_um)})", key="--box-um")
+            raise BadInputError(f"the box's corners must lie within ±{BOX_UM_LIMIT:g} µm (got {shown})", key="--box-um")
         x0, y0, z0, x1, y1, z1 = box_um
         if not (x1 > x0 and y1 > y0 and z1 > z0):
-            raise BadInputError(f"the box must have x1 > x0, y1 > y0, z1 > z0 (got {', '.join(f'{v:g}' for v in box_um)} µm)",
-                                key="--box-um")
+            raise BadInputError(f"the box must have x1 > x0, y1 > y0, z1 > z0 (got {shown} µm)", key="--box-um")
 
 
 def marching_cubes(field: np.ndarray):
@@ -164,12 +159,12 @@ def export(result, path, *, format: str | None = None, voxel_um: float | None = 
     """
     from ..device import resolve_device
     from ..progress import Progress
-    from ..results import Result, check_output_folder, load_result
+    from ..results import Result, load_result
 
     from ..safety import check_outputs
 
     t0 = time.perf_counter()
-    path = check_output_folder(path)
+    path = Path(path)
     fmt = _format(path, format)
     if units not in UNITS:
         raise BadInputError(f'unknown units "{units}"; allowed: {", ".join(UNITS)}', key="--units")

@@ -22,9 +22,11 @@ except ModuleNotFoundError:  # Python 3.10
     import tomli as tomllib
 
 from ..errors import BadInputError
+from ..safety import check_input_file
 from .schema import AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, SOLVER_KEYS, solver_table, OPTIONAL_TABLES, REQUIRED, TABLES, Key
 
-__all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "to_toml"]
+__all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "parse_sets", "unique_keys",
+           "to_toml"]
 
 
 def bundled_scene_dir() -> Path:
@@ -322,6 +324,23 @@ def parse_set(item: str) -> tuple[str, Any]:
     return path, value
 
 
+def unique_keys(pairs, flag: str, hint: str = "give each key once") -> dict[str, Any]:
+    """``[(key.path, value), ...]`` as a dict; a key given twice is an error naming ``flag``
+    (``--set``, ``--vary``), never a silent last-wins."""
+    out: dict[str, Any] = {}
+    for path, value in pairs:
+        if path in out:
+            raise BadInputError(f"given twice as {flag} ({show_value(out[path])} and {show_value(value)}); {hint}",
+                                file=flag, key=path)
+        out[path] = value
+    return out
+
+
+def parse_sets(items) -> dict[str, Any]:
+    """``["key.path=value", ...]`` (``--set``) as ``{key.path: value}`` (:func:`parse_set`), each key once."""
+    return unique_keys((parse_set(s) for s in items), "--set")
+
+
 class Scene:
     """A validated, immutable scene.
 
@@ -364,14 +383,7 @@ class Scene:
         exception: setting ``fibers.shape`` away from "curly" drops the base scene's own
         ``[fibers.curl]`` table (unless a ``fibers.curl`` key is set too). A key given twice is an error."""
         if isinstance(overrides, (list, tuple)):
-            pairs = [parse_set(s) for s in overrides]
-            seen: dict[str, Any] = {}
-            for path, value in pairs:
-                if path in seen:
-                    raise BadInputError(f"given twice ({show_value(seen[path])} and {show_value(value)}); "
-                                        "give each key once", file="--set", key=path)
-                seen[path] = value
-            overrides = seen
+            overrides = parse_sets(overrides)
         raw: dict[str, dict] = copy.deepcopy(self._given)
         for path, value in overrides.items():
             table, _, key = path.rpartition(".")
@@ -432,11 +444,8 @@ class Scene:
 def load_scene(name_or_path: str | os.PathLike) -> Scene:
     """Load and validate a scene from a path or a bundled scene name (``"ps-mat"``)."""
     p = Path(name_or_path)
-    if p.is_dir():
-        raise BadInputError("is a folder, not a scene file", file=str(name_or_path))
-    if p.exists() and not p.is_file():
-        raise BadInputError("is not a regular file (a device, pipe or socket), so not a scene file",
-                            file=str(name_or_path))
+    if p.exists():  # a folder or a device is refused, not taken for a bundled name
+        check_input_file(p, "scene file")
     if not p.is_file():
         bundled = bundled_scenes()
         if str(name_or_path) in bundled:
