@@ -8,6 +8,7 @@ Public API (see ``shared/CONTRACT.md``)::
     result.summary; result.save("out.h5"); wf.load_result("out.h5")
     wf.export(result, "mat.stl")                     # or .obj .ply .vti .raw .xdmf .tiff
     table = wf.sweep("ps-mat", {"fibers.diameter_um": [2, 3, 4]}, "sweep-dir", seeds=3)
+    wf.analyze("out.h5")                             # pore sizes, bubble point, orientation tensor
 """
 
 import os as _os
@@ -33,6 +34,7 @@ from .runner import run  # noqa: E402
 from .filtration import Media, filtration  # noqa: E402
 from .export import export  # noqa: E402
 from .sweep import sweep  # noqa: E402  (Dask is imported only when a sweep runs)
+from .analysis.analyze import analyze  # noqa: E402  (scipy is imported only when an analysis runs)
 
 __all__ = [
     "__version__",
@@ -49,4 +51,5 @@ __all__ = [
     "filtration",
     "export",
     "sweep",
+    "analyze",
 ]

@@ -1,4 +1,5 @@
-"""The ``warpfiber`` command line (contract: run, info, scenes, export, filter, bench, sweep).
+"""The ``warpfiber`` command line (contract: run, info, scenes, export, filter, bench, sweep; and report,
+analyze).
 
 Exit status: 0 success; 2 bad input (one paragraph naming the file, key path and what is
 allowed, never a traceback); 1 a failure inside the simulation, or a command not available yet.
@@ -151,8 +152,31 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--batch", type=_number(1, 100_000, integer=True), default=1, help="runs per Dask task (default 1; more for many small scenes)")
     s.add_argument("-o", "--output", metavar="DIR",
                    help="sweep folder (created; resumed if present; default <scene name>-sweep)")
+    s.add_argument("--filter", action="store_true",
+                   help="add pressure drop, figure of merit, MPPS and efficiencies to each row (mats)")
+    s.add_argument("--filter-particle-nm", default="100,300,1000",
+                   help="with --filter: particle sizes (nm) whose efficiency gets a column (default 100,300,1000)")
+    s.add_argument("--filter-velocity-cm-s", type=_number(0.0, 1000.0, lo_open=True), default=10.0,
+                   help="with --filter: face velocity (default 10 cm/s)")
+    s.add_argument("--filter-pressure-drop", default="kuwabara", help="with --filter: kuwabara | davies | pich | ksf")
+    s.add_argument("--analyze", action="store_true",
+                   help="add pore sizes, bubble point and the orientation tensor's diagonal to each row")
+    s.add_argument("--analyze-voxel-um", type=_number(*VOXEL_UM_RANGE), help="with --analyze: voxel size (µm)")
     s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    an = sub.add_parser("analyze", help="pore sizes, bubble point, porosity profile and fibre orientation",
+                        description="Pore structure of a mat or dust result, or of a voxel image (TIFF stack with "
+                                    "pages along z, VTI, raw + .raw.json, HDF5/XDMF; nonzero = solid), and the fibre "
+                                    "orientation tensor of a mat.")
+    an.add_argument("input", help="a result file (.h5) or a voxel image")
+    an.add_argument("--voxel-um", type=_number(*VOXEL_UM_RANGE),
+                    help="voxel size in µm (default: the thinnest solid's diameter / 4; an image's own size)")
+    an.add_argument("--sample", default="caliper",
+                    help="result slab: caliper (default: z from 0 to the caliper thickness) | top (to the highest solid)")
+    an.add_argument("--periodic-z", action="store_true", help="the image tiles along z too (a unit cell)")
+    an.add_argument("--device", default="auto", help="device for voxelizing a result: auto | cpu | cuda:N")
+    an.add_argument("--plot", help="also write a PNG: pore-size distribution, porosity profile, orientation")
+    an.add_argument("--json", action="store_true", help="print one JSON object")
     rp = sub.add_parser("report", help="plots of a sweep's summary keys against its varied keys (needs matplotlib)")
     rp.add_argument("sweep_dir", metavar="DIR", help="a folder written by warpfiber sweep")
     rp.add_argument("--keys", help="summary keys to plot, comma-separated (default: the main deposit keys)")
@@ -298,9 +322,12 @@ def _cmd_export(args) -> int:
 def _cmd_sweep(args) -> int:
     from .sweep import sweep
 
+    filt = {"particle_nm": args.filter_particle_nm, "velocity_cm_s": args.filter_velocity_cm_s,
+            "pressure_drop": args.filter_pressure_drop} if args.filter else None
+    analysis = {"voxel_um": args.analyze_voxel_um} if args.analyze else None
     res = sweep(args.scene, args.vary, args.output, seeds=args.seeds, sets=args.overrides, zip_lists=args.zip,
                 scheduler=args.scheduler, n_workers=args.workers, device=args.device, batch=args.batch,
-                progress=not args.quiet)
+                progress=not args.quiet, filter=filt, analyze=analysis)
     if args.json:
         print(json.dumps({"rows": res.rows, "csv": str(res.csv_path)}, default=str))
     elif not args.quiet:
@@ -317,6 +344,41 @@ def _cmd_report(args) -> int:
     keys = [k.strip() for k in args.keys.split(",")] if args.keys else None
     files = report(args.sweep_dir, keys=keys, out=args.output)
     print(f"{len(files) - 1} plots and {files[-1]}")
+    return 0
+
+
+def _cmd_analyze(args) -> int:
+    from .analysis.analyze import analyze, plot_analysis
+
+    if args.plot:
+        check_plot_path(args.plot, "--plot")
+        check_outputs([(args.plot, "--plot")], [args.input])
+    rep = analyze(args.input, voxel_um=args.voxel_um, device=args.device, periodic_z=args.periodic_z,
+                  sample=args.sample)
+    if args.plot:
+        with hold_outputs([args.plot]):
+            plot_analysis(rep, args.plot)
+    if args.json:
+        print(json.dumps(rep, allow_nan=False))
+        return 0
+    print(f"{rep['source']}: {rep['voxels'][0]}×{rep['voxels'][1]}×{rep['voxels'][2]} voxels of "
+          f"{rep['voxel_um']:.4g} µm, sample {rep['sample_thickness_um']:.4g} µm thick")
+    rows = [("porosity (voxels)", rep["porosity"], ""), ("porosity (summary)", rep.get("porosity_summary"), ""),
+            ("pore diameter mean", rep["pore_diameter_mean_um"], "µm"),
+            ("pore diameter median", rep["pore_diameter_median_um"], "µm"),
+            ("pore diameter d90", rep["pore_diameter_d90_um"], "µm"),
+            ("largest pore", rep["pore_diameter_max_um"], "µm"),
+            ("bubble-point pore", rep["bubble_point_diameter_um"], "µm"),
+            ("in-plane anisotropy", rep.get("in_plane_anisotropy"), ""),
+            ("out-of-plane angle (mean)", rep.get("out_of_plane_angle_deg"), "°")]
+    for name, v, unit in rows:
+        if v is not None:
+            print(f"  {name:<26} {v:.4g} {unit}".rstrip())
+    a = rep.get("orientation_tensor")
+    if a is not None:
+        print("  orientation tensor (rows x, y, z):")
+        for row in a:
+            print("    " + "  ".join(f"{x:+.4f}" for x in row))
     return 0
 
 
@@ -396,7 +458,7 @@ def main(argv=None) -> int:
         return 1
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
                "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
-               "report": _cmd_report}[args.command]
+               "report": _cmd_report, "analyze": _cmd_analyze}[args.command]
     debug = args.debug or os.environ.get("WARPFIBER_DEBUG", "") not in ("", "0")
     previous = _terminate_as_interrupt()
     try:

@@ -21,7 +21,10 @@ from .results import atomic_write_text, atomic_write_via
 from .safety import hold_outputs
 
 DEFAULT_KEYS = ("thickness_um", "svf", "porosity", "dimensionless_thickness", "basis_weight_gsm",
-                "thickness_mean_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s")
+                "thickness_mean_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s",
+                # columns of ``sweep --filter`` and ``--analyze`` (where the sweep has them)
+                "pressure_drop_Pa", "mpps_nm", "figure_of_merit_mpps_per_Pa", "efficiency_mpps",
+                "pore_diameter_mean_um", "pore_diameter_d90_um", "bubble_point_diameter_um", "in_plane_anisotropy")
 
 
 def _number(v):
@@ -77,16 +80,22 @@ def aggregate(rows: list[dict], x: str, key: str, others: list[str]):
     return out
 
 
-def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | None = None) -> list[Path]:
-    """Write the plots and ``index.html`` into ``out`` (default ``folder/report``); returns the files
-    (``index.html`` last)."""
+def pyplot(what: str = "plots"):
+    """matplotlib.pyplot on the Agg backend (files only), or exit 2 naming the extra to install."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
-        raise BadInputError("reports need matplotlib: pip install 'warpfiber[plot]'") from None
+        raise BadInputError(f"{what} need matplotlib: pip install 'warpfiber[plot]'") from None
+    return plt
+
+
+def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | None = None) -> list[Path]:
+    """Write the plots and ``index.html`` into ``out`` (default ``folder/report``); returns the files
+    (``index.html`` last)."""
+    plt = pyplot("reports")
     plan, rows = load_sweep(folder)
     varied = [k for k in plan["vary"] if k != "scene.seed"]
     if not rows:

@@ -10,6 +10,10 @@ row per run (run id, seed, the varied keys, status, then the summary keys) and i
 atomically as runs finish, so an interrupted sweep keeps its table. Running the same sweep again
 skips every run whose result file is there (same scene text = same id), so a sweep resumes, and a
 grid extended by new values runs only the new points. ``DIR/sweep.json`` records the plan.
+
+``filter`` adds the filtration numbers of each mat (pressure drop, MPPS, efficiency and figure of merit
+at chosen particle sizes and at the MPPS) and ``analyze`` its pore sizes and orientation (see
+:func:`row_extras`), computed by the worker right after the run, and for a resumed run from its file.
 """
 
 from __future__ import annotations
@@ -106,7 +110,66 @@ def _default_workers(n_runs: int) -> int:
     return max(1, min(n_runs, n_gpu or os.cpu_count() or 1))
 
 
-def _run_task(jobs: list[tuple[str, str]], device: str) -> list[dict]:
+def check_extras(filter: Mapping | None, analyze: Mapping | None) -> tuple[dict | None, dict | None]:
+    """Validated ``filter`` {particle_nm, velocity_cm_s, pressure_drop} and ``analyze`` {voxel_um}
+    options of a sweep (exit 2 naming the option before any run starts)."""
+    from .filtration import PRESSURE_DROP_MODELS, parse_particles
+
+    if filter is not None:
+        allowed = {"particle_nm", "velocity_cm_s", "pressure_drop"}
+        bad = sorted(set(filter) - allowed)
+        if bad:
+            raise BadInputError(f"unknown filter option {bad[0]}; allowed: {', '.join(sorted(allowed))}", key="--filter")
+        filter = {"particle_nm": "100,300,1000", "velocity_cm_s": 10.0, "pressure_drop": "kuwabara", **filter}
+        parse_particles(filter["particle_nm"])
+        if filter["pressure_drop"] not in PRESSURE_DROP_MODELS:
+            raise BadInputError(f'unknown pressure-drop model "{filter["pressure_drop"]}"; allowed: '
+                                f'{", ".join(PRESSURE_DROP_MODELS)}', key="--filter-pressure-drop")
+        v = filter["velocity_cm_s"]
+        if not (isinstance(v, (int, float)) and 0 < v <= 1000):
+            raise BadInputError(f"the face velocity must be > 0 and <= 1000 cm/s (got {v})", key="--filter-velocity-cm-s")
+    if analyze is not None:
+        analyze = {"voxel_um": None, **analyze}
+        bad = sorted(set(analyze) - {"voxel_um"})
+        if bad:
+            raise BadInputError(f"unknown analyze option {bad[0]}; allowed: voxel_um", key="--analyze")
+    return filter, analyze
+
+
+def row_extras(result, filter: Mapping | None, analyze: Mapping | None, device: str = "cpu") -> dict:
+    """The columns ``filter`` and ``analyze`` add to a sweep row: ``pressure_drop_Pa``, ``mpps_nm``,
+    ``efficiency_mpps``, ``figure_of_merit_mpps_per_Pa``, and per particle size D nm ``efficiency_Dnm``,
+    ``figure_of_merit_Dnm_per_Pa``; the pore and orientation numbers (``analysis.analyze.sweep_columns``).
+    A result these do not apply to (a jet) gets ``extras_error`` instead."""
+    from .filtration import FiltrationModel, filtration, parse_particles
+
+    row: dict = {}
+    try:
+        if filter is not None:
+            model = FiltrationModel(filter["pressure_drop"])
+            rep = filtration(result, filter["velocity_cm_s"], filter["particle_nm"], model=model)
+            row["pressure_drop_Pa"] = float(rep.pressure_drop)
+            # the MPPS over the whole default range, not only between the sizes asked for
+            mpps = filtration(result, filter["velocity_cm_s"], "10:5000", model=model).mpps
+            row["mpps_nm"] = float(mpps * 1e9)
+            at = filtration(result, filter["velocity_cm_s"], [mpps * 1e9], model=model)
+            row["efficiency_mpps"] = float(at.efficiency[0])
+            row["figure_of_merit_mpps_per_Pa"] = float(at.figure_of_merit[0])
+            for d, e, q in zip(parse_particles(filter["particle_nm"]), rep.efficiency, rep.figure_of_merit):
+                tag = f"{d * 1e9:.4g}nm"
+                row[f"efficiency_{tag}"] = float(e)
+                row[f"figure_of_merit_{tag}_per_Pa"] = float(q)
+        if analyze is not None:
+            from .analysis.analyze import analyze as run_analysis, sweep_columns
+
+            row.update(sweep_columns(run_analysis(result, voxel_um=analyze.get("voxel_um"), device=device)))
+    except WarpfiberError as e:
+        row["extras_error"] = str(e)
+    return row
+
+
+def _run_task(jobs: list[tuple[str, str]], device: str, filter: Mapping | None = None,
+              analyze: Mapping | None = None) -> list[dict]:
     """A Dask task: run each (scene TOML, result path) of ``jobs`` in turn on this worker, save
     each atomically, return their summaries (or errors). Several runs per task (``batch``) spare
     small scenes the per-task overhead; a capability with a batched engine (many jets in one launch,
@@ -120,7 +183,7 @@ def _run_task(jobs: list[tuple[str, str]], device: str) -> list[dict]:
         try:
             result = wf.run(wf.Scene.from_toml(scene_toml), device=device)
             result.save(out_path)
-            out.append({"status": STATUS_DONE, **result.summary})
+            out.append({"status": STATUS_DONE, **result.summary, **row_extras(result, filter, analyze, device)})
         except WarpfiberError as e:
             out.append({"status": STATUS_FAILED, "error": str(e)})
     return out
@@ -187,7 +250,7 @@ def _csv_text(rows: list[dict], lead: list[str]) -> tuple[str, list[str]]:
 def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike | None = None, *,
           seeds: int = 1, sets: Mapping[str, Any] | list[str] | None = None, zip_lists: bool = False,
           scheduler: str = "local", n_workers: int | None = None, device: str = "auto", batch: int = 1,
-          progress: bool = False) -> SweepResult:
+          progress: bool = False, filter: Mapping | None = None, analyze: Mapping | None = None) -> SweepResult:
     """Run a parameter sweep (see the module docstring); returns its :class:`SweepResult`.
 
     Args:
@@ -202,6 +265,10 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         n_workers: local workers (default: one per GPU, else one per core; at most one per run).
         device: ``auto`` (a GPU per worker where there are GPUs) | ``cpu`` | ``cuda:N``.
         batch: runs per Dask task (default 1); more for many small scenes.
+        filter: add filtration columns: ``{}`` for the defaults, or any of ``particle_nm`` (sizes whose
+            efficiency and figure of merit get columns, default "100,300,1000"), ``velocity_cm_s`` (10),
+            ``pressure_drop`` ("kuwabara"); see :func:`row_extras`.
+        analyze: add pore and orientation columns: ``{}``, or ``{"voxel_um": X}``.
     """
     try:
         import distributed  # noqa: F401
@@ -220,6 +287,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     if both:
         raise BadInputError("given both as --vary and as --set; keep one", key=both[0])
     runs = plan(scene, vary, seeds, zip_lists, sets)
+    filter, analyze = check_extras(filter, analyze)
     if out is None:
         out = f"{scene.name}-sweep"
     if not (isinstance(batch, int) and 1 <= batch <= 100_000):
@@ -235,7 +303,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     try:
         with hold_outputs([out], folders=True):
             return _sweep_in(out, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device,
-                             batch, progress)
+                             batch, progress, filter, analyze)
     except BaseException:
         # a sweep that failed before any run leaves no folder behind
         if created and out.is_dir() and not any((out / "runs").glob("*.h5")):
@@ -246,7 +314,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
 
 
 def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device, batch,
-              progress) -> "SweepResult":
+              progress, filter=None, analyze=None) -> "SweepResult":
     """The body of :func:`sweep` once its plan is valid and its folder is locked."""
     from distributed import Client, LocalCluster, as_completed
 
@@ -286,9 +354,10 @@ def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n
         path = out / "runs" / f"{run.run_id}.h5"
         if path.is_file():
             try:
-                res = load_result(path, arrays=False)
+                res = load_result(path, arrays=filter is not None or analyze is not None)
                 if res.scene.to_toml() == run.scene.to_toml():
-                    rows[run.index] = row_of(run, {"status": STATUS_RESUMED, **res.summary})
+                    extras = row_extras(res, filter, analyze, "cpu" if device == "auto" else device)
+                    rows[run.index] = row_of(run, {"status": STATUS_RESUMED, **res.summary, **extras})
                     continue
             except WarpfiberError:
                 pass  # unreadable: run it again
@@ -305,7 +374,7 @@ def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n
             for i in range(0, len(todo), batch):
                 group = todo[i:i + batch]
                 jobs = [(r.scene.to_toml(), str(out / "runs" / f"{r.run_id}.h5")) for r in group]
-                f = client.submit(_run_task, jobs, device, key=f"warpfiber-{group[0].run_id}-{len(group)}", pure=False)
+                f = client.submit(_run_task, jobs, device, filter, analyze, key=f"warpfiber-{group[0].run_id}-{len(group)}", pure=False)
                 futures[f] = group
             with Progress(len(todo), "run", enabled=progress, desc="sweep") as bar:
                 for f in as_completed(futures):

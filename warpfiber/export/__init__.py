@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import BadInputError
-from .field import Grid, SDFField, make_grid, slabs
+from .field import Grid, SDFField, make_grid, slabs, voxel_layers
 from .solids import LABELS, Solids, from_result
 
 MESH_FORMATS = ("stl", "obj", "ply")
@@ -249,14 +249,7 @@ def export(result, path, *, format: str | None = None, voxel_um: float | None = 
             w = _VOXEL(fmt)(path, grid, scale, units, labels)
             writers.append(w)
             solid_count = 0
-            ni, nj, _ = grid.nodes
-            for k0, nk, last in slabs(n_layers, per_slab):
-                hi = k0 + nk if last else k0 + nk - 1
-                lo, hi = max(k0, 1), min(hi, grid.n[2] + 1)
-                vol = np.zeros((max(hi - lo, 0), nj - 2, ni - 2), dtype=np.uint8)
-                for lab, _ in groups:
-                    f = slab_field(k0, nk, lab)[lo - k0:hi - k0, 1:nj - 1, 1:ni - 1]
-                    vol[(f < 0) & (vol == 0)] = 1 if lab is None else lab
+            for vol in voxel_layers(field, slab_field, per_slab, groups):
                 bar.update(1)
                 if len(vol):
                     w.add(vol)

@@ -151,3 +151,19 @@ def slabs(n_layers: int, per_slab: int):
     for s in starts:
         nk = min(per_slab + 1, n_layers - s)
         yield s, nk, s == starts[-1]
+
+
+def voxel_layers(field: SDFField, slab_field, per_slab: int, groups):
+    """The voxels of ``field``'s box as uint8 blocks of whole z layers, (layers, ny, nx), lowest first:
+    0 void, else 1 (``groups`` [(None, ...)]) or the label of the first group whose solid covers it.
+    ``slab_field(k0, nk, label)`` gives a slab of the field (node layers include the padding)."""
+    grid = field.grid
+    ni, nj, n_layers = grid.nodes
+    for k0, nk, last in slabs(n_layers, per_slab):
+        hi = k0 + nk if last else k0 + nk - 1
+        lo, hi = max(k0, 1), min(hi, grid.n[2] + 1)
+        vol = np.zeros((max(hi - lo, 0), nj - 2, ni - 2), dtype=np.uint8)
+        for lab, _ in groups:
+            f = slab_field(k0, nk, lab)[lo - k0:hi - k0, 1:nj - 1, 1:ni - 1]
+            vol[(f < 0) & (vol == 0)] = 1 if lab is None else lab
+        yield vol

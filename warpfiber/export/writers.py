@@ -195,6 +195,7 @@ class VTIWriter(VoxelWriter):
         head = (
             '<?xml version="1.0"?>\n'
             '<VTKFile type="ImageData" version="1.0" byte_order="LittleEndian" header_type="UInt64">\n'
+            f'  <!-- warpfiber units="{units}" (Origin and Spacing) -->\n'
             f'  <ImageData WholeExtent="{ext}" Origin="{g.lo[0] * s:.12g} {g.lo[1] * s:.12g} {g.lo[2] * s:.12g}" '
             f'Spacing="{g.h * s:.12g} {g.h * s:.12g} {g.h * s:.12g}">\n'
             f'    <Piece Extent="{ext}">\n'
