@@ -9,6 +9,7 @@ Public API (see ``shared/CONTRACT.md``)::
     wf.export(result, "mat.stl")                     # or .obj .ply .vti .raw .xdmf .tiff
     table = wf.sweep("ps-mat", {"fibers.diameter_um": [2, 3, 4]}, "sweep-dir", seeds=3)
     wf.analyze("out.h5")                             # pore sizes, bubble point, orientation tensor
+    wf.flow("out.h5")                                # permeability and pressure drop on the structure
 """
 
 import os as _os
@@ -35,6 +36,7 @@ from .filtration import Media, filtration  # noqa: E402
 from .export import export  # noqa: E402
 from .sweep import sweep  # noqa: E402  (Dask is imported only when a sweep runs)
 from .analysis.analyze import analyze  # noqa: E402  (scipy is imported only when an analysis runs)
+from .flow import flow  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -52,4 +54,5 @@ __all__ = [
     "export",
     "sweep",
     "analyze",
+    "flow",
 ]

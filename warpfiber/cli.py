@@ -171,12 +171,29 @@ def _parser() -> argparse.ArgumentParser:
     an.add_argument("input", help="a result file (.h5) or a voxel image")
     an.add_argument("--voxel-um", type=_number(*VOXEL_UM_RANGE),
                     help="voxel size in µm (default: the thinnest solid's diameter / 4; an image's own size)")
-    an.add_argument("--sample", default="caliper",
-                    help="result slab: caliper (default: z from 0 to the caliper thickness) | top (to the highest solid)")
+    an.add_argument("--sample", default="thickness",
+                    help="result slab: thickness (default: z from 0 to the summary's thickness_um) | top (to the highest solid)")
     an.add_argument("--periodic-z", action="store_true", help="the image tiles along z too (a unit cell)")
     an.add_argument("--device", default="auto", help="device for voxelizing a result: auto | cpu | cuda:N")
     an.add_argument("--plot", help="also write a PNG: pore-size distribution, porosity profile, orientation")
     an.add_argument("--json", action="store_true", help="print one JSON object")
+    fl = sub.add_parser("flow", help="permeability and pressure drop solved on the structure (lattice Boltzmann)",
+                        description="Steady Stokes flow along z through a mat or dust result, or a voxel image "
+                                    "(TIFF pages along z, VTI, raw + .raw.json, HDF5/XDMF; nonzero = solid), periodic "
+                                    "in x and y, with fluid buffers before and after (docs/flow.md).")
+    fl.add_argument("input", help="a result file (.h5) or a voxel image")
+    fl.add_argument("--voxel-um", type=_number(*VOXEL_UM_RANGE),
+                    help="voxel size in µm (default: the thinnest solid's diameter / 6; an image's own size)")
+    fl.add_argument("--velocity-cm-s", type=_number(1e-6, 1e4), default=10.0, help="face velocity (default 10)")
+    fl.add_argument("--viscosity-Pa-s", type=_number(1e-7, 1e3), default=1.81e-5, help="default air at 20 °C")
+    fl.add_argument("--periodic-z", action="store_true", help="the sample tiles along z (a unit cell): no buffers")
+    fl.add_argument("--buffer-voxels", type=_number(0, 10_000, integer=True), help="fluid layers each side (default nz/10, >= 4)")
+    fl.add_argument("--tol", type=_number(1e-6, 0.1), default=1e-5, help="convergence tolerance on the flow rate (default 1e-5)")
+    fl.add_argument("--max-steps", type=_number(1, 10**9, integer=True), default=2_000_000)
+    fl.add_argument("--device", default="auto", help="auto | cpu | cuda:N")
+    fl.add_argument("-o", "--output", help="also write the velocity (m/s) and pressure (Pa) fields as VTI")
+    fl.add_argument("--json", action="store_true", help="print one JSON object")
+    fl.add_argument("--quiet", action="store_true", help="no progress bar")
     rp = sub.add_parser("report", help="plots of a sweep's summary keys against its varied keys (needs matplotlib)")
     rp.add_argument("sweep_dir", metavar="DIR", help="a folder written by warpfiber sweep")
     rp.add_argument("--keys", help="summary keys to plot, comma-separated (default: the main deposit keys)")
@@ -382,6 +399,31 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
+def _cmd_flow(args) -> int:
+    from .flow import flow
+
+    rep = flow(args.input, voxel_um=args.voxel_um, velocity_cm_s=args.velocity_cm_s, viscosity_Pa_s=args.viscosity_Pa_s,
+               device=args.device, periodic_z=args.periodic_z, buffer_voxels=args.buffer_voxels, tol=args.tol,
+               max_steps=args.max_steps, fields=args.output, progress=not (args.quiet or args.json))
+    for w in rep["warnings"]:
+        print(f"warpfiber flow: warning: {w}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(rep, allow_nan=False))
+        return 0 if rep["converged"] else 1
+    nx, ny, nz = rep["voxels"]
+    print(f"{rep['source']}: {nx}×{ny}×{nz} voxels of {rep['voxel_um']:.4g} µm (+{rep['buffer_voxels']} buffer layers "
+          f"each side), {rep['steps']} steps, residual {rep['residual']:.2e}, {rep['mlups']:.3g} MLUPS on {rep['device']}")
+    print(f"  permeability            {rep['permeability_m2']:.5g} m²")
+    print(f"  pressure drop           {rep['pressure_drop_Pa']:.5g} Pa at {rep['velocity_cm_s']:g} cm/s over "
+          f"{rep['sample_thickness_um']:.4g} µm (SVF {rep['svf']:.4g})")
+    print(f"  Reynolds number         {rep['reynolds_number']:.3g} ({rep['reynolds_length']})")
+    if rep["knudsen_number"] is not None:
+        print(f"  Knudsen number 2λ/d_f   {rep['knudsen_number']:.3g}")
+    if rep["slip_note"]:
+        print(f"  note: {rep['slip_note']}")
+    return 0 if rep["converged"] else 1
+
+
 def _cmd_filter(args) -> int:
     from .filtration import Air, FiltrationModel, Media, filtration
     from .results import load_result
@@ -458,7 +500,7 @@ def main(argv=None) -> int:
         return 1
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
                "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
-               "report": _cmd_report, "analyze": _cmd_analyze}[args.command]
+               "report": _cmd_report, "analyze": _cmd_analyze, "flow": _cmd_flow}[args.command]
     debug = args.debug or os.environ.get("WARPFIBER_DEBUG", "") not in ("", "0")
     previous = _terminate_as_interrupt()
     try:

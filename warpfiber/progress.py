@@ -7,9 +7,10 @@ import time
 
 
 class Progress:
-    """``with Progress(total, "fibres", enabled) as p: p.update(1)``."""
+    """``with Progress(total, "fibres", enabled) as p: p.update(1)``; ``total`` None where the end is not
+    known in advance (a solve that stops at convergence)."""
 
-    def __init__(self, total: int, unit: str, enabled: bool = True, desc: str = "", initial: int = 0):
+    def __init__(self, total: int | None, unit: str, enabled: bool = True, desc: str = "", initial: int = 0):
         self.total, self.unit, self.enabled, self.desc = total, unit, enabled, desc
         self._bar = None
         self._n = initial
@@ -31,9 +32,11 @@ class Progress:
             if postfix:
                 self._bar.set_postfix(postfix, refresh=False)
             self._bar.update(n)
-        elif time.monotonic() - self._last > 2.0 or self._n >= self.total:
+        elif time.monotonic() - self._last > 2.0 or (self.total is not None and self._n >= self.total):
             self._last = time.monotonic()
-            print(f"{self.desc} {self._n}/{self.total} {self.unit}", file=sys.stderr, flush=True)
+            tail = "".join(f" {k}={v}" for k, v in postfix.items())
+            print(f"{self.desc} {self._n}/{self.total if self.total is not None else '?'} {self.unit}{tail}",
+                  file=sys.stderr, flush=True)
 
     def close(self):
         if self._bar is not None:

@@ -14,14 +14,14 @@ import numpy as np
 
 from ..errors import BadInputError
 
-SAMPLES = ("caliper", "top")
+SAMPLES = ("thickness", "top")
 #: default voxel: the thinnest solid's diameter / this (docs/analysis.md: the pore sizes move < 3 %
 #: from d_f/4 to d_f/6 on ps-mat)
 DEFAULT_PER_DIAMETER = 4.0
 
 
 def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z: bool = False,
-            sample: str = "caliper", dr: float | None = None) -> dict:
+            sample: str = "thickness", dr: float | None = None) -> dict:
     """Pore structure and fibre orientation of ``obj`` (a Result, a result file, a voxel image file or
     a :class:`~warpfiber.voxels.VoxelImage`).
 
@@ -29,9 +29,9 @@ def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z:
         voxel_um: voxel size (µm); default the thinnest solid's diameter / 4 for a result, the file's
             own voxel size for an image (required where the file has none).
         periodic_z: the image tiles along z too (a unit cell); no bubble point then.
-        sample: for a result, the slab analysed: ``caliper`` (default: z from 0 to the caliper
-            thickness, the dissertation's thickness, so ``porosity`` matches the summary's) or ``top``
-            (up to the highest solid point).
+        sample: for a result, the slab analysed: ``thickness`` (default: z from 0 to the summary's
+            ``thickness_um``, the caliper thickness of a mat, the mean surface of a dust cake, so
+            ``porosity`` matches the summary's) or ``top`` (up to the highest solid point).
         dr: pore-radius resolution in voxels (default max(0.25, r_max / 40)).
 
     Returns a dict (see docs/analysis.md): ``porosity``, ``pore_diameter_mean_um``,
@@ -66,8 +66,8 @@ def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z:
             raise BadInputError(f"a {s.get('kind', 'result')} result has no solids to analyse (mats and dust "
                                 "cakes do)", file=str(getattr(result, "path", "") or ""))
         top = None
-        if sample == "caliper":
-            t = s.get("thickness_caliper_um", s.get("thickness_um"))
+        if sample == "thickness":
+            t = s.get("thickness_um")
             top = float(t) * 1e-6 if t else None
         img = from_result(result, voxel_um, device, z_top_m=top, default_per_diameter=DEFAULT_PER_DIAMETER)
         out["porosity_summary"] = s.get("porosity")
