@@ -40,3 +40,6 @@ def test_bench_quick_json(capsys, tmp_path):
     vox = [r["error"] for r in by["export/voxels"]]
     assert vox[-1] < vox[0] and vox[-1] < 0.01
     assert by["export/mesh"][-1]["error"] < 0.02
+    # flow: the cylinder-array permeability within 3 % at 4 and 8 voxels of radius
+    fl = by["flow/cylinders"]
+    assert len(fl) == 2 and all(r["error"] < 0.03 for r in fl) and all(r["throughput"] > 0 for r in fl)

@@ -136,7 +136,7 @@ def test_bad_images_exit_2(tmp_path):
     assert not (tmp_path / "f.png").exists()
 
 
-def test_flow_through_a_mat(tmp_path, capsys):
+def test_flow_through_a_mat(tmp_path, capsys, monkeypatch):
     res = wf.run(wf.Scene.from_toml(TINY_MAT).with_overrides({"domain.size_um": [30.0, 30.0]}), device="cpu")
     res.save(tmp_path / "m.h5")
     vti = tmp_path / "f.vti"
@@ -160,3 +160,13 @@ def test_flow_through_a_mat(tmp_path, capsys):
     text = vti.read_bytes()
     assert b'Name="velocity"' in text and b'Name="pressure"' in text
     assert re.search(rb'units="um"', text)
+    # filter --pressure-drop flow uses the solve (at the flow's default voxel, coarsened here for time)
+    import sys
+
+    from warpfiber.filtration import FiltrationModel
+
+    monkeypatch.setattr(sys.modules["warpfiber.flow"], "DEFAULT_PER_DIAMETER", 3.0)  # wf.flow is the function
+    rep = wf.filtration(wf.load_result(tmp_path / "m.h5"), 10.0, "300", model=FiltrationModel("flow"))
+    assert rep.pressure_drop == pytest.approx(wf.flow(res, device="cpu")["pressure_drop_Pa"], rel=1e-6)
+    assert main(["filter", "--fiber-diameter-um", "3", "--svf", "0.1", "--thickness-um", "50",
+                 "--pressure-drop", "flow"]) == 2

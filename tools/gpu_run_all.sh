@@ -14,4 +14,9 @@ timeout 300 python3 tools/gpu_flight.py new > $W/flight_new.log 2>&1
 echo "flight new rc=$?" >> $W/status.txt
 PYTHONPATH=/tmp/site:$PWD/.gpu/old timeout 300 python3 tools/gpu_flight.py old > $W/flight_old.log 2>&1
 echo "flight old rc=$?" >> $W/status.txt
+# issue 25: the flow solve on the GPU (MLUPS, CPU parity on the small arrays, the media study incl. PCL)
+timeout 300 python3 tools/flow_convergence.py --device cuda:0 --radii 4,8,16,32 --out $W/flow_convergence_gpu.json > $W/flow_conv.log 2>&1
+echo "flow conv rc=$?" >> $W/status.txt
+timeout 900 python3 tools/flow_media.py --device cuda:0 --cases ps,spacer,dust --size-um 200 --spacer-size-um 300 --out $W/flow_media_gpu.jsonl > $W/flow_media.log 2>&1
+echo "flow media rc=$?" >> $W/status.txt
 echo done > $W/DONE

@@ -236,6 +236,32 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     rows += _dust_mode_rows(device, dev, quick)
     rows += _export_rows(device, dev, quick)
     rows += _jet_rows(device, dev, quick)
+    rows += _flow_rows(device, dev, quick)
+    return rows
+
+
+def _flow_rows(device, dev, quick):
+    """Flow across a square array of cylinders at φ ≈ 0.1: the permeability against Sangani & Acrivos
+    (1982) at cylinder radii of 4, 8 (and 16) voxels, one placement each (tools/flow_convergence.py
+    averages placements)."""
+    import math
+
+    import warpfiber as wf
+    from .voxels import VoxelImage
+
+    rows = []
+    for R in (4.0, 8.0) if quick else (4.0, 8.0, 16.0):
+        s = int(round(R * math.sqrt(math.pi / 0.1)))
+        phi = math.pi * R * R / s**2
+        i = np.arange(s) + 0.5
+        Y, Z = np.meshgrid(i, i, indexing="xy")
+        solid = (np.hypot(Y - s / 2 - 0.25, Z - s / 2 - 0.1) <= R)[:, :, None]
+        exact = s * s * (-0.5 * math.log(phi) - 0.738 + phi - 0.887 * phi**2 + 2.038 * phi**3) / (4 * math.pi)
+        out = wf.flow(VoxelImage(solid, 1.0), periodic_z=True, device=device, tol=1e-6)
+        rows.append({"case": "flow/cylinders", "device": dev, "variant": f"LBM D3Q19 TRT, R = {R:g} voxels",
+                     "wall_s": out["wall_s"], "throughput": out["mlups"] * 1e6, "throughput_unit": "node updates/s",
+                     "error": abs(out["permeability_m2"] / exact - 1),
+                     "error_metric": "|k / Sangani-Acrivos − 1|, square array across, φ 0.1"})
     return rows
 
 

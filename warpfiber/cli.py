@@ -1,5 +1,5 @@
 """The ``warpfiber`` command line (contract: run, info, scenes, export, filter, bench, sweep; and report,
-analyze).
+analyze, flow, render, plot).
 
 Exit status: 0 success; 2 bad input (one paragraph naming the file, key path and what is
 allowed, never a traceback); 1 a failure inside the simulation, or a command not available yet.
@@ -114,7 +114,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="face velocity (default 10)")
     f.add_argument("--particle-nm", default="10:5000",
                    help='particle diameters: "lo:hi" (60 log-spaced), "lo:hi:n" or "a,b,c" (default 10:5000)')
-    f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf")
+    f.add_argument("--pressure-drop", default="kuwabara", help="kuwabara (default, Eq. 4.6) | davies | pich | ksf | "
+                   "flow (solved on the result's structure, warpfiber flow)")
     f.add_argument("--diffusion-guard", default="clamp",
                    help="clamp (default: each single-fibre efficiency capped at 1) | none")
     f.add_argument("--thickness", default="caliper",
@@ -194,6 +195,25 @@ def _parser() -> argparse.ArgumentParser:
     fl.add_argument("-o", "--output", help="also write the velocity (m/s) and pressure (Pa) fields as VTI")
     fl.add_argument("--json", action="store_true", help="print one JSON object")
     fl.add_argument("--quiet", action="store_true", help="no progress bar")
+    rd = sub.add_parser("render", help="a picture of a result, ray-cast from its solids (PNG)",
+                        description="Ray-cast the fibres, spacers, dust or jet path of a result into an RGBA PNG "
+                                    "(alpha 0 where nothing is hit; docs/render.md).")
+    rd.add_argument("result", help="a result file (.h5)")
+    rd.add_argument("-o", "--output", required=True, help="PNG file to write")
+    rd.add_argument("--view", default="top", help="top (default) | oblique | side | section")
+    rd.add_argument("--width", type=_number(1, 16384, integer=True), default=1024, help="pixels (default 1024)")
+    rd.add_argument("--height", type=_number(1, 16384, integer=True), help="pixels (default: the view's aspect)")
+    rd.add_argument("--color-by", default="fiber", help="fiber (default) | height | kind | diameter")
+    rd.add_argument("--box-um", help="show only x0,y0,z0,x1,y1,z1 (µm); default the periodic tile")
+    rd.add_argument("--section-um", type=_number(-1e7, 1e7), help="height of the section view (default half the thickness)")
+    rd.add_argument("--flat", action="store_true", help="flat colours: no light, no depth cue")
+    rd.add_argument("--device", default="auto", help="auto | cpu | cuda:N")
+    rd.add_argument("--json", action="store_true", help="print the timings and sizes as one JSON object")
+    pl = sub.add_parser("plot", help="figures of a result: SVF profile, height map, one-page summary (PNG)")
+    pl.add_argument("result", help="a result file (.h5)")
+    pl.add_argument("-o", "--output", required=True, help="PNG file to write")
+    pl.add_argument("--what", default="summary", help="summary (default) | profile | heightmap")
+    pl.add_argument("--device", default="auto", help="device of the picture in the summary")
     rp = sub.add_parser("report", help="plots of a sweep's summary keys against its varied keys (needs matplotlib)")
     rp.add_argument("sweep_dir", metavar="DIR", help="a folder written by warpfiber sweep")
     rp.add_argument("--keys", help="summary keys to plot, comma-separated (default: the main deposit keys)")
@@ -424,6 +444,37 @@ def _cmd_flow(args) -> int:
     return 0 if rep["converged"] else 1
 
 
+def _cmd_render(args) -> int:
+    from .render import render, write_png
+
+    if not str(args.output).lower().endswith(".png"):
+        raise BadInputError("render writes PNG: give a .png file", key="-o", file=str(args.output))
+    check_outputs([(args.output, "-o")], [args.result])
+    box = _parse_box(args.box_um) if args.box_um else None
+    img = render(args.result, view=args.view, width=args.width, height=args.height, color_by=args.color_by,
+                 box_um=box, section_um=args.section_um, device=args.device, shading=not args.flat)
+    with hold_outputs([args.output]):
+        write_png(args.output, img)
+    if args.json:
+        print(json.dumps({**img.info, "file": str(args.output)}))
+    else:
+        i = img.info
+        print(f"{args.output}: {i['width']}×{i['height']} px ({i['pixel_um']:.3g} µm/px), {i['n_primitives']} solids, "
+              f"BVH {i['bvh_s']:.3g} s, rays {i['cast_s']:.3g} s on {i['device']}")
+    return 0
+
+
+def _cmd_plot(args) -> int:
+    from .plots import plot_result
+
+    check_plot_path(args.output, "-o")
+    check_outputs([(args.output, "-o")], [args.result])
+    with hold_outputs([args.output]):
+        plot_result(args.result, args.output, what=args.what, device=args.device)
+    print(f"{args.output}")
+    return 0
+
+
 def _cmd_filter(args) -> int:
     from .filtration import Air, FiltrationModel, Media, filtration
     from .results import load_result
@@ -500,7 +551,8 @@ def main(argv=None) -> int:
         return 1
     handler = {"run": _cmd_run, "info": _cmd_info, "scenes": _cmd_scenes, "filter": _cmd_filter,
                "bench": _cmd_bench, "export": _cmd_export, "sweep": _cmd_sweep,
-               "report": _cmd_report, "analyze": _cmd_analyze, "flow": _cmd_flow}[args.command]
+               "report": _cmd_report, "analyze": _cmd_analyze, "flow": _cmd_flow, "render": _cmd_render,
+               "plot": _cmd_plot}[args.command]
     debug = args.debug or os.environ.get("WARPFIBER_DEBUG", "") not in ("", "0")
     previous = _terminate_as_interrupt()
     try:

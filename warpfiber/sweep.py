@@ -122,9 +122,10 @@ def check_extras(filter: Mapping | None, analyze: Mapping | None) -> tuple[dict 
             raise BadInputError(f"unknown filter option {bad[0]}; allowed: {', '.join(sorted(allowed))}", key="--filter")
         filter = {"particle_nm": "100,300,1000", "velocity_cm_s": 10.0, "pressure_drop": "kuwabara", **filter}
         parse_particles(filter["particle_nm"])
-        if filter["pressure_drop"] not in PRESSURE_DROP_MODELS:
+        if filter["pressure_drop"] not in PRESSURE_DROP_MODELS + ("flow",):
             raise BadInputError(f'unknown pressure-drop model "{filter["pressure_drop"]}"; allowed: '
-                                f'{", ".join(PRESSURE_DROP_MODELS)}', key="--filter-pressure-drop")
+                                f'{", ".join(PRESSURE_DROP_MODELS)}, flow (the structure-resolved solve)',
+                                key="--filter-pressure-drop")
         v = filter["velocity_cm_s"]
         if not (isinstance(v, (int, float)) and 0 < v <= 1000):
             raise BadInputError(f"the face velocity must be > 0 and <= 1000 cm/s (got {v})", key="--filter-velocity-cm-s")

@@ -29,6 +29,7 @@ class Solids:
     label: np.ndarray
     domain: tuple[float, float]
     volume: dict
+    body: np.ndarray | None = None  # (P,) the body (fibre, spacer, dust body) each primitive belongs to
 
     @property
     def top(self) -> float:
@@ -64,7 +65,7 @@ class Solids:
         ky = ky0[src] + local % np.maximum(nys[src], 1)
         shift = np.stack([kx * lx, ky * ly, np.zeros(len(src))], axis=1)
         return Solids(self.a[src] + shift, self.b[src] + shift, self.r[src], self.label[src],
-                      self.domain, self.volume)
+                      self.domain, self.volume, None if self.body is None else self.body[src])
 
 
 def from_result(result) -> Solids:
@@ -92,7 +93,7 @@ def from_result(result) -> Solids:
     lx, ly = (float(v) for v in arr["domain/size_m"])
     bead_kind = kinds[body] if len(body) else np.array([], dtype=str)
     is_fiber = bead_kind == "fiber"
-    a_list, b_list, r_list, lab = [], [], [], []
+    a_list, b_list, r_list, lab, bod = [], [], [], [], []
     volume = {}
     if is_fiber.any():
         off = np.asarray(arr["fibers/offsets"], dtype=np.int64)
@@ -101,7 +102,7 @@ def from_result(result) -> Solids:
         last[off[1:] - 1] = True
         i0 = idx[~last]
         a_list.append(x[i0]); b_list.append(x[i0 + 1]); r_list.append(r[i0])
-        lab.append(np.full(len(i0), 1, np.int8))
+        lab.append(np.full(len(i0), 1, np.int8)); bod.append(body[i0])
         seg_len = np.linalg.norm(x[i0 + 1] - x[i0], axis=1)
         fid = np.searchsorted(off, i0, side="right") - 1
         length = np.bincount(fid, weights=seg_len, minlength=len(off) - 1)
@@ -110,16 +111,16 @@ def from_result(result) -> Solids:
     sp = bead_kind == "spacer"
     if sp.any():
         a_list.append(x[sp]); b_list.append(x[sp]); r_list.append(r[sp])
-        lab.append(np.full(int(sp.sum()), 2, np.int8))
+        lab.append(np.full(int(sp.sum()), 2, np.int8)); bod.append(body[sp])
         volume[2] = float(np.sum(4.0 / 3.0 * np.pi * r[sp] ** 3))
     dust = ~is_fiber & ~sp
     if dust.any():
         a_list.append(x[dust]); b_list.append(x[dust]); r_list.append(r[dust])
-        lab.append(np.full(int(dust.sum()), 3, np.int8))
+        lab.append(np.full(int(dust.sum()), 3, np.int8)); bod.append(body[dust])
         bv = result.summary.get("body_volume_um3")
         n_bodies = len(np.unique(body[dust]))
         volume[3] = float(bv) * 1e-18 * n_bodies if bv else float(np.sum(4.0 / 3.0 * np.pi * r[dust] ** 3))
     if not a_list:
         raise BadInputError("the result holds no solids to export", file=str(result.path or "result"))
     return Solids(np.concatenate(a_list), np.concatenate(b_list), np.concatenate(r_list),
-                  np.concatenate(lab), (lx, ly), volume)
+                  np.concatenate(lab), (lx, ly), volume, np.concatenate(bod).astype(np.int64))

@@ -90,8 +90,8 @@ class FiltrationModel:
     diffusion_guard: str = "clamp"
 
     def __post_init__(self):
-        if self.pressure_drop not in PRESSURE_DROP_MODELS:
-            raise BadInputError(f"pressure-drop model must be one of {', '.join(PRESSURE_DROP_MODELS)}; "
+        if self.pressure_drop not in PRESSURE_DROP_MODELS + ("flow",):
+            raise BadInputError(f"pressure-drop model must be one of {', '.join(PRESSURE_DROP_MODELS)}, flow; "
                                 f"got {self.pressure_drop!r}", key="pressure_drop")
         if self.diffusion_guard not in DIFFUSION_GUARDS:
             raise BadInputError(f"diffusion guard must be one of {', '.join(DIFFUSION_GUARDS)}; "
@@ -286,7 +286,10 @@ def filtration(obj, velocity_cm_s: float = 10.0, particle_nm="10:5000", air: Air
     mech = single_fiber_efficiencies(media, u, dp, air, model)
     neg_ln_pen = -log_penetration(media, mech["E_sum"])
     pen = np.exp(-neg_ln_pen)
-    dpress = pressure_drop(model.pressure_drop, media, u, air)
+    if model.pressure_drop == "flow":  # solved on the structure itself (warpfiber.flow), not a cell model
+        dpress = _flow_pressure_drop(obj, velocity_cm_s, air)
+    else:
+        dpress = pressure_drop(model.pressure_drop, media, u, air)
     eff = 1.0 - pen
     # Q = -ln P / ΔP from the exponent itself: a thick medium whose P underflows to 0 keeps a finite Q
     fom = neg_ln_pen / dpress if dpress > 0 else np.full_like(pen, np.nan)
@@ -305,6 +308,19 @@ def filtration(obj, velocity_cm_s: float = 10.0, particle_nm="10:5000", air: Air
     src = getattr(obj, "path", None)
     return FiltrationReport(media, u, dp, eff, pen, fom, dpress, mpps, mech, model, air,
                             None if src is None else str(src))
+
+
+def _flow_pressure_drop(obj, velocity_cm_s: float, air: Air, **flow_options) -> float:
+    """ΔP (Pa) of a result's structure from the lattice Boltzmann solve at its default voxel."""
+    from ..flow import flow
+    from ..results import load_result
+
+    if isinstance(obj, Media):
+        raise BadInputError("--pressure-drop flow solves the flow through a result's structure: give a result "
+                            "file, not --fiber-diameter-um/--svf/--thickness-um", key="--pressure-drop")
+    if not obj.arrays and getattr(obj, "path", None):
+        obj = load_result(obj.path)
+    return flow(obj, velocity_cm_s=velocity_cm_s, viscosity_Pa_s=air.viscosity_Pa_s, **flow_options)["pressure_drop_Pa"]
 
 
 def log_penetration(media: Media, e_sum):
