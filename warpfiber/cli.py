@@ -380,7 +380,8 @@ def _cmd_report(args) -> int:
 
     keys = [k.strip() for k in args.keys.split(",")] if args.keys else None
     files = report(args.sweep_dir, keys=keys, out=args.output)
-    print(f"{len(files) - 1} plots and {files[-1]}")
+    n_pics = sum(p.name.startswith("picture_") for p in files)
+    print(f"{len(files) - 1 - n_pics} plots, {n_pics} pictures and {files[-1]}")
     return 0
 
 

@@ -228,16 +228,19 @@ def render(obj, view: str = "top", width: int = 1024, height: int | None = None,
     else:  # oblique: a perspective camera looking at the tile's centre
         W = width
         H = height or max(1, round(W * 0.75))
-        c = np.array([(X0 + X1) / 2, (Y0 + Y1) / 2, (Z0 + Z1) / 3])
+        c = np.array([(X0 + X1) / 2, (Y0 + Y1) / 2, (Z0 + Z1) / 2])
         el, az = math.radians(elevation_deg), math.radians(azimuth_deg)
         fwd = -np.array([math.cos(el) * math.sin(az), -math.cos(el) * math.cos(az), math.sin(el)])
         span = max(X1 - X0, Y1 - Y0, Z1 - Z0)
         fov = math.radians(30.0)
-        dist = 0.75 * span / math.tan(fov / 2)
-        eye = c - fwd * dist
         right = np.cross(fwd, [0.0, 0.0, 1.0])
         right /= np.linalg.norm(right)
         up = np.cross(right, fwd)
+        # the nearest distance at which all eight corners of the box are in the picture (5 % margin)
+        corners = np.array([[x, y, z] for x in (X0, X1) for y in (Y0, Y1) for z in (Z0, Z1)]) - c
+        tx, ty = math.tan(fov / 2), math.tan(fov / 2) * H / W
+        dist = float(np.max(np.maximum(np.abs(corners @ right) / tx, np.abs(corners @ up) / ty) - corners @ fwd))
+        eye = c - fwd * dist * 1.05
         sx = (np.arange(W) + 0.5) / W * 2 - 1
         sy = 1 - (np.arange(H) + 0.5) / H * 2
         gx, gy = np.meshgrid(sx * math.tan(fov / 2), sy * math.tan(fov / 2) * H / W)

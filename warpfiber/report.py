@@ -16,7 +16,7 @@ import math
 from collections import defaultdict
 from pathlib import Path
 
-from .errors import BadInputError
+from .errors import BadInputError, WarpfiberError
 from .results import atomic_write_text, atomic_write_via
 from .safety import hold_outputs
 
@@ -112,11 +112,37 @@ def report(folder: str | Path, keys: list[str] | None = None, out: str | Path | 
     out = Path(out) if out else Path(folder) / "report"
     with hold_outputs([out], folders=True):  # checks the folder before its lock is made
         out.mkdir(exist_ok=True)
-        return _write_report(plt, out, plan, rows, keys, varied)
+        return _write_report(plt, out, plan, rows, keys, varied, Path(folder))
 
 
-def _write_report(plt, out: Path, plan, rows, keys, varied) -> list[Path]:
-    """The plots and index.html of :func:`report` into the locked folder ``out``."""
+def _pictures(out: Path, rows, varied, folder: Path, width: int = 240) -> list[tuple[Path, str]]:
+    """A top view of the first finished run of each sweep point (mats and dust cakes), as
+    ``picture_<run>.png`` in ``out``; (file, caption) pairs. A run whose file cannot be read or drawn
+    is left out of the pictures, not the report."""
+    from .render import render, write_png
+    from .results import load_result
+
+    done, pics = set(), []
+    for r in rows:
+        point = tuple(str(r.get(k, "")) for k in varied)
+        if point in done or r.get("status") not in ("done", "resumed"):
+            continue
+        src = folder / "runs" / f"{r['run']}.h5"
+        try:
+            res = load_result(src)
+            if res.summary.get("kind") not in ("mat", "dust", "process"):
+                continue
+            path = out / f"picture_{r['run']}.png"
+            write_png(path, render(res, view="top", width=width, device="cpu"))
+        except WarpfiberError:
+            continue
+        done.add(point)
+        pics.append((path, ", ".join(f"{k.split('.')[-1]}={r.get(k)}" for k in varied) + f" (seed {r.get('seed')})"))
+    return pics
+
+
+def _write_report(plt, out: Path, plan, rows, keys, varied, folder: Path | None = None) -> list[Path]:
+    """The plots, the pictures and index.html of :func:`report` into the locked folder ``out``."""
     files = []
     for key in keys:
         for x in varied:
@@ -146,6 +172,12 @@ def _write_report(plt, out: Path, plan, rows, keys, varied) -> list[Path]:
                                       for c in ["run", "seed", *varied, "status", *keys]) + "</tr>" for r in rows)
     imgs = "\n".join(f'<figure><img src="{p.name}" alt="{p.stem}"><figcaption>{p.stem}</figcaption></figure>'
                      for p in files)
+    pics = _pictures(out, rows, varied, folder) if folder is not None else []
+    files += [p for p, _ in pics]
+    gallery = "\n".join(f'<figure><img src="{p.name}" alt="{html.escape(c)}" width="240"><figcaption>'
+                        f'{html.escape(c)}</figcaption></figure>' for p, c in pics)
+    if gallery:
+        gallery = "<h2>What each point built (top views)</h2>\n" + gallery
     page = f"""<!doctype html>
 <html><head><meta charset="utf-8"><title>warpfiber sweep report</title>
 <style>body{{font-family:sans-serif;margin:1.5em}} figure{{display:inline-block;margin:.5em}}
@@ -153,6 +185,7 @@ table{{border-collapse:collapse;font-size:80%}} td,th{{border:1px solid #ccc;pad
 <body><h1>Sweep report</h1>
 <p>{len(rows)} runs; varied: {html.escape(", ".join(varied))}; seeds per point: {plan.get("seeds", 1)}.</p>
 {imgs}
+{gallery}
 <h2>Runs</h2><table><tr>{head}</tr>
 {body}
 </table></body></html>
