@@ -158,3 +158,68 @@ def test_guard_caps_interception_beyond_its_range():
     assert raw["E_R"][0] > 1.0 and raw["E_sum"][0] > 1.0
     m = filtration(dense, particle_nm=[5000]).mechanisms
     assert m["E_R"][0] == 1.0 and m["E_sum"][0] == 1.0
+
+
+# --- polydisperse media (issue 29) -------------------------------------------------------------
+def test_polydisperse_reduces_to_monodisperse_and_sums_by_length_fraction():
+    import math
+
+    from warpfiber.filtration import Air, FiltrationModel, Media, filtration, single_fiber_efficiencies
+    from warpfiber.filtration.polydisperse import DiameterDistribution
+
+    dp = [30, 100, 300, 1000, 3000]
+    mono = filtration(Media(3e-6, 0.06, 80e-6), 10.0, dp)
+    one = filtration(Media.polydisperse(DiameterDistribution.table([3e-6]), 0.06, 80e-6), 10.0, dp)
+    assert np.array_equal(one.penetration, mono.penetration) and one.pressure_drop == mono.pressure_drop
+    same = filtration(Media.polydisperse(DiameterDistribution.table([3e-6, 3e-6], [0.3, 0.7]), 0.06, 80e-6), 10.0, dp)
+    assert np.allclose(same.penetration, mono.penetration, rtol=1e-12)
+    # two diameters: ln P = −4αt/(π(1−α)) Σ f d E(d) / Σ f d², each E at its own diameter in the same α
+    d, f, a, t = np.array([2e-6, 5e-6]), np.array([0.6, 0.4]), 0.06, 80e-6
+    two = filtration(Media.polydisperse(DiameterDistribution.table(d, f), a, t), 10.0, dp)
+    E = [single_fiber_efficiencies(Media(di, a, t), 0.1, np.array(dp) * 1e-9, Air(), FiltrationModel())["E_sum"]
+         for di in d]
+    lnP = -4 * a * t / (math.pi * (1 - a)) * (f[0] * d[0] * E[0] + f[1] * d[1] * E[1]) / np.dot(f, d**2)
+    assert np.allclose(np.log(two.penetration), lnP, rtol=1e-12)
+    # Kuwabara's drag per length does not depend on d: ΔP at the length-weighted RMS diameter
+    rms = math.sqrt(np.dot(f, d**2))
+    assert two.pressure_drop == pytest.approx(filtration(Media(rms, a, t), 10.0, dp).pressure_drop, rel=1e-12)
+    # mass fractions are length fractions × d²
+    by_mass = DiameterDistribution.table(d, f * d**2 / np.dot(f, d**2), by="mass")
+    assert np.allclose(by_mass.fractions, f)
+
+
+def test_diameter_sampling_statistics():
+    from warpfiber.filtration.polydisperse import DiameterDistribution
+
+    rng = np.random.default_rng(7)
+    ln = DiameterDistribution.lognormal(3e-6, 0.9e-6)
+    x = ln.sample(10_000, rng)
+    # mean and sd within 3 standard errors of the sample statistics
+    assert abs(x.mean() - 3e-6) < 3 * 0.9e-6 / 100
+    assert abs(x.std() - 0.9e-6) < 0.05 * 0.9e-6
+    assert np.sqrt(np.mean(x**2)) == pytest.approx(ln.rms, rel=0.01)
+    tab = DiameterDistribution.table([2e-6, 4e-6], [0.25, 0.75])
+    y = tab.sample(10_000, rng)
+    assert abs((y == 2e-6).mean() - 0.25) < 3 * (0.25 * 0.75 / 1e4) ** 0.5
+    d, f = ln.discretize(128)
+    assert np.dot(f, d) == pytest.approx(3e-6, rel=1e-3)
+    with pytest.raises(BadInputError):
+        DiameterDistribution.lognormal(-1e-6, 1e-7)
+    with pytest.raises(BadInputError):
+        DiameterDistribution.table([2e-6, 3e-6], [1.0])
+
+
+def test_filter_cli_polydisperse(capsys):
+    import json
+
+    from warpfiber.cli import main
+
+    assert main(["filter", "--fiber-diameters-um", "2,4", "--fiber-length-fractions", "0.5,0.5", "--svf", "0.05",
+                 "--thickness-um", "80", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["fiber_diameters_um"] == [2.0, 4.0] and out["fiber_diameter_um"] == pytest.approx(10**0.5)
+    assert main(["filter", "--fiber-diameter-lognormal-um", "3,1", "--svf", "0.05", "--thickness-um", "80"]) == 0
+    for bad in (["--fiber-diameters-um", "2,x"], ["--fiber-diameters-um", "2,3", "--fiber-length-fractions", "1"],
+                ["--fiber-diameter-lognormal-um", "3"], ["--fiber-length-fractions", "1,2"],
+                ["--fiber-diameter-um", "3", "--fiber-diameters-um", "2,3"]):
+        assert main(["filter", *bad, "--svf", "0.05", "--thickness-um", "80"]) == 2, bad

@@ -20,6 +20,10 @@ p.add_argument("--device", default="cpu")
 p.add_argument("--cases", default="ps,spacer,dust")
 p.add_argument("--size-um", type=float, default=60.0)
 p.add_argument("--spacer-size-um", type=float, default=150.0)
+p.add_argument("--ps-voxels", default="1.0,0.75,0.5")
+p.add_argument("--spacer-voxels", default="1.0,0.75")
+p.add_argument("--dust-voxels", default="1.5,1.0")
+p.add_argument("--pcl-voxels", default="0.2,0.133")
 a = p.parse_args()
 
 
@@ -48,20 +52,26 @@ def solve(tag, res, voxels, note=""):
 
 
 cases = a.cases.split(",")
+
+
+def vox(text):
+    return [float(v) for v in text.split(",")]
+
+
 L = a.size_um
 if "ps" in cases:
     res = wf.run(wf.load_scene("ps-mat").with_overrides({"domain.size_um": [L, L]}), device=a.device)
-    solve("ps-mat", res, [1.0, 0.75, 0.5], f"{L:g} µm tile, 4 g/m², seed 1")
+    solve("ps-mat", res, vox(a.ps_voxels), f"{L:g} µm tile, 4 g/m², seed 1")
 if "spacer" in cases:
     S = a.spacer_size_um
     sp = wf.load_scene("spacer-mat").with_overrides({"domain.size_um": [S, S]})
     res = wf.run(sp, device=a.device)
-    solve("spacer-mat", res, [1.0, 0.75], f"{S:g} µm tile, 7 + 1 g/m² spacers")
+    solve("spacer-mat", res, vox(a.spacer_voxels), f"{S:g} µm tile, 7 + 1 g/m² spacers")
     bare = wf.run(sp.with_overrides({"spacers.basis_weight_gsm": 0.0}), device=a.device)
-    solve("spacer-mat fibres only", bare, [1.0, 0.75], f"{S:g} µm tile, 7 g/m², no spacers")
+    solve("spacer-mat fibres only", bare, vox(a.spacer_voxels), f"{S:g} µm tile, 7 g/m², no spacers")
 if "dust" in cases:
     res = wf.run(wf.load_scene("dust-brick").with_overrides({"domain.size_um": [100.0, 100.0]}), device=a.device)
-    solve("dust-brick", res, [1.5, 1.0], "100 µm tile, 40 g/m²")
+    solve("dust-brick", res, vox(a.dust_voxels), "100 µm tile, 40 g/m²")
 if "pcl" in cases:
     res = wf.run(wf.load_scene("pcl-curly-mat"), device=a.device)
-    solve("pcl-curly-mat", res, [0.2, 0.133], "100 µm tile, 2 g/m²")
+    solve("pcl-curly-mat", res, vox(a.pcl_voxels), "100 µm tile, 2 g/m²")

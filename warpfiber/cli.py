@@ -108,6 +108,12 @@ def _parser() -> argparse.ArgumentParser:
                        description="From a mat result file, or from --fiber-diameter-um, --svf and --thickness-um.")
     f.add_argument("result", nargs="?", help="a mat result file (.h5)")
     f.add_argument("--fiber-diameter-um", type=_number(0.0, MEDIA_RANGES["fiber_diameter_um"][1], lo_open=True))
+    f.add_argument("--fiber-diameters-um", metavar="D1,D2,...",
+                   help="a polydisperse medium: its fibre diameters (with --fiber-length-fractions or --fiber-mass-fractions)")
+    f.add_argument("--fiber-length-fractions", metavar="F1,F2,...", help="fibre-length fraction of each diameter")
+    f.add_argument("--fiber-mass-fractions", metavar="F1,F2,...", help="mass fraction of each diameter")
+    f.add_argument("--fiber-diameter-lognormal-um", metavar="MEAN,SD",
+                   help="a polydisperse medium: log-normal diameters (length-weighted mean and sd, µm)")
     f.add_argument("--svf", type=_number(0.0, 1.0, lo_open=True, hi_open=True), help="fibre solid volume fraction, in (0, 1)")
     f.add_argument("--thickness-um", type=_number(0.0, MEDIA_RANGES["thickness_um"][1]))
     f.add_argument("--velocity-cm-s", type=_number(0.0, MEDIA_RANGES["velocity_cm_s"][1], lo_open=True), default=10.0,
@@ -476,15 +482,54 @@ def _cmd_plot(args) -> int:
     return 0
 
 
+def _floats(text: str, key: str) -> list[float]:
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise BadInputError(f'{key} takes comma-separated numbers (got "{text[:80]}")', key=key) from None
+    if not all(math.isfinite(v) for v in vals):
+        raise BadInputError(f"{key} takes finite numbers (got {text[:80]})", key=key)
+    return vals
+
+
+def _diameter_distribution(args):
+    """The polydisperse options of ``filter`` as a DiameterDistribution, or None."""
+    from .filtration.polydisperse import DiameterDistribution
+
+    if args.fiber_length_fractions and args.fiber_mass_fractions:
+        raise BadInputError("give length or mass fractions, not both", key="--fiber-mass-fractions")
+    if (args.fiber_length_fractions or args.fiber_mass_fractions) and not args.fiber_diameters_um:
+        raise BadInputError("fractions need --fiber-diameters-um", key="--fiber-diameters-um")
+    if args.fiber_diameters_um and args.fiber_diameter_lognormal_um:
+        raise BadInputError("give a table or a log-normal, not both", key="--fiber-diameter-lognormal-um")
+    if args.fiber_diameters_um:
+        d = _floats(args.fiber_diameters_um, "--fiber-diameters-um")
+        frac = args.fiber_length_fractions or args.fiber_mass_fractions
+        w = _floats(frac, "--fiber-length-fractions") if frac else None
+        return DiameterDistribution.table([v * 1e-6 for v in d], w, by="mass" if args.fiber_mass_fractions else "length")
+    if args.fiber_diameter_lognormal_um:
+        v = _floats(args.fiber_diameter_lognormal_um, "--fiber-diameter-lognormal-um")
+        if len(v) != 2:
+            raise BadInputError("--fiber-diameter-lognormal-um takes MEAN,SD in µm", key="--fiber-diameter-lognormal-um")
+        return DiameterDistribution.lognormal(v[0] * 1e-6, v[1] * 1e-6)
+    return None
+
+
 def _cmd_filter(args) -> int:
     from .filtration import Air, FiltrationModel, Media, filtration
     from .results import load_result
 
-    given = [args.fiber_diameter_um, args.svf, args.thickness_um]
+    dist = _diameter_distribution(args)
+    given = [args.fiber_diameter_um if dist is None else dist, args.svf, args.thickness_um]
     if args.result and any(g is not None for g in given):
         raise BadInputError("give either a result file or --fiber-diameter-um/--svf/--thickness-um, not both")
+    if args.fiber_diameter_um is not None and dist is not None:
+        raise BadInputError("give one of --fiber-diameter-um and a distribution (--fiber-diameters-um or "
+                            "--fiber-diameter-lognormal-um)", key="--fiber-diameter-um")
     if args.result:
-        obj = load_result(args.result, arrays=False)
+        obj = load_result(args.result, arrays=args.pressure_drop == "flow")
+    elif all(g is not None for g in given) and dist is not None:
+        obj = Media.polydisperse(dist, args.svf, args.thickness_um * 1e-6)
     elif all(g is not None for g in given):
         obj = Media(args.fiber_diameter_um * 1e-6, args.svf, args.thickness_um * 1e-6)
     else:

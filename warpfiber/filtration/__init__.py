@@ -40,11 +40,24 @@ AIR_RANGES = {"viscosity_Pa_s": (0.0, 1.0), "mean_free_path_m": (0.0, 1e-3), "te
 
 @dataclass(frozen=True)
 class Media:
-    """A fibrous filter medium, SI: fibre diameter (m), fibre-only solid volume fraction, thickness (m)."""
+    """A fibrous filter medium, SI: fibre diameter (m), fibre-only solid volume fraction, thickness (m).
+    A polydisperse medium (:meth:`polydisperse`) also has ``diameters`` (m) and their fibre-length
+    ``fractions``; its ``fiber_diameter`` is then the length-weighted RMS diameter (see
+    :mod:`.polydisperse`)."""
 
     fiber_diameter: float
     svf: float
     thickness: float
+    diameters: tuple = ()
+    fractions: tuple = ()
+
+    @classmethod
+    def polydisperse(cls, distribution, svf: float, thickness: float, bins: int = 128) -> "Media":
+        """A medium of the fibre-diameter ``distribution`` (:class:`.polydisperse.DiameterDistribution`):
+        ``fiber_diameter`` its exact RMS (the pressure drop's diameter), the penetration summed over
+        ``bins`` equal-probability diameters of a log-normal (the table's own diameters otherwise)."""
+        d, f = distribution.discretize(bins)
+        return cls(distribution.rms, svf, thickness, tuple(d.tolist()), tuple(f.tolist()))
 
     def __post_init__(self):
         d_hi, t_hi = MEDIA_RANGES["fiber_diameter_um"][1], MEDIA_RANGES["thickness_um"][1]
@@ -130,6 +143,8 @@ class FiltrationReport:
             "pressure_drop_Pa": float(self.pressure_drop),
             "mpps_nm": float(self.mpps * 1e9),
             "fiber_diameter_um": self.media.fiber_diameter * 1e6,
+            **({"fiber_diameters_um": [d * 1e6 for d in self.media.diameters],
+                "fiber_length_fractions": list(self.media.fractions)} if len(self.media.diameters) > 1 else {}),
             "svf": self.media.svf,
             "thickness_um": self.media.thickness * 1e6,
             "velocity_cm_s": self.velocity * 100.0,
@@ -212,7 +227,14 @@ def media_from_result(result, thickness: str = "caliper") -> Media:
 
 
 def single_fiber_efficiencies(media: Media, velocity, particle, air: Air = Air(), model: FiltrationModel = FiltrationModel()):
-    """E_D, E_R, E_I and E_Σ (Eq. 4.2) for particle diameters ``particle`` (m) at face velocity (m/s)."""
+    """E_D, E_R, E_I and E_Σ (Eq. 4.2) for particle diameters ``particle`` (m) at face velocity (m/s);
+    for a polydisperse medium the effective ones at its RMS diameter (:func:`.polydisperse.combine`)."""
+    if len(media.diameters) > 1:
+        from .polydisperse import combine
+
+        per = [single_fiber_efficiencies(Media(d, media.svf, media.thickness), velocity, particle, air, model)
+               for d in media.diameters]
+        return combine(per, np.asarray(media.diameters), np.asarray(media.fractions), media.fiber_diameter)
     dp = np.asarray(particle, dtype=float)
     a, df = media.svf, media.fiber_diameter
     ku = kuwabara(a)
