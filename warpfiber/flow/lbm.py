@@ -13,8 +13,8 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
-from ..kernels.lbm import flux_z
-from ..kernels.lbm_d3q19 import moments, stream_collide
+from ..kernels.lbm import flux_z, moments
+from ..kernels.lbm_d3q19 import stream_collide
 
 #: D3Q19 velocities, each followed by its opposite
 C = np.array([(0, 0, 0), (1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1),
@@ -61,7 +61,7 @@ class LBM:
         self.n = nx * ny * nz
         self.n_fluid = int(np.count_nonzero(~solid))
         self.solid = wp.array(np.ascontiguousarray(solid, dtype=np.uint8).ravel(), dtype=wp.uint8, device=device)
-        self.cz = wp.array(C[:, 2].copy(), dtype=int, device=device)  # the flux sum's
+        self.cx, self.cy, self.cz = (wp.array(C[:, k].copy(), dtype=int, device=device) for k in range(3))
         self.f = [wp.zeros(19 * self.n, dtype=float, device=device) for _ in range(2)]  # deviation from rest
         self._sum = wp.zeros(1, dtype=wp.float64, device=device)
         self.steps = 0
@@ -88,13 +88,14 @@ class LBM:
         return float(self._sum.numpy()[0]) / self.n
 
     def fields(self, g: float) -> tuple[np.ndarray, np.ndarray]:
-        """(ρ' (nz, ny, nx), u (nz, ny, nx, 3)) float32 from the arriving populations; 0 in solid."""
+        """(ρ' (nz, ny, nx), u (nz, ny, nx, 3)) float32 of the steady state; 0 in solid."""
         wp = self.wp
         nz, ny, nx = self.shape
         rho = wp.zeros(self.n, dtype=float, device=self.device)
         u = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
         wp.launch(moments, dim=self.n, device=self.device,
-                  inputs=[self.f[0], self.solid, nx, ny, nz, wp.vec3(0.0, 0.0, float(g)), rho, u])
+                  inputs=[self.f[0], self.solid, self.n, self.cx, self.cy, self.cz, wp.vec3(0.0, 0.0, float(g)),
+                          rho, u])
         return rho.numpy().reshape(self.shape), u.numpy().reshape(self.shape + (3,))
 
 
