@@ -206,3 +206,13 @@ def test_sweep_filter_and_analysis_columns(tmp_path):
     with pytest.raises(BadInputError, match="pressure-drop"):
         wf.sweep(base, {"fibers.diameter_um": [2.5]}, tmp_path / "sw2", filter={"pressure_drop": "darcy"})
     assert not (tmp_path / "sw2").exists()
+
+
+def test_a_sample_that_would_not_fit_is_refused(monkeypatch):
+    import warpfiber.analysis.pores as pores
+
+    monkeypatch.setattr(pores, "BYTES_PER_VOXEL", 10**15)
+    solid = np.zeros((4, 8, 8), bool)
+    solid[:, 0] = True
+    with pytest.raises(BadInputError, match="GiB of memory"):
+        wf.analyze(VoxelImage(solid, 1e-6))

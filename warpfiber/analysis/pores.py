@@ -156,6 +156,26 @@ def bubble_point_radius(r: np.ndarray, dr: float = 0.25) -> float:
     return lo
 
 
+#: peak host bytes per voxel of a pore analysis (measured: 2.4 GB for 16.6 M voxels on 2 threads,
+#: the wrap-padded float64 distance transforms of the threads at work), plus per extra thread
+BYTES_PER_VOXEL = 100
+BYTES_PER_VOXEL_PER_THREAD = 25
+
+
+def _check_memory(shape, h: float, source: str):
+    from ..device import init_warp
+
+    n = int(np.prod(shape))
+    threads = max(1, min(os.cpu_count() or 1, 8))
+    need = n * (BYTES_PER_VOXEL + BYTES_PER_VOXEL_PER_THREAD * threads)
+    free = init_warp().get_device("cpu").free_memory
+    if free and need > 0.9 * free:
+        raise BadInputError(f"the pore analysis of {shape[2]}×{shape[1]}×{shape[0]} voxels of {h * 1e6:.4g} µm needs about "
+                            f"{need / 2**30:.3g} GiB of memory but {free / 2**30:.3g} GiB are free (about "
+                            f"{BYTES_PER_VOXEL + BYTES_PER_VOXEL_PER_THREAD * threads} B per voxel); use a larger "
+                            "--voxel-um or a smaller sample", key="--voxel-um", file=source)
+
+
 def volume_quantiles(D: np.ndarray, void: np.ndarray, q=(0.5, 0.9)) -> list[float]:
     """Quantiles of D over the void voxels (each voxel one unit of pore volume)."""
     v = np.sort(D[void].ravel())
@@ -168,6 +188,7 @@ def pore_structure(img, periodic_z: bool = False, dr: float | None = None, bins:
     ``bubble_point_diameter_um``, ``pore_size_distribution`` (bin edges µm, volume fraction per bin),
     ``porosity_profile`` (z µm of each layer's centre, void fraction)."""
     solid = img.solid
+    _check_memory(solid.shape, img.voxel_m, img.source)
     void = ~solid
     h = img.voxel_m
     if not void.any():
