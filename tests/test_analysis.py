@@ -190,7 +190,7 @@ def test_sweep_filter_and_analysis_columns(tmp_path):
     pytest.importorskip("distributed")
     base = wf.Scene.from_toml(TINY_MAT).with_overrides({"domain.size_um": [30.0, 30.0]})
     res = wf.sweep(base, {"fibers.diameter_um": [2.5, 3.0]}, tmp_path / "sw", n_workers=1, device="cpu",
-                   filter={"particle_nm": "300"}, analyze={})
+                   filter={"particle_nm": "300"}, analyze={}, flow={"voxel_um": 1.0})
     assert res.n_failed == 0
     import pandas as pd
 
@@ -203,6 +203,8 @@ def test_sweep_filter_and_analysis_columns(tmp_path):
         assert row["a_xx"] + row["a_yy"] + row["a_zz"] == pytest.approx(1.0, abs=1e-6)
         assert row["efficiency_mpps"] <= row["efficiency_300nm"] + 1e-12  # the MPPS penetrates most
         assert row["pore_diameter_mean_um"] > 0
+        assert row["flow_pressure_drop_Pa"] == pytest.approx(wf.flow(r, voxel_um=1.0, device="cpu")["pressure_drop_Pa"],
+                                                             rel=1e-9)
     with pytest.raises(BadInputError, match="pressure-drop"):
         wf.sweep(base, {"fibers.diameter_um": [2.5]}, tmp_path / "sw2", filter={"pressure_drop": "darcy"})
     assert not (tmp_path / "sw2").exists()

@@ -169,6 +169,9 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("--analyze", action="store_true",
                    help="add pore sizes, bubble point and the orientation tensor's diagonal to each row")
     s.add_argument("--analyze-voxel-um", type=_number(*VOXEL_UM_RANGE), help="with --analyze: voxel size (µm)")
+    s.add_argument("--flow", action="store_true",
+                   help="add the structure-resolved permeability and pressure drop (warpfiber flow) to each row")
+    s.add_argument("--flow-voxel-um", type=_number(*VOXEL_UM_RANGE), help="with --flow: voxel size (µm)")
     s.add_argument("--json", action="store_true", help="print the table as one JSON object {rows: [...]}")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     an = sub.add_parser("analyze", help="pore sizes, bubble point, porosity profile and fibre orientation",
@@ -368,9 +371,10 @@ def _cmd_sweep(args) -> int:
     filt = {"particle_nm": args.filter_particle_nm, "velocity_cm_s": args.filter_velocity_cm_s,
             "pressure_drop": args.filter_pressure_drop} if args.filter else None
     analysis = {"voxel_um": args.analyze_voxel_um} if args.analyze else None
+    flow = {"voxel_um": args.flow_voxel_um} if args.flow else None
     res = sweep(args.scene, args.vary, args.output, seeds=args.seeds, sets=args.overrides, zip_lists=args.zip,
                 scheduler=args.scheduler, n_workers=args.workers, device=args.device, batch=args.batch,
-                progress=not args.quiet, filter=filt, analyze=analysis)
+                progress=not args.quiet, filter=filt, analyze=analysis, flow=flow)
     if args.json:
         print(json.dumps({"rows": res.rows, "csv": str(res.csv_path)}, default=str))
     elif not args.quiet:

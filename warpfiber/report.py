@@ -24,7 +24,8 @@ DEFAULT_KEYS = ("thickness_um", "svf", "porosity", "dimensionless_thickness", "b
                 "thickness_mean_um", "svf_bulk", "svf_fibers", "max_overlap_frac", "wall_s",
                 # columns of ``sweep --filter`` and ``--analyze`` (where the sweep has them)
                 "pressure_drop_Pa", "mpps_nm", "figure_of_merit_mpps_per_Pa", "efficiency_mpps",
-                "pore_diameter_mean_um", "pore_diameter_d90_um", "bubble_point_diameter_um", "in_plane_anisotropy")
+                "pore_diameter_mean_um", "pore_diameter_d90_um", "bubble_point_diameter_um", "in_plane_anisotropy",
+                "flow_pressure_drop_Pa", "flow_permeability_m2")
 
 
 def _number(v):

@@ -12,8 +12,8 @@ skips every run whose result file is there (same scene text = same id), so a swe
 grid extended by new values runs only the new points. ``DIR/sweep.json`` records the plan.
 
 ``filter`` adds the filtration numbers of each mat (pressure drop, MPPS, efficiency and figure of merit
-at chosen particle sizes and at the MPPS) and ``analyze`` its pore sizes and orientation (see
-:func:`row_extras`), computed by the worker right after the run, and for a resumed run from its file.
+at chosen particle sizes and at the MPPS), ``analyze`` its pore sizes and orientation and ``flow`` the
+structure-resolved permeability and pressure drop (see :func:`row_extras`), computed by the worker right after the run, and for a resumed run from its file.
 """
 
 from __future__ import annotations
@@ -110,6 +110,20 @@ def _default_workers(n_runs: int) -> int:
     return max(1, min(n_runs, n_gpu or os.cpu_count() or 1))
 
 
+def check_flow(flow: Mapping | None) -> dict | None:
+    """Validated ``flow`` {voxel_um, velocity_cm_s} options of a sweep."""
+    if flow is None:
+        return None
+    bad = sorted(set(flow) - {"voxel_um", "velocity_cm_s"})
+    if bad:
+        raise BadInputError(f"unknown flow option {bad[0]}; allowed: velocity_cm_s, voxel_um", key="--flow")
+    flow = {"voxel_um": None, "velocity_cm_s": 10.0, **flow}
+    v = flow["velocity_cm_s"]
+    if not (isinstance(v, (int, float)) and 0 < v <= 1e4):
+        raise BadInputError(f"the face velocity must be > 0 and <= 10000 cm/s (got {v})", key="--flow-velocity-cm-s")
+    return flow
+
+
 def check_extras(filter: Mapping | None, analyze: Mapping | None) -> tuple[dict | None, dict | None]:
     """Validated ``filter`` {particle_nm, velocity_cm_s, pressure_drop} and ``analyze`` {voxel_um}
     options of a sweep (exit 2 naming the option before any run starts)."""
@@ -137,10 +151,13 @@ def check_extras(filter: Mapping | None, analyze: Mapping | None) -> tuple[dict 
     return filter, analyze
 
 
-def row_extras(result, filter: Mapping | None, analyze: Mapping | None, device: str = "cpu") -> dict:
+def row_extras(result, filter: Mapping | None, analyze: Mapping | None, device: str = "cpu",
+               flow: Mapping | None = None) -> dict:
     """The columns ``filter`` and ``analyze`` add to a sweep row: ``pressure_drop_Pa``, ``mpps_nm``,
     ``efficiency_mpps``, ``figure_of_merit_mpps_per_Pa``, and per particle size D nm ``efficiency_Dnm``,
-    ``figure_of_merit_Dnm_per_Pa``; the pore and orientation numbers (``analysis.analyze.sweep_columns``).
+    ``figure_of_merit_Dnm_per_Pa``; the pore and orientation numbers (``analysis.analyze.sweep_columns``);
+    ``flow``: ``flow_permeability_m2``, ``flow_pressure_drop_Pa`` (the structure-resolved solve), its
+    voxel, steps and whether it converged.
     A result these do not apply to (a jet) gets ``extras_error`` instead."""
     from .filtration import FiltrationModel, filtration, parse_particles
 
@@ -164,13 +181,19 @@ def row_extras(result, filter: Mapping | None, analyze: Mapping | None, device: 
             from .analysis.analyze import analyze as run_analysis, sweep_columns
 
             row.update(sweep_columns(run_analysis(result, voxel_um=analyze.get("voxel_um"), device=device)))
+        if flow is not None:
+            from .flow import flow as solve_flow
+
+            out = solve_flow(result, voxel_um=flow.get("voxel_um"), velocity_cm_s=flow["velocity_cm_s"], device=device)
+            row.update({"flow_permeability_m2": out["permeability_m2"], "flow_pressure_drop_Pa": out["pressure_drop_Pa"],
+                        "flow_voxel_um": out["voxel_um"], "flow_steps": out["steps"], "flow_converged": out["converged"]})
     except WarpfiberError as e:
         row["extras_error"] = str(e)
     return row
 
 
 def _run_task(jobs: list[tuple[str, str]], device: str, filter: Mapping | None = None,
-              analyze: Mapping | None = None) -> list[dict]:
+              analyze: Mapping | None = None, flow: Mapping | None = None) -> list[dict]:
     """A Dask task: run each (scene TOML, result path) of ``jobs`` in turn on this worker, save
     each atomically, return their summaries (or errors). Several runs per task (``batch``) spare
     small scenes the per-task overhead; a capability with a batched engine (many jets in one launch,
@@ -184,7 +207,7 @@ def _run_task(jobs: list[tuple[str, str]], device: str, filter: Mapping | None =
         try:
             result = wf.run(wf.Scene.from_toml(scene_toml), device=device)
             result.save(out_path)
-            out.append({"status": STATUS_DONE, **result.summary, **row_extras(result, filter, analyze, device)})
+            out.append({"status": STATUS_DONE, **result.summary, **row_extras(result, filter, analyze, device, flow)})
         except WarpfiberError as e:
             out.append({"status": STATUS_FAILED, "error": str(e)})
     return out
@@ -251,7 +274,8 @@ def _csv_text(rows: list[dict], lead: list[str]) -> tuple[str, list[str]]:
 def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | os.PathLike | None = None, *,
           seeds: int = 1, sets: Mapping[str, Any] | list[str] | None = None, zip_lists: bool = False,
           scheduler: str = "local", n_workers: int | None = None, device: str = "auto", batch: int = 1,
-          progress: bool = False, filter: Mapping | None = None, analyze: Mapping | None = None) -> SweepResult:
+          progress: bool = False, filter: Mapping | None = None, analyze: Mapping | None = None,
+          flow: Mapping | None = None) -> SweepResult:
     """Run a parameter sweep (see the module docstring); returns its :class:`SweepResult`.
 
     Args:
@@ -270,6 +294,8 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
             efficiency and figure of merit get columns, default "100,300,1000"), ``velocity_cm_s`` (10),
             ``pressure_drop`` ("kuwabara"); see :func:`row_extras`.
         analyze: add pore and orientation columns: ``{}``, or ``{"voxel_um": X}``.
+        flow: add the structure-resolved permeability and pressure drop: ``{}``, or any of ``voxel_um``,
+            ``velocity_cm_s``.
     """
     try:
         import distributed  # noqa: F401
@@ -289,6 +315,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
         raise BadInputError("given both as --vary and as --set; keep one", key=both[0])
     runs = plan(scene, vary, seeds, zip_lists, sets)
     filter, analyze = check_extras(filter, analyze)
+    flow = check_flow(flow)
     if out is None:
         out = f"{scene.name}-sweep"
     if not (isinstance(batch, int) and 1 <= batch <= 100_000):
@@ -304,7 +331,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
     try:
         with hold_outputs([out], folders=True):
             return _sweep_in(out, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device,
-                             batch, progress, filter, analyze)
+                             batch, progress, filter, analyze, flow)
     except BaseException:
         # a sweep that failed before any run leaves no folder behind
         if created and out.is_dir() and not any((out / "runs").glob("*.h5")):
@@ -315,7 +342,7 @@ def sweep(scene: Scene | str, vary: Mapping[str, list] | list[str], out: str | o
 
 
 def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n_workers, device, batch,
-              progress, filter=None, analyze=None) -> "SweepResult":
+              progress, filter=None, analyze=None, flow=None) -> "SweepResult":
     """The body of :func:`sweep` once its plan is valid and its folder is locked."""
     from distributed import Client, LocalCluster, as_completed
 
@@ -355,9 +382,9 @@ def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n
         path = out / "runs" / f"{run.run_id}.h5"
         if path.is_file():
             try:
-                res = load_result(path, arrays=filter is not None or analyze is not None)
+                res = load_result(path, arrays=any(x is not None for x in (filter, analyze, flow)))
                 if res.scene.to_toml() == run.scene.to_toml():
-                    extras = row_extras(res, filter, analyze, "cpu" if device == "auto" else device)
+                    extras = row_extras(res, filter, analyze, "cpu" if device == "auto" else device, flow)
                     rows[run.index] = row_of(run, {"status": STATUS_RESUMED, **res.summary, **extras})
                     continue
             except WarpfiberError:
@@ -375,7 +402,7 @@ def _sweep_in(out: Path, scene, vary, runs, seeds, sets, zip_lists, scheduler, n
             for i in range(0, len(todo), batch):
                 group = todo[i:i + batch]
                 jobs = [(r.scene.to_toml(), str(out / "runs" / f"{r.run_id}.h5")) for r in group]
-                f = client.submit(_run_task, jobs, device, filter, analyze, key=f"warpfiber-{group[0].run_id}-{len(group)}", pure=False)
+                f = client.submit(_run_task, jobs, device, filter, analyze, flow, key=f"warpfiber-{group[0].run_id}-{len(group)}", pure=False)
                 futures[f] = group
             with Progress(len(todo), "run", enabled=progress, desc="sweep") as bar:
                 for f in as_completed(futures):
