@@ -170,3 +170,19 @@ def test_flow_through_a_mat(tmp_path, capsys, monkeypatch):
     assert rep.pressure_drop == pytest.approx(wf.flow(res, device="cpu")["pressure_drop_Pa"], rel=1e-6)
     assert main(["filter", "--fiber-diameter-um", "3", "--svf", "0.1", "--thickness-um", "50",
                  "--pressure-drop", "flow"]) == 2
+
+
+def _cuda():
+    from warpfiber.device import init_warp
+
+    wp = init_warp()
+    return wp.is_cuda_available() and wp.get_cuda_device_count() > 0
+
+
+@pytest.mark.skipif(not _cuda(), reason="needs a CUDA device")
+def test_cpu_and_gpu_agree():
+    solid = cylinder(33, 6.0, (0.2, 0.1))
+    k_cpu = wf.flow(VoxelImage(solid, 1.0), periodic_z=True, device="cpu", tol=1e-6)
+    k_gpu = wf.flow(VoxelImage(solid, 1.0), periodic_z=True, device="cuda:0", tol=1e-6)
+    # the same arithmetic per node; only the flux sum's atomics (the residual) differ in order
+    assert k_gpu["permeability_m2"] == pytest.approx(k_cpu["permeability_m2"], rel=1e-5)

@@ -76,8 +76,9 @@ def test_top_view_tiles_seamlessly(mat):
 
 def test_oblique_side_and_section_are_not_empty(mat, tmp_path):
     for view in ("oblique", "side", "section"):
-        img = render(mat, view=view, width=160, device="cpu", color_by="height")
+        img = mat.render(view=view, width=160, device="cpu", color_by="height")
         assert (img[..., 3] > 0).mean() > 0.02, view
+        assert "_repr_png_" in dir(img)  # shows itself in a notebook (IPython's display protocol)
     out = tmp_path / "m.png"
     mat.save(tmp_path / "m.h5")
     assert main(["render", str(tmp_path / "m.h5"), "-o", str(out), "--width", "64", "--height", "48",
@@ -103,3 +104,17 @@ def test_bad_render_options_exit_2(mat, tmp_path):
     assert not (tmp_path / "x.png").exists()
     with pytest.raises(BadInputError, match="nothing to render"):
         render(mat, box_um=[0, 0, 500, 10, 10, 600], device="cpu")
+
+
+def _cuda():
+    from warpfiber.device import init_warp
+
+    wp = init_warp()
+    return wp.is_cuda_available() and wp.get_cuda_device_count() > 0
+
+
+@pytest.mark.skipif(not _cuda(), reason="needs a CUDA device")
+def test_cpu_and_gpu_pictures_agree(mat):
+    a = render(mat, view="top", width=200, device="cpu")
+    b = render(mat, view="top", width=200, device="cuda:0")
+    assert np.any(np.asarray(a) != np.asarray(b), axis=-1).mean() < 0.002  # a grazing ray may differ

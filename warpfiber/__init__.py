@@ -10,6 +10,7 @@ Public API (see ``shared/CONTRACT.md``)::
     table = wf.sweep("ps-mat", {"fibers.diameter_um": [2, 3, 4]}, "sweep-dir", seeds=3)
     wf.analyze("out.h5")                             # pore sizes, bubble point, orientation tensor
     wf.flow("out.h5")                                # permeability and pressure drop on the structure
+    result.render(view="oblique").save("mat.png")    # a picture (shows itself in a notebook)
 """
 
 import os as _os
@@ -37,6 +38,7 @@ from .export import export  # noqa: E402
 from .sweep import sweep  # noqa: E402  (Dask is imported only when a sweep runs)
 from .analysis.analyze import analyze  # noqa: E402  (scipy is imported only when an analysis runs)
 from .flow import flow  # noqa: E402
+from .render import render  # noqa: E402
 
 __all__ = [
     "__version__",
@@ -55,4 +57,5 @@ __all__ = [
     "sweep",
     "analyze",
     "flow",
+    "render",
 ]

@@ -72,6 +72,13 @@ class Result:
 
         return atomic_write_via(path, write)
 
+    def render(self, **options):
+        """A picture of this result: :func:`warpfiber.render.render` (an RGBA array that shows itself in a
+        notebook), e.g. ``result.render(view="oblique", width=800)``."""
+        from .render import render
+
+        return render(self, **options)
+
     def summary_json(self) -> str:
         """The summary as one JSON object; a non-finite number (not valid JSON) is written as null."""
         def finite(v):
