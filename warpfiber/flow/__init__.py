@@ -21,6 +21,8 @@ import numpy as np
 
 from ..errors import BadInputError
 
+#: node updates per second assumed for the up-front time estimate (measured: docs/flow.md)
+CPU_MLUPS, GPU_MLUPS = 9.0, 2000.0
 #: default voxel: the thinnest solid's diameter / this (docs/flow.md: the convergence study)
 DEFAULT_PER_DIAMETER = 6.0
 AIR = {"viscosity_Pa_s": 1.81e-5, "density_kg_m3": 1.204, "mean_free_path_nm": 66.5}
@@ -103,6 +105,8 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
         if fields.suffix.lower() != ".vti":
             raise BadInputError("the flow fields are written as VTI: give a .vti file", key="-o", file=str(fields))
     dev = resolve_device(device)
+    if fields is not None and (isinstance(obj, (Result, VoxelImage))):
+        check_outputs([(fields, "-o")], [getattr(obj, "path", None)])
     result, d_f, t_sample = None, None, None
     if isinstance(obj, Result):
         result = obj
@@ -145,6 +149,16 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
     box = np.concatenate([np.zeros((buf, ny, nx), bool), solid, np.zeros((buf, ny, nx), bool)]) if buf else solid
     _check_fits(box.shape, dev, h)
     lbm = LBM(box, dev, Relaxation(tau_plus))
+    # steps to converge grow as the sample's height squared over ν (0.11 nz²/ν on this project's mats)
+    est = 0.11 * nz * nz / lbm.relax.nu * lbm.n / (CPU_MLUPS if dev == "cpu" else GPU_MLUPS) / 1e6
+    if est > 300:
+        msg = (f"about {lbm.n / 1e6:.3g} M nodes and {0.11 * nz * nz / lbm.relax.nu:.3g} steps: expect roughly "
+               f"{est / 60:.3g} min on {dev}; a larger --voxel-um (cost ∝ voxel⁻⁵) or a GPU is faster")
+        warnings.append(msg)
+        if progress:
+            import sys
+
+            print(f"warpfiber flow: {msg}", file=sys.stderr, flush=True)
     g = 1e-6  # any: the scheme is linear in g
     bar = Progress(None, "step", enabled=progress, desc="flow")
     try:
