@@ -118,3 +118,17 @@ def test_cpu_and_gpu_pictures_agree(mat):
     a = render(mat, view="top", width=200, device="cpu")
     b = render(mat, view="top", width=200, device="cuda:0")
     assert np.any(np.asarray(a) != np.asarray(b), axis=-1).mean() < 0.002  # a grazing ray may differ
+
+
+def test_a_jet_path_is_drawn():
+    # a helix descending 10 cm: the last snapshot of a jet result
+    s = np.linspace(0, 1, 200)
+    x = np.stack([0.01 * s * np.cos(20 * s), 0.01 * s * np.sin(20 * s), 0.1 * (1 - s)], 1)
+    arrays = {"jet/snapshots/offsets": np.array([0, 200]), "jet/snapshots/position_m": x,
+              "jet/snapshots/radius_m": np.full(200, 5e-6), "jet/snapshots/time_s": np.array([1e-3])}
+    res = Result({"kind": "jet"}, wf.Scene.from_toml(TINY_MAT), arrays)
+    for view in ("side", "top", "oblique"):
+        img = render(res, view=view, width=120, device="cpu")
+        hit = int((img[..., 3] > 0).sum())
+        assert 30 < hit < 0.5 * img.shape[0] * img.shape[1], view  # a line across the picture, not a blot
+        assert img.shape[0] <= 3 * img.shape[1]  # framed, not a sliver

@@ -79,7 +79,7 @@ def _primitives(result):
         if len(x) < 2:
             raise BadInputError("the jet's last snapshot has fewer than two beads", file=str(result.path or "result"))
         span = float(np.ptp(x, axis=0).max()) or 1e-3
-        r = np.maximum(0.5 * (rr[:-1] + rr[1:]), span / 400.0)  # a µm jet over cm would be invisible
+        r = np.maximum(0.5 * (rr[:-1] + rr[1:]), span / 200.0)  # a µm jet over cm would be invisible
         n = len(x) - 1
         return x[:-1], x[1:], r, np.full(n, 5, np.int8), np.zeros(n, np.int64), None, kind
     from .export.solids import from_result
@@ -165,8 +165,11 @@ def render(obj, view: str = "top", width: int = 1024, height: int | None = None,
         x0, y0, x1, y1 = (box[0], box[1], box[3], box[4]) if box else (0.0, 0.0, lx, ly)
         z0 = box[2] if box else min(0.0, float(lo_all[:, 2].min()))
         z1 = box[5] if box else float(hi_all[:, 2].max())
-    else:
+    else:  # a jet: frame the path with some room around it (it is centimetres tall, millimetres wide)
         lo, hi = lo_all.min(0), hi_all.max(0)
+        c, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        half[:2] = np.maximum(half[:2], 0.35 * (hi[2] - lo[2]))
+        lo, hi = c - half, c + half
         x0, y0, z0 = (box[0], box[1], box[2]) if box else tuple(lo)
         x1, y1, z1 = (box[3], box[4], box[5]) if box else tuple(hi)
     # the primitives of the view: periodic images fill a window; the oblique view shows each solid once
