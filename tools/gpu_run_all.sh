@@ -19,4 +19,7 @@ timeout 300 python3 tools/flow_convergence.py --device cuda:0 --radii 4,8,16,32 
 echo "flow conv rc=$?" >> $W/status.txt
 timeout 900 python3 tools/flow_media.py --device cuda:0 --cases ps,spacer,dust --size-um 200 --spacer-size-um 300 --out $W/flow_media_gpu.jsonl > $W/flow_media.log 2>&1
 echo "flow media rc=$?" >> $W/status.txt
+# issue 26: the 4.35 M-bead top view at 2048² on the GPU
+timeout 300 python3 tools/render_bench.py --device cuda:0 --out $W/render_bench_gpu.json > $W/render.log 2>&1
+echo "render rc=$?" >> $W/status.txt
 echo done > $W/DONE
