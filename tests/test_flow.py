@@ -149,6 +149,11 @@ def test_flow_through_a_mat(tmp_path, capsys, monkeypatch):
     assert out["sample_thickness_um"] == pytest.approx(res.summary["thickness_um"])
     # the voxel SVF over the headline thickness is the summary's, to the voxels' error
     assert out["svf"] == pytest.approx(res.summary["svf"], rel=0.15)
+    # the warm start (a coarse solve scaled up) reaches the same steady state in fewer steps
+    assert out["coarse_steps"] > 0
+    cold = wf.flow(res, voxel_um=0.6, device="cpu", warm_start=False)
+    assert cold["coarse_steps"] == 0 and cold["steps"] > out["steps"]
+    assert cold["pressure_drop_Pa"] == pytest.approx(out["pressure_drop_Pa"], rel=1e-4)
     # Stokes: the pressure drop is linear in the face velocity
     twice = wf.flow(res, voxel_um=0.6, velocity_cm_s=20.0, device="cpu")
     assert twice["pressure_drop_Pa"] == pytest.approx(2 * out["pressure_drop_Pa"], rel=1e-9)

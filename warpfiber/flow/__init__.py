@@ -65,7 +65,7 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
          device: str = "auto", periodic_z: bool = False, buffer_voxels: int | None = None, tol: float = 1e-5,
          max_steps: int = 2_000_000, tau_plus: float = 2.5, fields: str | Path | None = None,
          progress: bool = False, mean_free_path_nm: float = AIR["mean_free_path_nm"],
-         density_kg_m3: float = AIR["density_kg_m3"]) -> dict:
+         density_kg_m3: float = AIR["density_kg_m3"], warm_start: bool = True) -> dict:
     """Steady Stokes flow along z through ``obj`` (a Result, a result file, a voxel image file or a
     :class:`~warpfiber.voxels.VoxelImage`; nonzero = solid).
 
@@ -80,6 +80,9 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
         tau_plus: TRT symmetric relaxation time (the permeability does not depend on it; it sets
             how fast the solve converges).
         fields: a ``.vti`` file for the velocity (m/s) and pressure (Pa) at the face velocity.
+        warm_start: start from the solve on voxels twice as large (1/8 of the nodes), scaled to this
+            grid (u × 4, ρ' × 2: Stokes at the same lattice force); the steady state is the same (the
+            scheme is linear, its steady state unique), reached in fewer steps.
 
     Returns ``permeability_m2``, ``pressure_drop_Pa``, ``svf``, ``sample_thickness_um``, ``voxel_um``,
     ``voxels`` (nx, ny, nz of the sample), ``buffer_voxels``, ``reynolds_number``, ``knudsen_number``
@@ -161,7 +164,10 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
             print(f"warpfiber flow: {msg}", file=sys.stderr, flush=True)
     g = 1e-6  # any: the scheme is linear in g
     bar = Progress(None, "step", enabled=progress, desc="flow")
+    coarse_steps = 0
     try:
+        if warm_start:
+            coarse_steps = _warm_start(lbm, box, g, dev, tau_plus, max_steps)
         run = solve(lbm, g, tol=tol, max_steps=max_steps, progress=bar)
     finally:
         bar.close()
@@ -193,6 +199,7 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
         "residual": run["residual"],
         "converged": run["converged"],
         "steps": run["steps"],
+        "coarse_steps": coarse_steps,
         "tau_plus": tau_plus,
         "solve_s": run["wall_s"],
         "mlups": lbm.n * run["steps"] / max(run["wall_s"], 1e-9) / 1e6,
@@ -212,6 +219,27 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
         out["fields"] = str(fields)
     out["wall_s"] = time.perf_counter() - t0
     return out
+
+
+def _warm_start(lbm, box: np.ndarray, g: float, dev: str, tau_plus: float, max_steps: int) -> int:
+    """Solve on 2×2×2 blocks (solid where at least half the block is) to 1e-3, and start ``lbm`` from its
+    flow scaled to the fine grid; the coarse solve's steps, or 0 where the box does not halve (odd x or
+    y, under 16 nodes a side) or the coarse image closes."""
+    from .lbm import LBM, Relaxation, solve
+
+    nz, ny, nx = box.shape
+    if nx % 2 or ny % 2 or min(nx, ny, nz) < 16:
+        return 0
+    b = box if nz % 2 == 0 else np.concatenate([box, np.zeros((1, ny, nx), bool)])
+    c = b.reshape(b.shape[0] // 2, 2, ny // 2, 2, nx // 2, 2).sum(axis=(1, 3, 5)) >= 4
+    if c.all() or not _has_path(~c):
+        return 0
+    coarse = LBM(c, dev, Relaxation(tau_plus))
+    solve(coarse, g, tol=1e-3, max_steps=max_steps)
+    rho, u = coarse.fields(g)
+    up = lambda a: a.repeat(2, 0).repeat(2, 1).repeat(2, 2)[:nz]  # noqa: E731
+    lbm.set_equilibrium(2.0 * up(rho), 4.0 * up(u))
+    return coarse.steps
 
 
 def _has_path(void: np.ndarray) -> bool:

@@ -79,6 +79,19 @@ class LBM:
             self.f.reverse()
         self.steps += n
 
+    def set_equilibrium(self, rho: np.ndarray, u: np.ndarray):
+        """Start from the equilibrium of ρ' (nz, ny, nx) and u (nz, ny, nx, 3) (lattice units), one
+        direction at a time (host memory of one direction's array, not nineteen)."""
+        wp = self.wp
+        rho = np.asarray(rho, np.float64).ravel()
+        u = np.asarray(u, np.float64).reshape(-1, 3)
+        solid = self.solid.numpy() != 0
+        for i in range(19):
+            fi = W[i] * (rho + 3.0 * (u @ C[i].astype(np.float64)))
+            fi[solid] = 0.0
+            src = wp.array(fi.astype(np.float32), dtype=float, device=self.device)
+            wp.copy(self.f[0], src, dest_offset=i * self.n, count=self.n)
+
     def superficial_velocity(self, g: float) -> float:
         """Mean u_z over all nodes (solid ones count 0): the Darcy velocity, for the residual."""
         wp = self.wp
