@@ -225,8 +225,8 @@ def render(obj, view: str = "top", width: int = 1024, height: int | None = None,
         xs = X0 + (np.arange(W) + 0.5) * (X1 - X0) / W
         zs = Z1 - (np.arange(H) + 0.5) * (Z1 - Z0) / H
         gx, gz = np.meshgrid(xs, zs)
-        origin = np.stack([gx, np.full_like(gx, Y0 - 1.0 - float(R.max()) * 0), gz], -1).reshape(-1, 3)
-        origin[:, 1] = float(np.minimum(A, B)[:, 1].min() - R.max() - 1.0)
+        y_eye = float(np.minimum(A, B)[:, 1].min() - R.max() - 1.0)  # in front of every solid
+        origin = np.stack([gx, np.full_like(gx, y_eye), gz], -1).reshape(-1, 3)
         direction = np.tile(np.array([0.0, 1.0, 0.0]), (W * H, 1))
     else:  # oblique: a perspective camera looking at the tile's centre
         W = width

@@ -165,15 +165,17 @@ def row_extras(result, filter: Mapping | None, analyze: Mapping | None, device: 
     try:
         if filter is not None:
             model = FiltrationModel(filter["pressure_drop"])
-            rep = filtration(result, filter["velocity_cm_s"], filter["particle_nm"], model=model)
+            # the MPPS over the whole default range, not only between the sizes asked for; it depends on
+            # the efficiencies alone, so the search needs no pressure drop (no flow solve)
+            search = FiltrationModel("kuwabara", model.diffusion_guard)
+            mpps = filtration(result, filter["velocity_cm_s"], "10:5000", model=search).mpps
+            sizes = parse_particles(filter["particle_nm"])
+            rep = filtration(result, filter["velocity_cm_s"], [*(sizes * 1e9), mpps * 1e9], model=model)
             row["pressure_drop_Pa"] = float(rep.pressure_drop)
-            # the MPPS over the whole default range, not only between the sizes asked for
-            mpps = filtration(result, filter["velocity_cm_s"], "10:5000", model=model).mpps
             row["mpps_nm"] = float(mpps * 1e9)
-            at = filtration(result, filter["velocity_cm_s"], [mpps * 1e9], model=model)
-            row["efficiency_mpps"] = float(at.efficiency[0])
-            row["figure_of_merit_mpps_per_Pa"] = float(at.figure_of_merit[0])
-            for d, e, q in zip(parse_particles(filter["particle_nm"]), rep.efficiency, rep.figure_of_merit):
+            row["efficiency_mpps"] = float(rep.efficiency[-1])
+            row["figure_of_merit_mpps_per_Pa"] = float(rep.figure_of_merit[-1])
+            for d, e, q in zip(sizes, rep.efficiency[:-1], rep.figure_of_merit[:-1]):
                 tag = f"{d * 1e9:.4g}nm"
                 row[f"efficiency_{tag}"] = float(e)
                 row[f"figure_of_merit_{tag}_per_Pa"] = float(q)

@@ -338,17 +338,22 @@ def is_result_file(path) -> bool:
         return False
 
 
-def image_of(obj, voxel_um: float | None = None, device: str = "cpu", z_top_m: float | None = None) -> VoxelImage:
-    """A :class:`VoxelImage` of ``obj``: a VoxelImage, a Result, a result file or a voxel image file."""
+def result_of(obj, what: str):
+    """The deposit :class:`~warpfiber.Result` behind ``obj`` (a Result, or a result file, loaded), or
+    None where ``obj`` is a :class:`VoxelImage` or a voxel image file; a result without solids (a jet)
+    is BadInputError saying it has nothing to ``what``."""
     from .results import Result, load_result
     from .safety import check_input_file
 
     if isinstance(obj, VoxelImage):
-        return obj
-    if isinstance(obj, Result):
-        return from_result(obj, voxel_um, device, z_top_m)
-    path = Path(obj)
-    check_input_file(path, "result or voxel image")
-    if path.suffix.lower() in (".h5", ".hdf5") and is_result_file(path):
-        return from_result(load_result(path), voxel_um, device, z_top_m)
-    return read_image(path, voxel_um)
+        return None
+    if not isinstance(obj, Result):
+        path = check_input_file(obj, "result or voxel image")
+        if not is_result_file(path):
+            return None
+        obj = load_result(path)
+    s = obj.summary
+    if s.get("kind") not in ("mat", "dust", "process") or "beads/position_m" not in obj.arrays:
+        raise BadInputError(f"a {s.get('kind', 'result')} result has no solids to {what} (mats and dust cakes do)",
+                            file=str(getattr(obj, "path", "") or ""))
+    return obj

@@ -41,9 +41,7 @@ def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z:
     ``out_of_plane_angle_deg``, ``out_of_plane_histogram``; ``sample_thickness_um``, ``voxel_um``,
     ``voxels`` (nx, ny, nz), ``source``, ``wall_s``.
     """
-    from ..results import Result, load_result
-    from ..safety import check_input_file
-    from ..voxels import VoxelImage, from_result, is_result_file, read_image
+    from ..voxels import VoxelImage, from_result, read_image, result_of
     from .orientation import fiber_orientation
     from .pores import pore_structure
 
@@ -52,19 +50,10 @@ def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z:
         raise BadInputError(f'unknown sample "{sample}"; allowed: {", ".join(SAMPLES)}', key="--sample")
     if dr is not None and not (isinstance(dr, (int, float)) and 0.05 <= dr <= 10):
         raise BadInputError(f"the pore-radius resolution must be from 0.05 to 10 voxels (got {dr})", key="dr")
-    result = None
-    if isinstance(obj, Result):
-        result = obj
-    elif not isinstance(obj, VoxelImage):
-        path = check_input_file(obj, "result or voxel image")
-        if is_result_file(path):
-            result = load_result(path)
+    result = result_of(obj, "analyse")
     out: dict = {}
     if result is not None:
         s = result.summary
-        if s.get("kind") not in ("mat", "dust", "process") or "beads/position_m" not in result.arrays:
-            raise BadInputError(f"a {s.get('kind', 'result')} result has no solids to analyse (mats and dust "
-                                "cakes do)", file=str(getattr(result, "path", "") or ""))
         top = None
         if sample == "thickness":
             t = s.get("thickness_um")

@@ -90,9 +90,9 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
     ``mlups``, ``device``, ``bytes_per_node``, and the inputs."""
     from ..device import resolve_device
     from ..progress import Progress
-    from ..results import Result, load_result
-    from ..safety import check_input_file, check_outputs, hold_outputs
-    from ..voxels import VoxelImage, from_result, is_result_file, read_image
+    from ..results import Result
+    from ..safety import check_outputs, hold_outputs
+    from ..voxels import VoxelImage, from_result, read_image, result_of
     from .lbm import BYTES_PER_NODE, LBM, Relaxation, solve
 
     t0 = time.perf_counter()
@@ -108,25 +108,13 @@ def flow(obj, voxel_um: float | None = None, velocity_cm_s: float = 10.0, viscos
         if fields.suffix.lower() != ".vti":
             raise BadInputError("the flow fields are written as VTI: give a .vti file", key="-o", file=str(fields))
     dev = resolve_device(device)
-    if fields is not None and (isinstance(obj, (Result, VoxelImage))):
-        check_outputs([(fields, "-o")], [getattr(obj, "path", None)])
-    result, d_f, t_sample = None, None, None
-    if isinstance(obj, Result):
-        result = obj
-    elif not isinstance(obj, VoxelImage):
-        path = check_input_file(obj, "result or voxel image")
-        if fields is not None:
-            check_outputs([(fields, "-o")], [path])
-        if is_result_file(path):
-            result = load_result(path)
+    if fields is not None:  # before any work: never over the input, never a folder or a device
+        check_outputs([(fields, "-o")], [getattr(obj, "path", None) if isinstance(obj, (Result, VoxelImage)) else obj])
+    result, d_f, t_sample = result_of(obj, "flow through"), None, None
     if result is not None:
-        s = result.summary
-        if s.get("kind") not in ("mat", "dust", "process") or "beads/position_m" not in result.arrays:
-            raise BadInputError(f"a {s.get('kind', 'result')} result has no solids to flow through (mats and dust "
-                                "cakes do)", file=str(getattr(result, "path", "") or ""))
         img = from_result(result, voxel_um, dev, default_per_diameter=DEFAULT_PER_DIAMETER)
         d_f = img.meta.get("fiber_diameter_m")
-        t = s.get("thickness_um")  # the headline: a mat's caliper thickness, a cake's mean surface
+        t = result.summary.get("thickness_um")  # the headline: a mat's caliper thickness, a cake's mean surface
         t_sample = float(t) * 1e-6 if t else None
     else:
         img = obj if isinstance(obj, VoxelImage) else read_image(obj, voxel_um)
@@ -243,10 +231,8 @@ def _warm_start(lbm, box: np.ndarray, g: float, dev: str, tau_plus: float, max_s
 
 
 def _has_path(void: np.ndarray) -> bool:
-    try:
-        from ..analysis.pores import percolates
-    except BadInputError:
-        return True
+    from ..analysis.pores import percolates
+
     try:
         return percolates(void)
     except BadInputError:  # no scipy: the solve itself finds a closed sample (zero flow)
