@@ -248,10 +248,11 @@ def test_process_scene_passes_its_mat_integrator():
     from warpfiber.process import mat_scene_of
 
     sc = wf.load_scene("ps-process").with_overrides({"process.mat_integrator": "implicit"})
-    assert sc["solver"]["integrator"] == "rk4"  # the jet's ("auto")
+    assert sc["solver"]["integrator"] == "symplectic"  # the jet's
     mat = mat_scene_of(sc, 3.0, 20.0)
     assert mat["solver"]["integrator"] == "implicit"
-    auto = mat_scene_of(wf.load_scene("ps-process"), 3.0, 20.0)
+    soft = wf.load_scene("ps-process").with_overrides({"process.mat_integrator": "auto", "fibers.spring_N_m_kg": 4.1e14})
+    auto = mat_scene_of(soft, 3.0, 20.0)
     assert auto["solver"]["integrator"] == "auto"  # chosen from the stiffness: κ_s 4.1e14 is soft
     assert MatConfig.from_scene(auto).integrator == "symplectic"
     assert (mat["fibers"]["diameter_um"], mat["fibers"]["velocity_m_s"]) == (3.0, 20.0)

@@ -326,7 +326,10 @@ def _totals(b):
         (m[:, None] * b.h["v"][0, :n]).sum(0)
 
 
-PS = dict(voltage=11e3, distance=0.1, flow_rate=0.5e-6 / 3600, nozzle_radius=150e-6, cp0=0.25, density=1060.0,
+# Table 2.1 as printed, at Yarin's 1 C/L from 150 µm: 831× the charge bound (refused as a scene), a violent,
+# fast jet for the bookkeeping tests (conservation, landings, batches); the once-a-frame insertion check it
+# was built with keeps it landing (checked every step, it is thrown back past the nozzle at once)
+PS = dict(insertion_check="frame", voltage=11e3, distance=0.1, flow_rate=0.5e-6 / 3600, nozzle_radius=150e-6, cp0=0.25, density=1060.0,
           charge_density=1000.0, viscosity=1000.0, relaxation_time=0.01, surface_tension=0.07,
           perturbation_frequency=1591.5, perturbation_amplitude=10e-6, insert_length=100e-6, max_segment=4e-3,
           coulomb_softening=1.0, insertion=True)
@@ -421,14 +424,64 @@ def test_landed_polymer_fraction_and_dry_diameter():
 
 
 def test_end_and_field_numbers_closed_form():
-    """Π_end = ρ_q² a₀²/(4 ε₀ G) and Π_field = ρ_q E H / G of the bundled ps-jet (Table 2.1 with
-    G = 1e5 Pa): 1e6 · 2.25e-8 / (4 ε₀ · 1e5) and 1e3 · 1.1e5 · 0.1 / 1e5; in the summary too."""
-    cfg = JetConfig.from_scene(wf.load_scene("ps-jet"))
+    """Π_end = ρ_q² a₀²/(4 ε₀ G) and Π_field = ρ_q E H / G of Table 2.1 at Yarin's 1 C/L (G = 1e5 Pa):
+    1e6 · 2.25e-8 / (4 ε₀ · 1e5) and 1e3 · 1.1e5 · 0.1 / 1e5."""
+    cfg = base_cfg(**PS)
+    assert cfg.modulus == pytest.approx(1e5)
     assert cfg.end_number == pytest.approx(1e6 * (150e-6) ** 2 / (4 * EPS0 * 1e5), rel=1e-12)
     assert cfg.end_number == pytest.approx(6353, rel=1e-3)
     assert cfg.field_number == pytest.approx(110.0, rel=1e-12)
     half = cfg.with_(charge_density=0.5 * cfg.charge_density, nozzle_radius=2 * cfg.nozzle_radius)
     assert half.end_number == pytest.approx(cfg.end_number, rel=1e-12)  # ∝ (ρ_q a₀)²
+
+
+def test_line_charge_bound_closed_forms():
+    """The charge per length a column at the needle's potential can carry: 2π ε₀ V₀/ln(2H/a) is the
+    thin limit of a conducting cylinder over a grounded plane, 2π ε₀ V₀/arccosh(H/a) (within (a/H)² ·
+    1/ln); max_start_radius inverts it (ρ_q π a² = the bound there); charge_for_speed inverts the energy
+    estimate; Table 2.1 at 1 C/L is 831× the bound and its energy speed √(2 ρ_q V₀/ρ) = 144 m/s."""
+    from warpfiber.jet.config import charge_for_speed, energy_speed, line_charge_bound, max_start_radius
+
+    V, H = 11e3, 0.1
+    for a in (1e-5, 3e-5, 1.5e-4):
+        exact = 2 * math.pi * EPS0 * V / math.acosh(H / a)
+        assert line_charge_bound(V, H, a) == pytest.approx(exact, rel=1e-6)
+    for rho_q in (19.3, 1000.0, 0.5):
+        a = max_start_radius(rho_q, V, H)
+        assert rho_q * math.pi * a * a == pytest.approx(line_charge_bound(V, H, a), rel=1e-12)
+    assert energy_speed(charge_for_speed(20.0, V, 1060.0), V, 1060.0) == pytest.approx(20.0, rel=1e-12)
+    cfg = base_cfg(**PS)
+    assert cfg.line_charge == pytest.approx(1000.0 * math.pi * 150e-6**2, rel=1e-12)
+    assert cfg.charge_ratio == pytest.approx(831.1, rel=1e-3)
+    assert cfg.energy_speed == pytest.approx(math.sqrt(cfg.feed_speed**2 + 2 * 1000.0 * V / 1060.0), rel=1e-12)
+    assert cfg.energy_speed == pytest.approx(144.1, rel=1e-3)
+
+
+def test_a_jet_beyond_the_charge_bound_is_refused(capsys):
+    """Table 2.1's 1 C/L at a 150 µm start (831× the bound) is refused with the numbers and what to change,
+    naming the key; jet.charge_check = "warn" runs it (with a warning at the run); a start between 1× and
+    the 4× limit is accepted and warned about when it runs; the bundled jets are within the bound."""
+    old = {"jet.charge_density_C_L": 1.0, "jet.nozzle_radius_um": 150.0}
+    with pytest.raises(wf.BadInputError, match=r"831× the 8.5e-08 C/m.*≤ 0.0012 C/L.*≤ 4.26 µm.*0.0193 C/L for "
+                                               r"20 m/s.*charge_check") as e:
+        wf.load_scene("ps-jet").with_overrides(old)
+    assert e.value.key == "jet.charge_density_C_L"
+    with pytest.raises(wf.BadInputError, match=r"40.7× the 6.95e-08 C/m"):  # the bundled 30 µm start at 1 C/L
+        wf.load_scene("ps-jet").with_overrides({"jet.charge_density_C_L": 1.0})
+    sc = wf.load_scene("ps-jet").with_overrides({**old, "jet.charge_check": "warn"})
+    assert sc["jet"]["charge_check"] == "warn"
+    # 2× the bound: accepted at load, warned about by the run (one frame is enough to see the warning)
+    two = wf.load_scene("ps-jet").with_overrides({"jet.nozzle_radius_um": 30.0 * math.sqrt(2 / 0.785)})
+    cfg = JetConfig.from_scene(two)
+    assert 1.5 < cfg.charge_ratio < 2.5
+    capsys.readouterr()
+    with pytest.raises(wf.SimulationError, match="max_time_ms"):
+        wf.run(two.with_overrides({"jet.max_time_ms": 1e-3}), device="cpu")
+    assert "warning: the jet starts with λ₀" in capsys.readouterr().err
+    for name in ("ps-jet", "pcl-jet", "ps-cone-jet", "pcl-cone-jet", "ps-process", "ps-cone-process"):  # not jetspin-pvp
+        sc = wf.load_scene(name)
+        if sc.kind == "jet":
+            assert JetConfig.from_scene(sc).charge_ratio < 1.0, name
 
 
 def test_initial_jet_is_the_same_at_every_resolution():
@@ -468,22 +521,33 @@ def test_straight_jet_stays_straight_and_perturbed_one_bends():
     assert r.max() > 20 * PS["perturbation_amplitude"]
 
 
+def _check_energy(cfg, s):
+    """A jet within the charge bound lands no faster than the work of the field plus its own column's
+    potential allow, v ≤ √(2 ρ_q V₀ (1 + λ₀/λ_max)/ρ) (λ₀/λ_max bounds the self-potential over V₀), and at
+    more than a third of the field's work alone (viscous losses do not eat it all). Yarin's 1 C/L landed
+    at ~600 m/s against 144 m/s: this fails for a charge the physics forbids."""
+    top = cfg.energy_speed * math.sqrt(1.0 + cfg.charge_ratio)
+    for v in (s["deposition_velocity_m_s"], s["deposition_velocity_median_m_s"]):
+        assert cfg.energy_speed / 3 < v < top
+
+
 def test_bundled_ps_jet_coarse():
-    """ps-jet at a coarse resolution runs to the collector; physics checks: the leading bead lands
-    thinner than the nozzle, and sooner than the field alone could pull it there from rest (at 1 C/L
-    the jet's own charge pushes its tip: the Coulomb term is working)."""
+    """ps-jet (Table 2.1 at the charge of its 20 m/s landing, 30 µm start) at 200 µm insertion lands and keeps
+    landing; physics checks: the pumped fluid exactly (feed ratio 1), landing speeds within the energy
+    bounds, the dry stream obeys the polymer flux, and the leading bead (the start column's end) is far
+    fatter than the stream."""
     sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0})
     res = wf.run(sc, device="cpu")
     s = res.summary
-    assert s["kind"] == "jet" and s["n_landed"] >= 1
-    assert 0 < s["fiber_diameter_um"] < 300.0  # thinner than the 300 µm nozzle
     cfg = JetConfig.from_scene(sc)
-    # the field alone would need √(2 H m / (q E)) from rest; Coulomb repulsion only shortens it
-    t_field = math.sqrt(2 * cfg.distance * cfg.density / (cfg.charge_density * cfg.field))
-    assert s["flight_time_ms"] * 1e-3 < t_field
+    assert cfg.charge_ratio < 1.0
+    assert s["kind"] == "jet" and s["n_landed"] > 20 and s["feed_ratio"] == pytest.approx(1.0, rel=1e-9)
+    assert s["charge_ratio"] == pytest.approx(cfg.charge_ratio) and s["energy_speed_m_s"] == cfg.energy_speed
+    _check_energy(cfg, s)
+    _check_dry_stream(cfg, s)
+    assert s["fiber_diameter_um"] > 5 * s["fiber_diameter_median_um"]
     assert res["jet/snapshots/offsets"][-1] == len(res["jet/snapshots/radius_m"])
     assert np.all(np.isfinite(res["jet/snapshots/position_m"]))
-    assert s["end_number"] == pytest.approx(cfg.end_number) and s["end_number"] > 1e3  # why it cannot converge
 
 
 def test_bundled_ps_cone_jet_coarse():
@@ -518,10 +582,10 @@ def _check_dry_stream(cfg, s):
 
 def test_bundled_pcl_cone_jet_coarse():
     """pcl-cone-jet (Table 3.1's PCL from a 10 µm cone start at 0.2 C/L, solid modulus 1e8 Pa) at
-    400 µm insertion: it lands, the stream is dry and obeys the polymer flux, and the leading bead
+    300 µm insertion (at 400 µm its top is thrown back at 0.18 ms with the per-step insertion check): it lands, the stream is dry and obeys the polymer flux, and the leading bead
     (the start column's end) is far fatter than the stream."""
-    sc = wf.load_scene("pcl-cone-jet").with_overrides({"jet.insert_length_um": 400.0, "jet.max_segment_um": 16000.0,
-                                                       "jet.collect_ms": 0.2})
+    sc = wf.load_scene("pcl-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                       "jet.collect_ms": 0.3})
     cfg = JetConfig.from_scene(sc)
     assert cfg.end_number < 0.22 and cfg.field_number > 1
     s = wf.run(sc, device="cpu").summary
@@ -535,31 +599,49 @@ def test_pcl_jet_scene_validates():
     assert cfg.distance == pytest.approx(0.15) and cfg.voltage == pytest.approx(14e3)
 
 
-def test_bundled_pcl_jet_coarse():
-    sc = wf.load_scene("pcl-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0})
+def test_bundled_jetspin_pvp_is_step_independent():
+    """jetspin-pvp (JETSPIN's example 3 in SI) as bundled and at half the step: the per-step insertion check
+    makes the inserted beads, the flight time and the landing speed agree to 1 % (issue 24 item 1; with the
+    once-a-frame check they followed the step); the landing is within the energy bounds (its start is at
+    2.0× the charge bound: it warns)."""
+    sc = wf.load_scene("jetspin-pvp")
+    cfg = JetConfig.from_scene(sc)
+    assert 1.9 < cfg.charge_ratio < 2.1
+    a = wf.run(sc, device="cpu").summary
+    b = wf.run(sc.with_overrides({"solver.dt_safety": 0.25}), device="cpu").summary
+    assert b["steps"] > 1.8 * a["steps"]
+    for k in ("n_inserted", "flight_time_ms", "deposition_velocity_m_s"):
+        assert a[k] == pytest.approx(b[k], rel=0.01), k
+    _check_energy(cfg, a)
+
+
+def test_bundled_pcl_jet():
+    """pcl-jet as bundled (Table 3.1 at the charge of a 10 m/s landing, 35 µm start, 600 µm insertion): it
+    creeps out of the needle (Π_field 0.05) and lands; the same physics checks as ps-jet."""
+    sc = wf.load_scene("pcl-jet")
+    cfg = JetConfig.from_scene(sc)
     s = wf.run(sc, device="cpu").summary
-    assert 0 < s["fiber_diameter_um"] < 300.0 and s["deposition_velocity_m_s"] > 0
+    assert s["feed_ratio"] == pytest.approx(1.0, rel=1e-9) and s["n_landed"] > 20
+    _check_energy(cfg, s)
+    _check_dry_stream(cfg, s)
     assert s["envelope_diameter_cm"] > 2e2 * 10e-6  # wider than the nozzle perturbation
 
 
 def test_bundled_ps_process_small(tmp_path):
-    """The jet's landing diameter becomes the mat's fibre diameter; the result holds both."""
+    """The jet's landed stream, dry, becomes the mat's fibre diameter and its speed the mat's; the result
+    holds both."""
     sc = wf.load_scene("ps-process").with_overrides({
-        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [120.0, 120.0],
-        "fibers.basis_weight_gsm": 2.0, "fibers.spring_N_m_kg": 1e13})
+        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [60.0, 60.0],
+        "fibers.basis_weight_gsm": 1.0})
     res = wf.run(sc, device="cpu")
     s = res.summary
     assert s["kind"] == "process"
-    # the mat is made of the landed fibre once dry: its polymer, c_p ρ/ρ_p of the wet volume
-    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_um"])
-    rho = sc["jet"]["density_kg_m3"]
-    rho_p = sc["jet"]["polymer_density_kg_m3"] or rho
-    assert s["fiber_diameter_dry_um"] == pytest.approx(
-        s["fiber_diameter_um"] * np.sqrt(s["polymer_fraction"] * rho / rho_p), rel=1e-12)
-    assert sc["jet"]["concentration_wt"] <= s["polymer_fraction"] <= sc["jet"]["solid_fraction"]
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_median_um"])
+    assert s["mat_velocity_m_s"] == pytest.approx(s["deposition_velocity_median_m_s"])
+    assert sc["jet"]["concentration_wt"] <= s["polymer_fraction_median"] <= sc["jet"]["solid_fraction"]
     # the deposited beads have the jet's dry radius
-    assert np.allclose(res["beads/radius_m"], 0.5e-6 * s["fiber_diameter_dry_um"])
-    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05 and s["mat_velocity_m_s"] == 20.0
+    assert np.allclose(res["beads/radius_m"], 0.5e-6 * s["fiber_diameter_dry_median_um"])
+    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05
     assert "jet/deposits/time_s" in res.arrays
     res.save(tmp_path / "p.h5")
     back = wf.load_result(tmp_path / "p.h5")
@@ -586,7 +668,8 @@ def test_bundled_ps_cone_process_small():
 def test_process_mat_errors_name_the_jet():
     """A mat that cannot take the jet's numbers says so, naming the key and the jet's values."""
     sc = wf.load_scene("ps-process").with_overrides({
-        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [40.0, 40.0]})
+        "jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0, "domain.size_um": [12.0, 12.0],
+        "fibers.diameter_um": 1.0})  # passes at load (8 × 1 µm); the jet's ~2 µm stream does not fit
     with pytest.raises(wf.BadInputError, match="jet's fibre diameter"):
         wf.run(sc, device="cpu")
 
@@ -612,16 +695,32 @@ def test_bead_pushed_past_the_nozzle_is_an_error():
     the nozzle: a clear error, not a jet silently flying into the needle."""
     cfg = base_cfg(**PS, gravity=-1e7)
     b = JetBatch([cfg], "cpu")
-    with pytest.raises(wf.SimulationError, match="past the nozzle.*Π_end = ρ_q"):
+    with pytest.raises(wf.SimulationError, match="past the nozzle.*bead .* of .*831× the charge per length.*nozzle_radius_um"):
         for _ in range(5000):
             b.frame()
-    # a jet whose ends can hold (Π_end < 0.22) is told about refinement instead of its charge
+    # a jet within the charge bound is told about refinement instead of its charge
     low = base_cfg(**{**PS, "charge_density": 1.0}, gravity=-1e7)
-    assert low.end_number < 0.22
+    assert low.charge_ratio < 1.0
     b = JetBatch([low], "cpu")
-    with pytest.raises(wf.SimulationError, match="past the nozzle.*its ends can hold.*needle_radius_um"):
+    with pytest.raises(wf.SimulationError, match="past the nozzle.*top was pushed back.*within the bound.*needle_radius_um"):
         for _ in range(5000):
             b.frame()
+
+
+def test_what_was_thrown_above_the_nozzle_is_named():
+    """The error tells a whipping loop far from the axis (fragments: make dry threads elastic) from the
+    jet's top pushed back (coarsen, hold the top), and says where the bead was."""
+    cfg = base_cfg(**{**PS, "charge_density": 1.0, "initial_length": 2e-3})
+    b = JetBatch([cfg], "cpu")
+    n = int(b.n[0])
+    assert n == 20
+    b.h["x"][0, 0] = [0.04, 0.0, cfg.distance + 1e-3]  # the leading bead, 4 cm off axis
+    msg = b.thrown_up_message(0)
+    assert "bead 0 of 20, 4 cm from the nozzle axis" in msg and "solid_modulus_Pa" in msg
+    b.h["x"][0, 0] = [0.0, 0.0, 0.05]
+    b.h["x"][0, n - 1] = [1e-5, 0.0, cfg.distance + 1e-3]  # the top bead, next to the nozzle
+    msg = b.thrown_up_message(0)
+    assert f"bead {n - 1} of 20" in msg and "top was pushed back" in msg and "needle_radius_um" in msg
 
 
 def test_insertion_checked_every_step_holds_the_jet(wp):

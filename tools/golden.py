@@ -48,7 +48,7 @@ CASES = {
     "dust-dynamic": ("dust-brick", {"domain.size_um": [60.0, 60.0], "dust.mode": "dynamic",
                                     "dust.basis_weight_gsm": 10.0}),
     "ps-jet": ("ps-jet", JET_200),
-    "pcl-jet": ("pcl-jet", {"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0}),
+    "pcl-jet": ("pcl-jet", {"jet.collect_ms": 0.0}),
     "ps-process": ("ps-process", {**JET_200, "domain.size_um": [120.0, 120.0], "fibers.basis_weight_gsm": 2.0,
                                   "fibers.spring_N_m_kg": 1e13}),
 }

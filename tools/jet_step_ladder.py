@@ -18,7 +18,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
 
-KEYS = ("n_inserted", "n_beads", "flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_um", "steps")
+KEYS = ("n_inserted", "n_beads", "flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_um", "steps",
+        "n_landed", "fiber_diameter_dry_median_um", "deposition_velocity_median_m_s")
 
 
 def main(argv=None) -> int:

@@ -20,7 +20,8 @@ from ..kinds import SceneKind, register
 from ..memory import BYTES_PER_JET_SLOT, HOST_BYTES_PER_JET_SLOT
 from ..progress import Progress
 from ..results import Result
-from .config import JetConfig
+from ..safety import warn
+from .config import JetConfig, charge_problem
 from .engine import JetBatch, JetLog
 
 __all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays"]
@@ -51,7 +52,12 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         # (1 by construction with jet.feed = "pump")
         "feed_ratio": (lg.fed_volume - lg.initial_volume) / (cfg.flow_rate * lg.t) if lg.t > 0 else 0.0,
         "feed": cfg.feed,
-        # whether the model can converge at all for this scene (docs/jet.md): ends hold below ~0.22
+        # is the start's charge physical (docs/jet.md, 'The charge a jet can carry'): λ₀ against the most a
+        # column at the needle's potential holds, and the landing speed the field's work alone would give
+        "line_charge_C_m": cfg.line_charge,
+        "line_charge_bound_C_m": cfg.line_charge_bound,
+        "charge_ratio": cfg.charge_ratio,
+        "energy_speed_m_s": cfg.energy_speed,
         "end_number": cfg.end_number,
         "field_number": cfg.field_number,
     }
@@ -101,6 +107,9 @@ def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
 def run_jet(scene, device: str, progress: bool = False) -> Result:
     """Spin one jet for ``scene`` on ``device`` (jets are short: no checkpoints)."""
     cfg = JetConfig.from_scene(scene)
+    _, problem = charge_problem(cfg.voltage, cfg.distance, cfg.nozzle_radius, cfg.charge_density, cfg.density)
+    if problem:  # within the refusal limit (or jet.charge_check = "warn"): say it, run it
+        warn(problem)
     t0 = time.perf_counter()
     batch = JetBatch([cfg], device)
     with Progress(100, "% of the gap", enabled=progress, desc="spinning") as bar:

@@ -9,6 +9,66 @@ import numpy as np
 
 EPS0 = 8.8541878128e-12
 
+# a jet's line charge at the nozzle over the bound 2π ε₀ V₀/ln(2H/a₀) beyond which a scene is refused
+# (jet.charge_check = "error"): at 4× the jet's own potential at its start is 4× the needle's, so its
+# self-repulsion, not the applied field, decides the flight (docs/jet.md, "The charge a jet can carry")
+CHARGE_RATIO_LIMIT = 4.0
+
+
+def line_charge_bound(voltage: float, distance: float, radius: float) -> float:
+    """C/m: the most charge per length a column of ``radius`` (m) leaving a needle at ``voltage`` (V)
+    ``distance`` (m) above a grounded plane can carry: a conducting cylinder at the needle's potential,
+    λ = 2π ε₀ V₀ / ln(2H/a). More, and its own potential exceeds the needle's (the charge would flow
+    back); the bead model does not know this and lets the jet's self-repulsion run away."""
+    return 2.0 * math.pi * EPS0 * voltage / math.log(2.0 * distance / radius)
+
+
+def max_start_radius(charge_density: float, voltage: float, distance: float) -> float:
+    """m: the largest start radius a at which a column of ``charge_density`` (C/m³) stays within
+    :func:`line_charge_bound` (ρ_q π a² ln(2H/a) = 2π ε₀ V₀, solved by fixed-point iteration: the
+    logarithm varies slowly)."""
+    a = 1e-5
+    for _ in range(60):
+        a = math.sqrt(2.0 * EPS0 * voltage / (charge_density * math.log(2.0 * distance / a)))
+    return a
+
+
+def energy_speed(charge_density: float, voltage: float, density: float, feed_speed: float = 0.0,
+                 gravity: float = 0.0, distance: float = 0.0) -> float:
+    """m/s: the landing speed if all the work of the field (ρ_q V₀ per volume, the fluid falling through
+    the whole potential drop) and of gravity became kinetic energy, v² = v_feed² + 2 ρ_q V₀/ρ + 2 g H.
+    An upper bound on a jet whose start is within :func:`line_charge_bound` (viscous work only takes
+    energy away); a leading bead can beat it only by its own column's repulsion."""
+    return math.sqrt(feed_speed**2 + 2.0 * charge_density * voltage / density + 2.0 * gravity * distance)
+
+
+def charge_problem(voltage: float, distance: float, radius: float, charge_density: float,
+                   density: float) -> tuple[float, str]:
+    """(λ₀ over :func:`line_charge_bound`, a message with the numbers and what to change; "" if
+    the ratio is ≤ 1) for a jet starting at ``radius`` (m) with ``charge_density`` (C/m³)."""
+    if radius >= distance:
+        return 0.0, ""  # a start that does not fit the gap is reported by the jet itself
+    lam, bound = charge_density * math.pi * radius**2, line_charge_bound(voltage, distance, radius)
+    ratio = lam / bound
+    if ratio <= 1.0:
+        return ratio, ""
+    a_max = max_start_radius(charge_density, voltage, distance)
+    return ratio, (
+        f"the jet starts with λ₀ = ρ_q π a₀² = {lam:.3g} C/m of charge per length, {ratio:.3g}× the {bound:.3g} "
+        f"C/m that a column of {radius * 1e6:g} µm at the needle's {voltage / 1e3:g} kV can carry (2π ε₀ V₀/"
+        f"ln(2H/a₀)): its own potential, ~{ratio * voltage / 1e3:.3g} kV, not the field, would drive the flight "
+        f"(the field's work alone lands it at √(2 ρ_q V₀/ρ) = {energy_speed(charge_density, voltage, density):.3g}"
+        f" m/s). Lower jet.charge_density_C_L to ≤ {bound / (math.pi * radius**2) * 1e-3:.3g} C/L, or start the "
+        f"jet thinner, where it leaves the Taylor cone (jet.nozzle_radius_um ≤ {a_max * 1e6:.3g} µm); a landing "
+        f"speed v needs ρ_q ≥ ρ v²/(2 V₀), e.g. {charge_for_speed(20.0, voltage, density) * 1e-3:.3g} C/L for "
+        "20 m/s")
+
+
+def charge_for_speed(speed: float, voltage: float, density: float) -> float:
+    """C/m³: the smallest charge density whose field work 2 ρ_q V₀/ρ gives a landing ``speed`` (m/s):
+    the inverse of :func:`energy_speed` without feed and gravity."""
+    return density * speed**2 / (2.0 * voltage)
+
 
 @dataclass(frozen=True)
 class JetConfig:
@@ -59,7 +119,7 @@ class JetConfig:
     initial_length: float = 0.0  # m, straight jet at t = 0; 0 = one insertion length
     needle_radius: float = 0.0  # m, tip radius of the hyperboloidal needle; 0 = the uniform field V₀/H
     feed: str = "drawn"  # "pump": Q flows into the top segment; "drawn": beads inserted with new fluid
-    insertion_check: str = "frame"  # "step": the newest bead is checked every step (issue 24); "frame": once a frame
+    insertion_check: str = "step"  # "step": the newest bead is checked every step; "frame": once a frame (old results)
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
 
@@ -82,6 +142,27 @@ class JetConfig:
         end outruns what a Maxwell thread can hold and the answer depends on the bead spacing
         (docs/jet.md)."""
         return self.charge_density**2 * self.nozzle_radius**2 / (4.0 * EPS0 * self.modulus)
+
+    @property
+    def line_charge(self) -> float:
+        """C/m: λ₀ = ρ_q π a₀², the charge per length of the column leaving the nozzle."""
+        return self.charge_density * math.pi * self.nozzle_radius**2
+
+    @property
+    def line_charge_bound(self) -> float:
+        """C/m: :func:`line_charge_bound` at this scene's voltage, distance and start radius."""
+        return line_charge_bound(self.voltage, self.distance, self.nozzle_radius)
+
+    @property
+    def charge_ratio(self) -> float:
+        """λ₀ over its bound: above 1 the start carries more charge than the needle's potential can hold."""
+        return self.line_charge / self.line_charge_bound
+
+    @property
+    def energy_speed(self) -> float:
+        """m/s: :func:`energy_speed` of this scene (the field's, and with jet.gravity gravity's, work)."""
+        return energy_speed(self.charge_density, self.voltage, self.density, self.feed_speed, self.gravity,
+                            self.distance)
 
     @property
     def field_number(self) -> float:

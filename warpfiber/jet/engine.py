@@ -404,17 +404,7 @@ class JetBatch:
                                   "use the automatic step (solver.dt_s = 0) or a smaller solver.dt_safety")
         n = int(self.n[j])
         if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
-            why = ("the jet's own charge outweighs its tension and the field at this resolution; its free-end "
-                   f"number Π_end = ρ_q² a₀²/(4 ε₀ G) is {c.end_number:.3g}, and a bead chain's ends hold only "
-                   "below ~0.22, docs/jet.md); lower jet.charge_density_C_L or coarsen jet.insert_length_um"
-                   if c.end_number > 0.22 else
-                   f"its ends can hold, Π_end = {c.end_number:.3g}: a loop or a buckled part of the chain was "
-                   "thrown up, which finer refinement lengths and insertions make likelier, docs/jet.md, "
-                   "'A jet that converges'); coarsen jet.max_segment_um or jet.insert_length_um" +
-                   ("" if c.needle_radius > 0 else ", or hold the jet's top with the needle's field "
-                                                    "(jet.needle_radius_um)"))
-            raise SimulationError(
-                f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms ({why}")
+            raise SimulationError(self.thrown_up_message(j))
         self._record_landings(j)
         self._prune(j)
         n = int(self.n[j])
@@ -440,6 +430,32 @@ class JetBatch:
                 f"jet {j}: the leading bead did not reach the collector within jet.max_time_ms = "
                 f"{c.max_time * 1e3:g} ms (it is at z = {self.h['x'][j, 0, 2] * 1e2:.3g} cm of "
                 f"{c.distance * 1e2:g} cm); the field may be too weak for this viscosity, or raise max_time_ms")
+
+    def thrown_up_message(self, j: int) -> str:
+        """What a bead above the nozzle's height was, and what to change (the message of the error)."""
+        c, h, n = self.cfgs[j], self.h, int(self.n[j])
+        x, a = self.snapshot(j)[:2]
+        k = int(np.argmax(x[:, 2]))
+        r = float(np.hypot(*(x[k, :2] - self.nozzle[j, :2])))
+        where = (f"bead {k} of {n}, {r * 1e2:.3g} cm from the nozzle axis, thread radius {a[k] * 1e6:.3g} µm, "
+                 f"moving up at {h['v'][j, k, 2]:.3g} m/s")
+        if c.charge_ratio > 1.0:
+            why = (f"its start carries {c.charge_ratio:.3g}× the charge per length a column at the needle's potential "
+                   "can hold, 2π ε₀ V₀/ln(2H/a₀), so its own repulsion outruns the field: lower "
+                   "jet.charge_density_C_L or start thinner (jet.nozzle_radius_um); docs/jet.md, 'The charge a jet "
+                   "can carry'")
+        elif r > 20 * c.insert_length and n - k > 5:
+            why = ("a whipping loop far from the nozzle was flung above its height: thin threads that keep flowing "
+                   "once dry are drawn out and split into charged fragments; make dried threads elastic "
+                   "(jet.solid_modulus_Pa, e.g. 1e7) or coarsen jet.max_segment_um; docs/jet.md, 'Dry fibres and "
+                   "solid threads'")
+        else:
+            why = (f"the jet's top was pushed back, with a charge within the bound ({c.charge_ratio:.3g}× 2π ε₀ V₀/"
+                   "ln(2H/a₀)): coarsen jet.insert_length_um or jet.max_segment_um" +
+                   ("" if c.needle_radius > 0 else ", or hold the jet's top with the needle's field "
+                                                    "(jet.needle_radius_um)") + "; docs/jet.md, 'A jet that converges'")
+        return (f"jet {j}: a bead was pushed back up past the nozzle at t = {self.t[j] * 1e3:.4g} ms ({where}): "
+                f"{why}")
 
     def _snap_interval(self, j):
         c = self.cfgs[j]

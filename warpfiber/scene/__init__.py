@@ -266,12 +266,27 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         raise BadInputError(f"the starting jet ({t['jet']['initial_length_um']:g} µm) must be shorter than the "
                             f"nozzle-to-collector distance ({t['jet']['distance_cm']:g} cm)", file=file,
                             key="jet.initial_length_um")
+    if "jet" in t:
+        _charge_check(t["jet"], file)
     if "process" in t and t["process"]["jet_output"] == "stream" and t["jet"]["collect_ms"] <= 0:
         raise BadInputError('process.jet_output = "stream" takes the medians of the beads landed within '
                             "jet.collect_ms of the first: set jet.collect_ms > 0 (e.g. 1)", file=file,
                             key="process.jet_output")
     if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
+
+
+def _charge_check(j: dict, file) -> None:
+    """A jet whose start carries far more charge per length than the needle's potential can hold is
+    refused, unless jet.charge_check = "warn" (the run then warns: :func:`warpfiber.jet.run_jet`)."""
+    from ..jet.config import CHARGE_RATIO_LIMIT, charge_problem
+
+    ratio, msg = charge_problem(j["voltage_kV"] * 1e3, j["distance_cm"] * 1e-2, j["nozzle_radius_um"] * 1e-6,
+                                j["charge_density_C_L"] * 1e3, j["density_kg_m3"])
+    if ratio > CHARGE_RATIO_LIMIT and j["charge_check"] == "error":
+        raise BadInputError(msg + f'; or set jet.charge_check = "warn" to run it anyway (refused above '
+                            f"{CHARGE_RATIO_LIMIT:g}×; docs/jet.md, 'The charge a jet can carry')", file=file,
+                            key="jet.charge_density_C_L")
 
 
 _ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r", "\b": "\\b", "\f": "\\f"}

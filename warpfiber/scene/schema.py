@@ -128,10 +128,18 @@ JET = {
     "voltage_kV": _pos(11.0, "needle-to-collector voltage, kV", hi=200.0),
     "distance_cm": _pos(10.0, "needle-to-collector distance, cm", hi=200.0),
     "flow_rate_mL_h": _pos(0.5, "flow rate, mL/h", hi=1000.0),
-    "nozzle_radius_um": _pos(150.0, "initial jet radius at the nozzle, µm", hi=1e4),
+    "nozzle_radius_um": _pos(30.0, "radius at which the bead chain starts, µm: where the jet leaves the Taylor cone "
+                             "(the needle's radius is needle_radius_um); with the charge it must stay within the "
+                             "bound 2π ε₀ V₀/ln(2H/a₀) on the charge per length (charge_check)", hi=1e4),
     "concentration_wt": Key(float, 0.2, "initial polymer weight fraction", lo=0.0, lo_open=True, hi=1.0),
     "density_kg_m3": _pos(1000.0, "solution density, kg/m³", hi=25000.0),
-    "charge_density_C_L": _pos(1.0, "charge per volume, C/L", hi=1e3),
+    "charge_density_C_L": _pos(0.0193, "charge per volume, C/L (the default is the charge whose field work gives "
+                               "a 20 m/s landing at 11 kV, ρ v²/(2 V₀) for ρ = 1060 kg/m³; Yarin's 1 C/L is ~800× the "
+                               "bound from a 150 µm start)", hi=1e3),
+    "charge_check": Key(str, "error", "the start's charge per length λ₀ = ρ_q π a₀² against the most a column at "
+                        "the needle's potential can carry, 2π ε₀ V₀/ln(2H/a₀): \"error\" refuses a scene beyond 4× "
+                        "(its self-repulsion, not the field, would decide the flight; docs/jet.md), \"warn\" runs it "
+                        "with a warning", choices=("error", "warn")),
     "viscosity_Pa_s": _pos(1e3, "zero-shear viscosity μ, Pa·s", hi=1e12),
     "relaxation_time_ms": _pos(10.0, "relaxation time θ, ms", hi=1e6),
     "surface_tension_N_m": _pos(0.07, "surface tension α, N/m", hi=10.0),
@@ -174,14 +182,12 @@ JET = {
                 "is inserted when the newest one is insert_length_um away, whatever the pump delivers) or \"pump\" "
                 "(flow_rate_mL_h flows into the top segment, which is cut by a new bead when it is insert_length_um "
                 "long: the jet carries exactly the pumped fluid)", choices=("drawn", "pump")),
-    "insertion_check": Key(str, "frame", "when the nozzle's insertion condition is tested: \"step\" (every step on "
-                           "the device: the newest bead overshoots by at most one step, so the bead count no longer "
-                           "depends on the step; tools/jet_step_ladder.py, docs/jet.md) or \"frame\" (once a frame, "
-                           "the behaviour the bundled jets and their tests were made with: a bead that accelerates "
-                           "can travel several insertion lengths between checks, and the count changes with "
-                           "solver.dt_safety). \"step\" will become the default once the Table 2.1/3.1 jets are "
-                           "re-parametrized: with it they fail at once (their charge is beyond the physical bound)",
-                           choices=("frame", "step")),
+    "insertion_check": Key(str, "step", "when the nozzle's insertion condition is tested: \"step\" (every step on "
+                           "the device: the newest bead overshoots by at most one step, so the bead count does not "
+                           "depend on the step; tools/jet_step_ladder.py, docs/jet.md) or \"frame\" (once a frame of "
+                           "up to 256 steps, as before 2026-12-17: a bead that accelerates can travel several "
+                           "insertion lengths between checks, and the count changes with solver.dt_safety; kept to "
+                           "reproduce older results)", choices=("step", "frame")),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0, hi=2e6),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
