@@ -159,6 +159,7 @@ BAD = [
     (["run", "ps-jet", "--set", "jet.max_beads=3"], 2, ["jet.max_beads"]),
     (["run", "ps-jet", "--set", "jet.collect_ms=1e308"], 2, ["jet.collect_ms"]),
     (["run", "ps-jet", "--set", "fibers.diameter_um=3"], 2, ["fibers"]),
+    (["run", "ps-jet", "--set", "jet.charge_density_C_L=1.0"], 2, ["jet.charge_density_C_L", "40.7×", "charge_check"]),
     (["run", "dust-brick", "--set", "dust.shape=cube"], 2, ["dust.shape"]),
     (["run", "dust-brick", "--set", "dust.legs=4"], 2, ["dust.legs"]),
     (["run", "dust-brick", "--set", "dust.aspect_ratio=1e308"], 2, ["dust.aspect_ratio"]),
