@@ -62,7 +62,14 @@ class JetParams:
     phi_scale: wp.float64
     solid_G: wp.float64
     insert_length: wp.float64
+    closure: int  # 1: JETSPIN's top (held new bead, charge ramp, full-charge nozzle); 0: free new beads
+    delta: wp.float64  # m, the insertion length Δ of the closure
+    q_full: wp.float64  # C, a full bead of fresh fluid ρ_q π a₀² Δ (the closure's nozzle charge)
 
+
+# ``frozen`` state of a new bead held on the nozzle line by JETSPIN's top closure: no forces, not moved,
+# but charged (ramped in) and felt by the others; 1 = landed (grounded), 2 = landed and logged by the host
+HELD = wp.constant(3)
 
 # relaxation time (s) of a solidified segment: ≫ any flight (ms), so it is elastic, yet dt/θ stays
 # resolvable in float64 (the exact Maxwell update needs 1 − e^{−dt/θ} ≠ 0)
@@ -178,6 +185,17 @@ def above(x: wp.array2d(dtype=wp.vec3d), k: wp.array2d(dtype=wp.vec3d), h: wp.fl
     return out
 
 
+@wp.func
+def held_charge_ramp(x: wp.array2d(dtype=wp.vec3d), j: int, i: int, p: JetParams):
+    """JETSPIN's closure: the fraction (0-1) of its charge a held new bead i carries, rising linearly
+    as its leading neighbour i−1 moves from 1.5 Δ to 2 Δ from the nozzle (where the bead is released)."""
+    if i == 0:
+        return wp.float64(1.0)
+    d = wp.length(x[j, i - 1] - p.nozzle)
+    return wp.clamp((d - wp.float64(1.5) * p.delta) / (wp.float64(0.5) * p.delta), wp.float64(0.0),
+                    wp.float64(1.0))
+
+
 # -- kernels ---------------------------------------------------------------------------------------
 @wp.kernel
 def rates(
@@ -239,7 +257,7 @@ def rates(
     s2 = p.soft_scale * p.soft_scale
     e = coulomb_field(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
     for k in range(n):
-        if k != i and frozen[j, k] == 0:
+        if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
             sk = s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k])
             e = e + coulomb_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], sk)
     f = f + qi * e
@@ -449,25 +467,38 @@ def lump(
         sv0 = sv0 + vol0[j, i - 1]
     m[j, i] = half * p.rho * sv
     q[j, i] = half * p.rho_q * sv0
-    if frozen[j, i] != 0:
+    if frozen[j, i] == HELD:  # the closure ramps a held bead's charge in as its leading neighbour leaves
+        q[j, i] = q[j, i] * held_charge_ramp(x, j, i, p)
+    elif frozen[j, i] != 0:
         q[j, i] = wp.float64(0.0)
     soft[j, i] = jet_radius(vol[j, i], wp.length(top(x, j, i, n, p.nozzle) - x[j, i]))
     if i == n - 1:
         q_noz[j] = half * p.rho_q * vol0[j, i]
+        if p.closure == 1:
+            q_noz[j] = p.q_full
 
 
 @wp.kernel
 def hold_for_insertion(x: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int32),
-                       params: wp.array(dtype=JetParams)):
+                       params: wp.array(dtype=JetParams), frozen: wp.array2d(dtype=wp.int32)):
     """Insertion checked every step, not once a frame: a jet whose newest bead is more than its
     insertion length (m) from the nozzle stops for the rest of the frame (``n_b`` = 0 on the device,
     so every kernel and its clock skip it); the host then inserts the bead and restores ``n_b``. The
     newest bead so overshoots the insertion point by at most one step's travel, whatever the frame's
     length (it used to run on for the whole frame, sized from the bead's speed at the frame's start:
-    several insertion lengths for a bead that accelerates)."""
+    several insertion lengths for a bead that accelerates). With JETSPIN's closure the jet stops when
+    its newest free bead passes 1.5 Δ (the host inserts a held bead at Δ) or, while a bead is held,
+    when the held bead's leading neighbour passes 2 Δ (the host releases it)."""
     j = wp.tid()
     n = n_b[j]
     p = params[j]
-    if n > 0 and p.insert_length > wp.float64(0.0):
-        if wp.length(x[j, n - 1] - p.nozzle) > p.insert_length:
+    if n == 0 or p.insert_length <= wp.float64(0.0):
+        return
+    if p.closure == 1:
+        if frozen[j, n - 1] == HELD:
+            if n > 1 and wp.length(x[j, n - 2] - p.nozzle) >= wp.float64(2.0) * p.delta:
+                n_b[j] = 0
+        elif wp.length(x[j, n - 1] - p.nozzle) > wp.float64(1.5) * p.delta:
             n_b[j] = 0
+    elif wp.length(x[j, n - 1] - p.nozzle) > p.insert_length:
+        n_b[j] = 0

@@ -2,6 +2,8 @@
 the bundled jets (PHYSICS.md §1)."""
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -600,11 +602,11 @@ def test_pcl_jet_scene_validates():
 
 
 def test_bundled_jetspin_pvp_is_step_independent():
-    """jetspin-pvp (JETSPIN's example 3 in SI) as bundled and at half the step: the per-step insertion check
+    """jetspin-pvp (JETSPIN's example 3 in SI) with this project's free top, at the default and half the step: the per-step insertion check
     makes the inserted beads, the flight time and the landing speed agree to 1 % (issue 24 item 1; with the
     once-a-frame check they followed the step); the landing is within the energy bounds (its start is at
     2.0× the charge bound: it warns)."""
-    sc = wf.load_scene("jetspin-pvp")
+    sc = wf.load_scene("jetspin-pvp").with_overrides({"jet.top_closure": "free"})
     cfg = JetConfig.from_scene(sc)
     assert 1.9 < cfg.charge_ratio < 2.1
     a = wf.run(sc, device="cpu").summary
@@ -613,6 +615,75 @@ def test_bundled_jetspin_pvp_is_step_independent():
     for k in ("n_inserted", "flight_time_ms", "deposition_velocity_m_s"):
         assert a[k] == pytest.approx(b[k], rel=0.01), k
     _check_energy(cfg, a)
+
+
+def test_jetspin_closure_holds_ramps_and_releases(wp):
+    """JETSPIN's top closure (jet.top_closure = "jetspin"): when the newest free bead is past 1.5 Δ a bead of
+    fresh fluid π a₀² Δ is placed Δ below the nozzle and held (no forces, not moved); its charge is 0 while
+    its neighbour is within 1.5 Δ, the full half-segment share beyond 2 Δ and linear in between; the nozzle
+    carries a full bead ρ_q π a₀² Δ; at 2 Δ the bead is released with the segment below it stress-free."""
+    from warpfiber.jet.engine import HELD_STATE
+
+    D = 200e-6
+    cfg = base_cfg(**{**PS, "insertion_check": "step", "charge_density": 14.7, "nozzle_radius": 50e-6,
+                      "insert_length": D, "max_segment": 3.2e-3}, top_closure="jetspin")
+    b = JetBatch([cfg], "cpu")
+    noz = b.nozzle[0]
+    for _ in range(2000):  # until the first held bead appears
+        b.frame()
+        if b.h["frozen"][0, int(b.n[0]) - 1] == HELD_STATE:
+            break
+    n = int(b.n[0])
+    h = b.h
+    assert h["frozen"][0, n - 1] == HELD_STATE
+    assert noz[2] - h["x"][0, n - 1, 2] == pytest.approx(D, rel=1e-9)  # Δ below, off the axis by the perturbation
+    assert np.hypot(*(h["x"][0, n - 1, :2] - noz[:2])) == pytest.approx(cfg.perturbation_amplitude, rel=1e-9)
+    l_top = np.linalg.norm(h["x"][0, n - 1] - noz)
+    assert h["vol"][0, n - 1] == pytest.approx(math.pi * 50e-6**2 * l_top, rel=1e-12)  # fresh fluid, π a₀² l
+    assert np.linalg.norm(h["x"][0, n - 2] - noz) > 1.5 * D
+    q_noz = b.d["q_noz"].numpy()[0]
+    assert q_noz == pytest.approx(cfg.charge_density * math.pi * 50e-6**2 * D, rel=1e-12)
+    held_x = h["x"][0, n - 1].copy()
+    # the ramp, from the neighbour's distance d: q = share · clamp((d − 1.5Δ)/(0.5Δ), 0, 1)
+    d_prev = np.linalg.norm(h["x"][0, n - 2] - noz)
+    share = 0.5 * cfg.charge_density * (h["vol0"][0, n - 1] + h["vol0"][0, n - 2])
+    q = b.d["q"].numpy()[0]
+    assert q[n - 1] == pytest.approx(share * min(1.0, max(0.0, (d_prev - 1.5 * D) / (0.5 * D))), rel=1e-9, abs=1e-30)
+    released = False
+    for _ in range(2000):
+        b.frame()
+        if b.h["frozen"][0, n - 1] != HELD_STATE:
+            released = True
+            break
+        np.testing.assert_array_equal(b.h["x"][0, n - 1], held_x)  # held: not moved
+    assert released and b.h["frozen"][0, n - 1] == 0
+    assert np.linalg.norm(b.h["x"][0, n - 2] - noz) >= 2.0 * D
+    with pytest.raises(wf.BadInputError, match="top_closure") as e:
+        wf.load_scene("jetspin-pvp").with_overrides({"jet.feed": "pump"})
+    assert e.value.key == "jet.top_closure"
+
+
+def test_jetspin_pvp_stream_agrees_with_jetspin():
+    """jetspin-pvp with JETSPIN's closure (the bundled default): the steady stream landing 22-32 ms after the
+    start agrees with JETSPIN v1.21's example-3 log (20.93 m/s, radius 3.889 µm at the collector) within 10 %,
+    and the first arrival with the issue's JETSPIN figures (10.3 ms, 21.7 m/s) within 15 %."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import jet_jetspin  # noqa: E402  (JETSPIN's numbers, kept once)
+
+    sc = wf.load_scene("jetspin-pvp").with_overrides({"jet.collect_ms": 32.0})
+    assert sc["jet"]["top_closure"] == "jetspin"
+    res = wf.run(sc, device="cpu")
+    t = res["jet/deposits/time_s"]
+    m = (t >= 0.022) & (t < 0.032)
+    assert m.sum() > 500
+    v = np.linalg.norm(res["jet/deposits/velocity_m_s"], axis=1)[m].mean()
+    r = res["jet/deposits/radius_m"][m].mean()
+    ref = jet_jetspin.JETSPIN
+    assert v == pytest.approx(ref["stream_speed_m_s"], rel=0.10)
+    assert r * 1e6 == pytest.approx(ref["stream_radius_um"], rel=0.10)
+    s = res.summary
+    assert s["flight_time_ms"] == pytest.approx(ref["first_arrival_ms"], rel=0.15)
+    assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.15)
 
 
 def test_bundled_pcl_jet():
@@ -737,7 +808,7 @@ def test_insertion_checked_every_step_holds_the_jet(wp):
         x[0, n - 1] = b.nozzle[0] - [0.0, 0.0, 1.5e-3]  # jet 0: past its insertion length
         x[1, n - 1] = b.nozzle[1] - [0.0, 0.0, 0.5e-3]  # jet 1: not yet
         b.upload()
-        wp.launch(hold_for_insertion, 2, inputs=[b.d["x"], b.d["n"], b.params], device="cpu")
+        wp.launch(hold_for_insertion, 2, inputs=[b.d["x"], b.d["n"], b.params, b.d["frozen"]], device="cpu")
         got = b.d["n"].numpy()
         assert got[1] == b.n[1] and bool(got[0] == 0) is held
         # a held jet's clock stands still for the rest of the frame; the other's runs

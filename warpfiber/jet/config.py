@@ -122,6 +122,7 @@ class JetConfig:
     insertion_check: str = "step"  # "step": the newest bead is checked every step; "frame": once a frame (old results)
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
+    top_closure: str = "free"  # "jetspin": held new bead, charge ramp, full-charge nozzle (JETSPIN); "free"
 
     @property
     def field(self) -> float:
@@ -207,7 +208,7 @@ class JetConfig:
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
             initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"], insertion_check=j["insertion_check"],
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
-            solid_modulus=j["solid_modulus_Pa"],
+            solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

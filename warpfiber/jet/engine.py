@@ -20,8 +20,10 @@ from ..device import init_warp, load_kernels
 from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, stable_dt
 from ..kernels.errors import DeviceError, decode
-from ..kernels.jet import (JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
+from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
                            rk4_combine, symplectic_update)
+
+HELD_STATE = int(HELD)  # the frozen state of a bead held by the closure (kernels/jet.py)
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
@@ -69,6 +71,9 @@ class JetBatch:
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
         self.step_insertion = any(c.insertion and c.insertion_check == "step" for c in cfgs)
+        for c in cfgs:
+            if c.top_closure == "jetspin" and (c.feed != "drawn" or c.insertion_check != "step"):
+                raise ValueError('top_closure "jetspin" needs feed "drawn" and insertion_check "step"')
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
         params = []
         for c, noz in zip(cfgs, self.nozzle):
@@ -84,6 +89,9 @@ class JetBatch:
             p.feed = c.flow_rate if c.feed == "pump" else 0.0
             p.solid_G = c.solid_modulus
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
+            p.closure = 1 if c.top_closure == "jetspin" else 0
+            p.delta = c.insert_length
+            p.q_full = c.charge_density * math.pi * c.nozzle_radius**2 * c.insert_length
             if c.needle_radius > 0:  # the hyperboloidal needle's field (kernels/jet.py: needle_field)
                 p.needle = 1
                 p.focal = math.sqrt(c.distance * (c.distance + c.needle_radius))
@@ -230,6 +238,27 @@ class JetBatch:
         self._insert(j, n, vals)
         self.logs[j].inserted += 1
 
+    def _jetspin_top(self, j: int):
+        """JETSPIN's top closure (Lauricella et al. 2015), drawn feed: when the newest free bead is 1.5 Δ
+        from the nozzle, a bead of fresh fluid (π a₀² Δ) is placed Δ below it on the nozzle line and held
+        there (``frozen`` = HELD: no forces, not moved, its charge ramped in by ``lump``); when its leading
+        neighbour is 2 Δ away it is released, stress-free, at the mean of that neighbour's velocity and
+        the feed's. One of the two per call (the device stopped the jet at the first that came due)."""
+        c, h = self.cfgs[j], self.h
+        n = int(self.n[j])
+        noz = self.nozzle[j]
+        v_feed = np.array([0.0, 0.0, -c.feed_speed])
+        if h["frozen"][j, n - 1] == HELD_STATE:
+            if n > 1 and np.linalg.norm(h["x"][j, n - 2] - noz) >= 2.0 * c.insert_length:
+                h["frozen"][j, n - 1] = 0
+                h["sig"][j, n - 2] = 0.0  # the segment stretched while its top bead was held
+                h["v"][j, n - 1] = 0.5 * (h["v"][j, n - 2] + v_feed)
+        elif np.linalg.norm(h["x"][j, n - 1] - noz) > 1.5 * c.insert_length:
+            self.append_at_nozzle(j, c.insert_length)
+            h = self.h  # the insertion may have grown the arrays
+            h["frozen"][j, n] = HELD_STATE
+            h["v"][j, n] = v_feed
+
     def refine(self, j: int):
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
         the chord where neighbouring segments differ much in length, and can then split again);
@@ -335,7 +364,8 @@ class JetBatch:
                       outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
         self._launch_lump()
         if self.step_insertion:
-            wp.launch(hold_for_insertion, self.J, inputs=[d["x"], d["n"], self.params], device=self.device)
+            wp.launch(hold_for_insertion, self.J, inputs=[d["x"], d["n"], self.params, d["frozen"]],
+                      device=self.device)
 
     def graph(self, n: int):
         key = (n, self.C)
@@ -410,7 +440,9 @@ class JetBatch:
         n = int(self.n[j])
         if c.feed == "pump":
             lg.fed_volume += c.flow_rate * steps * self.dt[j]
-        if c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
+        if c.insertion and c.top_closure == "jetspin":
+            self._jetspin_top(j)
+        elif c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
             insert = self.split_at_nozzle if c.feed == "pump" else self.append_at_nozzle
             insert(j, 0.5 * c.insert_length)
         self.refine(j)

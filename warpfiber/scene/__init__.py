@@ -268,6 +268,11 @@ def _cross_checks(t: dict[str, dict], file) -> None:
                             key="jet.initial_length_um")
     if "jet" in t:
         _charge_check(t["jet"], file)
+        jt = t["jet"]
+        if jt["top_closure"] == "jetspin" and (jt["feed"] != "drawn" or jt["insertion_check"] != "step"):
+            raise BadInputError('jet.top_closure = "jetspin" is JETSPIN\'s closure of the drawn feed, checked every step: '
+                                f'it needs jet.feed = "drawn" (got "{jt["feed"]}") and jet.insertion_check = "step" '
+                                f'(got "{jt["insertion_check"]}")', file=file, key="jet.top_closure")
     if "process" in t and t["process"]["jet_output"] == "stream" and t["jet"]["collect_ms"] <= 0:
         raise BadInputError('process.jet_output = "stream" takes the medians of the beads landed within '
                             "jet.collect_ms of the first: set jet.collect_ms > 0 (e.g. 1)", file=file,

@@ -188,6 +188,12 @@ JET = {
                            "up to 256 steps, as before 2026-12-17: a bead that accelerates can travel several "
                            "insertion lengths between checks, and the count changes with solver.dt_safety; kept to "
                            "reproduce older results)", choices=("step", "frame")),
+    "top_closure": Key(str, "free", "how the jet's top is closed: \"free\" (a new bead moves at once; the nozzle "
+                       "carries half the top segment's charge) or \"jetspin\" (JETSPIN's: a new bead of fresh fluid is "
+                       "placed insert_length_um below the nozzle when the newest is 1.5× that away, held there with no "
+                       "forces while its charge ramps in, released stress-free when its neighbour is 2× away; the "
+                       "nozzle carries a full bead's charge). \"jetspin\" needs feed = \"drawn\" and "
+                       "insertion_check = \"step\"", choices=("free", "jetspin")),
     "max_segment_um": Key(float, 0.0, "segments stretched longer than this are split in two (volume, charge "
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0, hi=2e6),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
