@@ -4,9 +4,9 @@
     python tools/jet_figures.py [fig2.12 fig3.10 fig2.8a] [--level 100:8000] [--device cpu]
         [--set KEY=VALUE ...] [--out docs/data/jet_figures.json] [--plot DIR]
 
-The figures are run on the jets that converge (docs/jet.md, "A jet that converges"): ps-cone-jet and
-pcl-cone-jet, with the dissertation's own scenes (ps-jet, pcl-jet: 1 C/L, no converged answer) left
-out. Every point of a figure is one jet of a single :class:`JetBatch` (one launch integrates them
+The figures run by default on the cone jets (docs/jet.md, "A jet that converges"): ps-cone-jet and
+pcl-cone-jet; ``--scene ps-jet`` / ``--scene pcl-jet`` runs them on the dissertation's scenes at the charge
+of its landing speeds (docs/jet.md, "The charge a jet can carry"). Every point of a figure is one jet of a single :class:`JetBatch` (one launch integrates them
 all: the GPU path of a sweep); a jet that fails stops with its error and the others go on. A level
 ``I:S`` is jet.insert_length_um = I, jet.max_segment_um = S.
 
@@ -58,8 +58,9 @@ KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_median_um",
         "deposition_velocity_median_m_s", "polymer_fraction_median", "n_landed", "n_beads_max", "steps")
 
 
-def run_figure(name, level, device, sets=()):
+def run_figure(name, level, device, sets=(), scene=None):
     scene_name, points = FIGS[name]
+    scene_name = scene or scene_name
     ins, seg = (float(v) for v in level.split(":"))
     base = wf.load_scene(scene_name).with_overrides({"jet.insert_length_um": ins, "jet.max_segment_um": seg})
     if sets:
@@ -110,10 +111,11 @@ def main():
     ap.add_argument("--set", nargs="*", default=[])
     ap.add_argument("--out", default="docs/data/jet_figures.json")
     ap.add_argument("--plot", default="")
+    ap.add_argument("--scene", default=None, help="run the figure on this scene instead (e.g. ps-jet, pcl-jet)")
     a = ap.parse_args()
     out = []
     for name in a.figures:
-        r = run_figure(name, a.level, a.device, a.set)
+        r = run_figure(name, a.level, a.device, a.set, a.scene)
         out.append(r)
         Path(a.out).write_text(json.dumps(out, indent=1))  # what is done so far survives a stop
         print(f"\n{name} ({r['scene']}, level {a.level}, {r['jets_per_launch']} jets in one batch, "
