@@ -127,9 +127,10 @@ def main():
             if row["error"]:
                 print(f"{head}  failed: {row['error'][:90]}")
                 continue
-            print(f"{head} {row['flight_time_ms']:>7.3f} {row['deposition_velocity_m_s']:>7.2f} "
-                  f"{row['fiber_diameter_median_um']:>7.3f} {row['fiber_diameter_dry_median_um']:>7.3f} "
-                  f"{row['deposition_velocity_median_m_s']:>7.2f} {row['polymer_fraction_median']:>5.2f} "
+            f = lambda k, w, p: f"{row[k]:>{w}.{p}f}" if row.get(k) is not None else f"{'—':>{w}}"  # noqa: E731
+            print(f"{head} {f('flight_time_ms', 7, 3)} {f('deposition_velocity_m_s', 7, 2)} "
+                  f"{f('fiber_diameter_median_um', 7, 3)} {f('fiber_diameter_dry_median_um', 7, 3)} "
+                  f"{f('deposition_velocity_median_m_s', 7, 2)} {f('polymer_fraction_median', 5, 2)} "
                   f"{row['n_landed']:>6d}")
         for q in r["ratios"]:
             ours = f"{q['ours']:.3g}" if q["ours"] else "—"
