@@ -22,4 +22,7 @@ echo "flow media rc=$?" >> $W/status.txt
 # issue 26: the 4.35 M-bead top view at 2048² on the GPU
 timeout 300 python3 tools/render_bench.py --device cuda:0 --out $W/render_bench_gpu.json > $W/render.log 2>&1
 echo "render rc=$?" >> $W/status.txt
+# issue 24 item 6: batched jets as Coulomb pairs per second (JETSPIN's published GPU rate ~8e9 pairs/s, A30)
+timeout 400 python3 tools/jet_batch_bench.py --device cuda:0 --jets 1 16 64 256 --ms 12 -o $W/jet_batch_gpu.json > $W/jet_batch.log 2>&1
+echo "jet batch rc=$?" >> $W/status.txt
 echo done > $W/DONE
