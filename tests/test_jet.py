@@ -778,6 +778,27 @@ def test_bead_pushed_past_the_nozzle_is_an_error():
             b.frame()
 
 
+def test_a_result_stored_before_the_charge_check_still_loads(tmp_path):
+    """A result whose stored jet scene predates jet.charge_check (Yarin's 1 C/L from 150 µm, 831× the bound)
+    loads, its scene read back with charge_check = "warn"; the same text as a new scene is refused."""
+    import h5py
+
+    old = wf.load_scene("ps-jet").to_toml().replace('charge_check = "error"\n', "")
+    old = old.replace("charge_density_C_L = 0.0193", "charge_density_C_L = 1.0").replace(
+        "nozzle_radius_um = 30.0", "nozzle_radius_um = 150.0")
+    assert "charge_check" not in old
+    with pytest.raises(wf.BadInputError, match="831×"):
+        wf.Scene.from_toml(old)
+    assert wf.Scene.from_toml(old, stored=True)["jet"]["charge_check"] == "warn"
+    res = wf.run(wf.load_scene("jetspin-pvp").with_overrides({"jet.collect_ms": 0.0}), device="cpu")
+    path = tmp_path / "old.h5"
+    res.save(path)
+    with h5py.File(path, "r+") as f:
+        f["scene"].attrs["toml"] = old
+    back = wf.load_result(path)
+    assert back.scene["jet"]["charge_density_C_L"] == 1.0 and back.summary["flight_time_ms"] == res.summary["flight_time_ms"]
+
+
 def test_what_was_thrown_above_the_nozzle_is_named():
     """The error tells a whipping loop far from the axis (fragments: make dry threads elastic) from the
     jet's top pushed back (coarsen, hold the top), and says where the bead was."""

@@ -386,7 +386,9 @@ class Scene:
     def from_toml(cls, text: str, source: str | None = None, name_hint: str = "scene",
                   stored: bool = False) -> "Scene":
         """``stored``: the text is a scene a result or checkpoint holds: [solver] keys of other kinds,
-        which versions before per-kind solver tables wrote into every scene, are dropped, not refused."""
+        which versions before per-kind solver tables wrote into every scene, are dropped, not refused; a jet
+        stored before the charge check (no ``jet.charge_check``) reads back with "warn": it ran, and its
+        result must load even where its charge is beyond the bound."""
         try:
             raw = tomllib.loads(text)
         except tomllib.TOMLDecodeError as e:
@@ -394,6 +396,8 @@ class Scene:
         kind = raw.get("scene", {}).get("kind") if isinstance(raw.get("scene"), dict) else None
         if stored and kind in SOLVER_KEYS and isinstance(raw.get("solver"), dict):
             raw["solver"] = {k: v for k, v in raw["solver"].items() if k in SOLVER_KEYS[kind] or k not in TABLES["solver"]}
+        if stored and isinstance(raw.get("jet"), dict):
+            raw["jet"].setdefault("charge_check", "warn")
         return cls.from_dict(raw, source, name_hint)
 
     def with_overrides(self, overrides: Mapping[str, Any] | list[str]) -> "Scene":
