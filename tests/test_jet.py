@@ -799,6 +799,36 @@ def test_a_result_stored_before_the_charge_check_still_loads(tmp_path):
     assert back.scene["jet"]["charge_density_C_L"] == 1.0 and back.summary["flight_time_ms"] == res.summary["flight_time_ms"]
 
 
+def test_a_stream_of_fragments_is_flagged():
+    """fragment_fraction: the share of landed beads thinner than 0.1 × the mass-flux radius √(Q/(π v)) of the
+    fluid the jet took off the nozzle; above 20 % a run warns, and a process refuses to build a mat of them."""
+    from warpfiber.jet import JetLog, fragment_warning
+    from warpfiber.process import jet_landing
+
+    cfg = base_cfg(**PS)
+    Q, v = 1e-10, 20.0
+    a_flux = math.sqrt(Q / (math.pi * v))
+    lg = JetLog(t=1e-3, fed_volume=Q * 1e-3, initial_volume=0.0, first_land={"t": 1e-4, "speed": v, "radius": 1e-5,
+                                                                          "cp": 0.25, "x": np.zeros(2)})
+    radii = [0.8 * a_flux] * 6 + [0.01 * a_flux] * 4  # 40 % fragments
+    for r in radii:
+        lg.landed_t.append(5e-4), lg.landed_x.append(np.zeros(2)), lg.landed_v.append(np.array([0.0, 0.0, -v]))
+        lg.landed_a.append(r), lg.landed_cp.append(0.25), lg.landed_id.append(1)
+    s = jet_summary(cfg, lg, 10)
+    assert s["stream_flux_radius_um"] == pytest.approx(1e6 * a_flux, rel=1e-12)
+    assert s["fragment_fraction"] == pytest.approx(0.4)
+    assert "40 % of the 10 landed beads are fragments" in fragment_warning(s)
+    sc = wf.load_scene("ps-process")
+    jet_landing(sc, s)  # 40 %: warned about, still a stream
+    lg.landed_a[:6] = [0.01 * a_flux] * 6
+    s = jet_summary(cfg, lg, 10)
+    assert s["fragment_fraction"] == 1.0
+    with pytest.raises(wf.SimulationError, match="no mat of fragments"):
+        jet_landing(sc, s)
+    lg.landed_a[:] = [0.8 * a_flux] * 10
+    assert fragment_warning(jet_summary(cfg, lg, 10)) == ""
+
+
 def test_what_was_thrown_above_the_nozzle_is_named():
     """The error tells a whipping loop far from the axis (fragments: make dry threads elastic) from the
     jet's top pushed back (coarsen, hold the top), and says where the bead was."""

@@ -55,7 +55,8 @@ STATED = {
 BASE = {"fig2.12": {"d": 4.0, "v": 20.0, "t": 5.0}, "fig3.10": {"d": 1.0}, "fig2.8a": {}}
 QUANT = {"d": "fiber_diameter_dry_median_um", "v": "deposition_velocity_median_m_s", "t": "flight_time_ms"}
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_median_um", "fiber_diameter_dry_median_um",
-        "deposition_velocity_median_m_s", "polymer_fraction_median", "n_landed", "n_beads_max", "steps")
+        "deposition_velocity_median_m_s", "polymer_fraction_median", "n_landed", "n_beads_max", "steps",
+        "fragment_fraction")
 
 
 def run_figure(name, level, device, sets=(), scene=None):

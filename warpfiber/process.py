@@ -11,7 +11,7 @@ applies to the jet's numbers and names the key that came from the jet.
 from __future__ import annotations
 
 from .errors import BadInputError, SimulationError
-from .jet import run_jet
+from .jet import fragment_warning, run_jet
 from .kinds import SceneKind, register
 from .mat import run_mat
 from .memory import check_fits
@@ -31,6 +31,8 @@ def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
         if "fiber_diameter_median_um" not in jet_summary:
             raise SimulationError(f"process.jet_output = \"stream\": only {jet_summary.get('n_landed', 0)} bead(s) landed "
                                   "within jet.collect_ms; collect longer")
+        if jet_summary.get("fragment_fraction", 0.0) > 0.5:  # the medians are a fragment's, not a fibre's
+            raise SimulationError(f"process.jet_output = \"stream\": no mat of fragments: {fragment_warning(jet_summary)}")
         return (float(jet_summary[f"fiber_diameter{dry}_median_um"]),
                 float(jet_summary["deposition_velocity_median_m_s"]))
     return float(jet_summary[f"fiber_diameter{dry}_um"]), float(jet_summary["deposition_velocity_m_s"])

@@ -24,7 +24,7 @@ from ..safety import warn
 from .config import JetConfig, charge_problem
 from .engine import JetBatch, JetLog
 
-__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays"]
+__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays", "fragment_warning"]
 
 
 def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
@@ -71,7 +71,31 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         s["polymer_fraction_median"] = float(np.median(cp))
         s["deposition_velocity_median_m_s"] = float(np.median(sp))
         s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
+        # fragments: landed beads far thinner than a steady stream of the fluid the jet took off the nozzle
+        # would be, a ≪ √(Q/(π v)); a stream of them is drawn-out dry loops, not a fibre (docs/jet.md)
+        q_eff = (lg.fed_volume - lg.initial_volume) / lg.t if lg.t > 0 else 0.0
+        v_med = s["deposition_velocity_median_m_s"]
+        if q_eff > 0 and v_med > 0:
+            a_flux = float(np.sqrt(q_eff / (np.pi * v_med)))
+            s["stream_flux_radius_um"] = 1e6 * a_flux
+            s["fragment_fraction"] = float(np.mean(a < FRAGMENT_RADIUS * a_flux))
     return s
+
+
+FRAGMENT_RADIUS = 0.1  # a landed bead thinner than this fraction of the stream's mass-flux radius is a fragment
+FRAGMENT_WARN = 0.2  # warn when this share of the landed stream are fragments
+
+
+def fragment_warning(s: dict) -> str:
+    """"" or the warning a jet summary ``s`` deserves when its landed stream is mostly fragments."""
+    f = s.get("fragment_fraction", 0.0)
+    if f <= FRAGMENT_WARN:
+        return ""
+    return (f"{100 * f:.0f} % of the {s['n_landed']} landed beads are fragments (radius < {FRAGMENT_RADIUS:g} × the "
+            f"mass-flux radius √(Q/(π v)) = {s['stream_flux_radius_um']:.3g} µm): dry loops were drawn out and split, "
+            f"so the stream medians ({s['fiber_diameter_median_um']:.3g} µm at {s['deposition_velocity_median_m_s']:.3g}"
+            " m/s) are not a fibre's; make dried threads stiffer (jet.solid_modulus_Pa) or coarsen jet.max_segment_um "
+            "(docs/jet.md, 'The dissertation's trends from the bundled jets')")
 
 
 def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
@@ -125,6 +149,9 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
         batch.run(tick)
     lg = batch.logs[0]
     summary = jet_summary(cfg, lg, int(batch.n[0]))
+    frag = fragment_warning(summary)
+    if frag:
+        warn(frag)
     summary["engine_s"] = time.perf_counter() - t0
     summary["integrator"] = cfg.integrator
     arrays, units = jet_arrays(lg)
