@@ -62,8 +62,7 @@ class JetParams:
     phi_scale: wp.float64
     solid_G: wp.float64
     insert_length: wp.float64
-    closure: int  # 1: JETSPIN's top (held new bead, charge ramp, full-charge nozzle); 0: free new beads
-    delta: wp.float64  # m, the insertion length Δ of the closure
+    closure: int  # 1: JETSPIN's top (held new bead, charge ramp, full-charge nozzle; Δ = insert_length); 0: free
     q_full: wp.float64  # C, a full bead of fresh fluid ρ_q π a₀² Δ (the closure's nozzle charge)
 
 
@@ -192,7 +191,7 @@ def held_charge_ramp(x: wp.array2d(dtype=wp.vec3d), j: int, i: int, p: JetParams
     if i == 0:
         return wp.float64(1.0)
     d = wp.length(x[j, i - 1] - p.nozzle)
-    return wp.clamp((d - wp.float64(1.5) * p.delta) / (wp.float64(0.5) * p.delta), wp.float64(0.0),
+    return wp.clamp((d - wp.float64(1.5) * p.insert_length) / (wp.float64(0.5) * p.insert_length), wp.float64(0.0),
                     wp.float64(1.0))
 
 
@@ -496,9 +495,9 @@ def hold_for_insertion(x: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int
         return
     if p.closure == 1:
         if frozen[j, n - 1] == HELD:
-            if n > 1 and wp.length(x[j, n - 2] - p.nozzle) >= wp.float64(2.0) * p.delta:
+            if n > 1 and wp.length(x[j, n - 2] - p.nozzle) >= wp.float64(2.0) * p.insert_length:
                 n_b[j] = 0
-        elif wp.length(x[j, n - 1] - p.nozzle) > wp.float64(1.5) * p.delta:
+        elif wp.length(x[j, n - 1] - p.nozzle) > wp.float64(1.5) * p.insert_length:
             n_b[j] = 0
     elif wp.length(x[j, n - 1] - p.nozzle) > p.insert_length:
         n_b[j] = 0

@@ -24,11 +24,7 @@ def spin(cfgs, device, t_end):
     b.frame()  # compile and capture outside the timing
     t0 = time.perf_counter()
     pairs0 = sum(lg.pairs for lg in b.logs)
-    while not all(lg.done for lg in b.logs):
-        b.frame()
-        for j, lg in enumerate(b.logs):
-            lg.done = lg.done or b.t[j] >= t_end
-        b.upload()
+    b.run_until(t_end)
     wall = time.perf_counter() - t0
     pairs = sum(lg.pairs for lg in b.logs) - pairs0
     return b, wall, pairs

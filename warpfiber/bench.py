@@ -284,11 +284,7 @@ def _jet_rows(device, dev, quick):
         wall s)."""
         t0 = time.perf_counter()
         b = JetBatch(cfgs, device, fail_fast=len(cfgs) == 1)
-        while not all(lg.done for lg in b.logs):
-            b.frame()
-            for j, lg in enumerate(b.logs):
-                lg.done = lg.done or b.t[j] >= t_end  # stops it (upload holds done jets)
-            b.upload()
+        b.run_until(t_end)
         travel = [math.nan if b.logs[j].error else c.distance - float(b.h["x"][j, 0, 2]) for j, c in enumerate(cfgs)]
         return travel, sum(lg.pairs for lg in b.logs), time.perf_counter() - t0
 
@@ -308,8 +304,7 @@ def _jet_rows(device, dev, quick):
     cfg_sp = JetConfig.from_scene(sp)
     t0 = time.perf_counter()
     b = JetBatch([cfg_sp], device)
-    while b.t[0] < 12e-3 and not b.logs[0].done:
-        b.frame()
+    b.run_until(12e-3)
     wall = time.perf_counter() - t0
     first = b.logs[0].first_land
     rows.append({"case": "jet/jetspin-pvp", "device": dev, "variant": "JETSPIN example 3 (jetspin closure) to 12 ms",

@@ -90,7 +90,6 @@ class JetBatch:
             p.solid_G = c.solid_modulus
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
-            p.delta = c.insert_length
             p.q_full = c.charge_density * math.pi * c.nozzle_radius**2 * c.insert_length
             if c.needle_radius > 0:  # the hyperboloidal needle's field (kernels/jet.py: needle_field)
                 p.needle = 1
@@ -501,4 +500,15 @@ class JetBatch:
         while self.frame():
             if progress is not None:
                 progress(self)
+        return self.logs
+
+    def run_until(self, t_end: float):
+        """Frames until every jet has finished, failed, or flown ``t_end`` (s); a jet that reaches t_end
+        stops there (done, no error): a fixed flight time for benchmarks, whatever the landings."""
+        while not all(lg.done for lg in self.logs):
+            self.frame()
+            for j, lg in enumerate(self.logs):
+                if not lg.done and self.t[j] >= t_end:
+                    lg.done, lg.t = True, float(self.t[j])
+            self.upload()  # holds the jets just stopped (n = 0 on the device)
         return self.logs
