@@ -41,21 +41,23 @@ def integrate_chains(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
-    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64),
+    ks: wp.array(dtype=wp.float64), kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
     """Symplectic (semi-implicit) Euler step of the Kelvin–Voigt chains (:func:`chain_accel`);
+    ``ks[c]`` is chain c's κ_s (s⁻²: each fibre its own, polydisperse mats);
     ``accel_ext`` is the body force per mass (m/s²); ``dt_s[0]`` the step (s), a device scalar so that
     a captured graph serves every step size. Beads of chains with ``chain_on[chain[i]]``
     = 0 (idle slots) are copied unchanged. Reads x, v; writes x_out, v_out."""
     i = wp.tid()
-    if chain_on[chain[i]] == 0:
+    c = chain[i]
+    if chain_on[c] == 0:
         x_out[i] = x[i]
         v_out[i] = v[i]
         return
     dt = dt_s[0]
-    a = accel_ext + chain_accel(i, x, v, first, last, rest1, rest2, ks, kd)
+    a = accel_ext + chain_accel(i, x, v, first, last, rest1, rest2, ks[c], kd)
     vn = v[i] + a * dt
     v_out[i] = vn
     x_out[i] = x[i] + vn * dt

@@ -30,13 +30,13 @@ def bond_block(xi: wp.vec3d, xj: wp.vec3d, rest: wp.float64, ks: wp.float64, kd:
 def implicit_chains(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), starts: wp.array(dtype=wp.int32),
     rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64),
-    ks: wp.float64, kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64), theta: wp.float64,
-    fac_p: wp.array(dtype=wp.mat33d), fac_q: wp.array(dtype=wp.mat33d), fac_dinv: wp.array(dtype=wp.mat33d),
+    ks_c: wp.array(dtype=wp.float64), kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64),
+    theta: wp.float64, fac_p: wp.array(dtype=wp.mat33d), fac_q: wp.array(dtype=wp.mat33d), fac_dinv: wp.array(dtype=wp.mat33d),
     fac_y: wp.array(dtype=wp.vec3d), chain_on: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
 ):
-    """One linearly implicit θ-step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1;
-    copied unchanged if ``chain_on[tid]`` is 0).
+    """One linearly implicit θ-step of chain ``tid`` (beads starts[tid] .. starts[tid+1]−1, its κ_s
+    ``ks_c[tid]`` (s⁻²); copied unchanged if ``chain_on[tid]`` is 0).
 
     The θ-method on (x, v), x' = x + h (v + θΔ), v' = v + Δ, with the acceleration at the new
     state linearized (K: the bonds' stiffness at x, κ_d L: the dampers, per unit mass):
@@ -57,6 +57,7 @@ def implicit_chains(
             v_out[s0 + i] = v[s0 + i]
         return
     dt = dt_s[0]  # s, a device scalar (one captured graph for every step size)
+    ks = ks_c[c]
     h = dt
     ht = theta * dt
     inv_t = wp.float64(1.0) / theta

@@ -144,12 +144,12 @@ def bead_rhs(g: int, s0: int, end: int, x: wp.array(dtype=wp.vec3d), v: wp.array
 def pcr_assemble(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d), sb_bead: wp.array(dtype=wp.int32),
     sb_start: wp.array(dtype=wp.int32), sb_end: wp.array(dtype=wp.int32), sb_chain: wp.array(dtype=wp.int32),
-    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64), ks: wp.float64, kd: wp.float64,
-    accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64), theta: wp.float64, chain_on: wp.array(dtype=wp.int32),
+    rest1: wp.array(dtype=wp.float64), rest2: wp.array(dtype=wp.float64), ks_c: wp.array(dtype=wp.float64),
+    kd: wp.float64, accel_ext: wp.vec3d, dt_s: wp.array(dtype=wp.float64), theta: wp.float64, chain_on: wp.array(dtype=wp.int32),
     s_out: wp.array(dtype=Blk), l_out: wp.array(dtype=Blk), u_out: wp.array(dtype=Blk), b_out: wp.array(dtype=V6),
 ):
-    """Superblock ``tid`` of the θ-step's system (see module docstring); an idle chain's rows are
-    identity rows with a zero right-hand side."""
+    """Superblock ``tid`` of the θ-step's system (see module docstring), at its chain's κ_s
+    ``ks_c[sb_chain[tid]]`` (s⁻²); an idle chain's rows are identity rows with a zero right-hand side."""
     k = wp.tid()
     i0 = sb_bead[k]
     s0 = sb_start[k]
@@ -161,6 +161,7 @@ def pcr_assemble(
     U = blk(O, O, O, O)
     b = V6()
     if chain_on[sb_chain[k]] != 0:
+        ks = ks_c[sb_chain[k]]
         dt = dt_s[0]  # s, a device scalar (one captured graph for every step size)
         ht = theta * dt
         i1 = i0 + 1

@@ -55,7 +55,7 @@ def interrupt_after(monkeypatch, cls, method, n):
     monkeypatch.setattr(cls, method, wrapped)
 
 
-@pytest.mark.parametrize("kind", ["mat", "mat-concurrent", "mat-spacers", "dust", "dust-dynamic"])
+@pytest.mark.parametrize("kind", ["mat", "mat-concurrent", "mat-spacers", "mat-polydisperse", "dust", "dust-dynamic"])
 def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, monkeypatch):
     from warpfiber.dust import BallisticDust
     from warpfiber.dust.dynamic import DynamicDust
@@ -64,6 +64,9 @@ def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, m
     scene = {"mat": MAT, "dust": DUST, "mat-concurrent": MAT.with_overrides({"solver.fibers_in_flight": 3}),
              # a resumed run must see the spacers frozen before the boundary (their grid and reach)
              "mat-spacers": MAT.with_overrides({"spacers.diameter_um": 8.0, "spacers.basis_weight_gsm": 1.0}),
+             # each slot's layout (bead count, radii, κ_s) is rebuilt from its fibre's index
+             "mat-polydisperse": MAT.with_overrides({"fibers.diameter_um": {"values": [2.0, 4.0]},
+                                                     "solver.fibers_in_flight": 2}),
              "dust-dynamic": DUST.with_overrides({"dust.mode": "dynamic", "dust.basis_weight_gsm": 5.0,
                                                   "solver.bodies_in_flight": 4})}[kind]
     ref = wf.run(scene, device="cpu")
@@ -71,7 +74,7 @@ def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, m
     # mats: interrupted while placing the 7th fibre, i.e. after the 6th froze (one at a time) or
     # amid a refill of the slots (three in flight): a freeze after the last boundary is not saved
     cls, method, n = {"mat": (MatEngine, "place", 6), "mat-concurrent": (MatEngine, "place", 6),
-                      "mat-spacers": (MatEngine, "place", 7),
+                      "mat-spacers": (MatEngine, "place", 7), "mat-polydisperse": (MatEngine, "place", 6),
                       "dust": (BallisticDust, "drop_random", 20), "dust-dynamic": (DynamicDust, "advance", 12)}[kind]
     with monkeypatch.context() as m:
         interrupt_after(m, cls, method, n)
@@ -81,8 +84,8 @@ def test_ctrl_c_keeps_a_checkpoint_and_resume_is_bit_identical(kind, tmp_path, m
     meta = load_checkpoint(ckpt, scene)[0]
     if kind == "mat":
         assert meta["n_bodies"] == n - 1 and meta["n_spawned"] == n  # the 6th was in flight at the boundary
-    elif kind == "mat-concurrent":
-        assert meta["n_spawned"] <= n and meta["n_bodies"] <= n - 3
+    elif kind in ("mat-concurrent", "mat-polydisperse"):
+        assert meta["n_spawned"] <= n and meta["n_bodies"] <= n - scene["solver"]["fibers_in_flight"]
     elif kind == "mat-spacers":
         assert meta["n_sp"] > 0 and meta["n_bodies"] == n - 1
     elif kind == "dust":

@@ -54,11 +54,12 @@ def main():
     acc = wp.vec3d(0.0, 0.0, -1.1e5)
 
     dt_dev = wp.full(1, 1e-11, dtype=wp.float64, device=a.device)
+    ks = wp.full(n_ch, 2e19, dtype=wp.float64, device=a.device)  # κ_s per chain
 
     def launch(i):
         s, t = i % 2, (i + 1) % 2
         wp.launch(integrate_chains, n, inputs=[xs[s], vs[s], model.first, model.last, model.rest1, model.rest2,
-                                                 2e19, 1e8, acc, dt_dev, model.chain, on],
+                                                 ks, 1e8, acc, dt_dev, model.chain, on],
                   outputs=[xs[t], vs[t]], device=a.device)
 
     for i in range(10):

@@ -223,7 +223,30 @@ def media_from_result(result, thickness: str = "caliper") -> Media:
     # svf_fibers is over the headline thickness (the mean surface in a legacy file)
     vol_per_area = s.get("svf_fibers", s["svf"]) * s["thickness_um"] * 1e-6
     t = (s["thickness_caliper_um"] if thickness == "caliper" else s[mean_key]) * 1e-6
+    if s.get("fiber_diameter_distribution", "monodisperse") != "monodisperse":
+        d, f = fiber_diameters_of(result)
+        return Media(float(np.sqrt(np.dot(f, d * d))), vol_per_area / t, t, tuple(d.tolist()), tuple(f.tolist()))
     return Media(fiber_diameter=s["fiber_diameter_um"] * 1e-6, svf=vol_per_area / t, thickness=t)
+
+
+def fiber_diameters_of(result) -> tuple[np.ndarray, np.ndarray]:
+    """(diameters m, length fractions) of a polydisperse mat result's deposited fibres: each distinct diameter
+    with its share of the fibre length (``fibers/diameter_m`` and ``fibers/length_m``, read from the file if
+    the result was loaded without its arrays)."""
+    src = getattr(result, "path", None)
+    arrays = result.arrays
+    if ("fibers/diameter_m" not in arrays or "fibers/length_m" not in arrays) and src is not None:
+        import h5py
+
+        with h5py.File(src, "r") as h:
+            arrays = {k: h[k][()] for k in ("fibers/diameter_m", "fibers/length_m") if k in h}
+    if "fibers/diameter_m" not in arrays or "fibers/length_m" not in arrays:
+        raise BadInputError("a polydisperse mat result without fibers/diameter_m and fibers/length_m (a damaged or "
+                            "hand-edited file); rerun the scene", file=src)
+    d, length = np.asarray(arrays["fibers/diameter_m"], float), np.asarray(arrays["fibers/length_m"], float)
+    u, inv = np.unique(d, return_inverse=True)
+    w = np.bincount(inv, weights=length)
+    return u, w / w.sum()
 
 
 def single_fiber_efficiencies(media: Media, velocity, particle, air: Air = Air(), model: FiltrationModel = FiltrationModel()):

@@ -67,6 +67,8 @@ class DiameterDistribution:
         """``n`` diameters (m), each fibre length unit equally likely to carry any of them."""
         if self.values:
             return rng.choice(np.asarray(self.values), size=n, p=np.asarray(self.fractions))
+        if self.sd == 0:  # exactly the mean (exp(log m) need not round back to m)
+            return np.full(n, self.mean)
         mu, s = self._mu_sigma
         return rng.lognormal(mu, s, size=n)
 

@@ -68,6 +68,7 @@ class BendingTest:
         self.ks, self.kd = float(ks), float(kd)
         self.dt = float(dt) or stable_dt(ks, kd)
         self.dt_dev = wp.full(1, self.dt, dtype=wp.float64, device=device)  # read by the chain kernel
+        self.ks_dev = wp.full(1, self.ks, dtype=wp.float64, device=device)  # κ_s of the one chain
         self.x0 = np.zeros((n_seg + 1, 3))
         self.x0[:, 0] = np.arange(n_seg + 1) * self.spacing
         held = [0, n_seg] + ([1, n_seg - 1] if supports == "clamped" else []) + [self.mid]
@@ -88,7 +89,8 @@ class BendingTest:
         for _ in range(n // 2):  # ping-pong between the two states: no copies
             for a, b in ((s, t), (t, s)):
                 wp.launch(integrate_chains, m.n, inputs=[a.x, a.v, m.first, m.last, m.rest1, m.rest2,
-                                                           self.ks, self.kd, zero, self.dt_dev, m.chain, self._on],
+                                                           self.ks_dev, self.kd, zero, self.dt_dev, m.chain,
+                                                           self._on],
                           outputs=[b.x, b.v], device=self.device)
                 wp.launch(hold_pinned, m.n, inputs=[self.pinned, self.x_pin], outputs=[b.x, b.v],
                           device=self.device)

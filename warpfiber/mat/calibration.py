@@ -17,6 +17,7 @@ no bundled scene uses it.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from pathlib import Path
@@ -35,15 +36,22 @@ def tau_experimental(d_um: float) -> float:
 
 
 def load_table(name: str = "calibrated"):
+    """The points of a bundled table (read once per version of the file: a polydisperse mat asks per fibre)."""
     path = TABLES[name]
     if not path.is_file():
         return []
+    return _read_points(path, path.stat().st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=8)
+def _read_points(path: Path, mtime_ns: int):
     return json.loads(path.read_text())["points"]
 
 
-def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibrated") -> float:
+def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibrated", key_hint: str = "") -> float:
     """κ_s (s⁻²) for a PS fibre of diameter ``d_um`` (µm) and damping ``kd`` (s⁻¹) from the bundled
-    table ``table`` ("calibrated" = "calibrated-1mm": 1 mm² domains; "calibrated-33df": 33 d_f)."""
+    table ``table`` ("calibrated" = "calibrated-1mm": 1 mm² domains; "calibrated-33df": 33 d_f);
+    ``key_hint`` is added to the out-of-range error (a polydisperse mat's bounds)."""
     pts = load_table(table)
     if not pts:
         raise BadInputError('no PS calibration is bundled; give fibers.spring_N_m_kg explicitly',
@@ -54,7 +62,8 @@ def ps_spring_constant(d_um: float, kd: float, source=None, table: str = "calibr
         raise BadInputError(
             f'spring_N_m_kg = "{table}" covers d_f in [{ds[0]:g}, {ds[-1]:g}] µm and '
             f"κ_d in [{kds[0]:.3g}, {kds[-1]:.3g}] N·s/(m·kg); got d_f = {d_um:g} µm, κ_d = {kd:.3g}; "
-            "it is never extrapolated: give fibers.spring_N_m_kg explicitly", file=source, key="fibers.spring_N_m_kg")
+            "it is never extrapolated: give fibers.spring_N_m_kg explicitly" + (f"; {key_hint}" if key_hint else ""),
+            file=source, key="fibers.spring_N_m_kg")
 
     def along_d(kd_value):
         row = sorted((p["d_um"], math.log(p["ks"])) for p in pts if p["kd"] == kd_value)
@@ -91,8 +100,10 @@ def finite_size_warning(scene) -> str | None:
     f = scene["fibers"]
     if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
         return None
+    from ..scene import largest_diameter_um
+
     side = min(scene["domain"]["size_um"])
-    need = finite_size_min_um(f["diameter_um"])
+    need = finite_size_min_um(largest_diameter_um(scene.tables))  # a polydisperse mat's thickest fibres
     if side >= need:
         return None
     return (f"a {side:g} µm domain is under the {need:.0f} µm from which the calibrated PS mat's thickness no "

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from ..errors import BadInputError
 
@@ -69,6 +71,48 @@ class MatConfig:
     spacer_diameter: float = 0.0
     spacer_density: float = 0.0
     spacer_basis_weight: float = 0.0
+    #: polydisperse mats (:mod:`.diameters`): each fibre's diameter (m), κ_s (s⁻²) and segment count, in
+    #: deposition order; empty for a monodisperse mat (then ``diameter``, ``ks``, ``n_segments`` are every fibre's)
+    diameters: tuple = ()
+    fiber_ks: tuple = ()
+    fiber_segments: tuple = ()
+    distribution: str = "monodisperse"  # or "lognormal", "table" (fibers.diameters.distribution)
+
+    @property
+    def polydisperse(self) -> bool:
+        return bool(self.diameters)
+
+    def fiber(self, i: int) -> "MatConfig":
+        """The configuration of fibre ``i`` alone: its diameter, κ_s and segment count (self if monodisperse)."""
+        if not self.diameters:
+            return self
+        return replace(self, diameter=self.diameters[i], ks=self.fiber_ks[i], n_segments=self.fiber_segments[i],
+                       diameters=(), fiber_ks=(), fiber_segments=())
+
+    @property
+    def d_min(self) -> float:
+        """m: the thinnest fibre (sets the contact step and the height map's cell)."""
+        return min(self.diameters) if self.diameters else self.diameter
+
+    @property
+    def d_max(self) -> float:
+        """m: the thickest fibre (sets the contact reach)."""
+        return max(self.diameters) if self.diameters else self.diameter
+
+    @property
+    def ks_max(self) -> float:
+        """s⁻²: the stiffest fibre's κ_s (sets the explicit step)."""
+        return max(self.fiber_ks) if self.fiber_ks else self.ks
+
+    @property
+    def max_beads(self) -> int:
+        """Beads of the fibre with the most."""
+        return (max(self.fiber_segments) if self.fiber_segments else self.n_segments) + 1
+
+    @property
+    def spacing_max(self) -> float:
+        """m: the longest bead spacing of any fibre."""
+        return self.fiber_length / (min(self.fiber_segments) if self.fiber_segments else self.n_segments)
 
     @property
     def spacer_mass(self) -> float:
@@ -103,8 +147,9 @@ class MatConfig:
     @property
     def contact_query_radius(self) -> float:
         """m: reach of a contact query from a mobile bead to the first bead of a frozen segment: its own
-        segment, both radii, the frozen segment (5 % slack for stretched bonds)."""
-        return 1.05 * (2.0 * self.bead_spacing + self.diameter)
+        segment, both radii, the frozen segment (5 % slack for stretched bonds); of the thickest fibre and
+        the longest spacing in a polydisperse mat."""
+        return 1.05 * (2.0 * self.spacing_max + self.d_max)
 
     @property
     def fiber_mass(self) -> float:
@@ -112,12 +157,22 @@ class MatConfig:
         return self.density * math.pi * self.radius ** 2 * self.fiber_length
 
     @property
+    def fibers_mass(self) -> float:
+        """kg: all ``n_fibers`` fibres."""
+        if self.diameters:
+            return float(sum(self.density * math.pi / 4.0 * d * d * self.fiber_length for d in self.diameters))
+        return self.n_fibers * self.fiber_mass
+
+    @property
     def area(self) -> float:
         return self.lx * self.ly
 
     @property
     def n_fibers(self) -> int:
-        """Fibres needed for the target basis weight (nearest whole number, at least one)."""
+        """Fibres needed for the target basis weight (nearest whole number, at least one; a polydisperse
+        mat's drawn fibres: :func:`.diameters.draw_fibers`)."""
+        if self.diameters:
+            return len(self.diameters)
         return max(1, round(self.basis_weight * self.area / self.fiber_mass))
 
     @classmethod
@@ -134,37 +189,65 @@ class MatConfig:
             c = scene["fibers.curl"]
             curl = (c["R_um"] * 1e-6, c["r_um"] * 1e-6, c["a_um"] * 1e-6)
             full = curve_length(*curl)
-            # a closed curve: one bead spacing short of the full period, so the ends do not meet
-            length = f["length_um"] * 1e-6 or full * (1.0 - 1.0 / max(3, round(full / d)))
-            if length > full * (1 + 1e-9):
-                raise BadInputError(f"a curly fibre can be at most one period of its curl long "
-                                    f"({full * 1e6:.4g} µm)", file=scene.source, key="fibers.length_um")
+
+            def length_of(dm):
+                # a closed curve: one bead spacing short of the full period, so the ends do not meet
+                return f["length_um"] * 1e-6 or full * (1.0 - (1.0 / max(3, round(full / dm)) if dm > 0 else 0.0))
         else:
-            length = f["length_um"] * 1e-6 or (min(lx, ly) - 2 * d)
-        if f["shape"] == "straight" and length > min(lx, ly) - 2 * d + 1e-15:
+            def length_of(dm):
+                return f["length_um"] * 1e-6 or (min(lx, ly) - 2 * dm)
+        from .diameters import distribution_of, draw_fibers
+
+        poly = {}
+        if distribution_of(scene) is not None:
+            target = f["basis_weight_gsm"] * 1e-3 * lx * ly
+            ds, length = draw_fibers(scene, target, f["density_kg_m3"], length_of, scene.source)
+            poly = dict(diameters=tuple(float(x) for x in ds), distribution=scene["fibers.diameters"]["distribution"])
+            d_max = float(ds.max())
+        else:
+            length, d_max = length_of(d), d
+        if f["shape"] == "curly" and length > full * (1 + 1e-9):
+            raise BadInputError(f"a curly fibre can be at most one period of its curl long "
+                                f"({full * 1e6:.4g} µm)", file=scene.source, key="fibers.length_um")
+        if f["shape"] == "straight" and length > min(lx, ly) - 2 * d_max + 1e-15:
             raise BadInputError(f"fibre length must be at most the shorter domain side minus two diameters "
-                                f"({(min(lx, ly) - 2 * d) * 1e6:g} µm) so a fibre cannot touch its own "
-                                "periodic image", file=scene.source, key="fibers.length_um")
+                                f"({(min(lx, ly) - 2 * d_max) * 1e6:g} µm"
+                                + (", of the thickest fibre drawn" if poly else "") + ") so a fibre cannot touch its "
+                                "own periodic image", file=scene.source, key="fibers.length_um")
+        if poly and min(lx, ly) < 8 * d_max:
+            raise BadInputError(f"the domain must be at least 8 diameters of the thickest fibre drawn "
+                                f"({8e6 * d_max:.3g} µm) wide; bound the distribution (fibers.diameters.max_um) or "
+                                "use a larger domain", file=scene.source, key="domain.size_um")
         kd = f["damping_N_s_m_kg"]
         ks = f["spring_N_m_kg"]
-        if isinstance(ks, str):  # a bundled PS calibration table
+        if poly:
+            # each fibre its own κ_s (the calibration at its diameter) and its own beads (spacing ≈ its diameter,
+            # the discretization the calibration was found at)
+            table = ks if isinstance(ks, str) else None
+            uniq = {x: (ps_spring_constant(x * 1e6, kd, source=scene.source, table=table, key_hint=(
+                "fibers.diameters.min_um / max_um bound the drawn diameters")) if table else float(ks))
+                for x in set(poly["diameters"])}
+            poly["fiber_ks"] = tuple(uniq[x] for x in poly["diameters"])
+            poly["fiber_segments"] = tuple(max(2, round(length / x)) for x in poly["diameters"])
+            ks = uniq[min(uniq, key=lambda x: abs(x - d))]  # the summary's: of the fibre nearest the mean
+        elif isinstance(ks, str):  # a bundled PS calibration table
             ks = ps_spring_constant(f["diameter_um"], kd, source=scene.source, table=ks)
+        ks_max = max(poly["fiber_ks"]) if poly else ks  # the stiffest fibre bounds the explicit step
+        d_min = min(poly["diameters"]) if poly else d  # the thinnest the contact step
         dt_auto = s["dt_s"] == 0.0
         v0 = f["velocity_m_s"]
         integrator = s["integrator"]
         if integrator == "auto":
             # the explicit step where it is about as long as the contact bound; the implicit one where
             # the springs would force the explicit step far below it (stiff, calibrated fibres)
-            ratio = (CONTACT_STEP_FRAC * d / v0) / stable_dt(ks if not isinstance(ks, str) else
-                                                            ps_spring_constant(f["diameter_um"], kd, scene.source, ks),
-                                                            kd, s["dt_safety"])
+            ratio = (CONTACT_STEP_FRAC * d_min / v0) / stable_dt(ks_max, kd, s["dt_safety"])
             integrator = "implicit" if ratio > AUTO_IMPLICIT_RATIO else "symplectic"
         # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
         # fibres: the contact projection must not jump), and for the explicit scheme stable for the
         # springs; the implicit one is stable at any step (the contacts bound it)
-        dt_contact = CONTACT_STEP_FRAC * d / v0
+        dt_contact = CONTACT_STEP_FRAC * d_min / v0
         # the explicit scheme's stability bound (none for the implicit one)
-        dt_stable = math.inf if integrator == "implicit" else stable_dt(ks, kd, s["dt_safety"])
+        dt_stable = math.inf if integrator == "implicit" else stable_dt(ks_max, kd, s["dt_safety"])
         if integrator == "implicit":
             dt = dt_contact * s["dt_safety"] / 0.5  # dt_safety scales it like the explicit step (0.5 = default)
         else:
@@ -191,13 +274,13 @@ class MatConfig:
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator,
             theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"], dt_levels=dt_levels,
             implicit_solver=s["implicit_solver"],
-            **spacer,
+            **spacer, **poly,
         )
-        rest_steps = cfg.rest_window / cfg.dt
+        rest_steps = cfg.fiber(int(np.argmax(cfg.diameters))).rest_window / cfg.dt if poly else cfg.rest_window / cfg.dt
         if rest_steps > MAX_REST_STEPS:
             # explicit stepping at these constants cannot finish: say so now, not after days
             raise BadInputError(
-                f"at κ_s = {cfg.ks:.3g} s⁻² and κ_d = {kd:.3g} s⁻¹ the stable step is {cfg.dt:.3g} s, so one "
+                f"at κ_s = {cfg.ks_max:.3g} s⁻² and κ_d = {kd:.3g} s⁻¹ the stable step is {cfg.dt:.3g} s, so one "
                 f"fibre needs at least {rest_steps:.3g} steps to come to rest (the rest window 20 d_f / v): "
                 f"over the {MAX_REST_STEPS:.0e} this explicit engine accepts. The step is bounded by "
                 f"{'the damping (6.25 κ_d dt < 2)' if 6.25 * kd * cfg.dt > 0.5 else 'the stiffness'}; "

@@ -28,9 +28,10 @@ class FlightSlots:
     """Per slot of the fibres in flight (arrays of ``k``): ``on`` (in flight?), ``steps`` since placed,
     ``base`` time since placed and ``still`` time slower than the rest speed (both in base steps of
     cfg.dt: exact integers), ``zmax`` escape height (m), ``seq`` placement order (who yields to whom:
-    kernels/contact.py ``mobile_share``)."""
+    kernels/contact.py ``mobile_share``), ``fiber`` the index of its fibre (a polydisperse mat's
+    diameter: ``MatConfig.fiber``)."""
 
-    NAMES = ("on", "steps", "base", "still", "zmax", "seq")
+    NAMES = ("on", "steps", "base", "still", "zmax", "seq", "fiber")
 
     def __init__(self, k: int):
         self.on = np.zeros(k, bool)
@@ -39,6 +40,7 @@ class FlightSlots:
         self.still = np.zeros(k, np.int64)
         self.zmax = np.zeros(k)
         self.seq = np.zeros(k, np.int64)
+        self.fiber = np.zeros(k, np.int64)
 
     def arrays(self) -> dict:
         """The checkpoint's ``slot_*`` arrays."""
@@ -49,7 +51,8 @@ class FlightSlots:
     def from_arrays(cls, arrays: dict) -> "FlightSlots":
         f = cls(len(arrays["slot_on"]))
         for n in cls.NAMES:
-            setattr(f, n, arrays[f"slot_{n}"].astype(bool) if n == "on" else arrays[f"slot_{n}"].copy())
+            if f"slot_{n}" in arrays:  # (slot_fiber: checkpoints before polydisperse mats lack it; all fibres alike)
+                setattr(f, n, arrays[f"slot_{n}"].astype(bool) if n == "on" else arrays[f"slot_{n}"].copy())
         return f
 
 
@@ -72,15 +75,23 @@ class MatEngine:
 
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
-        d = cfg.diameter
         self.query_radius = cfg.contact_query_radius
-        cap = int(cfg.n_fibers * cfg.n_beads * 1.05) + cfg.n_beads
-        self.deposit = Deposit(cfg.lx, cfg.ly, cap, self.query_radius, hcell=0.5 * d, device=device)
+        beads = sum(cfg.fiber_segments) + cfg.n_fibers if cfg.polydisperse else cfg.n_fibers * cfg.n_beads
+        self.deposit = Deposit(cfg.lx, cfg.ly, int(beads * 1.05) + cfg.max_beads, self.query_radius,
+                               hcell=0.5 * cfg.d_min, device=device)
         self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber
         self.slots = int(max(1, min(cfg.fibers_in_flight, cfg.n_fibers)))
-        template = self.shape(cfg, np.random.default_rng(0))
-        self.model = ChainModel.from_polylines([template] * self.slots, [cfg.radius] * self.slots, device)
-        self.nb = cfg.n_beads
+        if cfg.polydisperse:
+            # fibres of different bead counts: each slot has room for the most beads, the rest idle
+            # (ChainModel.slots); chain 2s is slot s's fibre
+            self.cap, self.cps = cfg.max_beads + 1, 2
+            self.model = ChainModel.slots(self.slots, self.cap, cfg.radius, device)
+        else:
+            template = self.shape(cfg, np.random.default_rng(0))
+            self.model = ChainModel.from_polylines([template] * self.slots, [cfg.radius] * self.slots, device)
+            self.cap, self.cps = cfg.n_beads, 1
+        #: per slot: the configuration of its fibre (diameter, κ_s, beads: MatConfig.fiber)
+        self.slot_cfg = [cfg.fiber(0)] * self.slots
         mobile = None
         frame_steps = cfg.check_every
         # a curl can meet itself, fibres in flight together each other (a straight fibre is shorter
@@ -88,10 +99,10 @@ class MatEngine:
         if cfg.shape == "curly" or self.slots > 1:
             # frames short enough that an arriving fibre falls at most one diameter in one: the
             # list's margin (twice the travel, plus d_f) then stays ~3 d_f
-            frame_steps = max(1, min(cfg.check_every, int(cfg.diameter / (cfg.velocity * cfg.dt))))
+            frame_steps = max(1, min(cfg.check_every, int(cfg.d_min / (cfg.velocity * cfg.dt))))
             frame = frame_steps * cfg.dt
-            margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.diameter
-            reach = 2 * cfg.bead_spacing + cfg.diameter
+            margin = 2.0 * (cfg.velocity + cfg.field_accel * frame) * frame + cfg.d_max
+            reach = 2 * cfg.spacing_max + cfg.d_max
             if reach + margin >= 0.5 * min(cfg.lx, cfg.ly):
                 why = "a curly fibre" if cfg.shape == "curly" else "fibres in flight together"
                 raise BadInputError(
@@ -100,8 +111,7 @@ class MatEngine:
                     f"{2e6 * (reach + margin) * 1.01:.0f} µm" + ("" if cfg.shape == "curly" else
                                                                  " or solver.fibers_in_flight = 1"),
                     key="domain.size_um")
-            mobile = MobileContactList(self.model, cfg.lx, cfg.ly, 2 * cfg.bead_spacing + cfg.diameter, margin,
-                                       search=cfg.contact_search)
+            mobile = MobileContactList(self.model, cfg.lx, cfg.ly, reach, margin, search=cfg.contact_search)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
@@ -112,10 +122,11 @@ class MatEngine:
         self.dt_max = cfg.dt
         self.flight = FlightSlots(self.slots)  # the slots of the fibres in flight
         self.n_placed = 0
-        self.solver.set_active(self.flight.on)
+        self._set_active()
         self.n_spawned = 0  # fibres drawn so far
         self.pending = []  # spacer positions (x, y) drawn but not yet released (their column is busy)
         self.settle_steps = []
+        self.settle_beads = []  # beads of each frozen fibre (polydisperse: not all alike)
         self.max_pen = 0.0
         self.n_unsettled = 0
         self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
@@ -128,24 +139,43 @@ class MatEngine:
         return self.elapsed_s + time.perf_counter() - self._t0
 
     # -- placing, stepping and freezing fibres --------------------------------------------------
-    def place(self, slot: int, pts: np.ndarray):
+    def _set_active(self, seq=None):
+        """The solver's active chains (and release order) from the slots: chain cps·s is slot s's fibre."""
+        on = np.zeros(self.model.n_chains, bool)
+        on[::self.cps] = self.flight.on
+        if seq is not None:
+            full = np.zeros(self.model.n_chains, np.int64)
+            full[::self.cps] = seq
+            seq = full
+        self.solver.set_active(on, seq)
+
+    def place(self, slot: int, pts: np.ndarray, fiber: int = 0):
         """Put ``pts`` into ``slot``, lifted so the fibre's lowest point is a small gap above the
-        deposit and any fibre in flight under it, moving down at the deposition velocity."""
+        deposit and any fibre in flight under it, moving down at the deposition velocity. ``fiber``:
+        its index (a polydisperse mat's diameter and κ_s: ``MatConfig.fiber``)."""
 
         wp = self.solver.wp
-        cfg, dep, st, m = self.cfg, self.deposit, self.solver.state, self.model
-        a, b = slot * self.nb, (slot + 1) * self.nb
-        if cfg.shape == "curly":
+        dep, st, m = self.deposit, self.solver.state, self.model
+        cfg = self.cfg.fiber(fiber)
+        a, b = slot * self.cap, slot * self.cap + len(pts)
+        if self.cfg.polydisperse:
+            # a straight fibre's rest shape as the monodisperse engine takes it (the seed-0 template), so
+            # equal diameters give the monodisperse mat bit for bit; a curly one's is its own centreline
+            m.set_slot(slot, pts if cfg.shape == "curly" else self.shape(cfg, np.random.default_rng(0)), cfg.radius)
+            self.solver.layout_changed()
+            self.solver.set_ks(self.cps * slot, cfg.ks)
+        elif cfg.shape == "curly":
             m.set_rest_shape([pts], slot)
+        self.slot_cfg[slot] = cfg
         v = np.zeros_like(pts)
         v[:, 2] = -cfg.velocity
         st.x[a:b].assign(np.ascontiguousarray(pts, np.float64))
         st.v[a:b].assign(v)
         floor = wp.zeros(1, dtype=wp.float32, device=self.device)
-        wp.launch(footprint_height, self.nb, inputs=[st.x[a:b], m.radius[a:b], dep.hcell, dep.nx, dep.ny,
-                                                       dep.hmap], outputs=[floor], device=self.device)
+        wp.launch(footprint_height, b - a, inputs=[st.x[a:b], m.radius[a:b], dep.hcell, dep.nx, dep.ny,
+                                                   dep.hmap], outputs=[floor], device=self.device)
         if self.flight.on.any():
-            wp.launch(mobile_footprint_height, self.nb,
+            wp.launch(mobile_footprint_height, b - a,
                       inputs=[st.x, m.radius, m.chain, self.solver.chain_on, a, b, m.n, dep.lx, dep.ly],
                       outputs=[floor], device=self.device)
         z0 = float(floor.numpy()[0])
@@ -158,8 +188,9 @@ class MatEngine:
         self.step.reset()  # it arrives at the deposition velocity
         self.flight.zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
         self.flight.seq[slot] = self.n_placed
+        self.flight.fiber[slot] = fiber
         self.n_placed += 1
-        self.solver.set_active(self.flight.on, self.flight.seq)
+        self._set_active(self.flight.seq)
         self.solver.set_escape_height(float(self.flight.zmax[self.flight.on].max()))
 
     @property
@@ -195,7 +226,8 @@ class MatEngine:
         # at rest: no bead got further than rest_speed × the frame's time from where it began it
         # (the end-of-frame speed would also see the per-step pull that the contacts take back,
         # ~a·dt: a longer step could then never pass)
-        travel = self.solver.travel_speed
+        travel = self.solver.travel_speed[::self.cps]
+        speed = speed[::self.cps]
         slow = travel < cfg.rest_speed
         self.flight.still[on & slow] += n << step.level
         self.flight.still[on & ~slow] = 0
@@ -210,19 +242,21 @@ class MatEngine:
         """Freeze every fibre in flight that came to rest (or ran out of time), in slot order;
         returns how many."""
         cfg = self.cfg
-        rest_steps = int(math.ceil(cfg.rest_window / cfg.dt))  # base steps
         max_steps = int(math.ceil(cfg.max_settle_time / cfg.dt))
         done = 0
         for s in np.flatnonzero(self.flight.on):
+            fc = self.slot_cfg[s]
+            rest_steps = int(math.ceil(fc.rest_window / cfg.dt))  # base steps, of this fibre's diameter
             if self.flight.still[s] >= rest_steps or self.flight.base[s] >= max_steps:
                 if self.flight.still[s] < rest_steps:
                     self.n_unsettled += 1
                 self.settle_steps.append(int(self.flight.steps[s]))
-                self.deposit.freeze(self.solver.mobile(), s * self.nb, self.nb)
+                self.settle_beads.append(fc.n_beads)
+                self.deposit.freeze(self.solver.mobile(), s * self.cap, fc.n_beads)
                 self.flight.on[s] = False
                 done += 1
         if done:
-            self.solver.set_active(self.flight.on)
+            self._set_active()
         return done
 
     def impact_hint(self) -> str:
@@ -297,7 +331,7 @@ class MatEngine:
             self.release_spacers(round(n_s * (self.n_spawned + 0.5) / n_f))
             if self.pending:
                 return
-            self.place(s, self.shape(cfg, self.rng))
+            self.place(s, self.shape(cfg.fiber(self.n_spawned), self.rng), self.n_spawned)
             self.n_spawned += 1
         if self.n_spawned >= n_f:
             self.release_spacers(n_s if not self.flight.on.any() else self.deposit.n_sp + len(self.pending))
@@ -330,6 +364,7 @@ class MatEngine:
 
         st, m, dep = self.solver.state, self.model, self.deposit
         meta = {"rng": rng_state(self.rng), "steps": self.solver.steps, "settle_steps": list(self.settle_steps),
+                "settle_beads": list(self.settle_beads),
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
                 "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
@@ -354,19 +389,27 @@ class MatEngine:
                                   "(solver.fibers_in_flight) or by an older version; run without --resume")
         dep.restore(meta["n"], meta["n_bodies"], meta["n_sp"], arrays)
         st, mod = self.solver.state, self.model
+        self.flight = FlightSlots.from_arrays(arrays)
+        if self.cfg.polydisperse:  # each slot's layout, radius and κ_s from its fibre (rest lengths below)
+            for s in range(self.slots):
+                fc = self.cfg.fiber(int(self.flight.fiber[s]))
+                self.model.set_slot(s, np.zeros((fc.n_beads, 3)), fc.radius)
+                self.solver.set_ks(self.cps * s, fc.ks)
+                self.slot_cfg[s] = fc
+            self.solver.layout_changed()
         st.x.assign(arrays["fly_x"])
         st.v.assign(arrays["fly_v"])
         mod.rest1.assign(arrays["fly_rest1"])
         mod.rest2.assign(arrays["fly_rest2"])
-        self.flight = FlightSlots.from_arrays(arrays)
         self.step.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
         self.n_placed = meta["n_placed"]
-        self.solver.set_active(self.flight.on, self.flight.seq)
+        self._set_active(self.flight.seq)
         if self.flight.on.any():
             self.solver.set_escape_height(float(self.flight.zmax[self.flight.on].max()))
         set_rng_state(self.rng, meta["rng"])
         self.solver.steps = meta["steps"]
         self.settle_steps = list(meta["settle_steps"])
+        self.settle_beads = list(meta.get("settle_beads", [self.cfg.n_beads] * len(self.settle_steps)))
         self.max_pen, self.n_unsettled = meta["max_pen"], meta["n_unsettled"]
         self.n_spawned, self.pending = meta["n_spawned"], [tuple(p) for p in meta["pending"]]
         self.elapsed_s = meta["elapsed_s"]

@@ -7,6 +7,7 @@ import numpy as np
 from ..analysis.structure import caliper_thickness, deposit_measures, svf_profile, thickness_from_heightmap
 from ..results import Result
 from .config import MatConfig
+from .diameters import describe
 
 INTEGRATOR = {"symplectic": "symplectic-euler + non-penetration projection",
               "implicit": "linearly-implicit-theta (θ = {theta:g}) + non-penetration projection"}
@@ -21,10 +22,20 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
     seg = nxt >= 0
     p0, p1 = x[seg], x[nxt[seg]]
     n_f, n_s = dep.n_bodies, dep.n_sp
-    offsets = np.arange(n_f + 1, dtype=np.int64) * cfg.n_beads
     seg_len = np.linalg.norm(p1 - p0, axis=1)
-    lengths = seg_len.reshape(n_f, cfg.n_segments).sum(axis=1)  # every fibre has n_segments segments
-    fiber_mass = n_f * cfg.fiber_mass
+    if cfg.polydisperse:  # fibres of different bead counts, each of its own diameter
+        counts = np.bincount(body, minlength=n_f)
+        offsets = np.r_[0, np.cumsum(counts)].astype(np.int64)
+        lengths = np.bincount(body[seg], weights=seg_len, minlength=n_f)
+        diam = 2.0 * r[offsets[:-1]] if n_f else np.zeros(0)
+        fiber_mass = float(np.sum(cfg.density * np.pi / 4.0 * diam**2 * cfg.fiber_length))
+        ks = np.asarray(cfg.fiber_ks)
+    else:
+        offsets = np.arange(n_f + 1, dtype=np.int64) * cfg.n_beads
+        lengths = seg_len.reshape(n_f, cfg.n_segments).sum(axis=1)  # every fibre has n_segments segments
+        diam = np.full(n_f, cfg.diameter)
+        fiber_mass = n_f * cfg.fiber_mass
+        ks = np.full(n_f, cfg.ks)
     spacer_mass = n_s * cfg.spacer_mass
     v_fib = fiber_mass / cfg.density
     v_sp = spacer_mass / cfg.spacer_density if n_s else 0.0
@@ -57,17 +68,23 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
         "svf_mean_surface": (v_fib + v_sp) / (cfg.area * t_mean) if t_mean > 0 else float("nan"),
         "thickness_max_um": float(h["hmap"].max()) * 1e6,
         "fiber_diameter_um": cfg.diameter * 1e6,
+        "fiber_diameter_distribution": cfg.distribution,
+        **(describe(diam, np.full(n_f, cfg.fiber_length)) if n_f and cfg.polydisperse else
+           {"fiber_diameter_sd_um": 0.0, "fiber_diameter_rms_um": cfg.diameter * 1e6,
+            "fiber_diameter_min_um": cfg.diameter * 1e6, "fiber_diameter_max_um": cfg.diameter * 1e6}),
         "fiber_length_um": cfg.fiber_length * 1e6,
         "fiber_length_measured_um": float(np.mean(lengths)) * 1e6 if n_f else 0.0,
         "spacer_diameter_um": cfg.spacer_diameter * 1e6,
         "spring_N_m_kg": cfg.ks,
+        "spring_min_N_m_kg": float(ks.min()) if n_f else cfg.ks,
+        "spring_max_N_m_kg": float(ks.max()) if n_f else cfg.ks,
         "damping_N_s_m_kg": cfg.kd,
         "dt_s": cfg.dt,
         "dt_auto": cfg.dt_auto,
         "dt_max_s": eng.dt_max,
         "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
         "fibers_in_flight": eng.slots,
-        "bead_steps": int(np.sum(eng.settle_steps, dtype=np.int64)) * cfg.n_beads,
+        "bead_steps": int(np.dot(np.asarray(eng.settle_steps, np.int64), np.asarray(eng.settle_beads, np.int64))),
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,
         "settle_steps_mean": float(np.mean(eng.settle_steps)) if eng.settle_steps else 0.0,
@@ -83,6 +100,7 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
         "bodies/kind": np.array([b"fiber"] * n_f + [b"spacer"] * n_s, dtype="S8"),
         "fibers/offsets": offsets,
         "fibers/length_m": lengths,
+        "fibers/diameter_m": diam,
         "profile/z_um": z * 1e6,
         "profile/svf": prof,
         "surface/height_m": h["hmap"].astype(np.float64),

@@ -85,6 +85,45 @@ class ChainModel:
             off += m
         return cls(first, last, *cls.rest_lengths(chains), rad, device)
 
+    @classmethod
+    def slots(cls, n_slots: int, capacity: int, radius: float, device):
+        """``n_slots`` slots of ``capacity`` beads for fibres of different bead counts (polydisperse mats):
+        slot s holds two chains, 2s (the fibre) and 2s + 1 (the unused rest of the slot, never active, at
+        least one bead). :meth:`set_slot` lays a fibre of m < capacity beads into a slot in place, so the
+        arrays a captured graph holds stay valid. Starts with fibres of capacity − 1 beads."""
+        first, last = [], []
+        for s in range(n_slots):
+            a = s * capacity
+            first += [a] * (capacity - 1) + [a + capacity - 1]
+            last += [a + capacity - 2] * (capacity - 1) + [a + capacity - 1]
+        n = n_slots * capacity
+        model = cls(first, last, np.zeros(n), np.zeros(n), np.full(n, radius), device)
+        model.slot_capacity = capacity
+        return model
+
+    #: beads per slot of a :meth:`slots` layout (None: one chain per slot, every chain as built)
+    slot_capacity = None
+
+    def set_slot(self, slot: int, pts: np.ndarray, radius: float):
+        """Lay the fibre ``pts`` ((m, 3) m, its rest shape; m < slot_capacity) of bead radius ``radius`` (m)
+        into ``slot`` of a :meth:`slots` layout: its chain's range, rest lengths and radii; the rest of the
+        slot becomes the idle chain 2·slot + 1. In place (a captured graph stays valid)."""
+        cap, m = self.slot_capacity, len(pts)
+        if cap is None or not 1 < m < cap:
+            raise ValueError(f"a slot of {cap} beads holds fibres of 2 to {cap and cap - 1} beads, got {m}")
+        a = slot * cap
+        first = np.r_[np.full(m, a), np.full(cap - m, a + m)].astype(np.int32)
+        last = np.r_[np.full(m, a + m - 1), np.full(cap - m, a + cap - 1)].astype(np.int32)
+        self.first[a:a + cap].assign(first)
+        self.last[a:a + cap].assign(last)
+        self.chain[a:a + cap].assign(np.r_[np.full(m, 2 * slot), np.full(cap - m, 2 * slot + 1)].astype(np.int32))
+        self.radius[a:a + m].assign(np.full(m, float(radius)))
+        self.starts_np[2 * slot + 1] = a + m
+        self.starts.assign(self.starts_np)
+        r1, r2 = self.rest_lengths([pts])
+        self.rest1[a:a + cap].assign(np.r_[r1, np.zeros(cap - m)])
+        self.rest2[a:a + cap].assign(np.r_[r2, np.zeros(cap - m)])
+
     def set_rest_shape(self, chains, chain: int = 0):
         """New rest lengths from polylines (list of (m_i, 3) arrays, m) for chains ``chain``,
         ``chain + 1``, … of the same layout, in place: arrays captured in a graph stay valid."""
@@ -187,7 +226,8 @@ class ChainSolver:
     """Integrates the mobile chains of ``model`` against a :class:`~warpfiber.mat.deposit.Deposit`.
 
     Args:
-        ks, kd: normalized spring (s⁻²) and damping (s⁻¹) constants.
+        ks, kd: normalized spring (s⁻²) and damping (s⁻¹) constants; ``ks`` one number or one per
+        chain (each fibre its own: :meth:`set_ks`).
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
         integrator: "symplectic" (explicit) or "implicit" (linearly implicit θ-method; ``theta`` in
@@ -203,7 +243,10 @@ class ChainSolver:
         self.wp = wp
         self.model, self.deposit = model, deposit
         self.device = model.device
-        self.ks, self.kd, self.dt = float(ks), float(kd), float(dt)
+        ks_c = np.broadcast_to(np.asarray(ks, np.float64), (model.n_chains,))
+        self.ks, self.kd, self.dt = float(ks_c.max()), float(kd), float(dt)
+        #: (n_chains,) float64, s⁻²: each chain's κ_s
+        self.ks_c = wp.array(np.ascontiguousarray(ks_c), dtype=wp.float64, device=model.device)
         # the step and the frame's inverse duration as device scalars: captured graphs read them, so
         # one graph per frame length serves every step size (the growing step, rewinds)
         self.dt_dev = self.wp.full(1, self.dt, dtype=self.wp.float64, device=self.device)
@@ -249,6 +292,10 @@ class ChainSolver:
             self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
             self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
 
+    def set_ks(self, chain: int, ks: float):
+        """κ_s (s⁻²) of ``chain`` from now on (in place: captured graphs read it)."""
+        self.ks_c[chain:chain + 1].assign(np.array([ks], np.float64))
+
     def set_active(self, on, seq=None):
         """Which chains are in flight: (n_chains,) bools (host); idle ones are frozen in place.
         ``seq``: (n_chains,) ints, the release order of their fibres (unchanged if None)."""
@@ -257,32 +304,58 @@ class ChainSolver:
         if seq is not None:
             self.chain_seq.assign(np.asarray(seq, np.int32))
 
-    def _pcr_setup(self):
-        """Superblocks (bead pairs) of every chain and the reduction's double buffers."""
-
-        wp, st = self.wp, self.model.starts_np
+    def _pcr_layout(self):
+        """Host arrays of the superblocks (bead pairs) of every chain: bead, chain start, end, index within
+        the chain, count in the chain, chain. In a slot layout (:meth:`ChainModel.slots`) every slot has the
+        same count, ⌈(capacity − 1)/2⌉ + 1: the fibre's ⌈m/2⌉, then the idle rest's (each on a bead of the
+        rest), so a new fibre changes the contents, not the sizes."""
+        st, cap = self.model.starts_np, self.model.slot_capacity
         bead, start, end, k, m, chain = [], [], [], [], [], []
-        for c in range(self.model.n_chains):
-            mc = (st[c + 1] - st[c] + 1) // 2
-            bead += list(range(st[c], st[c + 1], 2))
-            start += [st[c]] * mc
-            end += [st[c + 1]] * mc
-            k += list(range(mc))
-            m += [mc] * mc
-            chain += [c] * mc
+
+        def group(c, beads, s0, s1):
+            bead.extend(beads)
+            start.extend([s0] * len(beads))
+            end.extend([s1] * len(beads))
+            k.extend(range(len(beads)))
+            m.extend([len(beads)] * len(beads))
+            chain.extend([c] * len(beads))
+
+        if cap is None:
+            for c in range(self.model.n_chains):
+                group(c, list(range(st[c], st[c + 1], 2)), st[c], st[c + 1])
+        else:
+            per = (cap - 1 + 1) // 2 + 1
+            for slot in range(self.model.n_chains // 2):
+                a, b, e = st[2 * slot], st[2 * slot + 1], st[2 * slot + 2]
+                fib = list(range(a, b, 2))
+                group(2 * slot, fib, a, b)
+                group(2 * slot + 1, [min(b + 2 * j, e - 1) for j in range(per - len(fib))], b, e)
+        return {"bead": bead, "start": start, "end": end, "k": k, "m": m, "chain": chain}
+
+    def _pcr_setup(self):
+        """Superblocks of every chain and the reduction's double buffers."""
+
+        wp = self.wp
+        lay = self._pcr_layout()
         arr = lambda a: wp.array(np.asarray(a, np.int32), dtype=wp.int32, device=self.device)  # noqa: E731
-        self._sb = {"bead": arr(bead), "start": arr(start), "end": arr(end), "k": arr(k), "m": arr(m),
-                    "chain": arr(chain)}
-        self._n_sb = len(bead)
-        self._pcr_levels = int(np.ceil(np.log2(max(m)))) if max(m) > 1 else 0
+        self._sb = {key: arr(v) for key, v in lay.items()}
+        self._n_sb = len(lay["bead"])
+        most = max(lay["m"])
+        self._pcr_levels = int(np.ceil(np.log2(most))) if most > 1 else 0
         self._pcr = [[wp.zeros(self._n_sb, dtype=Blk, device=self.device) for _ in range(3)]
                      + [wp.zeros(self._n_sb, dtype=V6, device=self.device)] for _ in range(2)]
+
+    def layout_changed(self):
+        """After :meth:`ChainModel.set_slot`: the implicit solve's superblocks of the new layout, in place."""
+        if self.integrator == "implicit" and self.implicit_solver == "pcr":
+            for key, v in self._pcr_layout().items():
+                self._sb[key].assign(np.asarray(v, np.int32))
 
     def _implicit_pcr(self):
         wp, m, s, t, sb = self.wp, self.model, self.state, self.stage, self._sb
         a, b = self._pcr
         wp.launch(pcr_assemble, self._n_sb,
-                  inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks,
+                  inputs=[s.x, s.v, sb["bead"], sb["start"], sb["end"], sb["chain"], m.rest1, m.rest2, self.ks_c,
                           self.kd, self.accel, self.dt_dev, self.theta, self.chain_on], outputs=a, device=self.device)
         for lev in range(self._pcr_levels):
             wp.launch(pcr_level, self._n_sb, inputs=[*a, sb["k"], sb["m"], 1 << lev], outputs=b,
@@ -300,11 +373,11 @@ class ChainSolver:
             return
         if self.integrator == "implicit":
             self.wp.launch(implicit_chains, m.n_chains,
-                           inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt_dev,
+                           inputs=[s.x, s.v, m.starts, m.rest1, m.rest2, self.ks_c, self.kd, self.accel, self.dt_dev,
                                    self.theta, *self._fac, self.chain_on], outputs=[t.x, t.v], device=self.device)
             return
         self.wp.launch(integrate_chains, m.n,
-                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks, self.kd, self.accel, self.dt_dev,
+                       inputs=[s.x, s.v, m.first, m.last, m.rest1, m.rest2, self.ks_c, self.kd, self.accel, self.dt_dev,
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def contact_term(self):

@@ -23,7 +23,8 @@ except ModuleNotFoundError:  # Python 3.10
 
 from ..errors import BadInputError
 from ..safety import check_input_file
-from .schema import AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, SOLVER_KEYS, solver_table, OPTIONAL_TABLES, REQUIRED, TABLES, Key
+from .schema import (AUTO_RESOLVED_LATER, INTEGRATORS, KIND_TABLES, LIST_MAX, SOLVER_KEYS, solver_table, OPTIONAL_TABLES,
+                     REQUIRED, TABLES, Key)
 
 __all__ = ["Scene", "load_scene", "bundled_scenes", "bundled_scene_dir", "parse_set", "parse_sets", "unique_keys",
            "to_toml"]
@@ -90,6 +91,17 @@ def _check_value(key: Key, value: Any, path: str, file) -> Any:
         if not all(math.isfinite(v) and v > 0 and (key.hi is None or v <= key.hi) for v in vals):
             bad()
         return vals
+    if key.type == "list":
+        if (not isinstance(value, list) or len(value) > LIST_MAX or (not value and key.default != [])
+                or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+            bad()
+        try:
+            vals = [float(v) for v in value]
+        except OverflowError:
+            bad()
+        if not all(math.isfinite(v) and (v > key.lo if key.lo_open else v >= key.lo) and v <= key.hi for v in vals):
+            bad()
+        return vals
     # numbers (possibly with string choices)
     if isinstance(value, str):
         if value in key.choices:
@@ -131,14 +143,47 @@ def _flatten_tables(raw: Mapping, file) -> dict[str, dict]:
         body = {}
         for k, v in tval.items():
             sub = f"{tname}.{k}"
-            if isinstance(v, dict):
+            if isinstance(v, dict) and sub == "fibers.diameter_um":
+                body[k] = v  # a distribution written inline: _inline_diameters
+            elif isinstance(v, dict):
                 if sub not in TABLES:
                     raise BadInputError(f"unknown table [{sub}]{_closest(sub, TABLES)}", file=file, key=sub)
                 out[sub] = dict(v)
             else:
                 body[k] = v
         out[tname] = body
+    _inline_diameters(out, file)
     return out
+
+
+#: the keys of an inline ``fibers.diameter_um = {...}`` and the [fibers.diameters] keys they stand for
+_INLINE_DIAMETERS = {"mean": None, "sd": "sd_um", "values": "values_um", "weights": "weights", "by": "weights_by",
+                     "min": "min_um", "max": "max_um"}
+
+
+def _inline_diameters(tables: dict[str, dict], file, merge: bool = False) -> None:
+    """``fibers.diameter_um = {mean = 3, sd = 0.5}`` (log-normal) or ``{values = [2, 4], weights = [1, 1]}``
+    (a table) as ``fibers.diameter_um`` (the mean; a table's is derived) plus a [fibers.diameters] table,
+    in place: the stored scene holds only the table form. ``merge`` (--set): keys of an existing
+    [fibers.diameters] the inline form does not give are kept."""
+    f = tables.get("fibers")
+    if not isinstance(f, dict) or not isinstance(f.get("diameter_um"), dict):
+        return
+    v = dict(f.pop("diameter_um"))
+    bad = [k for k in v if k not in _INLINE_DIAMETERS]
+    if bad or ("values" in v) == ("mean" in v):
+        raise BadInputError(f"an inline diameter distribution is {{mean = 3, sd = 0.5}} (log-normal; also min, max) or "
+                            f"{{values = [2, 4], weights = [1, 1]}} (a table; also by = \"mass\", min, max); got "
+                            f"{show_value(v)}", file=file, key="fibers.diameter_um")
+    if "fibers.diameters" in tables and not merge:
+        raise BadInputError("give the distribution either inline in fibers.diameter_um or as [fibers.diameters], not "
+                            "both", file=file, key="fibers.diameter_um")
+    d = {k: x for k, x in tables.get("fibers.diameters", {}).items() if k not in ("sd_um", "values_um", "weights")}
+    d["distribution"] = "table" if "values" in v else "lognormal"
+    if "mean" in v:
+        f["diameter_um"] = v.pop("mean")
+    d.update({_INLINE_DIAMETERS[k]: x for k, x in v.items()})
+    tables["fibers.diameters"] = d
 
 
 def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
@@ -161,7 +206,7 @@ def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
                 # Required tables with all-default keys may be left out too, unless a key is required.
                 if any(k.default is REQUIRED for k in TABLES[t].values()):
                     raise BadInputError(f"table [{t}] is required for a {kind} scene", file=file, key=t)
-            if t in ("spacers",) or (t == "fibers.curl"):
+            if t in ("spacers", "fibers.curl", "fibers.diameters"):
                 continue  # only carried when the scene uses them
             given = {}
         schema = solver_table(kind) if t == "solver" else TABLES[t]
@@ -187,7 +232,7 @@ def _validate(tables: dict[str, dict], file, name_hint: str) -> dict[str, dict]:
     if not out["scene"]["name"]:
         out["scene"]["name"] = safe_name(name_hint)
     _check_name(out["scene"]["name"], file)
-    _cross_checks(out, file)
+    _cross_checks(out, file, tables)
     return out
 
 
@@ -227,8 +272,8 @@ def _check_name(name: str, file) -> None:
                             key="scene.name")
 
 
-def _cross_checks(t: dict[str, dict], file) -> None:
-    """Checks that involve several keys."""
+def _cross_checks(t: dict[str, dict], file, given: Mapping | None = None) -> None:
+    """Checks that involve several keys (``given``: the tables as written, before defaults)."""
     kind = t["scene"]["kind"]
     if "solver" in t and kind in INTEGRATORS:
         allowed = INTEGRATORS[kind]
@@ -247,9 +292,11 @@ def _cross_checks(t: dict[str, dict], file) -> None:
         if f["shape"] != "curly" and "fibers.curl" in t:
             raise BadInputError(f'[fibers.curl] (its keys R_um, r_um, a_um) is only used with fibers.shape = "curly"; '
                                 f'this scene\'s fibres are "{f["shape"]}"', file=file, key="fibers.curl")
+        if "fibers.diameters" in t:
+            _diameter_checks(t, file, (given or {}).get("fibers", {}).get("diameter_um"))
         if "domain" in t:
             lx, ly = t["domain"]["size_um"]
-            d = f["diameter_um"]
+            d = largest_diameter_um(t)
             if min(lx, ly) < 8 * d:  # the contact reach (3.15 d) must stay under half the domain
                 raise BadInputError(f"the domain must be at least 8 fibre diameters ({8 * d:g} µm) wide; got "
                                     f"{lx:g} x {ly:g} µm", file=file, key="domain.size_um")
@@ -279,6 +326,56 @@ def _cross_checks(t: dict[str, dict], file) -> None:
                             key="process.jet_output")
     if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
+
+
+def largest_diameter_um(t: Mapping) -> float:
+    """µm: the largest fibre diameter a validated scene's tables ``t`` can hold (a table's largest value, the upper
+    bound of a log-normal, else fibers.diameter_um; an unbounded log-normal's draws are checked at build time)."""
+    f, dd = t["fibers"], t.get("fibers.diameters")
+    if not dd or dd["distribution"] == "monodisperse":
+        return f["diameter_um"]
+    if dd["distribution"] == "table":
+        hi = dd["max_um"] or math.inf
+        return max(v for v in dd["values_um"] if v <= hi)
+    return dd["max_um"] or f["diameter_um"]
+
+
+def _diameter_checks(t: dict, file, given_mean=None) -> None:
+    """[fibers.diameters]: a table's values and weights agree, its mean is fibers.diameter_um (derived, or
+    checked where both are given: ``given_mean``), the bounds hold some of it."""
+    f, dd = t["fibers"], t["fibers.diameters"]
+    key = "fibers.diameters"
+    lo, hi = dd["min_um"], dd["max_um"] or math.inf
+    if lo >= hi:
+        raise BadInputError(f"min_um ({lo:g}) must be below max_um ({hi:g})", file=file, key=f"{key}.min_um")
+    if dd["distribution"] == "table":
+        vals, w = dd["values_um"], dd["weights"] or [1.0] * len(dd["values_um"])
+        if not vals:
+            raise BadInputError('distribution = "table" needs values_um, e.g. [2.0, 4.0]', file=file,
+                                key=f"{key}.values_um")
+        if len(w) != len(vals):
+            raise BadInputError(f"give one weight per diameter ({len(vals)} values_um, {len(w)} weights) or none "
+                                "(equal weights)", file=file, key=f"{key}.weights")
+        keep = [(v, x) for v, x in zip(vals, w) if lo <= v <= hi and x > 0]
+        if not keep:
+            raise BadInputError(f"no diameter of values_um with a weight > 0 lies within [min_um, max_um] = [{lo:g}, "
+                                f"{hi:g}] µm", file=file, key=f"{key}.values_um")
+        # length fractions (mass ∝ length × d²); the mean is by length, as every fibre is equally long
+        lw = [(v, x / v**2 if dd["weights_by"] == "mass" else x) for v, x in keep]
+        mean = sum(v * x for v, x in lw) / sum(x for _, x in lw)
+        if isinstance(given_mean, (int, float)) and abs(given_mean - mean) > 1e-9 * mean:
+            raise BadInputError(f"fibers.diameter_um ({given_mean:g}) is not the length-weighted mean of the table "
+                                f"[fibers.diameters] ({mean:.6g} µm); leave diameter_um out (it is derived) or change "
+                                "values_um / weights", file=file, key="fibers.diameter_um")
+        f["diameter_um"] = mean
+    elif dd["distribution"] == "lognormal":
+        m = f["diameter_um"]
+        if dd["sd_um"] > 10 * m:
+            raise BadInputError(f"sd_um ({dd['sd_um']:g}) must be at most 10 × the mean diameter ({m:g} µm)", file=file,
+                                key=f"{key}.sd_um")
+        if not lo <= m <= hi:
+            raise BadInputError(f"the mean diameter {m:g} µm lies outside [min_um, max_um] = [{lo:g}, {hi:g}] µm",
+                                file=file, key=f"{key}.min_um")
 
 
 def _charge_check(j: dict, file) -> None:
@@ -419,6 +516,10 @@ class Scene:
                 raise BadInputError(f'unknown key "{key}"{_closest(key, TABLES[table])}; keys of [{table}]: '
                                     + ", ".join(TABLES[table]), file="--set", key=path)
             raw.setdefault(table, {})[key] = value
+        _inline_diameters(raw, "--set", merge=True)
+        if (any(p.startswith("fibers.diameters.") for p in overrides) and "fibers.diameter_um" not in overrides
+                and raw.get("fibers.diameters", {}).get("distribution", "lognormal") == "table"):
+            raw.get("fibers", {}).pop("diameter_um", None)  # a table's mean is derived from the new table
         sets_curl = any(p.startswith("fibers.curl.") for p in overrides)
         if "fibers.shape" in overrides and overrides["fibers.shape"] != "curly" and not sets_curl:
             raw.pop("fibers.curl", None)

@@ -17,7 +17,8 @@ REQUIRED = object()
 class Key:
     """One scene key.
 
-    ``type`` is one of ``float``, ``int``, ``bool``, ``str``, ``"vec2"`` (two positive floats).
+    ``type`` is one of ``float``, ``int``, ``bool``, ``str``, ``"vec2"`` (two positive floats),
+    ``"list"`` (1 to 1000 numbers within ``lo``/``hi``; an empty list where the default is empty).
     ``lo``/``hi`` bound numbers (``lo_open``/``hi_open`` make the bound exclusive); ``choices``
     restricts strings (and, with ``float``, allows those strings beside numbers).
     """
@@ -39,6 +40,9 @@ class Key:
             return "true or false"
         if self.type == "vec2":
             return f"a list of two numbers > 0 and <= {self.hi:g}, e.g. [200, 200]"
+        if self.type == "list":
+            return (f"a list of 1 to {LIST_MAX} numbers {'>' if self.lo_open else '>='} {self.lo:g} and <= {self.hi:g}"
+                    + (", or [] (the default)" if self.default == [] else "") + ", e.g. [2.0, 4.0]")
         parts = []
         num = (lambda v: str(int(v))) if self.type is int else (lambda v: f"{v:g}")
         if self.lo is not None:
@@ -50,6 +54,10 @@ class Key:
         if self.choices:
             txt += " or one of " + ", ".join(f'"{c}"' for c in self.choices)
         return txt
+
+
+#: most numbers a "list" key holds
+LIST_MAX = 1000
 
 
 def _pos(default, doc, hi=None, **kw):
@@ -69,7 +77,10 @@ DOMAIN = {
 }
 
 FIBERS = {
-    "diameter_um": _pos(3.0, "fibre diameter d_f, µm (also the bead diameter and spacing)", hi=1000.0),
+    "diameter_um": _pos(3.0, "fibre diameter d_f, µm (also the bead diameter and spacing); with [fibers.diameters] "
+                        "the mean of the fibres' diameters (a table's is its length-weighted mean); also written "
+                        "inline as a distribution: {mean = 3, sd = 0.5} or {values = [2, 4], weights = [1, 1]}",
+                        hi=1000.0),
     "density_kg_m3": _pos(1050.0, "fibre material density, kg/m³ (PS 1050, PCL 1145)", hi=25000.0),
     "basis_weight_gsm": _pos(4.0, "target basis weight of the fibres, g/m²", hi=1000.0),
     "velocity_m_s": _pos(20.0, "deposition velocity (downward) of an incoming fibre, m/s", hi=500.0),
@@ -97,6 +108,22 @@ CURL = {
     "R_um": _pos(60.0, "epitrochoid fixed-circle radius R, µm", hi=1e4),
     "r_um": _pos(10.0, "epitrochoid rolling-circle radius r, µm", hi=1e4),
     "a_um": Key(float, 16.0, "epitrochoid pen distance a from the rolling circle's centre, µm", lo=0.0, hi=1e4),
+}
+
+DIAMETERS = {
+    "distribution": Key(str, "lognormal", "how each fibre draws its diameter: \"lognormal\" of mean fibers.diameter_um and "
+                        "standard deviation sd_um (per fibre, i.e. by length: every fibre is equally long), "
+                        "\"table\" from values_um with weights, \"monodisperse\" all fibers.diameter_um",
+                        choices=("lognormal", "table", "monodisperse")),
+    "sd_um": Key(float, 0.0, "lognormal: standard deviation of the fibre diameter, µm", lo=0.0, hi=1000.0),
+    "values_um": Key("list", [], "table: the fibre diameters, µm", lo=0.0, lo_open=True, hi=1000.0),
+    "weights": Key("list", [], "table: the weight of each diameter in values_um; [] = equal", lo=0.0, hi=1e12),
+    "weights_by": Key(str, "length", "table: the weights are fractions of fibre \"length\" (= of fibres, all "
+                      "equally long) or of fibre \"mass\"", choices=("length", "mass")),
+    "min_um": Key(float, 0.0, "smallest diameter drawn, µm (a draw below is drawn again); 0 = no bound", lo=0.0,
+                  hi=1000.0),
+    "max_um": Key(float, 0.0, "largest diameter drawn, µm (a draw above is drawn again); 0 = no bound", lo=0.0,
+                  hi=1000.0),
 }
 
 SPACERS = {
@@ -317,6 +344,7 @@ TABLES = {
     "domain": DOMAIN,
     "fibers": FIBERS,
     "fibers.curl": CURL,
+    "fibers.diameters": DIAMETERS,
     "spacers": SPACERS,
     "dust": DUST,
     "jet": JET,
@@ -326,11 +354,12 @@ TABLES = {
 }
 
 KIND_TABLES = {
-    "mat": ("scene", "domain", "fibers", "fibers.curl", "spacers", "solver", "output"),
+    "mat": ("scene", "domain", "fibers", "fibers.curl", "fibers.diameters", "spacers", "solver", "output"),
     "dust": ("scene", "domain", "dust", "solver", "output"),
     "jet": ("scene", "jet", "solver", "output"),
-    "process": ("scene", "jet", "process", "domain", "fibers", "fibers.curl", "spacers", "solver", "output"),
+    "process": ("scene", "jet", "process", "domain", "fibers", "fibers.curl", "fibers.diameters", "spacers", "solver",
+                "output"),
 }
 
 # Tables a scene of that kind may leave out (filled with defaults when relevant).
-OPTIONAL_TABLES = {"domain", "fibers.curl", "spacers", "process", "solver", "output"}
+OPTIONAL_TABLES = {"domain", "fibers.curl", "fibers.diameters", "spacers", "process", "solver", "output"}
