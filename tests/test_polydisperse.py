@@ -191,3 +191,16 @@ def test_bundled_ps_polydisperse_mat_small():
     mono = wf.run(wf.load_scene("ps-mat").with_overrides(small), device="cpu")
     same = wf.run(sc.with_overrides({"fibers.diameters.sd_um": 0.0}), device="cpu")
     np.testing.assert_array_equal(mono["beads/position_m"], same["beads/position_m"])
+
+
+def test_a_process_takes_the_jets_diameter_as_a_lognormal_mean_and_refuses_a_table():
+    from warpfiber.process import mat_scene_of
+
+    pr = wf.load_scene("ps-process")
+    m = mat_scene_of(pr.with_overrides({"fibers.diameter_um": {"mean": 3.0, "sd": 0.4}}), 2.5, 18.0)
+    assert m["fibers"]["diameter_um"] == 2.5 and m["fibers.diameters"]["sd_um"] == 0.4
+    with pytest.raises(BadInputError) as e:
+        mat_scene_of(pr.with_overrides({"fibers.diameter_um": {"values": [2.0, 4.0]}}), 2.5, 18.0)
+    assert e.value.key == "process.diameter_from_jet"
+    fixed = pr.with_overrides({"fibers.diameter_um": {"values": [2.0, 4.0]}, "process.diameter_from_jet": False})
+    assert mat_scene_of(fixed, 2.5, 18.0)["fibers"]["diameter_um"] == pytest.approx(3.0)

@@ -47,6 +47,12 @@ def mat_scene_of(scene: Scene, diameter_um: float, velocity_m_s: float) -> Scene
     pr = scene["process"]
     t["solver"]["integrator"] = pr["mat_integrator"]
     d, v = diameter_um, velocity_m_s
+    dd = t.get("fibers.diameters", {})
+    if pr["diameter_from_jet"] and dd.get("distribution") == "table":
+        raise BadInputError("a table of fibre diameters ([fibers.diameters] distribution = \"table\") fixes the mat's "
+                            "diameters, so they cannot come from the jet: set process.diameter_from_jet = false, or use "
+                            "distribution = \"lognormal\" (its mean is then the jet's diameter, its sd_um yours)",
+                            file=scene.source, key="process.diameter_from_jet")
     if pr["diameter_from_jet"]:
         t["fibers"]["diameter_um"] = d
     if pr["velocity_from_jet"]:

@@ -100,10 +100,9 @@ def finite_size_warning(scene) -> str | None:
     f = scene["fibers"]
     if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
         return None
-    from ..scene import largest_diameter_um
-
     side = min(scene["domain"]["size_um"])
-    need = finite_size_min_um(largest_diameter_um(scene.tables))  # a polydisperse mat's thickest fibres
+    # at the (mean) diameter: the threshold of a spread of diameters was not studied (docs/polydisperse.md)
+    need = finite_size_min_um(f["diameter_um"])
     if side >= need:
         return None
     return (f"a {side:g} µm domain is under the {need:.0f} µm from which the calibrated PS mat's thickness no "
