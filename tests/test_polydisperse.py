@@ -204,3 +204,17 @@ def test_a_process_takes_the_jets_diameter_as_a_lognormal_mean_and_refuses_a_tab
     assert e.value.key == "process.diameter_from_jet"
     fixed = pr.with_overrides({"fibers.diameter_um": {"values": [2.0, 4.0]}, "process.diameter_from_jet": False})
     assert mat_scene_of(fixed, 2.5, 18.0)["fibers"]["diameter_um"] == pytest.approx(3.0)
+
+
+def test_a_sweep_over_the_spread_puts_it_and_the_filtration_in_its_table(tmp_path):
+    """The chapter-4 question with a spread: --vary fibers.diameters.sd_um with --filter; each row reports the
+    deposited spread and its ΔP, which falls as the spread grows (d_rms = √(mean² + sd²) at a fixed mean)."""
+    sc = wf.load_scene("ps-polydisperse-mat").with_overrides({"domain.size_um": [60.0, 60.0],
+                                                              "fibers.basis_weight_gsm": 1.0})
+    res = wf.sweep(sc, {"fibers.diameters.sd_um": [0.0, 0.8]}, tmp_path / "sw", n_workers=1, device="cpu",
+                   filter={})
+    rows = sorted(res.rows, key=lambda r: r["fibers.diameters.sd_um"])
+    assert [r["status"] for r in rows] == ["done", "done"]
+    assert rows[0]["fiber_diameter_sd_um"] == 0.0 and rows[1]["fiber_diameter_sd_um"] > 0.4
+    assert rows[1]["fiber_diameter_rms_um"] > rows[0]["fiber_diameter_rms_um"]
+    assert rows[1]["pressure_drop_Pa"] < rows[0]["pressure_drop_Pa"]

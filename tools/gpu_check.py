@@ -162,6 +162,17 @@ def main():
         s = wf.run(small, device=dev).summary
         rows[f"small/{dev}"] = {k: s[k] for k in KEYS} | {"device": s["device"]}
         print(dev, json.dumps(rows[f"small/{dev}"]), flush=True)
+    # polydisperse (issue 29): slots of different bead counts, κ_s per chain, PCR superblocks per slot on the GPU;
+    # equal diameters must give the monodisperse GPU mat bit for bit, two diameters agree with the CPU statistically
+    pd = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 2.0,
+                                                 "solver.fibers_in_flight": 4})
+    mono = wf.run(pd, device="cuda:0")
+    same = wf.run(pd.with_overrides({"fibers.diameter_um": {"values": [3.0]}}), device="cuda:0")
+    rows["polydisperse/equal-is-mono/cuda:0"] = bool(np.array_equal(mono["beads/position_m"], same["beads/position_m"]))
+    for dev in ("cpu", "cuda:0"):
+        s = wf.run(pd.with_overrides({"fibers.diameter_um": {"values": [2.0, 4.0]}}), device=dev).summary
+        rows[f"polydisperse/{dev}"] = {k: s[k] for k in KEYS + ("fiber_diameter_sd_um",)} | {"device": s["device"]}
+        print("polydisperse", dev, json.dumps(rows[f"polydisperse/{dev}"]), flush=True)
     from warpfiber.mat.bending import BendingTest
     for dev in ("cpu", "cuda:0"):
         r = BendingTest(420e-9, 10e-6, 5e18, 8e6, 1145.0, device=dev).deflect(0.2e-6)

@@ -94,9 +94,9 @@ def describe(diameters: np.ndarray, lengths: np.ndarray | None = None) -> dict:
     d = np.asarray(diameters, float)
     w = np.ones(len(d)) if lengths is None else np.asarray(lengths, float)
     w = w / w.sum()
-    mean = float(np.dot(w, d))
+    mean = float(d[0]) if d.min() == d.max() else float(np.dot(w, d))  # all alike: exactly, not roundoff apart
     return {"fiber_diameter_um": mean * 1e6,
-            "fiber_diameter_sd_um": float(np.sqrt(np.dot(w, (d - mean) ** 2))) * 1e6,
+            "fiber_diameter_sd_um": float(np.sqrt(np.dot(w, (d - mean) ** 2))) * 1e6,  # 0 when all alike
             "fiber_diameter_rms_um": float(np.sqrt(np.dot(w, d * d))) * 1e6,
             "fiber_diameter_min_um": float(d.min()) * 1e6,
             "fiber_diameter_max_um": float(d.max()) * 1e6}
