@@ -162,6 +162,32 @@ def _default_rows(device, dev) -> list[dict]:
     return out
 
 
+def _polydisperse_rows(device, dev) -> list[dict]:
+    """``mat/polydisperse``: what the slot layout of fibres of different bead counts costs. The same
+    60 µm mat monodisperse and as a one-value table (the polydisperse engine; error = its largest bead
+    position difference from the monodisperse deposit / d_f, 0 by construction), and a 2 + 4 µm mat
+    (bead-steps/s; a different mat, so its last column is its caliper thickness relative to the
+    monodisperse one's, not an error)."""
+    import warpfiber as wf
+
+    base = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.5})
+    out, ref, t_ref = [], None, None
+    for name, sets in (("monodisperse 3 µm", {}), ("slot layout, every fibre 3 µm", {"fibers.diameter_um": {"values": [3.0]}}),
+                       ("2 + 4 µm half and half by length", {"fibers.diameter_um": {"values": [2.0, 4.0]}})):
+        r = wf.run(base.with_overrides(sets), device=device)
+        x, s = r["beads/position_m"], r.summary
+        ref = ref if ref is not None else x
+        t_ref = t_ref or s["thickness_caliper_um"]
+        same = s["fiber_diameter_sd_um"] == 0
+        out.append({"case": "mat/polydisperse", "device": dev, "variant": f"{name} (60 µm, 1.5 g/m², implicit)",
+                    "wall_s": s["engine_s"], "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12),
+                    "throughput_unit": "bead-steps/s",
+                    "error": float(np.abs(x - ref).max() / 3e-6) if same else abs(s["thickness_caliper_um"] / t_ref - 1),
+                    "error_metric": "max bead position difference from the monodisperse deposit / d_f" if same else
+                                    "|caliper thickness / the monodisperse mat's − 1| (a different mat, not an error)"})
+    return out
+
+
 def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     """Rows of the contract's bench table (see module docstring)."""
     from .device import device_name
@@ -196,6 +222,7 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                          f"0.8 µm curly, quarter-scale curl, {w_c:g} g/m², implicit", 0.8e-6)
     sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic", grow=1)
     rows += _oracle_rows(device, dev, "mat/spacers", sp, "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
+    rows += _polydisperse_rows(device, dev)
     # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
     # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
     ser = None
