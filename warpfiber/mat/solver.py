@@ -324,7 +324,7 @@ class ChainSolver:
             for c in range(self.model.n_chains):
                 group(c, list(range(st[c], st[c + 1], 2)), st[c], st[c + 1])
         else:
-            per = (cap - 1 + 1) // 2 + 1
+            per = cap // 2 + 1  # ⌈(cap − 1)/2⌉ + 1: the most a fibre of cap − 1 beads needs, plus one
             for slot in range(self.model.n_chains // 2):
                 a, b, e = st[2 * slot], st[2 * slot + 1], st[2 * slot + 2]
                 fib = list(range(a, b, 2))
