@@ -45,11 +45,7 @@ class DiameterDistribution:
             raise BadInputError("fibre diameters must be > 0 and <= 10000 µm", key="--fiber-diameter-um")
         if not (np.all(np.isfinite(w)) and np.all(w >= 0) and w.sum() > 0):
             raise BadInputError("fractions must be finite, >= 0 and not all 0", key="--fiber-length-fractions")
-        if by == "mass":  # mass ∝ length × d²
-            w = w / v**2
-        elif by != "length":
-            raise BadInputError(f'fractions are "length" or "mass" fractions, got {by!r}', key="by")
-        return cls(tuple(v.tolist()), tuple((w / w.sum()).tolist()))
+        return cls(tuple(v.tolist()), tuple(length_fractions(v, w, by).tolist()))
 
     @classmethod
     def lognormal(cls, mean: float, sd: float) -> "DiameterDistribution":
@@ -95,12 +91,16 @@ class DiameterDistribution:
         mu, s = self._mu_sigma
         return math.exp(mu + s * s)  # E[d²]^½ of a log-normal: exp(μ + σ²)
 
-    def describe(self) -> dict:
-        d, f = self.discretize(128)
-        m = float(np.dot(f, d))
-        return {"fiber_diameter_mean_um": m * 1e6, "fiber_diameter_sd_um": float(np.sqrt(np.dot(f, (d - m) ** 2))) * 1e6,
-                "fiber_diameter_rms_um": self.rms * 1e6,
-                "fiber_diameter_distribution": "log-normal" if not self.values else "table"}
+
+def length_fractions(values, weights, by: str = "length") -> np.ndarray:
+    """The fibre-length fractions (Σ = 1) of diameters ``values`` with ``weights`` that are fractions of
+    "length" or of "mass" (mass ∝ length × d², so a length fraction ∝ mass fraction / d²); any unit of d."""
+    v, w = np.asarray(values, dtype=float), np.asarray(weights, dtype=float)
+    if by == "mass":
+        w = w / v**2
+    elif by != "length":
+        raise BadInputError(f'fractions are "length" or "mass" fractions, got {by!r}', key="by")
+    return w / w.sum()
 
 
 def combine(efficiencies: list[dict], diameters: np.ndarray, fractions: np.ndarray, d_eff: float) -> dict:

@@ -43,8 +43,7 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
 def estimate_bytes(scene) -> tuple[int, int]:
     """(device bytes, host bytes) a mat run of ``scene`` needs (:mod:`warpfiber.memory`)."""
     cfg = MatConfig.from_scene(scene)
-    total = sum(cfg.fiber_segments) + cfg.n_fibers if cfg.polydisperse else cfg.n_fibers * cfg.n_beads
-    beads = int(total * 1.05) + cfg.max_beads
+    beads = cfg.deposit_beads
     hmap = heightmap_bytes(cfg.lx, cfg.ly, cfg.d_min)  # cells of half the thinnest fibre
     mobile = min(cfg.fibers_in_flight, cfg.n_fibers) * (cfg.max_beads + 1) * BYTES_PER_MOBILE_BEAD
     dev = beads * BYTES_PER_BEAD + GRID_TABLE + hmap + cfg.n_spacers * 32 + mobile

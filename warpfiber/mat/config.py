@@ -157,11 +157,10 @@ class MatConfig:
         return self.density * math.pi * self.radius ** 2 * self.fiber_length
 
     @property
-    def fibers_mass(self) -> float:
-        """kg: all ``n_fibers`` fibres."""
-        if self.diameters:
-            return float(sum(self.density * math.pi / 4.0 * d * d * self.fiber_length for d in self.diameters))
-        return self.n_fibers * self.fiber_mass
+    def deposit_beads(self) -> int:
+        """Beads the frozen deposit is sized for: every fibre's, 5 % spare, and one more fibre's."""
+        total = sum(self.fiber_segments) + self.n_fibers if self.diameters else self.n_fibers * self.n_beads
+        return int(total * 1.05) + self.max_beads
 
     @property
     def area(self) -> float:

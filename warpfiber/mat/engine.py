@@ -76,9 +76,8 @@ class MatEngine:
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
         self.query_radius = cfg.contact_query_radius
-        beads = sum(cfg.fiber_segments) + cfg.n_fibers if cfg.polydisperse else cfg.n_fibers * cfg.n_beads
-        self.deposit = Deposit(cfg.lx, cfg.ly, int(beads * 1.05) + cfg.max_beads, self.query_radius,
-                               hcell=0.5 * cfg.d_min, device=device)
+        self.deposit = Deposit(cfg.lx, cfg.ly, cfg.deposit_beads, self.query_radius, hcell=0.5 * cfg.d_min,
+                               device=device)
         self.shape = curly_fiber if cfg.shape == "curly" else straight_fiber
         self.slots = int(max(1, min(cfg.fibers_in_flight, cfg.n_fibers)))
         if cfg.polydisperse:

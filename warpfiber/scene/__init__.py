@@ -360,9 +360,11 @@ def _diameter_checks(t: dict, file, given_mean=None) -> None:
         if not keep:
             raise BadInputError(f"no diameter of values_um with a weight > 0 lies within [min_um, max_um] = [{lo:g}, "
                                 f"{hi:g}] µm", file=file, key=f"{key}.values_um")
-        # length fractions (mass ∝ length × d²); the mean is by length, as every fibre is equally long
-        lw = [(v, x / v**2 if dd["weights_by"] == "mass" else x) for v, x in keep]
-        mean = sum(v * x for v, x in lw) / sum(x for _, x in lw)
+        from ..filtration.polydisperse import length_fractions
+
+        # the mean is by length, as every fibre is equally long
+        vk = [v for v, _ in keep]
+        mean = float(sum(v * x for v, x in zip(vk, length_fractions(vk, [x for _, x in keep], dd["weights_by"]))))
         if isinstance(given_mean, (int, float)) and abs(given_mean - mean) > 1e-9 * mean:
             raise BadInputError(f"fibers.diameter_um ({given_mean:g}) is not the length-weighted mean of the table "
                                 f"[fibers.diameters] ({mean:.6g} µm); leave diameter_um out (it is derived) or change "
