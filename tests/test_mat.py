@@ -263,16 +263,27 @@ def test_full_size_calibration_table():
 
 def test_auto_integrator_follows_the_stiffness():
     """solver.integrator = "auto" (the default): explicit where its stable step is within a tenth of
-    the contact bound (soft fibres: cheaper), implicit where the springs would force it far below
-    (the calibrated PS fibres: κ_s 9.4e19 at 3 µm, the explicit step ~150x under the contact bound)."""
+    the contact bound (soft fibres: cheaper), implicit where the springs would force it far below (the
+    calibrated PS fibres: κ_s 9.4e19 at 3 µm, the explicit step ~70x under the contact bound). Where the
+    springs (not the dampers) bound the explicit step, the growth the implicit step may take counts too:
+    curly PCL at κ_s 5e18 is 9x under the contact bound, 72x with the growth."""
     from warpfiber.mat.config import AUTO_IMPLICIT_RATIO, CONTACT_STEP_FRAC, stable_dt
 
     soft = wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": 1e13})
     stiff = wf.load_scene("ps-mat").with_overrides({"solver.integrator": "auto"})
-    for sc, want in ((soft, "symplectic"), (stiff, "implicit")):
+    curly = wf.load_scene("pcl-curly-mat")
+    fixed = curly.with_overrides({"solver.dt_s": 1e-10})  # a given step does not grow: explicit is the cheaper
+    for sc, want in ((soft, "symplectic"), (stiff, "implicit"), (curly, "implicit"), (fixed, "symplectic")):
         cfg = MatConfig.from_scene(sc)
-        ratio = CONTACT_STEP_FRAC * cfg.diameter / cfg.velocity / stable_dt(cfg.ks, cfg.kd, 0.5)
+        underdamped = 6.25 * cfg.ks > (6.25 * cfg.kd) ** 2
+        grow = sc["solver"]["dt_growth"] if sc["solver"]["dt_s"] == 0 and underdamped else 1
+        ratio = grow * CONTACT_STEP_FRAC * cfg.diameter / cfg.velocity / stable_dt(cfg.ks, cfg.kd, 0.5)
         assert cfg.integrator == want and (ratio > AUTO_IMPLICIT_RATIO) == (want == "implicit")
+    # the choice does not depend on dt_safety (both steps scale with it)
+    for saf in (0.125, 0.25, 1.0):
+        for sc in (soft, stiff, curly):
+            assert (MatConfig.from_scene(sc.with_overrides({"solver.dt_safety": saf})).integrator
+                    == MatConfig.from_scene(sc).integrator)
     # an explicit choice is kept
     assert MatConfig.from_scene(stiff.with_overrides({"solver.integrator": "symplectic"})).integrator == "symplectic"
 

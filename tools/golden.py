@@ -40,7 +40,10 @@ CASES = {
     "ps-polydisperse-mat": ("ps-polydisperse-mat", {"domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.5}),
     "ps-polydisperse-in-flight-3": ("ps-polydisperse-mat", {"domain.size_um": [80.0, 80.0], "fibers.basis_weight_gsm": 1.5,
                                                             "solver.fibers_in_flight": 3, "solver.implicit_solver": "pcr"}),
-    "pcl-curly-mat": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014}),
+    # explicit, as recorded before "auto" chose the implicit step for curls (2026-12-18)
+    "pcl-curly-mat": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014,
+                                        "solver.integrator": "symplectic"}),
+    "pcl-curly-mat-implicit": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014}),
     "spacer-mat": ("spacer-mat", {"domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 1.0,
                                   "spacers.basis_weight_gsm": 1.0, "solver.integrator": "implicit"}),
     "dust-spherocylinder": ("dust-spherocylinder", {"domain.size_um": [100.0, 100.0]}),

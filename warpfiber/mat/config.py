@@ -16,8 +16,9 @@ CHAIN_EIGEN_MAX = 6.25
 
 
 CONTACT_STEP_FRAC = 0.02  # largest travel of an arriving bead per automatic step, fraction of d_f
-#: solver.integrator = "auto" takes the implicit step where the contact bound is more than this many
-#: explicit stable steps (below it the explicit step is cheaper: docs/performance.md, "implicit")
+#: solver.integrator = "auto" takes the implicit step where the longest step it may take (the contact bound
+#: grown by solver.dt_growth) is more than this many explicit stable steps (below it the explicit step is
+#: cheaper, or not worth the implicit bias: docs/performance.md, "implicit")
 AUTO_IMPLICIT_RATIO = 10.0
 MAX_REST_STEPS = 2e7  # steps one fibre may need to come to rest before a scene is refused as infeasible
 
@@ -237,9 +238,17 @@ class MatConfig:
         v0 = f["velocity_m_s"]
         integrator = s["integrator"]
         if integrator == "auto":
-            # the explicit step where it is about as long as the contact bound; the implicit one where
-            # the springs would force the explicit step far below it (stiff, calibrated fibres)
-            ratio = (CONTACT_STEP_FRAC * d_min / v0) / stable_dt(ks_max, kd, s["dt_safety"])
+            # the explicit step where it is about as long as the contact bound; the implicit one where the
+            # springs would force the explicit step far below it (stiff, calibrated fibres). Where the chain's
+            # stiffest mode is underdamped (6.25 κ_s > (6.25 κ_d)²: the springs, not the dampers, bound the
+            # explicit step) the implicit step also grows by dt_growth while the explicit one cannot pass its
+            # stability bound: curly PCL at κ_s 5e18 is 9× under the contact bound, 72× with the growth, and
+            # ran 49× faster implicit (docs/performance.md). Overdamped soft chains keep the explicit step:
+            # there the implicit's bias is largest (crossing drape 0.058 d_f at κ_s 1e16, 0.017 at 1e18).
+            # Both steps scale with dt_safety, so the choice does not depend on it.
+            ratio = (CONTACT_STEP_FRAC * d_min / v0) * (s["dt_safety"] / 0.5) / stable_dt(ks_max, kd, s["dt_safety"])
+            if dt_auto and CHAIN_EIGEN_MAX * ks_max > (CHAIN_EIGEN_MAX * kd) ** 2:
+                ratio *= s["dt_growth"]
             integrator = "implicit" if ratio > AUTO_IMPLICIT_RATIO else "symplectic"
         # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
         # fibres: the contact projection must not jump), and for the explicit scheme stable for the
