@@ -64,6 +64,9 @@ class JetParams:
     insert_length: wp.float64
     closure: int  # 1: JETSPIN's top (held new bead, charge ramp, full-charge nozzle; Δ = insert_length); 0: free
     q_full: wp.float64  # C, a full bead of fresh fluid ρ_q π a₀² Δ (the closure's nozzle charge)
+    rheo: int  # 0: μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin); 1: μ/μ₀ = (c_p/c_p0)^vn (entangled)
+    vn: wp.float64
+    bend: int  # 1: the viscous bending moment 3 μ π a⁴ κ̇ / 4 (bending_assemble, bending_solve)
 
 
 # ``frozen`` state of a new bead held on the nozzle line by JETSPIN's top closure: no forces, not moved,
@@ -126,6 +129,28 @@ def curvature_vector(a: wp.vec3d, b: wp.vec3d, c: wp.vec3d):
         oc = wp.cross(uu * w - ww * u, n) / (wp.float64(2.0) * n2)  # centre − b
         out = oc / wp.dot(oc, oc)
     return out
+
+
+@wp.func
+def bending_jacobian(xa: wp.vec3d, xb: wp.vec3d, xc: wp.vec3d):
+    """The viscous bending law at joint b between beads a (below) and c (above), positions in m: the
+    matrices (1/m², 3×3 each) with K = Ja v_a + Jb v_b + Jc v_c (1/(m·s)), K the objective rate of the
+    discrete curvature κ = (t₁ − t₀)/l̄, (ṫ₁ − ṫ₀)/l̄ less ω̄ × κ, the part a rotation of both segments at
+    their mean angular velocity ω̄ = ½ (t₀ × ė₀/l₀ + t₁ × ė₁/l₁) gives (a bent thread turning as a whole
+    is not bending), and l̄ (m). With ė = rate of e: ṫ = (I − t tᵀ) ė / l, (t × ė) × κ = ((t·κ) I − t κᵀ) ė."""
+    e0 = xb - xa
+    e1 = xc - xb
+    l0 = wp.length(e0)
+    l1 = wp.length(e1)
+    t0 = e0 / l0
+    t1 = e1 / l1
+    lb = wp.float64(0.5) * (l0 + l1)
+    kap = (t1 - t0) / lb
+    eye = wp.identity(n=3, dtype=wp.float64)
+    half = wp.float64(0.5)
+    A = (eye - wp.outer(t1, t1)) * (wp.float64(1.0) / (l1 * lb)) - (wp.dot(t1, kap) * eye - wp.outer(t1, kap)) * (half / l1)
+    C = (eye - wp.outer(t0, t0)) * (wp.float64(1.0) / (l0 * lb)) + (wp.dot(t0, kap) * eye - wp.outer(t0, kap)) * (half / l0)
+    return C, -(A + C), A, lb  # K = A ė₁ − C ė₀ with ė₀ = v_b − v_a, ė₁ = v_c − v_b
 
 
 @wp.func
@@ -193,6 +218,76 @@ def held_charge_ramp(x: wp.array2d(dtype=wp.vec3d), j: int, i: int, p: JetParams
     d = wp.length(x[j, i - 1] - p.nozzle)
     return wp.clamp((d - wp.float64(1.5) * p.insert_length) / (wp.float64(0.5) * p.insert_length), wp.float64(0.0),
                     wp.float64(1.0))
+
+
+@wp.func
+def moves(frozen: wp.array2d(dtype=wp.int32), j: int, k: int, n: int):
+    """Whether bead k of jet j moves: not the nozzle (k = n), not frozen (landed) or held."""
+    return k < n and frozen[j, k] == 0
+
+
+@wp.func
+def bead_position(x: wp.array2d(dtype=wp.vec3d), j: int, k: int, n: int, nozzle: wp.vec3d):
+    """Position (m) of bead k of jet j; k = n is the nozzle."""
+    if k >= n:
+        return nozzle
+    return x[j, k]
+
+
+@wp.func
+def bead_motion(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+                frozen: wp.array2d(dtype=wp.int32), j: int, k: int, n: int, nozzle: wp.vec3d):
+    """Position (m), velocity (m/s) and inverse mass (1/kg) of bead k of jet j; k = n is the nozzle, which,
+    like a frozen or held bead, does not move (velocity and inverse mass 0)."""
+    if not moves(frozen, j, k, n):
+        return bead_position(x, j, k, n, nozzle), wp.vec3d(), wp.float64(0.0)
+    return x[j, k], v[j, k], wp.float64(1.0) / m[j, k]
+
+
+@wp.func
+def bending_viscosity(vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64),
+                      theta: wp.array2d(dtype=wp.float64), j: int, k: int, l: wp.float64):
+    """B = 3 μ π a⁴/4 = 3 μ (π a²)²/(4π) (N·m²·s) of segment k (length l, m) with μ = G θ (Pa·s)."""
+    area = vol[j, k] / l
+    return wp.float64(3.0) * G[j, k] * theta[j, k] * area * area / (wp.float64(4.0) * PI)
+
+
+@wp.func
+def joint_weight(vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64),
+                 theta: wp.array2d(dtype=wp.float64), j: int, k: int, xa: wp.vec3d, xb: wp.vec3d, xc: wp.vec3d,
+                 lb: wp.float64):
+    """W = B l̄ (N·m³·s) of joint k: the dissipation there is R = ½ W |K|² (W), B the mean of its segments'."""
+    B = wp.float64(0.5) * (bending_viscosity(vol, G, theta, j, k - 1, wp.length(xb - xa))
+                           + bending_viscosity(vol, G, theta, j, k, wp.length(xc - xb)))
+    return B * lb
+
+
+@wp.func
+def viscous_bending_force(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+                          frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64),
+                          G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64), j: int, i: int, n: int,
+                          nozzle: wp.vec3d):
+    """Force (N) on bead i of the viscous bending at joints i−1, i, i+1: f = −∂R/∂ẋ_i = −Σ W J_iᵀ K, R the
+    Rayleigh dissipation Σ_k ½ W_k |K_k|² (a viscous thread's bending moment 3 μ π a⁴ κ̇/4: Trouton's
+    bending viscosity 3 μ I). Joints are beads 1 … n−1 (the free leading bead and the nozzle are hinges).
+    The explicit form of the law (the tests' check); the engine takes it implicitly (:func:`bending_assemble`,
+    :func:`bending_solve`)."""
+    f = wp.vec3d()
+    for k in range(i - 1, i + 2):
+        if k >= 1 and k < n:
+            xa, va, wa = bead_motion(x, v, m, frozen, j, k - 1, n, nozzle)
+            xb, vb, wb = bead_motion(x, v, m, frozen, j, k, n, nozzle)
+            xc, vc, wc = bead_motion(x, v, m, frozen, j, k + 1, n, nozzle)
+            Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
+            K = Ja @ va + Jb @ vb + Jc @ vc
+            W = joint_weight(vol, G, theta, j, k, xa, xb, xc, lb)
+            Ji = Jc  # bead i is joint k's upper bead (k = i − 1) ...
+            if k == i:
+                Ji = Jb
+            if k == i + 1:
+                Ji = Ja
+            f = f - W * (wp.transpose(Ji) @ K)
+    return f
 
 
 # -- kernels ---------------------------------------------------------------------------------------
@@ -398,6 +493,108 @@ def pump(
     sig[j, i] = sig[j, i] * v_old / (v_old + dv)
 
 
+@wp.func
+def joint_block(x: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64), frozen: wp.array2d(dtype=wp.int32),
+                vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
+                j: int, k: int, n: int, nozzle: wp.vec3d, r: int, c: int):
+    """W J_rᵀ J_c (N·s/m, 3×3) of joint k between its beads r and c (0, 1, 2 = k−1, k, k+1): joint k's
+    share of the damping matrix D = Σ W Jᵀ J (R = ½ ẋᵀ D ẋ); zero where k is no joint or either bead
+    does not move (frozen, held, the nozzle)."""
+    out = wp.mat33d()
+    if k < 1 or k >= n:
+        return out
+    if not (moves(frozen, j, k - 1 + r, n) and moves(frozen, j, k - 1 + c, n)):
+        return out
+    xa = bead_position(x, j, k - 1, n, nozzle)
+    xb = bead_position(x, j, k, n, nozzle)
+    xc = bead_position(x, j, k + 1, n, nozzle)
+    Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
+    Jr = Ja
+    if r == 1:
+        Jr = Jb
+    if r == 2:
+        Jr = Jc
+    Jcol = Ja
+    if c == 1:
+        Jcol = Jb
+    if c == 2:
+        Jcol = Jc
+    return joint_weight(vol, G, theta, j, k, xa, xb, xc, lb) * (wp.transpose(Jr) @ Jcol)
+
+
+@wp.kernel
+def bending_assemble(
+    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+    frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64),
+    theta: wp.array2d(dtype=wp.float64),
+    Dg: wp.array2d(dtype=wp.mat33d), U1: wp.array2d(dtype=wp.mat33d), U2: wp.array2d(dtype=wp.mat33d),
+    rhs: wp.array2d(dtype=wp.vec3d),
+):
+    """Row i of (M + h D) v⁺ = M v, the viscous bending's backward-Euler step: the diagonal block Dg
+    (kg), the blocks to beads i+1 (U1) and i+2 (U2), and M v (kg·m/s). D is block-pentadiagonal (a joint
+    couples its three beads). A bead that does not move gets the row v⁺ = 0 (it is not written back)."""
+    j, i = wp.tid()
+    n = n_b[j]
+    p = params[j]
+    if i >= n or p.bend == 0:
+        return
+    h = dt[j]
+    noz = p.nozzle
+    eye = wp.identity(n=3, dtype=wp.float64)
+    if frozen[j, i] != 0:
+        Dg[j, i] = eye
+        U1[j, i] = wp.mat33d()
+        U2[j, i] = wp.mat33d()
+        rhs[j, i] = wp.vec3d()
+        return
+    # bead i is bead 2 of joint i−1, 1 of joint i, 0 of joint i+1
+    d = m[j, i] * eye + h * (joint_block(x, m, frozen, vol, G, theta, j, i - 1, n, noz, 2, 2)
+                             + joint_block(x, m, frozen, vol, G, theta, j, i, n, noz, 1, 1)
+                             + joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 0))
+    Dg[j, i] = d
+    U1[j, i] = h * (joint_block(x, m, frozen, vol, G, theta, j, i, n, noz, 1, 2)
+                    + joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 1))
+    U2[j, i] = h * joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 2)
+    rhs[j, i] = m[j, i] * v[j, i]
+
+
+@wp.kernel
+def bending_solve(
+    n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams), frozen: wp.array2d(dtype=wp.int32),
+    Dg: wp.array2d(dtype=wp.mat33d), U1: wp.array2d(dtype=wp.mat33d), U2: wp.array2d(dtype=wp.mat33d),
+    rhs: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
+):
+    """Solve the block-pentadiagonal SPD system of :func:`bending_assemble` for one jet per thread (block
+    Gaussian elimination without pivoting, O(n), in place on Dg, U1, rhs), and write v⁺ of the moving
+    beads. Backward Euler of the bending dissipation: stable at any step (it only takes kinetic energy
+    away); explicit, its rate 16 B/(m l³) would hold ps-cone-jet's step 25× under the jet's own."""
+    j = wp.tid()
+    n = n_b[j]
+    if n == 0 or params[j].bend == 0:
+        return
+    for i in range(n):
+        inv = wp.inverse(Dg[j, i])
+        if i + 1 < n:
+            L = wp.transpose(U1[j, i]) @ inv
+            Dg[j, i + 1] = Dg[j, i + 1] - L @ U1[j, i]
+            U1[j, i + 1] = U1[j, i + 1] - L @ U2[j, i]
+            rhs[j, i + 1] = rhs[j, i + 1] - L @ rhs[j, i]
+        if i + 2 < n:
+            L2 = wp.transpose(U2[j, i]) @ inv
+            Dg[j, i + 2] = Dg[j, i + 2] - L2 @ U2[j, i]
+            rhs[j, i + 2] = rhs[j, i + 2] - L2 @ rhs[j, i]
+    up1 = wp.vec3d()
+    up2 = wp.vec3d()
+    for r in range(n):
+        i = n - 1 - r
+        vi = wp.inverse(Dg[j, i]) @ (rhs[j, i] - U1[j, i] @ up1 - U2[j, i] @ up2)
+        if frozen[j, i] == 0:
+            v[j, i] = vi
+        up2 = up1
+        up1 = vi
+
+
 @wp.kernel
 def clock(t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32)):
     """Advance each running jet's time by its step (a finished jet has n = 0)."""
@@ -413,7 +610,8 @@ def evaporate(
     vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
 ):
     """Solvent evaporation of each segment over one step (explicit: its time scale is ≫ dt), then the
-    concentration-dependent rheology (Yarin 2001): c_p = c_p0 V0/V, μ = μ₀ 10^{B (c_p^m − c_p0^m)},
+    concentration-dependent rheology: c_p = c_p0 V0/V, μ = μ₀ 10^{B (c_p^m − c_p0^m)} (Yarin 2001) or, with
+    ``rheo`` 1, μ = μ₀ (c_p/c_p0)^vn (an entangled solution),
     θ = θ₀ c_p / c_p0, G = μ/θ. Stops at c_p = ``cp_solid`` (the fibre has solidified); with
     ``solid_G`` > 0 the solid segment is then elastic (G = solid_G, θ = SOLID_THETA): a dry fibre
     does not flow."""
@@ -435,6 +633,8 @@ def evaporate(
     vol[j, i] = vn
     cp = polymer_fraction(p.cp0, vol0[j, i], vn)
     mu = p.mu0 * wp.pow(wp.float64(10.0), p.vb * (wp.pow(cp, p.vm) - wp.pow(p.cp0, p.vm)))
+    if p.rheo == 1:
+        mu = p.mu0 * wp.pow(cp / p.cp0, p.vn)
     th = p.theta0 * cp / p.cp0
     theta[j, i] = th
     G[j, i] = mu / th

@@ -868,3 +868,187 @@ def test_insertion_checked_every_step_holds_the_jet(wp):
             wp.launch(clock, 2, inputs=[b.d["t"], b.d["dt"], b.d["n"]], device="cpu")
             t1 = b.d["t"].numpy()
             assert t1[0] == t0[0] and (t1[1] > t0[1] or b.dt[1] == 0)
+
+
+# -- drying without a switch: the entangled rheology and the viscous bending of a thread (issue 24, item 4) ---
+def _bending_R(x, v, B, nozzle):
+    """NumPy reference of the viscous bending dissipation R = Σ_k ½ B_k l̄_k |K_k|² (W) of a chain ``x``
+    ((n, 3) m, leading bead first, the nozzle above the last), velocities ``v`` ((n, 3) m/s), per
+    segment bending viscosity ``B`` ((n,) N·m²·s): K the rate of (t_k − t_{k−1})/l̄ less the part the
+    edges' mean rotation ω̄ gives (kernels/jet.py bending_rate)."""
+    X = np.vstack([x, nozzle])
+    V = np.vstack([v, np.zeros(3)])
+    e, ed = np.diff(X, axis=0), np.diff(V, axis=0)
+    l = np.linalg.norm(e, axis=1)
+    t = e / l[:, None]
+    td = (ed - t * np.sum(t * ed, axis=1)[:, None]) / l[:, None]
+    om = np.cross(t, ed) / l[:, None]
+    R = 0.0
+    for k in range(1, len(x)):
+        lb = 0.5 * (l[k - 1] + l[k])
+        kap = (t[k] - t[k - 1]) / lb
+        K = (td[k] - td[k - 1]) / lb - np.cross(0.5 * (om[k - 1] + om[k]), kap)
+        R += 0.5 * 0.5 * (B[k - 1] + B[k]) * lb * K @ K
+    return R
+
+
+def _bending_forces(wp, x, v, vol, G, theta, frozen, nozzle):
+    from warpfiber.kernels.jet import viscous_bending_force
+
+    @wp.kernel
+    def forces(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+               frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64),
+               theta: wp.array2d(dtype=wp.float64), nozzle: wp.vec3d, f: wp.array2d(dtype=wp.vec3d)):
+        j, i = wp.tid()
+        f[j, i] = viscous_bending_force(x, v, m, frozen, vol, G, theta, j, i, x.shape[1], nozzle)
+
+    n = len(x)
+    arr = lambda a, t: wp.array(np.ascontiguousarray(a)[None], dtype=t, device="cpu")  # noqa: E731
+    f = wp.zeros((1, n), dtype=wp.vec3d, device="cpu")
+    wp.launch(forces, (1, n), inputs=[arr(x, wp.vec3d), arr(v, wp.vec3d), arr(np.ones(n), wp.float64),
+                                      arr(frozen.astype(np.int32), wp.int32), arr(vol, wp.float64), arr(G, wp.float64),
+                                      arr(theta, wp.float64), wp.vec3d(*nozzle)], outputs=[f], device="cpu")
+    return f.numpy()[0]
+
+
+def test_viscous_bending_force_is_minus_the_gradient_of_its_dissipation(wp):
+    """On a random 3-D chain with random velocities (a frozen leading bead among them): the kernel's force
+    is −∂R/∂ẋ of the NumPy dissipation (R is quadratic in ẋ, so central differences are exact to
+    round-off), Σ f·ẋ = −2R < 0, a uniform velocity feels nothing, and a planar bent chain spinning
+    about its plane's normal (turning as a whole, not bending) feels nothing."""
+    rng = np.random.default_rng(3)
+    n, l = 9, 1e-4
+    steps = rng.normal(size=(n, 3)) * 0.4 + [0.0, 0.0, 1.0]
+    nozzle = np.array([0.0, 0.0, 0.02])
+    X = nozzle - np.cumsum((steps / np.linalg.norm(steps, axis=1)[:, None] * l)[::-1], axis=0)[::-1]
+    vol = rng.uniform(0.5, 2.0, n) * math.pi * (5e-6) ** 2 * l
+    G, theta = rng.uniform(1e3, 1e5, n), rng.uniform(1e-4, 1e-2, n)
+    ls = np.linalg.norm(np.diff(np.vstack([X, nozzle]), axis=0), axis=1)
+    B = 3.0 * G * theta * (vol / ls) ** 2 / (4.0 * math.pi)
+    frozen = np.zeros(n, int)
+    frozen[0] = 2
+    v = rng.normal(size=(n, 3))
+    v[0] = 0.0  # a landed bead does not move
+    f = _bending_forces(wp, X, v, vol, G, theta, frozen, nozzle)
+    scale = np.abs(f).max()
+    assert scale > 0
+    h = 1e-3
+    for i in range(1, n):
+        for c in range(3):
+            vp, vm = v.copy(), v.copy()
+            vp[i, c] += h
+            vm[i, c] -= h
+            grad = (_bending_R(X, vp, B, nozzle) - _bending_R(X, vm, B, nozzle)) / (2 * h)
+            assert -grad == pytest.approx(f[i, c], abs=1e-9 * scale)
+    R = _bending_R(X, v, B, nozzle)
+    assert R > 0 and float(np.sum(f * v)) == pytest.approx(-2.0 * R, rel=1e-9)
+    # all beads at one velocity: only the top segment (to the fixed nozzle) changes, so every bead whose
+    # three joints lie below it (i ≤ n − 3) feels nothing, and the top beads do
+    free = _bending_forces(wp, X, np.tile([0.3, -0.2, 0.5], (n, 1)), vol, G, theta, np.zeros(n, int), nozzle)
+    assert np.abs(free[:n - 2]).max() < 1e-12 * np.abs(free[n - 2:]).max()
+    # a planar arc (in xz) turning about y at Ω: v = Ω ŷ × (x − nozzle), the nozzle on the axis
+    ang = np.linspace(0.2, 1.4, n)
+    arc = nozzle + 1e-3 * np.c_[np.cos(ang) - math.cos(1.6), np.zeros(n), -(np.sin(ang) - math.sin(1.6))]
+    spin = np.cross([0.0, 50.0, 0.0], arc - nozzle)
+    f_spin = _bending_forces(wp, arc, spin, vol, G, theta, np.zeros(n, int), nozzle)
+    f_bend = _bending_forces(wp, arc, rng.normal(size=(n, 3)) * np.abs(spin).max(), vol, G, theta,
+                             np.zeros(n, int), nozzle)
+    assert np.abs(f_spin).max() < 1e-9 * np.abs(f_bend).max()
+
+
+@pytest.mark.parametrize("integrator", ["rk4", "symplectic"])
+def test_viscous_bending_decays_a_transverse_mode_at_the_closed_form_rate(integrator):
+    """A straight thread hinged at both ends (the nozzle above, a landed bead below), no other force,
+    given the transverse velocity U sin(mπs/L) of mode m: the velocity decays as e^{−λt} with the
+    chain's λ = 16 B sin⁴(mπ/2N)/(m_b l³) (B = 3 μ π a⁴/4, bead mass m_b = ρ π a² l), which is the
+    continuous thread's 3 μ a² k⁴/(4 ρ) (k = mπ/L) times (sin(kl/2)/(kl/2))⁴ → 1 for kl → 0."""
+    N, L, mode = 24, 2.4e-3, 2
+    cfg = base_cfg(integrator=integrator, charge_density=0.0, initial_length=L, insert_length=L / N,
+                   viscous_bending=True, viscosity=6.0, relaxation_time=1e-3)
+    b = JetBatch([cfg], "cpu")
+    assert int(b.n[0]) == N
+    l, a = L / N, cfg.nozzle_radius
+    s = np.arange(N) * l  # bead i is i·l above the landed leading bead; the nozzle is s = L
+    U = 1e-4
+    shape = np.sin(mode * math.pi * s / L)
+    b.h["frozen"][0, 0] = 2
+    b.h["v"][0, :N] = 0.0
+    b.h["v"][0, :N, 0] = U * shape
+    b.upload()
+    B = 3.0 * cfg.viscosity * math.pi * a**4 / 4.0
+    lam = 16.0 * B * math.sin(mode * math.pi / (2 * N)) ** 4 / (cfg.density * math.pi * a**2 * l * l**3)
+    k = mode * math.pi / L
+    lam_cont = 3.0 * cfg.viscosity * a**2 * k**4 / (4.0 * cfg.density)
+    assert lam == pytest.approx(lam_cont * (math.sin(k * l / 2) / (k * l / 2)) ** 4, rel=1e-12)
+    t_end = 1.0 / lam
+    run_fixed(b, t_end / 2000, t_end, chunk=500)
+    got = b.d["v"].numpy()[0, :N, 0] @ shape / (shape @ shape) / U
+    assert got == pytest.approx(math.exp(-1.0), rel=1e-3)  # backward Euler at λh = 5e-4: (1 + λh)^-2000
+
+
+def test_entangled_rheology_follows_its_power_law(wp):
+    """jet.rheology = "entangled": evaporation to c_p gives μ = μ₀ (c_p/c_p0)^n, θ = θ₀ c_p/c_p0 and
+    G = μ/θ (continuous: no step at solid_fraction without a solid modulus), and viscosity_reference_wt
+    applies the same law, so evaporating from c_p0 reaches the solution made at the higher c_p."""
+    for rheo, n_exp in (("entangled", 3.75), ("entangled", 3.4), ("yarin", 0.0)):
+        cfg = base_cfg(evaporation=True, vapor_excess=0.5, rheology=rheo, viscosity_exponent=n_exp or 3.75)
+        b = JetBatch([cfg], "cpu")
+        v0 = b.h["vol0"][0, 0]
+        for cp in (0.3, 0.6, 0.9):
+            b.h["vol"][0, 0] = v0 * cfg.cp0 / cp * (1 + 1e-9)
+            b.h["v"][0, 0] = [0.0, 0.0, -1e-12]  # barely evaporating this step
+            b.upload()
+            b.d["dt"].assign(np.array([1e-12]))
+            d = b.d
+            wp.launch(evaporate, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"], d["vol0"]],
+                      outputs=[d["vol"], d["G"], d["theta"]], device="cpu")
+            th = cfg.relaxation_time * cp / cfg.cp0
+            mu = cfg.viscosity * float(cfg.viscosity_ratio(cp))
+            if rheo == "entangled":
+                assert mu == pytest.approx(cfg.viscosity * (cp / cfg.cp0) ** n_exp, rel=1e-12)
+            assert d["theta"].numpy()[0, 0] == pytest.approx(th, rel=1e-6)
+            assert d["G"].numpy()[0, 0] == pytest.approx(mu / th, rel=1e-6)
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.rheology": "entangled", "jet.viscosity_reference_wt": 0.25})
+    at = lambda c: JetConfig.from_scene(sc.with_overrides({"jet.concentration_wt": c}))  # noqa: E731
+    lo, hi = at(0.20), at(0.30)
+    assert lo.viscosity * float(lo.viscosity_ratio(0.30)) == pytest.approx(hi.viscosity, rel=1e-12)
+    assert hi.viscosity / lo.viscosity == pytest.approx(1.5**3.75, rel=1e-12)
+
+
+def test_viscous_bending_step_is_backward_euler_at_any_step(wp):
+    """The engine's bending step (kernels/jet.py bending_assemble + bending_solve, a block-pentadiagonal
+    solve per jet) gives M (v⁺ − v) = h f(v⁺), f the explicit law (viscous_bending_force), to round-off,
+    on a curved 3-D jet with a landed bead, at steps of 2e-4 to 2e3 times the shortest bending mode's
+    1/λ; the kinetic energy never grows, and landed beads keep their velocity."""
+    from warpfiber.kernels.jet import bending_assemble, bending_solve
+
+    N = 16
+    cfg = base_cfg(charge_density=0.0, initial_length=1.6e-3, insert_length=1e-4, viscous_bending=True,
+                   viscosity=50.0, relaxation_time=1e-3, nozzle_radius=2e-5)
+    rng = np.random.default_rng(5)
+    for h in (1e-10, 1e-7, 1e-3):
+        b = JetBatch([cfg], "cpu")
+        n = int(b.n[0])
+        assert n == N
+        steps = rng.normal(size=(n, 3)) * 0.5 + [0.0, 0.0, 1.0]
+        steps = steps / np.linalg.norm(steps, axis=1)[:, None] * 1e-4
+        b.h["x"][0, :n] = b.nozzle[0] - np.cumsum(steps[::-1], axis=0)[::-1]
+        b.h["v"][0, :n] = rng.normal(size=(n, 3))
+        b.h["frozen"][0, 0] = 2
+        b.upload()
+        d = b.d
+        v0 = d["v"].numpy()[0, :n].copy()
+        m = d["m"].numpy()[0, :n]
+        d["dt"].assign(np.array([h]))
+        wp.launch(bending_assemble, (1, b.C), inputs=[d["dt"], d["n"], b.params, d["x"], d["v"], d["m"], d["frozen"],
+                                                      d["vol"], d["G"], d["theta"]],
+                  outputs=[d["bend_D"], d["bend_U1"], d["bend_U2"], d["bend_rhs"]], device="cpu")
+        wp.launch(bending_solve, 1, inputs=[d["n"], b.params, d["frozen"], d["bend_D"], d["bend_U1"], d["bend_U2"],
+                                            d["bend_rhs"]], outputs=[d["v"]], device="cpu")
+        v1 = d["v"].numpy()[0, :n]
+        f1 = _bending_forces(wp, b.h["x"][0, :n], v1, b.h["vol"][0, :n], b.h["G"][0, :n], b.h["theta"][0, :n],
+                             b.h["frozen"][0, :n], b.nozzle[0])
+        assert np.array_equal(v1[0], v0[0])  # the landed bead is not touched
+        lhs = m[1:, None] * (v1[1:] - v0[1:])
+        assert np.abs(lhs - h * f1[1:]).max() < 1e-9 * np.abs(m[1:, None] * v0[1:]).max()
+        assert np.sum(m[1:, None] * v1[1:] ** 2) < np.sum(m[1:, None] * v0[1:] ** 2)

@@ -123,6 +123,16 @@ class JetConfig:
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
     top_closure: str = "free"  # "jetspin": held new bead, charge ramp, full-charge nozzle (JETSPIN); "free"
+    rheology: str = "yarin"  # "yarin": μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; "entangled": (c_p/c_p0)^viscosity_exponent
+    viscosity_exponent: float = 3.75
+    viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: viscous_bending)
+
+    def viscosity_ratio(self, cp, cp_from=None):
+        """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
+        c0 = self.cp0 if cp_from is None else cp_from
+        if self.rheology == "entangled":
+            return (np.asarray(cp) / c0) ** self.viscosity_exponent
+        return 10.0 ** (self.viscosity_B * (np.asarray(cp) ** self.viscosity_m - c0 ** self.viscosity_m))
 
     @property
     def field(self) -> float:
@@ -191,7 +201,10 @@ class JetConfig:
         c_ref = j["viscosity_reference_wt"]
         if c_ref > 0:  # the rheology at concentration_wt from the values at c_ref (the evaporation law)
             c0 = j["concentration_wt"]
-            mu *= 10.0 ** (j["viscosity_B"] * (c0 ** j["viscosity_m"] - c_ref ** j["viscosity_m"]))
+            if j["rheology"] == "entangled":
+                mu *= (c0 / c_ref) ** j["viscosity_exponent"]
+            else:
+                mu *= 10.0 ** (j["viscosity_B"] * (c0 ** j["viscosity_m"] - c_ref ** j["viscosity_m"]))
             theta *= c0 / c_ref
         return cls(
             voltage=j["voltage_kV"] * 1e3, distance=h, flow_rate=j["flow_rate_mL_h"] * 1e-6 / 3600.0,
@@ -208,7 +221,8 @@ class JetConfig:
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
             initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"], insertion_check=j["insertion_check"],
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
-            solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"],
+            solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"], rheology=j["rheology"],
+            viscosity_exponent=j["viscosity_exponent"], viscous_bending=j["viscous_bending"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 
@@ -232,6 +246,7 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
     k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
+    The viscous bending is taken implicitly (kernels/jet.py: viscous_bending_step) and bounds nothing.
     """
     l = segment_lengths(x, nozzle)
     area = vol / l

@@ -1,7 +1,8 @@
 """The jet solver: a batch of independent jets integrated together, frame by frame.
 
 On the device, a frame is ``n`` steps replayed as one captured graph; each step is the ordered
-list of physics terms — (1) the derivatives of (x, v, σ) (Maxwell tension, surface tension, field,
+list of physics terms — (0) with jet.viscous_bending, the bending dissipation taken implicitly on
+the velocities (a block-pentadiagonal solve per jet), (1) the derivatives of (x, v, σ) (Maxwell tension, surface tension, field,
 Coulomb, gravity, air drag) and the integrator update (RK4, or symplectic Euler with the exact
 Maxwell stress), (2) landing on the collector, (3) the clock, (4) solvent evaporation and the
 rheology it changes, (5) the beads' lumped masses and charges. Between frames the host inserts new
@@ -21,6 +22,7 @@ from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, stable_dt
 from ..kernels.errors import DeviceError, decode
 from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
+                           bending_assemble, bending_solve,
                            rk4_combine, symplectic_update)
 
 HELD_STATE = int(HELD)  # the frozen state of a bead held by the closure (kernels/jet.py)
@@ -70,6 +72,7 @@ class JetBatch:
         self.integrator = cfgs[0].integrator
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
+        self.bending = any(c.viscous_bending for c in cfgs)
         self.step_insertion = any(c.insertion and c.insertion_check == "step" for c in cfgs)
         for c in cfgs:
             if c.top_closure == "jetspin" and (c.feed != "drawn" or c.insertion_check != "step"):
@@ -88,6 +91,8 @@ class JetBatch:
             p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
             p.feed = c.flow_rate if c.feed == "pump" else 0.0
             p.solid_G = c.solid_modulus
+            p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)
+            p.bend = 1 if c.viscous_bending else 0
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
             p.q_full = c.charge_density * math.pi * c.nozzle_radius**2 * c.insert_length
@@ -134,6 +139,10 @@ class JetBatch:
         for s in range(4):
             d[f"k{s}x"], d[f"k{s}v"], d[f"k{s}s"] = vec(), vec(), f64()
         d["zx"], d["zv"], d["zs"] = vec(), vec(), f64()  # zero stage increments
+        if self.bending:  # the bending solve's block rows (only for scenes that bend)
+            for k in ("bend_D", "bend_U1", "bend_U2"):
+                d[k] = wp.zeros((self.J, cap), dtype=wp.mat33d, device=self.device)
+            d["bend_rhs"] = vec()
         for k in ("t", "dt", "q_noz", "envelope"):
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
         d["n"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
@@ -336,6 +345,12 @@ class JetBatch:
     def step(self):
         """One time step of every running jet (the ordered physics terms)."""
         wp, d, dim = self.wp, self.d, (self.J, self.C)
+        if self.bending:  # backward Euler, split off before the explicit terms (first order in the step)
+            wp.launch(bending_assemble, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["m"], d["frozen"],
+                                                     d["vol"], d["G"], d["theta"]],
+                      outputs=[d["bend_D"], d["bend_U1"], d["bend_U2"], d["bend_rhs"]], device=self.device)
+            wp.launch(bending_solve, self.J, inputs=[d["n"], self.params, d["frozen"], d["bend_D"], d["bend_U1"],
+                                                     d["bend_U2"], d["bend_rhs"]], outputs=[d["v"]], device=self.device)
         if self.integrator == "rk4":
             self.rate_stage(0.0, "z", "k0")
             self.rate_stage(0.5, "k0", "k1")
@@ -371,7 +386,8 @@ class JetBatch:
         g = self._graphs.get(key)
         if g is None:
             wp = self.wp
-            load_kernels(self.device, lump, rates, rk4_combine, symplectic_update)  # compile outside the capture
+            load_kernels(self.device, lump, rates, rk4_combine, symplectic_update,  # compile outside the capture
+                         bending_assemble, bending_solve)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
                     self.step()

@@ -180,6 +180,14 @@ JET = {
     "air_kinematic_viscosity_m2_s": _pos(1.5e-5, "kinematic viscosity of air ν_air, m²/s", hi=1.0),
     "air_drag": Key(bool, False, "include axial air friction (Ziabicki's correlation)"),
     "air_density_kg_m3": _pos(1.2, "air density (air drag), kg/m³", hi=100.0),
+    "rheology": Key(str, "yarin", "how drying thickens the solution (c_p the polymer weight fraction): \"yarin\" "
+                    "μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, the dissertation); \"entangled\" μ/μ₀ = (c_p/c_p0)^n, "
+                    "an entangled solution's steep power law (n = viscosity_exponent), continuous up to solid_fraction; "
+                    "θ/θ₀ = c_p/c_p0 and G = μ/θ either way", choices=("yarin", "entangled")),
+    "viscosity_exponent": Key(float, 3.75, "n in μ/μ₀ = (c_p/c_p0)^n (rheology = \"entangled\"; 3.4–4 for entangled "
+                              "solutions and melts, 15/4 de Gennes' good-solvent scaling)", lo=0.0, hi=20.0),
+    "viscous_bending": Key(bool, False, "resist bending with the viscous moment of a thread, 3 μ π a⁴ κ̇ / 4 "
+                           "(Trouton: a viscous rod's bending viscosity is 3 μ I); μ = G θ of each segment"),
     "viscosity_B": Key(float, 7.0, "B in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 7)", lo=0.0, hi=100.0),
     "viscosity_m": _pos(0.1, "m in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 0.1)", hi=10.0),
     "viscosity_reference_wt": Key(float, 0.0, "polymer weight fraction at which viscosity_Pa_s and "
