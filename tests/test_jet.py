@@ -379,8 +379,9 @@ def test_insertion_and_evaporation_bookkeeping():
 def test_viscosity_at_a_reference_concentration_follows_the_evaporation_law():
     """jet.viscosity_reference_wt: μ₀, θ₀ at concentration_wt come from the values at c_ref by the same law
     that evaporation then applies from c_p0, so μ(c_p) = μ_ref 10^{B (c_p^m − c_ref^m)} whatever c_p0 the
-    jet starts at (path independence); at c_p0 = c_ref nothing changes; 0 = off."""
-    sc = wf.load_scene("ps-cone-jet")
+    jet starts at (path independence); at c_p0 = c_ref nothing changes; 0 = off. (Yarin's law; the
+    entangled one: test_entangled_rheology_follows_its_power_law.)"""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.rheology": "yarin"})
     B, m = sc["jet"]["viscosity_B"], sc["jet"]["viscosity_m"]
     mu_ref, th_ref = sc["jet"]["viscosity_Pa_s"], 1e-3 * sc["jet"]["relaxation_time_ms"]
     at = lambda c, ref: JetConfig.from_scene(sc.with_overrides(  # noqa: E731
