@@ -494,7 +494,7 @@ def pump(
 
 
 @wp.func
-def joint_block(x: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64), frozen: wp.array2d(dtype=wp.int32),
+def joint_block(x: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32),
                 vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
                 j: int, k: int, n: int, nozzle: wp.vec3d, r: int, c: int):
     """W J_rᵀ J_c (N·s/m, 3×3) of joint k between its beads r and c (0, 1, 2 = k−1, k, k+1): joint k's
@@ -549,13 +549,13 @@ def bending_assemble(
         rhs[j, i] = wp.vec3d()
         return
     # bead i is bead 2 of joint i−1, 1 of joint i, 0 of joint i+1
-    d = m[j, i] * eye + h * (joint_block(x, m, frozen, vol, G, theta, j, i - 1, n, noz, 2, 2)
-                             + joint_block(x, m, frozen, vol, G, theta, j, i, n, noz, 1, 1)
-                             + joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 0))
+    d = m[j, i] * eye + h * (joint_block(x, frozen, vol, G, theta, j, i - 1, n, noz, 2, 2)
+                             + joint_block(x, frozen, vol, G, theta, j, i, n, noz, 1, 1)
+                             + joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 0))
     Dg[j, i] = d
-    U1[j, i] = h * (joint_block(x, m, frozen, vol, G, theta, j, i, n, noz, 1, 2)
-                    + joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 1))
-    U2[j, i] = h * joint_block(x, m, frozen, vol, G, theta, j, i + 1, n, noz, 0, 2)
+    U1[j, i] = h * (joint_block(x, frozen, vol, G, theta, j, i, n, noz, 1, 2)
+                    + joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 1))
+    U2[j, i] = h * joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 2)
     rhs[j, i] = m[j, i] * v[j, i]
 
 
