@@ -125,7 +125,7 @@ class JetConfig:
     top_closure: str = "free"  # "jetspin": held new bead, charge ramp, full-charge nozzle (JETSPIN); "free"
     rheology: str = "yarin"  # "yarin": μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; "entangled": (c_p/c_p0)^viscosity_exponent
     viscosity_exponent: float = 3.75
-    viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: viscous_bending)
+    viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: bending_solve)
 
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
@@ -246,7 +246,8 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
     k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
-    The viscous bending is taken implicitly (kernels/jet.py: viscous_bending_step) and bounds nothing.
+    The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve) and bounds
+    nothing.
     """
     l = segment_lengths(x, nozzle)
     area = vol / l

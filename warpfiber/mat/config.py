@@ -16,9 +16,9 @@ CHAIN_EIGEN_MAX = 6.25
 
 
 CONTACT_STEP_FRAC = 0.02  # largest travel of an arriving bead per automatic step, fraction of d_f
-#: solver.integrator = "auto" takes the implicit step where the longest step it may take (the contact bound
-#: grown by solver.dt_growth) is more than this many explicit stable steps (below it the explicit step is
-#: cheaper, or not worth the implicit bias: docs/performance.md, "implicit")
+#: solver.integrator = "auto" takes the implicit step where the contact bound (grown by solver.dt_growth
+#: where the springs bound the explicit step: MatConfig.from_scene) is more than this many explicit stable
+#: steps (below it the explicit step is cheaper, or not worth the implicit bias: docs/performance.md)
 AUTO_IMPLICIT_RATIO = 10.0
 MAX_REST_STEPS = 2e7  # steps one fibre may need to come to rest before a scene is refused as infeasible
 
