@@ -235,13 +235,11 @@ def bead_position(x: wp.array2d(dtype=wp.vec3d), j: int, k: int, n: int, nozzle:
 
 
 @wp.func
-def bead_motion(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
-                frozen: wp.array2d(dtype=wp.int32), j: int, k: int, n: int, nozzle: wp.vec3d):
-    """Position (m), velocity (m/s) and inverse mass (1/kg) of bead k of jet j; k = n is the nozzle, which,
-    like a frozen or held bead, does not move (velocity and inverse mass 0)."""
+def bead_velocity(v: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32), j: int, k: int, n: int):
+    """Velocity (m/s) of bead k of jet j; zero for the nozzle (k = n) and a frozen or held bead."""
     if not moves(frozen, j, k, n):
-        return bead_position(x, j, k, n, nozzle), wp.vec3d(), wp.float64(0.0)
-    return x[j, k], v[j, k], wp.float64(1.0) / m[j, k]
+        return wp.vec3d()
+    return v[j, k]
 
 
 @wp.func
@@ -263,30 +261,48 @@ def joint_weight(vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float
 
 
 @wp.func
-def viscous_bending_force(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+def joint(x: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64),
+          G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64), j: int, k: int, n: int, nozzle: wp.vec3d):
+    """Joint k (bead k, between segments k−1 and k) of jet j: (Ja, Jb, Jc, W) of :func:`bending_jacobian` for its
+    beads k−1, k, k+1, a bead that does not move (frozen, held, the nozzle) given a zero matrix, and its
+    weight W = B l̄ (N·m³·s: the dissipation there is ½ W |K|²). All zero where k is no joint (k = 0, the
+    free leading end, or k ≥ n: the nozzle is a hinge)."""
+    zero = wp.mat33d()
+    if k < 1 or k >= n:
+        return zero, zero, zero, wp.float64(0.0)
+    xa = bead_position(x, j, k - 1, n, nozzle)
+    xb = bead_position(x, j, k, n, nozzle)
+    xc = bead_position(x, j, k + 1, n, nozzle)
+    Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
+    if not moves(frozen, j, k - 1, n):
+        Ja = zero
+    if not moves(frozen, j, k, n):
+        Jb = zero
+    if not moves(frozen, j, k + 1, n):
+        Jc = zero
+    return Ja, Jb, Jc, joint_weight(vol, G, theta, j, k, xa, xb, xc, lb)
+
+
+@wp.func
+def viscous_bending_force(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
                           frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64),
                           G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64), j: int, i: int, n: int,
                           nozzle: wp.vec3d):
     """Force (N) on bead i of the viscous bending at joints i−1, i, i+1: f = −∂R/∂ẋ_i = −Σ W J_iᵀ K, R the
     Rayleigh dissipation Σ_k ½ W_k |K_k|² (a viscous thread's bending moment 3 μ π a⁴ κ̇/4: Trouton's
-    bending viscosity 3 μ I). Joints are beads 1 … n−1 (the free leading bead and the nozzle are hinges).
-    The explicit form of the law (the tests' check); the engine takes it implicitly (:func:`bending_assemble`,
-    :func:`bending_solve`)."""
+    bending viscosity 3 μ I). The explicit form of the law (the tests' check); the engine takes it
+    implicitly (:func:`bending_assemble`, :func:`bending_solve`)."""
     f = wp.vec3d()
     for k in range(i - 1, i + 2):
-        if k >= 1 and k < n:
-            xa, va, wa = bead_motion(x, v, m, frozen, j, k - 1, n, nozzle)
-            xb, vb, wb = bead_motion(x, v, m, frozen, j, k, n, nozzle)
-            xc, vc, wc = bead_motion(x, v, m, frozen, j, k + 1, n, nozzle)
-            Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
-            K = Ja @ va + Jb @ vb + Jc @ vc
-            W = joint_weight(vol, G, theta, j, k, xa, xb, xc, lb)
-            Ji = Jc  # bead i is joint k's upper bead (k = i − 1) ...
-            if k == i:
-                Ji = Jb
-            if k == i + 1:
-                Ji = Ja
-            f = f - W * (wp.transpose(Ji) @ K)
+        Ja, Jb, Jc, W = joint(x, frozen, vol, G, theta, j, k, n, nozzle)
+        K = (Ja @ bead_velocity(v, frozen, j, k - 1, n) + Jb @ bead_velocity(v, frozen, j, k, n)
+             + Jc @ bead_velocity(v, frozen, j, k + 1, n))
+        Ji = Jc  # bead i is joint k's upper bead (k = i − 1) ...
+        if k == i:
+            Ji = Jb
+        if k == i + 1:
+            Ji = Ja
+        f = f - W * (wp.transpose(Ji) @ K)
     return f
 
 
@@ -493,35 +509,6 @@ def pump(
     sig[j, i] = sig[j, i] * v_old / (v_old + dv)
 
 
-@wp.func
-def joint_block(x: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32),
-                vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
-                j: int, k: int, n: int, nozzle: wp.vec3d, r: int, c: int):
-    """W J_rᵀ J_c (N·s/m, 3×3) of joint k between its beads r and c (0, 1, 2 = k−1, k, k+1): joint k's
-    share of the damping matrix D = Σ W Jᵀ J (R = ½ ẋᵀ D ẋ); zero where k is no joint or either bead
-    does not move (frozen, held, the nozzle)."""
-    out = wp.mat33d()
-    if k < 1 or k >= n:
-        return out
-    if not (moves(frozen, j, k - 1 + r, n) and moves(frozen, j, k - 1 + c, n)):
-        return out
-    xa = bead_position(x, j, k - 1, n, nozzle)
-    xb = bead_position(x, j, k, n, nozzle)
-    xc = bead_position(x, j, k + 1, n, nozzle)
-    Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
-    Jr = Ja
-    if r == 1:
-        Jr = Jb
-    if r == 2:
-        Jr = Jc
-    Jcol = Ja
-    if c == 1:
-        Jcol = Jb
-    if c == 2:
-        Jcol = Jc
-    return joint_weight(vol, G, theta, j, k, xa, xb, xc, lb) * (wp.transpose(Jr) @ Jcol)
-
-
 @wp.kernel
 def bending_assemble(
     dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
@@ -548,14 +535,14 @@ def bending_assemble(
         U2[j, i] = wp.mat33d()
         rhs[j, i] = wp.vec3d()
         return
-    # bead i is bead 2 of joint i−1, 1 of joint i, 0 of joint i+1
-    d = m[j, i] * eye + h * (joint_block(x, frozen, vol, G, theta, j, i - 1, n, noz, 2, 2)
-                             + joint_block(x, frozen, vol, G, theta, j, i, n, noz, 1, 1)
-                             + joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 0))
-    Dg[j, i] = d
-    U1[j, i] = h * (joint_block(x, frozen, vol, G, theta, j, i, n, noz, 1, 2)
-                    + joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 1))
-    U2[j, i] = h * joint_block(x, frozen, vol, G, theta, j, i + 1, n, noz, 0, 2)
+    # bead i is bead c of joint i−1, b of joint i, a of joint i+1; D's block (r, c) = Σ W J_rᵀ J_c
+    Am, Bm, Cm, Wm = joint(x, frozen, vol, G, theta, j, i - 1, n, noz)
+    A0, B0, C0, W0 = joint(x, frozen, vol, G, theta, j, i, n, noz)
+    Ap, Bp, Cp, Wp = joint(x, frozen, vol, G, theta, j, i + 1, n, noz)
+    Dg[j, i] = m[j, i] * eye + h * (Wm * (wp.transpose(Cm) @ Cm) + W0 * (wp.transpose(B0) @ B0)
+                                    + Wp * (wp.transpose(Ap) @ Ap))
+    U1[j, i] = h * (W0 * (wp.transpose(B0) @ C0) + Wp * (wp.transpose(Ap) @ Bp))
+    U2[j, i] = h * (Wp * (wp.transpose(Ap) @ Cp))
     rhs[j, i] = m[j, i] * v[j, i]
 
 
@@ -632,9 +619,11 @@ def evaporate(
     vn = wp.max(vmin, vol[j, i] + dt[j] * sherwood_rate(a, speed, l, p))
     vol[j, i] = vn
     cp = polymer_fraction(p.cp0, vol0[j, i], vn)
-    mu = p.mu0 * wp.pow(wp.float64(10.0), p.vb * (wp.pow(cp, p.vm) - wp.pow(p.cp0, p.vm)))
+    mu = wp.float64(0.0)
     if p.rheo == 1:
         mu = p.mu0 * wp.pow(cp / p.cp0, p.vn)
+    else:
+        mu = p.mu0 * wp.pow(wp.float64(10.0), p.vb * (wp.pow(cp, p.vm) - wp.pow(p.cp0, p.vm)))
     th = p.theta0 * cp / p.cp0
     theta[j, i] = th
     G[j, i] = mu / th

@@ -897,17 +897,16 @@ def _bending_forces(wp, x, v, vol, G, theta, frozen, nozzle):
     from warpfiber.kernels.jet import viscous_bending_force
 
     @wp.kernel
-    def forces(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), m: wp.array2d(dtype=wp.float64),
+    def forces(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
                frozen: wp.array2d(dtype=wp.int32), vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64),
                theta: wp.array2d(dtype=wp.float64), nozzle: wp.vec3d, f: wp.array2d(dtype=wp.vec3d)):
         j, i = wp.tid()
-        f[j, i] = viscous_bending_force(x, v, m, frozen, vol, G, theta, j, i, x.shape[1], nozzle)
+        f[j, i] = viscous_bending_force(x, v, frozen, vol, G, theta, j, i, x.shape[1], nozzle)
 
     n = len(x)
     arr = lambda a, t: wp.array(np.ascontiguousarray(a)[None], dtype=t, device="cpu")  # noqa: E731
     f = wp.zeros((1, n), dtype=wp.vec3d, device="cpu")
-    wp.launch(forces, (1, n), inputs=[arr(x, wp.vec3d), arr(v, wp.vec3d), arr(np.ones(n), wp.float64),
-                                      arr(frozen.astype(np.int32), wp.int32), arr(vol, wp.float64), arr(G, wp.float64),
+    wp.launch(forces, (1, n), inputs=[arr(x, wp.vec3d), arr(v, wp.vec3d), arr(frozen.astype(np.int32), wp.int32), arr(vol, wp.float64), arr(G, wp.float64),
                                       arr(theta, wp.float64), wp.vec3d(*nozzle)], outputs=[f], device="cpu")
     return f.numpy()[0]
 

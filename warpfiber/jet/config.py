@@ -70,6 +70,14 @@ def charge_for_speed(speed: float, voltage: float, density: float) -> float:
     return density * speed**2 / (2.0 * voltage)
 
 
+def viscosity_ratio(rheology: str, B: float, m: float, n: float, cp, cp_from: float):
+    """μ(c_p)/μ(c_p from) (1): "yarin" 10^{B (c_p^m − c_from^m)}, "entangled" (c_p/c_from)^n (the host's
+    copy of kernels/jet.py evaporate's law, for viscosity_reference_wt and the tests)."""
+    if rheology == "entangled":
+        return (np.asarray(cp) / cp_from) ** n
+    return 10.0 ** (B * (np.asarray(cp) ** m - cp_from ** m))
+
+
 @dataclass(frozen=True)
 class JetConfig:
     """One electrospinning jet in SI units (from a scene's ``[jet]`` and ``[solver]`` tables).
@@ -129,10 +137,8 @@ class JetConfig:
 
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
-        c0 = self.cp0 if cp_from is None else cp_from
-        if self.rheology == "entangled":
-            return (np.asarray(cp) / c0) ** self.viscosity_exponent
-        return 10.0 ** (self.viscosity_B * (np.asarray(cp) ** self.viscosity_m - c0 ** self.viscosity_m))
+        return viscosity_ratio(self.rheology, self.viscosity_B, self.viscosity_m, self.viscosity_exponent, cp,
+                               self.cp0 if cp_from is None else cp_from)
 
     @property
     def field(self) -> float:
@@ -201,10 +207,7 @@ class JetConfig:
         c_ref = j["viscosity_reference_wt"]
         if c_ref > 0:  # the rheology at concentration_wt from the values at c_ref (the evaporation law)
             c0 = j["concentration_wt"]
-            if j["rheology"] == "entangled":
-                mu *= (c0 / c_ref) ** j["viscosity_exponent"]
-            else:
-                mu *= 10.0 ** (j["viscosity_B"] * (c0 ** j["viscosity_m"] - c_ref ** j["viscosity_m"]))
+            mu *= viscosity_ratio(j["rheology"], j["viscosity_B"], j["viscosity_m"], j["viscosity_exponent"], c0, c_ref)
             theta *= c0 / c_ref
         return cls(
             voltage=j["voltage_kV"] * 1e3, distance=h, flow_rate=j["flow_rate_mL_h"] * 1e-6 / 3600.0,

@@ -236,6 +236,10 @@ class MatConfig:
         d_min = min(poly["diameters"]) if poly else d  # the thinnest the contact step
         dt_auto = s["dt_s"] == 0.0
         v0 = f["velocity_m_s"]
+        # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
+        # fibres: the contact projection must not jump), and for the explicit scheme stable for the
+        # springs; the implicit one is stable at any step (the contacts bound it)
+        dt_contact = CONTACT_STEP_FRAC * d_min / v0
         integrator = s["integrator"]
         if integrator == "auto":
             # the explicit step where it is about as long as the contact bound; the implicit one where the
@@ -246,14 +250,10 @@ class MatConfig:
             # ran 49× faster implicit (docs/performance.md). Overdamped soft chains keep the explicit step:
             # there the implicit's bias is largest (crossing drape 0.058 d_f at κ_s 1e16, 0.017 at 1e18).
             # Both steps scale with dt_safety, so the choice does not depend on it.
-            ratio = (CONTACT_STEP_FRAC * d_min / v0) * (s["dt_safety"] / 0.5) / stable_dt(ks_max, kd, s["dt_safety"])
+            ratio = dt_contact * (s["dt_safety"] / 0.5) / stable_dt(ks_max, kd, s["dt_safety"])
             if dt_auto and CHAIN_EIGEN_MAX * ks_max > (CHAIN_EIGEN_MAX * kd) ** 2:
                 ratio *= s["dt_growth"]
             integrator = "implicit" if ratio > AUTO_IMPLICIT_RATIO else "symplectic"
-        # short enough that an arriving bead moves at most CONTACT_STEP_FRAC d_f per step (thin, fast
-        # fibres: the contact projection must not jump), and for the explicit scheme stable for the
-        # springs; the implicit one is stable at any step (the contacts bound it)
-        dt_contact = CONTACT_STEP_FRAC * d_min / v0
         # the explicit scheme's stability bound (none for the implicit one)
         dt_stable = math.inf if integrator == "implicit" else stable_dt(ks_max, kd, s["dt_safety"])
         if integrator == "implicit":
