@@ -56,7 +56,7 @@ BASE = {"fig2.12": {"d": 4.0, "v": 20.0, "t": 5.0}, "fig3.10": {"d": 1.0}, "fig2
 QUANT = {"d": "fiber_diameter_dry_median_um", "v": "deposition_velocity_median_m_s", "t": "flight_time_ms"}
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_median_um", "fiber_diameter_dry_median_um",
         "deposition_velocity_median_m_s", "polymer_fraction_median", "n_landed", "n_beads_max", "steps",
-        "fragment_fraction")
+        "fragment_fraction", "feed_ratio", "stream_flux_radius_um")
 
 
 def run_figure(name, level, device, sets=(), scene=None):
@@ -78,6 +78,8 @@ def run_figure(name, level, device, sets=(), scene=None):
         if not lg.error:
             s = jet_summary(c, lg, int(n))
             row.update({q: s.get(q) for q in KEYS})
+            # the fluid the jet took off the nozzle (the pump's Q, or what the field drew), mL/h
+            row["drawn_flow_mL_h"] = s["feed_ratio"] * c.flow_rate * 3.6e9
         rows.append(row)
     base_vals = {"jet.voltage_kV": base["jet"]["voltage_kV"], "jet.distance_cm": base["jet"]["distance_cm"],
                  "jet.concentration_wt": base["jet"]["concentration_wt"]}
@@ -113,16 +115,20 @@ def main():
     ap.add_argument("--out", default="docs/data/jet_figures.json")
     ap.add_argument("--plot", default="")
     ap.add_argument("--scene", default=None, help="run the figure on this scene instead (e.g. ps-jet, pcl-jet)")
+    ap.add_argument("--feeds", default="", help="comma-separated jet.feed values (pump,drawn): each figure once per "
+                    "feed, to compare the trend each feed gives (docs/jet.md, 'Pumped and drawn feeds')")
     a = ap.parse_args()
     out = []
-    for name in a.figures:
-        r = run_figure(name, a.level, a.device, a.set, a.scene)
+    runs = [(name, feed) for name in a.figures for feed in (a.feeds.split(",") if a.feeds else [None])]
+    for name, feed in runs:
+        sets = list(a.set) + ([f'jet.feed="{feed}"'] if feed else [])
+        r = run_figure(name, a.level, a.device, sets, a.scene)
         out.append(r)
         Path(a.out).write_text(json.dumps(out, indent=1))  # what is done so far survives a stop
-        print(f"\n{name} ({r['scene']}, level {a.level}, {r['jets_per_launch']} jets in one batch, "
-              f"{r['wall_s']:.1f} s on {a.device})\n  dissertation: {r['claim']}")
+        print(f"\n{name} ({r['scene']}{', feed ' + feed if feed else ''}, level {a.level}, {r['jets_per_launch']} "
+              f"jets in one batch, {r['wall_s']:.1f} s on {a.device})\n  dissertation: {r['claim']}")
         print(f"  {'key':>20} {'value':>6} {'t ms':>7} {'v_lead':>7} {'d wet':>7} {'d dry':>7} {'v m/s':>7} "
-              f"{'c_p':>5} {'landed':>6}")
+              f"{'c_p':>5} {'landed':>6} {'Q mL/h':>7}")
         for row in r["rows"]:
             head = f"  {row['key']:>20} {row['value'] if row['value'] is not None else '':>6}"
             if row["error"]:
@@ -132,7 +138,7 @@ def main():
             print(f"{head} {f('flight_time_ms', 7, 3)} {f('deposition_velocity_m_s', 7, 2)} "
                   f"{f('fiber_diameter_median_um', 7, 3)} {f('fiber_diameter_dry_median_um', 7, 3)} "
                   f"{f('deposition_velocity_median_m_s', 7, 2)} {f('polymer_fraction_median', 5, 2)} "
-                  f"{row['n_landed']:>6d}")
+                  f"{row['n_landed']:>6d} {f('drawn_flow_mL_h', 7, 2)}")
         for q in r["ratios"]:
             ours = f"{q['ours']:.3g}" if q["ours"] else "—"
             print(f"  {q['quantity']} {q['key']} {q['from']:g} -> {q['to']:g}: x{ours} (dissertation x{q['dissertation']:g})")
