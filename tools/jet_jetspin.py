@@ -2,7 +2,11 @@
 project's free top or JETSPIN's closure (issue 24 item 2): the first arrival and the steady stream's mean
 speed and radius over the beads landed 22-32 ms after the start, beside JETSPIN's own log (200 µm).
 
-    python tools/jet_jetspin.py [--closure jetspin|free] [--spacings 200 100 50] [-o out.jsonl]
+    python tools/jet_jetspin.py [--closure jetspin|free] [--spacings 200 100 50] [--set KEY=VALUE ...]
+        [--window MS MS] [-o out.jsonl]
+
+``--set`` changes the case (e.g. ``jet.charge_density_C_L=0.00727``, the charge bound: docs/jet.md, "Within
+the charge bound"); ``--window`` the steady stream's window (ms after the start).
 
 One JSON line per spacing (printed and appended to -o); one CPU core per process.
 """
@@ -31,21 +35,26 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--closure", default="jetspin", choices=("jetspin", "free"))
     ap.add_argument("--spacings", type=float, nargs="*", default=[200.0, 100.0, 50.0], help="µm")
+    ap.add_argument("--set", nargs="*", default=[], help="scene overrides, values as TOML (like the CLI's --set)")
+    ap.add_argument("--window", type=float, nargs=2, default=[1e3 * w for w in WINDOW], help="ms")
     ap.add_argument("-o", "--out")
     a = ap.parse_args(argv)
+    window = (1e-3 * a.window[0], 1e-3 * a.window[1])
     base = wf.load_scene("jetspin-pvp").with_overrides({"jet.top_closure": a.closure,
-                                                        "jet.collect_ms": 1e3 * WINDOW[1]})
+                                                        "jet.collect_ms": a.window[1]})
+    if a.set:
+        base = base.with_overrides(list(a.set))
     for d in a.spacings:
         sc = base.with_overrides({"jet.insert_length_um": d, "jet.initial_length_um": max(d, 200.0)})
         t0 = time.perf_counter()
-        row = {"closure": a.closure, "spacing_um": d}
+        row = {"closure": a.closure, "spacing_um": d, "set": list(a.set), "window_ms": list(a.window)}
         try:
             res = wf.run(sc, device="cpu")
             s = res.summary
             t = res["jet/deposits/time_s"]
             v = np.linalg.norm(res["jet/deposits/velocity_m_s"], axis=1)
             r = res["jet/deposits/radius_m"]
-            m = (t >= WINDOW[0]) & (t < WINDOW[1])
+            m = (t >= window[0]) & (t < window[1])
             row.update({"first_arrival_ms": s["flight_time_ms"], "first_speed_m_s": s["deposition_velocity_m_s"],
                         "stream_n": int(m.sum()), "stream_speed_m_s": float(v[m].mean()),
                         "stream_radius_um": float(r[m].mean() * 1e6), "n_inserted": s["n_inserted"],
