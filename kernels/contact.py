@@ -39,13 +39,16 @@ class FrozenDeposit:
 @wp.struct
 class FrozenSpheres:
     """Frozen spheres larger than the contact reach (spacers): wrapped centres ``x``, radii ``r``
-    (m), count ``n[0]``, their own hash ``grid`` and its query radius ``query[0]`` (m; device scalars)."""
+    (m), count ``n[0]``, their own hash ``grid`` and its query radius ``query[0]`` (m; device scalars).
+    ``grid_min``: the grid is queried only above this many spheres; up to it, a loop over all of them
+    finds the same spheres faster (:attr:`~warpfiber.mat.deposit.Deposit.sphere_grid_min`)."""
 
     x: wp.array(dtype=wp.vec3d)
     r: wp.array(dtype=wp.float64)
     n: wp.array(dtype=wp.int32)
     grid: wp.uint64
     query: wp.array(dtype=wp.float64)
+    grid_min: int
 
 
 @wp.struct
@@ -250,7 +253,8 @@ def project_contacts(
     bead lies within ``dep.query_radius`` (minimum image), so they see the same contacts
     (:func:`~.periodic.neighbour_loops`). ``z_max`` (escape height, m) is a device scalar. Frozen
     spheres larger than the query reach (spacers, ``sp``) come from their own hash grid within
-    ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0). Mobile contacts
+    ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0, or at most
+    ``sp.grid_min`` spheres). Mobile contacts
     (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
     starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
     zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
@@ -292,9 +296,8 @@ def project_contacts(
         acc = frozen_brute(acc, ctx, 0, dep.n[0], dep.w, q, lx, ly)
     rs = sp.query[0]
     ctx.rs2 = rs * rs
-    if use_grid == 1:
-        if sp.n[0] > 0:
-            acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
+    if use_grid == 1 and sp.n[0] > sp.grid_min:
+        acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
     else:
         acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):

@@ -8,6 +8,7 @@ import pytest
 import warpfiber as wf
 from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
+from warpfiber.mat.deposit import Deposit
 from test_mat import BASE, chain, line
 from warpfiber.kernels.spheres import touch_height
 
@@ -99,17 +100,21 @@ def test_fibre_bends_over_a_spacer():
     assert eng.deposit.max_overlap() <= 0.01
 
 
-def test_sphere_grid_and_brute_force_contacts_agree():
+def test_sphere_grid_and_brute_force_contacts_agree(monkeypatch):
     """Fibres landing among many small spacers: the spacers' hash-grid path (periodic images
     included) gives the same mat as the loop over every sphere, the test oracle."""
     text = BASE + "[spacers]\ndiameter_um = 6.0\ndensity_kg_m3 = 1050.0\nbasis_weight_gsm = 2.0\n"
     res = {}
-    for mode in ("grid", "brute"):
+    for mode, grid_min in (("grid", 0), ("grid", 10), ("brute", 0)):
         sc = wf.Scene.from_toml(text).with_overrides({"solver.contact_search": mode, "domain.size_um": [40.0, 40.0],
                                                       "fibers.basis_weight_gsm": 2.0})
+        monkeypatch.setattr(Deposit, "sphere_grid_min", grid_min)  # 0: the grid from the first sphere on
         r = wf.run(sc, device="cpu")
-        res[mode] = r["beads/position_m"]
+        res[mode, grid_min] = r["beads/position_m"]
         n_sp = r.summary["n_spacers"]
+    # the loop up to sphere_grid_min spheres, the grid past them (here mid-run): the same mat again
+    np.testing.assert_allclose(res["grid", 10], res["brute", 0], rtol=0, atol=1e-12)
+    res = {"grid": res["grid", 0], "brute": res["brute", 0]}
     sp = res["grid"][-n_sp:]
     assert n_sp >= 20
     edge = np.minimum(sp[:, :2], 40e-6 - sp[:, :2]).min(axis=1)

@@ -86,7 +86,14 @@ class Deposit:
         """The frozen spheres as the contact kernels read them (:class:`~warpfiber.kernels.contact.FrozenSpheres`)."""
         v = FrozenSpheres()
         v.x, v.r, v.n, v.grid, v.query = self.sp_x, self.sp_r, self.n_sp_dev, self.sp_grid.id, self.sp_query_dev
+        v.grid_min = self.sphere_grid_min
         return v
+
+    #: up to this many spheres the contact kernel loops over all of them instead of querying their grid
+    #: (the same spheres are found). Measured on the CPU (2026-12-18, 100 beads against n random spheres in
+    #: 300 µm): the grid's 27 cells cost 0.21 µs a bead at any n, the loop 0.02 / 0.11 / 0.22 µs at 4 / 32 /
+    #: 64 spheres. Tests set 0 to exercise the grid.
+    sphere_grid_min = 48
 
     @property
     def layout_key(self):
