@@ -58,7 +58,8 @@ def main(argv=None) -> int:
             row.update({"first_arrival_ms": s["flight_time_ms"], "first_speed_m_s": s["deposition_velocity_m_s"],
                         "stream_n": int(m.sum()), "stream_speed_m_s": float(v[m].mean()),
                         "stream_radius_um": float(r[m].mean() * 1e6), "n_inserted": s["n_inserted"],
-                        "n_beads_max": s["n_beads_max"]})
+                        "n_beads_max": s["n_beads_max"], "feed_ratio": s["feed_ratio"],
+                        "simulated_ms": s["simulated_ms"]})
             row["vs_jetspin"] = {k: row[k] / JETSPIN[k] - 1 for k in JETSPIN}
         except wf.WarpfiberError as e:
             row["error"] = str(e)[:300]
