@@ -67,6 +67,7 @@ class JetParams:
     rheo: int  # 0: μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin); 1: μ/μ₀ = (c_p/c_p0)^vn (entangled)
     vn: wp.float64
     bend: int  # 1: the viscous bending moment 3 μ π a⁴ κ̇ / 4 (bending_assemble, bending_solve)
+    slender: int  # 1: the local slender-body field the bead sum misses (slender_field)
 
 
 # ``frozen`` state of a new bead held on the nozzle line by JETSPIN's top closure: no forces, not moved,
@@ -92,6 +93,29 @@ def coulomb_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.float64)
     d = xi - xk
     r2 = wp.dot(d, d) + soft2
     return qk / (wp.float64(4.0) * PI * EPS0 * r2 * wp.sqrt(r2)) * d
+
+
+@wp.func
+def slender_field(xd: wp.vec3d, xi: wp.vec3d, xu: wp.vec3d, qd: wp.float64, qi: wp.float64, qu: wp.float64,
+                  ai: wp.float64):
+    """Field (V/m) at bead i that the bead-bead Coulomb sum misses, given beads i−1, i, i+1 at xd, xi, xu
+    with charges qd, qi, qu (C) and the thread radius ai (m) at bead i.
+
+    A line charge λ(s) on a thread of radius a has the local axial field −ln(1/a) λ′/(2π ε₀) (slender-body
+    electrostatics: the potential's local part is λ ln(1/a)/(2π ε₀)); point charges Δ apart give
+    −(λ′/(2π ε₀)) Σ_{k ≤ N} 1/k ≈ −ln(1/Δ) λ′/(2π ε₀), the same with the cut-off at Δ. The difference,
+    −ln(Δ/a) λ′/(2π ε₀) along the thread, grows without bound as the jet thins and the beads stay Δ apart.
+    λ on each segment is its two beads' half charges over its length; λ′ their difference over the mean
+    of the two lengths Δ."""
+    lu = wp.length(xu - xi)
+    ld = wp.length(xi - xd)
+    half = wp.float64(0.5)
+    lam_u = half * (qi + qu) / lu
+    lam_d = half * (qd + qi) / ld
+    delta = half * (lu + ld)
+    grad = (lam_u - lam_d) / delta
+    t = (xu - xd) / wp.length(xu - xd)
+    return -(wp.log(delta / ai) * grad / (wp.float64(2.0) * PI * EPS0)) * t
 
 
 @wp.func
@@ -370,6 +394,12 @@ def rates(
         if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
             sk = s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k])
             e = e + coulomb_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], sk)
+    if p.slender == 1 and i > 0 and i + 1 < n:
+        if frozen[j, i - 1] == 0 and frozen[j, i + 1] == 0:  # between two free beads (not at the top or a landing)
+            xm = x[j, i - 1] + h * kx_in[j, i - 1]
+            area_m = vol[j, i - 1] / wp.length(xi - xm)
+            e = e + slender_field(xm, xi, xu, q[j, i - 1], qi, q[j, i + 1],
+                                  wp.sqrt(wp.float64(0.5) * (area + area_m) / PI))
     f = f + qi * e
     if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
         tt = t

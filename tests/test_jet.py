@@ -304,6 +304,52 @@ def test_coulomb_against_brute_force():
         np.testing.assert_allclose(acc[i], q[i] * e / m[i], rtol=1e-9)
 
 
+def _axial_self_field(n, slender, L=1e-2, lam0=1e-7, grad=1e-5):
+    """E_z (V/m) from the derivative kernel at the middle bead of a straight vertical chain of n beads over L
+    (m) with charge per length λ0 + grad·s (C/m, C/m²), the nozzle charge's own field taken off."""
+    cfg = base_cfg(voltage=0.0, viscosity=1e-3, slender_coulomb=slender)
+    b = JetBatch([cfg], "cpu")
+    for _ in range(n - 1):
+        b.append_at_nozzle(0, 1e-3)
+    h = b.h
+    s = np.linspace(0.0, L, n)
+    w = np.full(n, L / (n - 1))
+    w[[0, -1]] *= 0.5
+    h["x"][0, :n] = np.c_[np.zeros(n), np.zeros(n), 0.4 + s]
+    h["vol"][0, :n] = h["vol0"][0, :n] = (lam0 + grad * s) * w / cfg.charge_density
+    b.upload()
+    b.rate_stage(0.0, "z", "k0")
+    m, q = (b.d[k].numpy()[0, :n] for k in ("m", "q"))
+    i = n // 2
+    x = h["x"][0, i]
+    noz = np.array([0, 0, 1.0])
+    e_noz = float(b.d["q_noz"].numpy()[0]) * (x - noz)[2] / (4 * np.pi * EPS0 * np.sum((x - noz) ** 2) ** 1.5)
+    d = s[1] - s[0]  # the thread's radius at bead i: the mean cross-section of its two segments
+    return float(b.d["k0v"].numpy()[0, i, 2]) * m[i] / q[i] - e_noz, q[i - 1:i + 2], d, np.sqrt(
+        0.5 * (h["vol"][0, i] + h["vol"][0, i - 1]) / d / np.pi)
+
+
+def test_slender_coulomb_converges_where_the_bead_sum_does_not():
+    """A straight thread with a graded charge per length: the bead-bead Coulomb sum's axial field at its
+    middle grows like ln(1/Δ) under refinement (the near field cut off at the spacing); with
+    ``slender_coulomb`` the kernel adds −ln(Δ/a) λ′/(2π ε₀) (checked against that closed form from the
+    beads' charges) and the field converges at first order: each halving of Δ moves it half as much as the
+    one before, 4e-4 of it at the last (the plain sum: 0.1 every time)."""
+    plain = [_axial_self_field(n, False)[0] for n in (101, 201, 401, 801)]
+    fixed = [_axial_self_field(n, True) for n in (101, 201, 401, 801)]
+    # the sum drifts by ~ λ′ ln 2 / (2π ε₀) per halving of Δ
+    drift = np.diff(plain)
+    np.testing.assert_allclose(drift, -1e-5 * np.log(2) / (2 * np.pi * EPS0), rtol=0.05)
+    e = np.array([f[0] for f in fixed])
+    step = np.abs(np.diff(e))
+    np.testing.assert_allclose(step[:-1] / step[1:], 2.0, rtol=0.1)  # first order in Δ
+    assert step[-1] < 1e-3 * abs(e[-1]) < 0.01 * abs(drift[-1])
+    for (ef, (qd, qi, qu), d, a), ep in zip(fixed, plain):
+        lam_u, lam_d = 0.5 * (qi + qu) / d, 0.5 * (qd + qi) / d
+        want = -np.log(d / a) * (lam_u - lam_d) / d / (2 * np.pi * EPS0)
+        np.testing.assert_allclose(ef - ep, want, rtol=1e-7)  # a difference of two ~10x larger sums
+
+
 def _spin(cfg, frames, until=lambda b: False):
     """Frames of one jet, stopping before it finishes (a finished jet is no longer updated)."""
     b = JetBatch([cfg], "cpu")

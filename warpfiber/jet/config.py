@@ -134,6 +134,7 @@ class JetConfig:
     rheology: str = "yarin"  # "yarin": μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; "entangled": (c_p/c_p0)^viscosity_exponent
     viscosity_exponent: float = 3.75
     viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: bending_solve)
+    slender_coulomb: bool = False  # the local slender-body field the bead sum misses (kernels/jet.py: slender_field)
 
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
@@ -226,6 +227,7 @@ class JetConfig:
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
             solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"], rheology=j["rheology"],
             viscosity_exponent=j["viscosity_exponent"], viscous_bending=j["viscous_bending"],
+            slender_coulomb=j["slender_coulomb"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

@@ -93,6 +93,7 @@ class JetBatch:
             p.solid_G = c.solid_modulus
             p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)
             p.bend = 1 if c.viscous_bending else 0
+            p.slender = 1 if c.slender_coulomb else 0
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
             p.q_full = c.charge_density * math.pi * c.nozzle_radius**2 * c.insert_length

@@ -188,6 +188,10 @@ JET = {
                               "solutions and melts, 15/4 de Gennes' good-solvent scaling)", lo=0.0, hi=20.0),
     "viscous_bending": Key(bool, False, "resist bending with the viscous moment of a thread, 3 μ π a⁴ κ̇ / 4 "
                            "(Trouton: a viscous rod's bending viscosity is 3 μ I); μ = G θ of each segment"),
+    "slender_coulomb": Key(bool, False, "add to the bead-bead Coulomb sum the local slender-body field it misses: the "
+                           "sum over charges Δ apart cuts the line charge's near field off at the spacing Δ, a thread "
+                           "at its radius a, so each bead gets −ln(Δ/a) λ′/(2π ε₀) along the thread (λ′ the gradient "
+                           "of the charge per length); experimental (docs/jet.md, 'The Coulomb sum's cut-off')"),
     "viscosity_B": Key(float, 7.0, "B in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 7)", lo=0.0, hi=100.0),
     "viscosity_m": _pos(0.1, "m in μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin 2001, PEO: 0.1)", hi=10.0),
     "viscosity_reference_wt": Key(float, 0.0, "polymer weight fraction at which viscosity_Pa_s and "
