@@ -618,6 +618,19 @@ def test_bundled_ps_cone_jet_coarse():
     assert 0.5 < d / d_flux < 2.0
     _check_dry_stream(cfg, s)
     assert s["flight_time_ms"] * 1e-3 > cfg.distance / v
+    # the first 0.5 ms of landings still drain the start: more polymer lands than the pump feeds
+    assert s["stream_flux_ratio"] > 1.2
+
+
+def test_a_long_window_lands_a_steady_stream():
+    """ps-cone-jet (300 µm insertion) watched for 10 ms after the first landing: the landed stream's polymer
+    flux, π a_dry² v ρ_p of its medians, is what the pump feeds, Q ρ c_p0, within 10 % (polymer is conserved
+    through a steady jet; the 0.5 ms window of the test above gives > 1.2)."""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 10.0})
+    s = wf.run(sc, device="cpu").summary
+    assert s["n_landed"] > 300 and s["fragment_fraction"] == 0.0
+    assert s["stream_flux_ratio"] == pytest.approx(1.0, abs=0.1)
 
 
 def _check_dry_stream(cfg, s):
