@@ -80,8 +80,8 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
             s["stream_flux_radius_um"] = 1e6 * a_flux
             s["fragment_fraction"] = float(np.mean(a < FRAGMENT_RADIUS * a_flux))
             # the landed stream's polymer flux (medians: π a_dry² v ρ_p) over what left the nozzle (Q ρ c_p0):
-            # 1 for a steady stream; a window that still drains the start gives more (docs/jet.md, "The Coulomb
-            # sum's cut-off": 1.2-1.7 in 3 ms windows of ps-cone-jet, 0.99-1.01 in 10 ms ones)
+            # 1 for a steady stream; a window that still drains the start gives more (docs/jet.md, "Drying
+            # without a switch": 1.2-1.7 in 3 ms windows of ps-cone-jet, 0.99-1.01 in 10 ms ones)
             a_dry = 0.5e-6 * s["fiber_diameter_dry_median_um"]
             rho_p = cfg.polymer_density or cfg.density
             s["stream_flux_ratio"] = float(np.pi * a_dry**2 * v_med * rho_p / (q_eff * cfg.density * cfg.cp0))
