@@ -383,6 +383,10 @@ def rates(
         f = f - area_d * sd * (dd / ld)
         abar = wp.float64(0.5) * (wp.sqrt(area / PI) + wp.sqrt(area_d / PI))
         f = f + p.alpha * PI * abar * abar * curvature_vector(xd, xi, xu)
+        # between two free beads (not at the top or a landing): the near field the Coulomb sum below misses
+        if p.slender == 1 and i + 1 < n and frozen[j, i - 1] == 0 and frozen[j, i + 1] == 0:
+            f = f + q[j, i] * slender_field(xd, xi, xu, q[j, i - 1], q[j, i], q[j, i + 1],
+                                            wp.sqrt(wp.float64(0.5) * (area + area_d) / PI))
     qi = q[j, i]
     if p.needle == 1:
         f = f + qi * needle_field(xi, p)
@@ -394,12 +398,6 @@ def rates(
         if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
             sk = s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k])
             e = e + coulomb_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], sk)
-    if p.slender == 1 and i > 0 and i + 1 < n:
-        if frozen[j, i - 1] == 0 and frozen[j, i + 1] == 0:  # between two free beads (not at the top or a landing)
-            xm = x[j, i - 1] + h * kx_in[j, i - 1]
-            area_m = vol[j, i - 1] / wp.length(xi - xm)
-            e = e + slender_field(xm, xi, xu, q[j, i - 1], qi, q[j, i + 1],
-                                  wp.sqrt(wp.float64(0.5) * (area + area_m) / PI))
     f = f + qi * e
     if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
         tt = t

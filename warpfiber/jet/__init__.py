@@ -67,7 +67,8 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         xy = np.array(lg.landed_x)
         cp = np.array(lg.landed_cp)
         s["fiber_diameter_median_um"] = 2e6 * float(np.median(a))
-        s["fiber_diameter_dry_median_um"] = 2e6 * float(np.median(cfg.dry_radius(a, cp)))
+        a_dry = float(np.median(cfg.dry_radius(a, cp)))  # m
+        s["fiber_diameter_dry_median_um"] = 2e6 * a_dry
         s["polymer_fraction_median"] = float(np.median(cp))
         s["deposition_velocity_median_m_s"] = float(np.median(sp))
         s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
@@ -82,7 +83,6 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
             # the landed stream's polymer flux (medians: π a_dry² v ρ_p) over what left the nozzle (Q ρ c_p0):
             # 1 for a steady stream; a window that still drains the start gives more (docs/jet.md, "Drying
             # without a switch": 1.2-1.7 in 3 ms windows of ps-cone-jet, 0.99-1.01 in 10 ms ones)
-            a_dry = 0.5e-6 * s["fiber_diameter_dry_median_um"]
             rho_p = cfg.polymer_density or cfg.density
             s["stream_flux_ratio"] = float(np.pi * a_dry**2 * v_med * rho_p / (q_eff * cfg.density * cfg.cp0))
     return s
