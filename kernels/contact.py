@@ -10,8 +10,9 @@ bead k to bead ``fz_next[k]`` (a sphere when −1). Error bits: :mod:`.errors`.
 import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
+from .frozen_list import FrozenList, list_valid
 from .laws import closest_segment_segment
-from .periodic import min_image, neighbour_loops, wrap_xy
+from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -234,12 +235,25 @@ frozen_grid, frozen_brute = neighbour_loops(frozen_neighbour)
 spacer_grid, spacer_brute = neighbour_loops(spacer_neighbour)
 
 
+@wp.func(inline=True)
+def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
+    """The frozen elements of bead c.i's list (:mod:`.frozen_list`), each at the image it was found
+    from: the calls :func:`frozen_grid` makes for a bead that stayed within the list's margin, in
+    the same order, with the same displacements."""
+    for e in range(fl.cnt[c.i]):
+        ent = fl.nbr[c.i, e]
+        k = ent // 9
+        qs = q + image_shift(ent - 9 * k, c.dep.lx, c.dep.ly)
+        acc = frozen_neighbour(acc, c, k, qs, c.dep.w[k] - qs)
+    return acc
+
+
 @wp.kernel
 def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
     first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32), radius: wp.array(dtype=wp.float64),
-    dep: FrozenDeposit, sp: FrozenSpheres, use_grid: int, z_max: wp.array(dtype=wp.float64), mu: wp.float64,
-    mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
+    dep: FrozenDeposit, sp: FrozenSpheres, fl: FrozenList, use_grid: int, z_max: wp.array(dtype=wp.float64),
+    mu: wp.float64, mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
@@ -251,7 +265,9 @@ def project_contacts(
     images of the bead that reach into the domain, or from a loop over all ``dep.n[0]`` elements
     (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
     bead lies within ``dep.query_radius`` (minimum image), so they see the same contacts
-    (:func:`~.periodic.neighbour_loops`). ``z_max`` (escape height, m) is a device scalar. Frozen
+    (:func:`~.periodic.neighbour_loops`). With the grid, a bead that stayed within the margin of
+    the frozen-neighbour list ``fl`` (built at the frame's start, :mod:`.frozen_list`) reads the
+    same elements from it instead of walking the cells. ``z_max`` (escape height, m) is a device scalar. Frozen
     spheres larger than the query reach (spacers, ``sp``) come from their own hash grid within
     ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0, or at most
     ``sp.grid_min`` spheres). Mobile contacts
@@ -290,7 +306,9 @@ def project_contacts(
     ctx.v = v
     ctx.dep = dep
     ctx.sp = sp
-    if use_grid == 1:
+    if use_grid == 1 and list_valid(fl, i, xi, lx, ly):
+        acc = frozen_listed(acc, ctx, fl, q)
+    elif use_grid == 1:
         acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)
     else:
         acc = frozen_brute(acc, ctx, 0, dep.n[0], dep.w, q, lx, ly)

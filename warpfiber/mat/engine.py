@@ -20,7 +20,7 @@ from ..progress import Progress
 from .config import MatConfig
 from .deposit import Deposit
 from .shapes import curly_fiber, straight_fiber
-from .solver import ChainModel, ChainSolver, MobileContactList
+from .solver import ChainModel, ChainSolver, FrozenContactList, MobileContactList
 from .step import StepControl
 from ..kernels.heightmap import column_blocked, footprint_height, mobile_footprint_height
 
@@ -73,6 +73,10 @@ class MatEngine:
     (docs/performance.md).
     """
 
+    #: the frozen-neighbour list's margin, in fibre diameters (0: no list, every bead walks the hash grid
+    #: every step; the same contacts either way, ``solver.FrozenContactList``)
+    frozen_list_margin = 0.5
+
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
         self.query_radius = cfg.contact_query_radius
@@ -111,9 +115,13 @@ class MatEngine:
                                                                  " or solver.fibers_in_flight = 1"),
                     key="domain.size_um")
             mobile = MobileContactList(self.model, cfg.lx, cfg.ly, reach, margin, search=cfg.contact_search)
+        frozen = None
+        if cfg.contact_search == "grid" and self.frozen_list_margin > 0.0:
+            frozen = FrozenContactList(self.model, self.deposit, self.frozen_list_margin * cfg.d_max)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
-                                  cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver)
+                                  cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver,
+                                  frozen)
         self.rng = np.random.default_rng(cfg.seed)
         # the step: cfg.dt · 2**level, level 0 while anything in flight is fast (.step.StepControl)
         self.step = StepControl(cfg.dt, cfg.dt_levels, frame_steps, cfg.check_every, cfg.velocity,

@@ -24,6 +24,7 @@ from ..kernels.chain_implicit import implicit_chains
 from ..kernels.chain_pcr import Blk, V6, pcr_assemble, pcr_finish, pcr_level
 from ..kernels.contact import project_contacts
 from ..kernels.errors import DeviceError, decode
+from ..kernels.frozen_list import FrozenList, build_frozen_list
 from ..kernels.mobile_list import build_mobile_list
 from ..kernels.periodic import wrap_points
 
@@ -222,6 +223,51 @@ class MobileContactList:
                 f"flight within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
 
 
+class FrozenContactList:
+    """The frozen elements near every mobile bead, gathered at the start of every frame within the
+    deposit's query radius + ``margin`` (m) from its hash grid (``kernels/frozen_list.py``). A step
+    reads a bead's list instead of walking the grid while the bead stays within ``margin`` of where
+    the list was built (and in the same periodic cell); otherwise, or past the capacity, the bead walks
+    the grid as without a list. Either way it meets the same elements in the same order: the list
+    changes the cost, never the result (tests/test_frozen_list.py). The capacity per bead grows as
+    needed (the graph is then re-captured: ``version``).
+    """
+
+    def __init__(self, model: ChainModel, deposit, margin: float, capacity: int = 32):
+        wp = init_warp()
+        self.wp, self.model, self.deposit, self.margin = wp, model, deposit, float(margin)
+        self.list_radius = deposit.query_radius + self.margin
+        if self.list_radius >= 0.5 * min(deposit.lx, deposit.ly):
+            raise ValueError("frozen contact list radius must be under half the domain size")
+        dev = model.device
+        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=dev)
+        self.xb = wp.zeros(model.n, dtype=wp.vec3d, device=dev)
+        self._alloc(capacity)
+
+    def _alloc(self, cap):
+        self.capacity = cap
+        self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
+        self.version = getattr(self, "version", 0) + 1
+
+    def view(self) -> FrozenList:
+        v = FrozenList()
+        v.nbr, v.cnt, v.xb, v.margin2, v.on = self.nbr, self.cnt, self.xb, self.margin * self.margin, 1
+        return v
+
+    def rebuild(self, x_dev, chain_on):
+        """Build the lists from the device positions ``x_dev`` ((n,) vec3d, m); ``chain_on`` (n_chains,)
+        int32 device array of active chains. Grows the capacity (and builds again) if a bead's list overflowed."""
+        wp, m, d = self.wp, self.model, self.deposit
+        while True:
+            wp.launch(build_frozen_list, m.n,
+                      inputs=[x_dev, m.chain, chain_on, d.grid.id, d.w, self.list_radius, d.lx, d.ly],
+                      outputs=[self.nbr, self.cnt, self.xb], device=m.device)
+            most = int(self.cnt.numpy().max(initial=0))
+            if most <= self.capacity:
+                return
+            self._alloc(int(most * 1.5) + 1)
+
+
 class ChainSolver:
     """Integrates the mobile chains of ``model`` against a :class:`~warpfiber.mat.deposit.Deposit`.
 
@@ -234,11 +280,14 @@ class ChainSolver:
         [½, 1], 1 = backward Euler). ``implicit_solver``: "sweep" or "pcr" (default: sweep on the
         CPU, pcr on a GPU; the same system, kernels/chain_pcr.py).
         mobile_contacts: the list of mobile segments near each bead (curls, fibres in flight), or None.
+        frozen_contacts: the list of frozen elements near each bead (a faster way to the same contacts
+        as the grid walk), or None.
     """
 
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
                  mobile_contacts: MobileContactList | None = None, integrator: str = "symplectic",
-                 theta: float = 1.0, implicit_solver: str | None = None):
+                 theta: float = 1.0, implicit_solver: str | None = None,
+                 frozen_contacts: FrozenContactList | None = None):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -288,6 +337,12 @@ class ChainSolver:
         self._graphs = {}  # (steps, (deposit layout, list version)) -> captured frame
         self.steps = 0
         self.mobile_contacts = mobile_contacts
+        self.frozen_contacts = frozen_contacts if self.use_grid else None  # the brute oracle takes no shortcut
+        self.no_list = FrozenList()  # no list: every bead walks the grid
+        self.no_list.nbr = wp.zeros((1, 1), dtype=wp.int32, device=self.device)
+        self.no_list.cnt = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.no_list.xb = wp.zeros(1, dtype=wp.vec3d, device=self.device)
+        self.no_list.margin2, self.no_list.on = -1.0, 0
         if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
             self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
             self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
@@ -384,8 +439,9 @@ class ChainSolver:
         m, s, t, d = self.model, self.state, self.stage, self.deposit
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self.no_nbr, self.no_cnt)
+        fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
         self.wp.launch(project_contacts, m.n,
-                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(),
+                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(), fl,
                                self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
                                self.chain_seq],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
@@ -428,7 +484,10 @@ class ChainSolver:
         mc = self.mobile_contacts
         if mc is not None:
             mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
-        layout = (self.deposit.layout_key, mc.version if mc else 0)
+        fc = self.frozen_contacts
+        if fc is not None:
+            fc.rebuild(self.state.x, self.chain_on)
+        layout = (self.deposit.layout_key, mc.version if mc else 0, fc.version if fc else 0)
         key = (n, layout)
         self.dt_dev.fill_(self.dt)
         self.inv_frame_t.fill_(1.0 / (n * self.dt))

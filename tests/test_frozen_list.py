@@ -1,0 +1,140 @@
+"""The frozen-neighbour list (kernels/frozen_list.py): a faster way to the contacts the hash-grid walk
+finds, never a different result."""
+
+import numpy as np
+import pytest
+
+import warpfiber as wf
+from warpfiber.mat import MatEngine
+from warpfiber.mat.config import MatConfig
+from test_mat import BASE, line
+from test_spacers import SPACER_MAT
+
+CURLY = (BASE.replace("diameter_um = 3.0", "diameter_um = 0.8").replace("basis_weight_gsm = 3.0", "basis_weight_gsm = 0.1")
+         .replace("spring_N_m_kg = 1e12", "spring_N_m_kg = 5e18").replace("damping_N_s_m_kg = 1e8", "damping_N_s_m_kg = 8e6")) + """
+shape = "curly"
+length_um = 150.0
+[fibers.curl]
+R_um = 30.0
+r_um = 10.0
+a_um = 16.0
+"""
+
+
+def run(text, overrides, margin, monkeypatch):
+    monkeypatch.setattr(MatEngine, "frozen_list_margin", margin)
+    sc = wf.Scene.from_toml(text).with_overrides(overrides)
+    eng = MatEngine(MatConfig.from_scene(sc), "cpu")
+    eng.run()
+    return eng
+
+
+@pytest.mark.parametrize("text, overrides", [
+    (CURLY, {"domain.size_um": [40.0, 40.0]}),  # a curl meeting itself and the deposit, across the periodic edges
+    (SPACER_MAT, {"fibers.basis_weight_gsm": 2.0}),  # straight fibres and spacers
+    (BASE, {"solver.fibers_in_flight": 3, "fibers.basis_weight_gsm": 1.0}),  # fibres in flight together
+], ids=["curly", "spacers", "in-flight"])
+def test_the_list_gives_the_grid_walks_mat_bit_for_bit(text, overrides, monkeypatch):
+    walk = run(text, overrides, 0.0, monkeypatch)
+    listed = run(text, overrides, 0.5, monkeypatch)
+    assert walk.solver.frozen_contacts is None and listed.solver.frozen_contacts is not None
+    assert walk.deposit.n > 150 and listed.solver.steps == walk.solver.steps
+    a, b = walk.deposit.numpy(), listed.deposit.numpy()
+    for key in ("x", "next", "body", "sp_x", "hmap"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert listed.solver.frozen_contacts.cnt.numpy().max() > 0  # the lists were not empty
+
+
+def cross(monkeypatch, x0, built_dx=0.0):
+    """A fibre frozen on the substrate along x and a mobile one along y at x = ``x0`` (m) across it,
+    4 % too low (in contact), the frozen list built with the mobile fibre ``built_dx`` (m) along x
+    from where it lies. Returns (engine, contact(use_list) -> corrected positions, the grid walk's
+    corrected positions, which beads the contact moved)."""
+    monkeypatch.setattr(MatEngine, "frozen_list_margin", 0.5)
+    sc = wf.Scene.from_toml(BASE)
+    eng = MatEngine(MatConfig.from_scene(sc), "cpu")
+    cfg = eng.cfg
+    L = cfg.fiber_length
+    eng.deposit_fiber(line(cfg, (x0 - L / 2, 30e-6, 0), (1, 0, 0)))
+    s = eng.solver
+    s.set_active([True])
+    pts = line(cfg, (x0, 30e-6 - L / 2, cfg.radius + 0.96 * cfg.diameter), (0, 1, 0))
+    s.n_frozen.fill_(eng.deposit.n)
+    fc = s.frozen_contacts
+    s.stage.x.assign(pts + np.array([built_dx, 0.0, 0.0]))
+    fc.rebuild(s.stage.x, s.chain_on)
+    assert fc.cnt.numpy().max() > 0
+    s.stage.x.assign(pts)
+    s.stage.v.zero_()
+
+    def contact(use_list):
+        saved, s.frozen_contacts = s.frozen_contacts, (fc if use_list else None)
+        s.contact_term()
+        s.frozen_contacts = saved
+        return s.state.x.numpy().copy()
+
+    ref = contact(False)
+    moved = np.linalg.norm(ref - pts, axis=1) > 1e-3 * cfg.radius
+    assert 0 < moved.sum() < len(pts)  # only the beads at the crossing are pushed out
+    return eng, contact, ref, moved
+
+
+@pytest.fixture
+def crossing(monkeypatch):
+    return cross(monkeypatch, 30e-6)
+
+
+def test_a_bead_within_the_margin_reads_its_list(crossing):
+    eng, contact, ref, moved = crossing
+    fc = eng.solver.frozen_contacts
+    np.testing.assert_array_equal(contact(True), ref)  # the list: the same corrections, bit for bit
+    fc.cnt.zero_()  # an emptied list is read as it is: the crossing beads are then not pushed out
+    got = contact(True)
+    assert np.abs(got - ref)[moved].max() > 1e-3 * eng.cfg.radius
+
+
+def test_a_bead_outside_the_margin_or_past_the_capacity_walks_the_grid(crossing):
+    eng, contact, ref, moved = crossing
+    fc = eng.solver.frozen_contacts
+    xb = fc.xb.numpy()
+    fc.cnt.zero_()
+    shift = xb.copy()
+    shift[:, 2] += 1.01 * fc.margin  # built "elsewhere": every bead is outside its list's margin
+    fc.xb.assign(shift)
+    np.testing.assert_array_equal(contact(True), ref)
+    fc.xb.assign(xb)
+    fc.cnt.fill_(fc.capacity + 1)  # every list "overflowed": read none
+    np.testing.assert_array_equal(contact(True), ref)
+
+
+def test_a_bead_that_crossed_the_periodic_edge_walks_the_grid(monkeypatch):
+    """Built at x = −0.1 r (the periodic cell left of the domain), read at +0.1 r: within the margin,
+    but the list's images are the other cell's."""
+    r = 1.5e-6
+    eng, contact, ref, moved = cross(monkeypatch, 0.1 * r, built_dx=-0.2 * r)
+    fc = eng.solver.frozen_contacts
+    xb = fc.xb.numpy()
+    assert np.all(np.floor(xb[:, 0] / eng.cfg.lx) == -1)
+    np.testing.assert_array_equal(contact(True), ref)
+    # what the guard protects against: the list of the bead's own cell holds the same elements at
+    # other images (entries 9 k + m), so the list built one cell over would misplace every contact
+    s = eng.solver
+    before = fc.nbr.numpy().copy(), fc.cnt.numpy().copy()
+    fc.rebuild(s.stage.x, s.chain_on)
+    b_nbr, b_cnt = before
+    for i in np.flatnonzero(moved):
+        old, new = b_nbr[i, :b_cnt[i]], fc.nbr.numpy()[i, :fc.cnt.numpy()[i]]
+        assert sorted(old // 9) == sorted(new // 9) and sorted(old % 9) != sorted(new % 9)
+    np.testing.assert_array_equal(contact(True), ref)
+
+
+def test_the_list_grows_instead_of_truncating(crossing):
+    eng, contact, ref, moved = crossing
+    s = eng.solver
+    fc = s.frozen_contacts
+    most = int(fc.cnt.numpy().max())
+    fc._alloc(max(1, most // 3))
+    v = fc.version
+    fc.rebuild(s.stage.x, s.chain_on)
+    assert fc.capacity >= most and fc.version > v
+    np.testing.assert_array_equal(contact(True), ref)
