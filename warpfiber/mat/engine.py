@@ -75,7 +75,7 @@ class MatEngine:
 
     #: the frozen-neighbour list's margin, in fibre diameters (0: no list, every bead walks the hash grid
     #: every step; the same contacts either way, ``solver.FrozenContactList``)
-    frozen_list_margin = 0.5
+    frozen_list_margin = 0.25
 
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
