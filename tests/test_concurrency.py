@@ -61,7 +61,7 @@ def test_a_stale_frame_is_rewound_and_run_again_shorter():
     np.testing.assert_array_equal(s.state.x.numpy(), x0)
     np.testing.assert_array_equal(s.state.v.numpy(), v0)
     assert s.steps == steps
-    s.mobile_contacts.margin *= 0.1  # the arrival at v now outruns it within a full frame
+    s.mobile_contacts.max_margin *= 0.1  # the arrival at v now outruns it within a full frame
     settle_all(eng)
     assert eng.n_rewinds > 0 and eng.n_unsettled == 0
     gap = capsule_gaps(chain(eng, 0), chain(eng, 1))

@@ -138,3 +138,32 @@ def test_the_list_grows_instead_of_truncating(crossing):
     fc.rebuild(s.stage.x, s.chain_on)
     assert fc.capacity >= most and fc.version > v
     np.testing.assert_array_equal(contact(True), ref)
+
+
+def test_the_mobile_list_margin_follows_the_last_frame_and_changes_nothing(monkeypatch):
+    """A curl's mobile list sized each frame from the last frame's speed (``MatEngine.list_margin``)
+    instead of an arriving fibre's ~3 d_f: smaller margins while it settles, the same mat bit for bit
+    (the list only ever holds extra entries that do not touch; a bead that outran it would void the frame)."""
+    from warpfiber.mat import solver as S
+    margins = []
+    orig = S.MobileContactList.rebuild
+
+    def spy(self, x_dev, x, chain_on, margin=None):
+        orig(self, x_dev, x, chain_on, margin)
+        margins.append((self.margin, self.max_margin))
+
+    monkeypatch.setattr(S.MobileContactList, "rebuild", spy)
+    ov = {"domain.size_um": [40.0, 40.0]}
+    monkeypatch.setattr(MatEngine, "adaptive_list_margin", False)
+    fixed = run(CURLY, ov, 0.25, monkeypatch)
+    assert all(m == top for m, top in margins)
+    margins.clear()
+    monkeypatch.setattr(MatEngine, "adaptive_list_margin", True)
+    adaptive = run(CURLY, ov, 0.25, monkeypatch)
+    m = np.array(margins)
+    assert np.all(m[:, 0] <= m[:, 1]) and m[:, 0].min() < 0.15 * m[0, 1]  # settling: a tenth of the arrival's
+    assert np.median(m[:, 0]) < 0.75 * m[0, 1]
+    assert adaptive.n_rewinds == fixed.n_rewinds == 0 and adaptive.solver.steps == fixed.solver.steps
+    a, b = fixed.deposit.numpy(), adaptive.deposit.numpy()
+    for key in ("x", "next", "body"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)

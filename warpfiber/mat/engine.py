@@ -76,6 +76,9 @@ class MatEngine:
     #: the frozen-neighbour list's margin, in fibre diameters (0: no list, every bead walks the hash grid
     #: every step; the same contacts either way, ``solver.FrozenContactList``)
     frozen_list_margin = 0.25
+    #: size the mobile contact list's margin each frame from how fast the fibres in flight moved in the
+    #: last one (False: the margin of an arriving fibre, ~3 d_f, every frame)
+    adaptive_list_margin = True
 
     def __init__(self, cfg: MatConfig, device: str):
         self.cfg, self.device = cfg, device
@@ -137,6 +140,7 @@ class MatEngine:
         self.max_pen = 0.0
         self.n_unsettled = 0
         self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
+        self.v_last = cfg.velocity  # the fastest bead in flight over the last frame (m/s): list_margin
         self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
         self._t0 = time.perf_counter()
         self._boundary = self._boundary_state()
@@ -193,6 +197,7 @@ class MatEngine:
         self.flight.on[slot] = True
         self.flight.steps[slot] = self.flight.base[slot] = self.flight.still[slot] = 0
         self.step.reset()  # it arrives at the deposition velocity
+        self.v_last = cfg.velocity
         self.flight.zmax[slot] = z0 + gap + cfg.radius + max(cfg.lx, cfg.ly)
         self.flight.seq[slot] = self.n_placed
         self.flight.fiber[slot] = fiber
@@ -210,9 +215,10 @@ class MatEngine:
         counters and picks the next frame's step."""
         cfg, step = self.cfg, self.step
         n, dt = step.frame_len(), step.dt
+        margin = self.list_margin(n * dt)
         while True:
             try:
-                speed, pen = self.solver.advance(n, dt)
+                speed, pen = self.solver.advance(n, dt, margin)
                 break
             except StaleListError as e:
                 # a bead outran the contact list's margin (a stiff fibre springing loose): void the
@@ -222,6 +228,7 @@ class MatEngine:
                 self.solver.rewind(n)
                 n = step.rewind(n)
                 dt = step.dt
+                margin = None  # the largest margin, an arriving fibre's
                 self.n_rewinds += 1
             except SimulationError as e:
                 raise SimulationError(f"{e}{self.impact_hint()}") from None
@@ -238,7 +245,18 @@ class MatEngine:
         slow = travel < cfg.rest_speed
         self.flight.still[on & slow] += n << step.level
         self.flight.still[on & ~slow] = 0
-        self.choose_level(float(np.maximum(speed, travel)[on].max(initial=0.0)))
+        self.v_last = float(np.maximum(speed, travel)[on].max(initial=0.0))
+        self.choose_level(self.v_last)
+
+    def list_margin(self, t: float):
+        """The mobile contact list's margin (m) for a frame of ``t`` (s): four times how far a bead may go
+        at twice the last frame's fastest speed plus what the field adds (the list holds while no bead
+        moves more than half the margin relative to the others: a factor 2 either way), plus d_f / 4; at
+        most an arriving fibre's margin (None: that one). A bead that outruns it voids the frame (rewind)."""
+        if not self.adaptive_list_margin or self.solver.mobile_contacts is None:
+            return None
+        cfg = self.cfg
+        return 4.0 * (2.0 * self.v_last + cfg.field_accel * t) * t + 0.25 * cfg.d_max
 
     def choose_level(self, v: float):
         """The next frame's step level from ``v`` (m/s), the fastest bead in flight over this frame
@@ -375,7 +393,8 @@ class MatEngine:
                 "n": dep.n, "n_bodies": dep.n_bodies, "n_sp": dep.n_sp,
                 "max_pen": self.max_pen, "n_unsettled": self.n_unsettled, "n_spawned": self.n_spawned,
                 "pending": [list(p) for p in self.pending], "slots": self.slots, "n_placed": self.n_placed,
-                "dt_level": self.step.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds}
+                "dt_level": self.step.level, "dt_max": self.dt_max, "n_rewinds": self.n_rewinds,
+                "v_last": self.v_last}
         arrays = {"fly_x": st.x.numpy().copy(), "fly_v": st.v.numpy().copy(), "fly_rest1": m.rest1.numpy().copy(),
                   "fly_rest2": m.rest2.numpy().copy(), **self.flight.arrays()}
         return meta, arrays
@@ -409,6 +428,7 @@ class MatEngine:
         mod.rest1.assign(arrays["fly_rest1"])
         mod.rest2.assign(arrays["fly_rest2"])
         self.step.level, self.dt_max, self.n_rewinds = meta["dt_level"], meta["dt_max"], meta.get("n_rewinds", 0)
+        self.v_last = meta.get("v_last", self.cfg.velocity)  # older checkpoints: an arriving fibre's margin
         self.n_placed = meta["n_placed"]
         self._set_active(self.flight.seq)
         if self.flight.on.any():

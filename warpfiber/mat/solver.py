@@ -174,6 +174,7 @@ class MobileContactList:
         wp = init_warp()
         self.wp, self.model, self.lx, self.ly = wp, model, lx, ly
         self.reach, self.margin = reach, margin
+        self.max_margin = margin  # the most a frame's list may take (the domain was checked against it)
         self.list_radius = reach + margin
         if self.list_radius >= 0.5 * min(lx, ly):
             raise ValueError("mobile contact list radius must be under half the domain size")
@@ -190,12 +191,14 @@ class MobileContactList:
         self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
         self.version = getattr(self, "version", 0) + 1
 
-    def rebuild(self, x_dev, x: np.ndarray, chain_on):
+    def rebuild(self, x_dev, x: np.ndarray, chain_on, margin: float | None = None):
         """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
         their host copy, kept for :meth:`check`; ``chain_on`` (n_chains,) int32 device array of
-        active chains."""
+        active chains; ``margin`` (m) this frame's, at most the constructor's (default)."""
 
         wp, m = self.wp, self.model
+        self.margin = self.max_margin if margin is None else min(float(margin), self.max_margin)
+        self.list_radius = self.reach + self.margin
         wp.launch(wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
         if self.use_grid:
             self.grid.build(self._xw, self.list_radius)
@@ -471,11 +474,12 @@ class ChainSolver:
             self._frame_stats(n)
         return cap.graph
 
-    def advance(self, n: int, dt: float | None = None):
+    def advance(self, n: int, dt: float | None = None, list_margin: float | None = None):
         """Run ``n`` steps of ``dt`` (s; default: the last one) as one replayed graph; returns (max
         speed per chain at the frame's end (n_chains,) m/s, max penetration frac); ``travel_speed``
         then holds each chain's largest bead displacement over the frame / its duration (m/s). A
-        graph is kept per frame length ``n`` (the step is a device scalar)."""
+        graph is kept per frame length ``n`` (the step is a device scalar). ``list_margin`` (m): the
+        mobile contact list's margin for this frame (default: its largest)."""
         wp = self.wp
         if dt is not None:
             self.dt = float(dt)
@@ -483,7 +487,7 @@ class ChainSolver:
         # capacity grows; counts and heights are read from device scalars
         mc = self.mobile_contacts
         if mc is not None:
-            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on)
+            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on, list_margin)
         fc = self.frozen_contacts
         if fc is not None:
             fc.rebuild(self.state.x, self.chain_on)
