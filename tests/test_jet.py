@@ -397,6 +397,36 @@ def test_refinement_conserves_volume_mass_charge_momentum():
         np.testing.assert_allclose(x1, x0, rtol=1e-12, atol=1e-30)
 
 
+def test_refinement_leaves_dried_segments_whole():
+    """A segment dried to the solid fraction is not split (splitting a dried loop as it is drawn out
+    halved its beads' mass without end: 6e-29 kg beads flung away at km/s); the wet ones are, and the
+    totals are conserved as before."""
+    b = _spin(base_cfg(**PS, evaporation=True), 200, until=lambda b: b.logs[0].refined > 5)
+    c = b.cfgs[0]
+    b.cfgs[0] = c = c.with_(max_segment=0.3 * c.max_segment)
+    n = int(b.n[0])
+    from warpfiber.jet.config import segment_lengths
+    long = np.flatnonzero(segment_lengths(b.h["x"][0, :n], b.nozzle[0]) > c.max_segment)
+    long = long[(long < n - 1) & (b.h["frozen"][0, long] == 0)]
+    assert len(long) >= 4
+    dried = long[::2]
+    b.h["vol"][0, dried] = b.h["vol0"][0, dried] * c.cp0 / c.solid_fraction  # at the evaporation floor
+    b.upload()  # the masses of the dried state
+    ids = b.h["id"][0, :n].copy()
+    before = _totals(b)
+    r0 = b.logs[0].refined
+    b.refine(0)
+    b.upload()
+    lg = b.logs[0]
+    assert lg.dry_unsplit == len(dried) and lg.refined - r0 == len(long) - len(dried)
+    ids1 = list(b.h["id"][0, : int(b.n[0])])
+    for i in dried:  # a dried segment's two beads are still neighbours
+        k = ids1.index(ids[i])
+        assert ids1[k + 1] == ids[i + 1]
+    for x0, x1 in zip(before, _totals(b)):
+        np.testing.assert_allclose(x1, x0, rtol=1e-12, atol=1e-30)
+
+
 def test_insertion_and_evaporation_bookkeeping():
     """Fluid in flight + landed = fed − evaporated; charge never evaporates (Σ q = ρ_q Σ V0); the
     polymer volume c_p V is conserved through evaporation; masses are the fluid's."""

@@ -43,6 +43,7 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "n_beads_max": int(lg.max_n),
         "n_inserted": int(lg.inserted),
         "n_refined": int(lg.refined),
+        "n_dry_unsplit": int(lg.dry_unsplit),
         "n_landed": len(lg.landed_t),
         "steps": int(lg.steps),
         "coulomb_pairs": int(lg.pairs),

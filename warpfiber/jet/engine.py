@@ -46,6 +46,7 @@ class JetLog:
     first_land: dict | None = None
     inserted: int = 0
     refined: int = 0
+    dry_unsplit: int = 0  # segments longer than max_segment left whole because they had dried (refine)
     max_n: int = 0
     steps: int = 0
     pairs: int = 0  # Coulomb pair evaluations (n² per derivative evaluation)
@@ -272,13 +273,22 @@ class JetBatch:
         """Split every segment longer than max_segment at its midpoint (a spline midpoint lands off
         the chord where neighbouring segments differ much in length, and can then split again);
         each half keeps half the volume (and charge), the stress and the rheology; the new bead moves
-        at the mean velocity of the ends, so lumped mass, charge and momentum are conserved."""
+        at the mean velocity of the ends, so lumped mass, charge and momentum are conserved.
+
+        A segment that has dried to the solid fraction is left whole: refinement resolves the wet
+        jet's path, and splitting a dried loop again and again as it is drawn out halves its beads'
+        mass each time — ps-cone-jet at 50 µm insertion made beads of 6e-29 kg (from 1.3e-13) that were
+        flung away at 4.8 km/s at 9.65 ms (docs/jet.md, "Over a 10 ms window")."""
         c, h = self.cfgs[j], self.h
         if not math.isfinite(c.max_segment):
             return
         n = int(self.n[j])
         long = np.nonzero(segment_lengths(h["x"][j, :n], self.nozzle[j]) > c.max_segment)[0]
         long = long[(long < n - 1) & (h["frozen"][j, long] == 0)]  # the nozzle segment grows into insertions
+        if c.evaporation:  # dried: at the evaporation kernel's floor, V = V0 c_p0 / c_solid
+            dry = h["vol"][j, long] <= h["vol0"][j, long] * (c.cp0 / c.solid_fraction) * (1.0 + 1e-9)
+            self.logs[j].dry_unsplit += int(dry.sum())
+            long = long[~dry]
         for i in long[::-1]:  # from the top down, so lower indices stay valid
             x = h["x"][j]
             mid = 0.5 * (x[i] + x[i + 1])
