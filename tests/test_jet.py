@@ -661,6 +661,26 @@ def test_a_long_window_lands_a_steady_stream():
     s = wf.run(sc, device="cpu").summary
     assert s["n_landed"] > 300 and s["fragment_fraction"] == 0.0
     assert s["stream_flux_ratio"] == pytest.approx(1.0, abs=0.1)
+    # by bookkeeping (the landed beads' fluid, not the medians) the window still drains a fixed excess the
+    # jet held at its first landing: 1 + t_excess / T, the same excess over twice the window
+    s2 = wf.run(sc.with_overrides({"jet.collect_ms": 20.0}), device="cpu").summary
+    r10, r20 = s["stream_mass_ratio"], s2["stream_mass_ratio"]
+    assert 1.05 < r10 < 1.5 and 1.0 < r20 < r10
+    assert (r20 - 1.0) * 20.0 == pytest.approx((r10 - 1.0) * 10.0, rel=0.2)
+
+
+def test_landed_fluid_bookkeeping():
+    """Every bead's fluid is recorded once as it lands (``JetLog.landed_vol0``, the fluid its segment left the
+    nozzle with): landed + the segments still flying = everything fed, exactly."""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 1.0})
+    b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    while b.frame():
+        pass
+    lg, n = b.logs[0], int(b.n[0])
+    flying = b.h["frozen"][0, :n] == 0
+    assert len(lg.landed_vol0) > 50 and (~flying).any()
+    np.testing.assert_allclose(sum(lg.landed_vol0) + b.h["vol0"][0, :n][flying].sum(), lg.fed_volume, rtol=1e-12)
 
 
 def _check_dry_stream(cfg, s):

@@ -86,6 +86,14 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
             # without a switch": 1.2-1.7 in 3 ms windows of ps-cone-jet, 0.99-1.01 in 10 ms ones)
             rho_p = cfg.polymer_density or cfg.density
             s["stream_flux_ratio"] = float(np.pi * a_dry**2 * v_med * rho_p / (q_eff * cfg.density * cfg.cp0))
+        # the same by bookkeeping, free of the medians' bias: the fluid (as it left the nozzle) of the beads
+        # fed after t = 0 that landed in the window, over what the nozzle gives in the window's time (1 for a
+        # steady stream; the column hanging at t = 0 is left out: it holds ~10 ms of ps-cone-jet's pump)
+        t_land, ids = np.array(lg.landed_t), np.array(lg.landed_id)
+        fed = ids >= lg.n_initial
+        span = float(t_land.max() - t_land.min())
+        if q_eff > 0 and span > 0 and fed.any():
+            s["stream_mass_ratio"] = float(np.sum(np.array(lg.landed_vol0)[fed]) / (q_eff * span))
     return s
 
 

@@ -41,6 +41,7 @@ class JetLog:
     landed_v: list = field(default_factory=list)
     landed_a: list = field(default_factory=list)
     landed_cp: list = field(default_factory=list)  # polymer weight fraction at landing
+    landed_vol0: list = field(default_factory=list)  # m³, the fluid its segment left the nozzle with
     landed_id: list = field(default_factory=list)
     snaps: list = field(default_factory=list)  # (t, x, a, sigma, v)
     first_land: dict | None = None
@@ -52,6 +53,7 @@ class JetLog:
     pairs: int = 0  # Coulomb pair evaluations (n² per derivative evaluation)
     fed_volume: float = 0.0  # m³ of solution that left the nozzle, the initial column included
     initial_volume: float = 0.0  # m³, the column hanging at t = 0
+    n_initial: int = 0  # beads of that column (ids 0 … n_initial − 1)
     done: bool = False
     error: str = ""  # why the jet stopped early (JetBatch(fail_fast=False)); "" = it finished
     t: float = 0.0
@@ -200,6 +202,7 @@ class JetBatch:
             self._feed(j, self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0,
                                                      -(k - i) * seg]), vol)
         self.logs[j].initial_volume = self.logs[j].fed_volume
+        self.logs[j].n_initial = k
 
     def _feed(self, j: int, pos, vol: float):
         """Append a newest bead at ``pos`` (m) whose segment to the nozzle is ``vol`` (m³) of fresh
@@ -323,6 +326,7 @@ class JetBatch:
             lg.landed_v.append(h["land_v"][j, i].copy())
             lg.landed_a.append(float(h["land_a"][j, i]))
             lg.landed_cp.append(float(h["land_cp"][j, i]))
+            lg.landed_vol0.append(float(h["vol0"][j, i]))
             lg.landed_id.append(int(h["id"][j, i]))
             if h["id"][j, i] == 0:
                 lg.first_land = {"t": float(h["land_t"][j, i]), "speed": float(np.linalg.norm(h["land_v"][j, i])),
