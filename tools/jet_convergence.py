@@ -24,7 +24,7 @@ from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envelope_diameter_cm",
         "fiber_diameter_median_um", "fiber_diameter_dry_median_um", "polymer_fraction_median",
-        "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps", "deposit_spread_cm", "fragment_fraction", "stream_flux_ratio")
+        "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps", "deposit_spread_cm", "fragment_fraction", "stream_flux_ratio", "stream_mass_ratio")
 
 
 def one(scene, max_wall, device):
