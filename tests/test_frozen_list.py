@@ -7,6 +7,7 @@ import pytest
 import warpfiber as wf
 from warpfiber.mat import MatEngine
 from warpfiber.mat.config import MatConfig
+from warpfiber.mat.solver import FrozenContactList
 from test_mat import BASE, line
 from test_spacers import SPACER_MAT
 
@@ -67,8 +68,8 @@ def cross(monkeypatch, x0, built_dx=0.0):
     s.stage.x.assign(pts)
     s.stage.v.zero_()
 
-    def contact(use_list):
-        saved, s.frozen_contacts = s.frozen_contacts, (fc if use_list else None)
+    def contact(use_list, fl=None):
+        saved, s.frozen_contacts = s.frozen_contacts, ((fl or fc) if use_list else None)
         s.contact_term()
         s.frozen_contacts = saved
         return s.state.x.numpy().copy()
@@ -131,13 +132,12 @@ def test_a_bead_that_crossed_the_periodic_edge_walks_the_grid(monkeypatch):
 def test_the_list_grows_instead_of_truncating(crossing):
     eng, contact, ref, moved = crossing
     s = eng.solver
-    fc = s.frozen_contacts
-    most = int(fc.cnt.numpy().max())
-    fc._alloc(max(1, most // 3))
-    v = fc.version
-    fc.rebuild(s.stage.x, s.chain_on)
-    assert fc.capacity >= most and fc.version > v
-    np.testing.assert_array_equal(contact(True), ref)
+    most = int(s.frozen_contacts.cnt.numpy().max())
+    small = FrozenContactList(s.model, eng.deposit, s.frozen_contacts.margin, capacity=max(1, most // 3))
+    v = small.version
+    small.rebuild(s.stage.x, s.chain_on)
+    assert small.capacity >= most and small.version > v
+    np.testing.assert_array_equal(contact(True, small), ref)
 
 
 def test_the_mobile_list_margin_follows_the_last_frame_and_changes_nothing(monkeypatch):
