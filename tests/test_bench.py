@@ -22,6 +22,9 @@ def test_bench_quick_json(capsys, tmp_path):
         by.setdefault(r["case"], []).append(r)
     # the oracles agree exactly; halving the step shrinks the error against the converged reference
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"] + by["mat/spacers"])
+    # the frozen-neighbour list gives the grid walk's mat bit for bit
+    fz = by["mat/frozen-list"]
+    assert len(fz) == 2 and fz[0]["error"] == 0.0 and fz[1]["error"] == 0.0
     # the polydisperse engine with every fibre alike is the monodisperse deposit exactly
     pd = by["mat/polydisperse"]
     assert len(pd) == 3 and pd[0]["error"] == 0.0 and pd[1]["error"] == 0.0

@@ -138,6 +138,30 @@ def _oracle_rows(device, dev, case, text, variant, d_f):
             for search, (_, s) in out.items()]
 
 
+def _frozen_list_rows(device, dev, text, variant, d_f) -> list[dict]:
+    """``mat/frozen-list``: the same mat with the frozen-neighbour list (the default) and with every bead
+    walking the hash grid every step: the speed-up, and the largest bead-position difference (0: the
+    list gives the walk's contacts in the walk's order, kernels/frozen_list.py)."""
+    import warpfiber as wf
+    from .mat import MatEngine
+
+    out, ref = [], None
+    default = MatEngine.frozen_list_margin
+    try:
+        for name, margin in (("grid walk every step", 0.0), (f"frozen-neighbour list (margin {default:g} d_f)", default)):
+            MatEngine.frozen_list_margin = margin
+            r = wf.run(wf.Scene.from_toml(text), device=device)
+            x, s = r["beads/position_m"], r.summary
+            ref = x if ref is None else ref
+            out.append({"case": "mat/frozen-list", "device": dev, "variant": f"{name}, {variant}", "wall_s": s["engine_s"],
+                        "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12), "throughput_unit": "bead-steps/s",
+                        "error": float(np.abs(x - ref).max() / d_f) if x.shape == ref.shape else float("inf"),
+                        "error_metric": "max bead position difference / d_f vs the grid walk"})
+    finally:
+        MatEngine.frozen_list_margin = default
+    return out
+
+
 def _default_rows(device, dev) -> list[dict]:
     """``mat/default``: the mats' default integrator (``auto``: at the calibrated PS stiffness the
     implicit θ-step, growing to 8×) against the explicit reference on the same small mat and seed:
@@ -222,6 +246,7 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                          f"0.8 µm curly, quarter-scale curl, {w_c:g} g/m², implicit", 0.8e-6)
     sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic", grow=1)
     rows += _oracle_rows(device, dev, "mat/spacers", sp, "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
+    rows += _frozen_list_rows(device, dev, sp.replace("{search}", "grid"), "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
     rows += _polydisperse_rows(device, dev)
     # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
     # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
