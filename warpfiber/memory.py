@@ -6,9 +6,10 @@ Per frozen element (device arrays, float64 positions):
 - dust sphere: position and column position (2 × 24), body (4), two hash grids (~32) = 84 B;
 - fibre bead in flight (``solver.fibers_in_flight`` × beads per fibre): state and its copy after the
   chain term (4 × 24 B), topology and rest lengths (36), the implicit solve's factors (3 × 72 + 24),
-  the mobile contact list (wrapped position 24, count 4, 16 initial entries × 4) ≈ 470 B, and on a
-  GPU the cyclic reduction's double buffers (2 × (3 × 288 + 48) B per bead pair ≈ 910 B per bead):
-  1,400 B counted on every device;
+  the mobile contact list (wrapped position 24, count 4, 16 initial entries × 4) ≈ 470 B, the frozen
+  contact list (built-at position 24, count 4, 32 initial entries × 4) 156 B, and on a GPU the cyclic
+  reduction's double buffers (2 × (3 × 288 + 48) B per bead pair ≈ 910 B per bead): 1,550 B counted on
+  every device (the lists grow with the deposit's density: a bead's frozen list holds ~20–100 entries);
 plus fixed costs: the hash grids' tables (128 × 128 × 64 cells × 8 B = 8 MB each), the top-surface
 height map (cells of d/2, 4 B each), the dust bodies in flight (small), and the host
 copies made for the result at the end (the arrays above once more, plus the HDF5 write buffers).
@@ -28,7 +29,7 @@ import math
 from .errors import BadInputError
 
 BYTES_PER_BEAD = 80
-BYTES_PER_MOBILE_BEAD = 1400
+BYTES_PER_MOBILE_BEAD = 1550
 BYTES_PER_SPHERE = 84
 GRID_TABLE = 128 * 128 * 64 * 8
 BYTES_PER_JET_SLOT = 460
