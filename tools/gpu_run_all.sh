@@ -25,4 +25,9 @@ echo "render rc=$?" >> $W/status.txt
 # issue 24 item 6: batched jets as Coulomb pairs per second (JETSPIN's published GPU rate ~8e9 pairs/s, A30)
 timeout 400 python3 tools/jet_batch_bench.py --device cuda:0 --jets 1 16 64 256 --ms 12 -o $W/jet_batch_gpu.json > $W/jet_batch.log 2>&1
 echo "jet batch rc=$?" >> $W/status.txt
+# issue 24 item 2: does the cone jet's whipping keep growing past 50 µm? (10 ms window, dried segments left whole;
+# CPU: 200 / 100 / 50 µm envelope 0.44 / 0.74 / 1.38 cm, docs/jet.md "What threw the 50 µm jet back")
+timeout 900 python3 tools/jet_convergence.py --scene ps-cone-jet --levels 50:8000 25:8000 --integrators symplectic \
+    --device cuda:0 --set jet.collect_ms=10 --max-wall 800 --out $W/cone_fine_gpu.jsonl > $W/cone_fine.log 2>&1
+echo "cone fine rc=$?" >> $W/status.txt
 echo done > $W/DONE
