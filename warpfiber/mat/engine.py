@@ -119,8 +119,10 @@ class MatEngine:
                     key="domain.size_um")
             mobile = MobileContactList(self.model, cfg.lx, cfg.ly, reach, margin, search=cfg.contact_search)
         frozen = None
-        if cfg.contact_search == "grid" and self.frozen_list_margin > 0.0:
-            frozen = FrozenContactList(self.model, self.deposit, self.frozen_list_margin * cfg.d_max)
+        fl_margin = self.frozen_list_margin * cfg.d_max
+        # the list is only a shortcut: a domain too small for its radius walks the grid (same contacts)
+        if cfg.contact_search == "grid" and fl_margin > 0.0 and self.query_radius + fl_margin < 0.5 * min(cfg.lx, cfg.ly):
+            frozen = FrozenContactList(self.model, self.deposit, fl_margin)
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver,
