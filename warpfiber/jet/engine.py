@@ -281,7 +281,7 @@ class JetBatch:
         A segment that has dried to the solid fraction is left whole: refinement resolves the wet
         jet's path, and splitting a dried loop again and again as it is drawn out halves its beads'
         mass each time — ps-cone-jet at 50 µm insertion made beads of 6e-29 kg (from 1.3e-13) that were
-        flung away at 4.8 km/s at 9.65 ms (docs/jet.md, "Over a 10 ms window")."""
+        flung away at 4.8 km/s at 9.65 ms (docs/jet.md, "What threw the 50 µm jet back")."""
         c, h = self.cfgs[j], self.h
         if not math.isfinite(c.max_segment):
             return
