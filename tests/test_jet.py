@@ -1161,3 +1161,67 @@ def test_viscous_bending_step_is_backward_euler_at_any_step(wp):
         lhs = m[1:, None] * (v1[1:] - v0[1:])
         assert np.abs(lhs - h * f1[1:]).max() < 1e-9 * np.abs(m[1:, None] * v0[1:]).max()
         assert np.sum(m[1:, None] * v1[1:] ** 2) < np.sum(m[1:, None] * v0[1:] ** 2)
+
+
+def _batch_state(b):
+    return {k: b.h[k].copy() for k in b.h} | {"n": b.n.copy(), "t": b.t.copy(), "dt": b.dt.copy()}
+
+
+def _batch_logs(b):
+    return [(lg.landed_t, lg.landed_id, lg.inserted, lg.refined, lg.dry_unsplit, lg.steps, lg.pairs, lg.fed_volume,
+             lg.error, len(lg.snaps), lg.done) for lg in b.logs]
+
+
+@pytest.mark.parametrize("closure", ["free", "free-unrefined", "jetspin"])
+def test_batch_host_terms_run_only_where_due(closure):
+    """A large batch on a GPU was bound by the host's per-jet work between frames (256 jets: ~54 ms a
+    frame): the host terms now run only for the jets a batch-wide test flags (landings, pruning,
+    insertion, refinement, snapshots, errors, the end). With ``audit_due`` every jet's host terms run
+    and a jet that was not flagged must come out unchanged (the engine raises otherwise); and the batch
+    that skips must give the same beads, steps and logs bit for bit."""
+    if closure.startswith("free"):
+        seg = {"max_segment": math.inf, "collect_time": 0.0} if closure == "free-unrefined" else {"collect_time": 2e-5}
+        cfgs = [base_cfg(**(PS | {"voltage": V} | seg)) for V in (10e3, 11e3, 12.5e3)]
+    else:
+        sc = wf.load_scene("jetspin-pvp")
+        cfgs = [JetConfig.from_scene(sc.with_overrides({"jet.voltage_kV": V, "jet.collect_ms": 0.3}))
+                for V in (8.5, 9.0, 9.5)]
+    runs = []
+    for audit in (True, False):
+        b = JetBatch(cfgs, "cpu", fail_fast=False)
+        b.audit_due = audit
+        while b.frame():
+            pass
+        runs.append(b)
+    ref, fast = runs
+    lg = ref.logs
+    assert all(x.error == "" for x in lg)
+    assert sum(x.inserted for x in lg) > 20 and all(x.landed_t for x in lg)  # the paths under test ran
+    if closure == "free":
+        assert sum(x.refined for x in lg) > 0
+    a, b = _batch_state(ref), _batch_state(fast)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert _batch_logs(ref) == _batch_logs(fast)
+
+
+def test_stable_dt_batch_is_stable_dt_jet_by_jet():
+    """The batch's step (all jets in one pass) equals the one-jet reference bit for bit, for jets of
+    different lengths and for RK4's stress bound."""
+    from warpfiber.jet.config import stable_dt, stable_dt_batch
+
+    for integ in ("symplectic", "rk4"):
+        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d}))
+                for V, d in ((9e3, 100e-6), (11e3, 150e-6), (13e3, 250e-6))]
+        b = JetBatch(cfgs, "cpu")
+        for _ in range(30):
+            b.frame()
+        assert len(set(b.n.tolist())) > 1  # rows of different lengths
+        m, q = b.d["m"].numpy(), b.d["q"].numpy()
+        h = b.h
+        got = stable_dt_batch(cfgs, h["x"], h["vol"], h["G"], h["theta"], q, m, b.nozzle, b.n)
+        for j, c in enumerate(cfgs):
+            n = int(b.n[j])
+            want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
+                             b.nozzle[j])
+            assert got[j] == want

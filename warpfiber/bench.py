@@ -335,21 +335,22 @@ def _jet_rows(device, dev, quick):
         """(distance travelled by each jet's tip at t_end (m), NaN for a jet that failed; Coulomb pairs;
         wall s)."""
         t0 = time.perf_counter()
-        b = JetBatch(cfgs, device, fail_fast=len(cfgs) == 1)
+        b = JetBatch(cfgs, device, fail_fast=False)  # a failed jet is a row that says so, not a lost bench
         b.run_until(t_end)
         travel = [math.nan if b.logs[j].error else c.distance - float(b.h["x"][j, 0, 2]) for j, c in enumerate(cfgs)]
-        return travel, sum(lg.pairs for lg in b.logs), time.perf_counter() - t0
+        return travel, sum(lg.pairs for lg in b.logs), time.perf_counter() - t0, [lg.error for lg in b.logs]
 
-    ref = spin([JetConfig.from_scene(base).with_(dt_safety=0.125)])[0][0]
+    ref = spin([JetConfig.from_scene(base).with_(dt_safety=0.125)])[0][0]  # (NaN if the reference failed)
     rows = []
     # RK4 at dt_safety 0.5 throws this jet's top back past the nozzle at 0.39 ms (measured): not in the grid
     for integ, saf in (("rk4", 0.25), ("symplectic", 0.5), ("symplectic", 0.25)):
-        (d,), pairs, wall = spin([JetConfig.from_scene(base).with_(integrator=integ, dt_safety=saf)])
+        (d,), pairs, wall, (why,) = spin([JetConfig.from_scene(base).with_(integrator=integ, dt_safety=saf)])
         rows.append({"case": "jet/single", "device": dev, "variant": f"ps-jet {level['jet.insert_length_um']:g} µm "
                      f"insertion, {integ}, dt_safety {saf}, {t_end * 1e3:g} ms", "wall_s": wall,
                      "throughput": pairs / wall, "throughput_unit": "Coulomb pairs/s",
-                     "error": abs(d / ref - 1),
-                     "error_metric": f"|tip travel / tip travel(symplectic, dt_safety 0.125) − 1| at {t_end * 1e3:g} ms"})
+                     "error": abs(d / ref - 1),  # NaN where the jet failed (the reason in "failed")
+                     "error_metric": f"|tip travel / tip travel(symplectic, dt_safety 0.125) − 1| at {t_end * 1e3:g} ms"}
+                    | ({"failed": why} if why else {}))
     # JETSPIN's example 3 to t = 12 ms (issue 24 item 6: JETSPIN v1.21 took 55 s on one CPU core of this
     # machine class for it); error: the first arrival against JETSPIN's 10.3 ms
     sp = wf.load_scene("jetspin-pvp")
@@ -367,11 +368,11 @@ def _jet_rows(device, dev, quick):
     # 10-12 kV: at 18.6 kV this coarse jet throws a dry loop above the nozzle at 0.54 ms (measured)
     cfgs = [JetConfig.from_scene(base.with_overrides({"jet.voltage_kV": 10.0 + 2.0 * k / (n_jets - 1)}))
             for k in range(n_jets)]
-    together, _, wall_b = spin(cfgs)
+    together, _, wall_b, _ = spin(cfgs)
     n_one = min(n_jets, 4)
     alone, wall_1 = [], 0.0
     for c in cfgs[:n_one]:
-        (d,), _, w = spin([c])
+        (d,), _, w, _ = spin([c])
         alone.append(d)
         wall_1 += w
     err = max(abs(a / b - 1) for a, b in zip(alone, together))

@@ -329,7 +329,9 @@ def _cmd_bench(args) -> int:
             from .bench import plot_speed_vs_error
 
             plot_speed_vs_error(rows, args.plot)
-        doc = json.dumps({"cases": rows, "warpfiber_version": __version__}, allow_nan=False)
+        # a non-finite number (a case that failed: its row says why) is written as null, not as invalid JSON
+        safe = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows]
+        doc = json.dumps({"cases": safe, "warpfiber_version": __version__}, allow_nan=False)
         if args.output:
             atomic_write_text(args.output, doc)
     if args.json:

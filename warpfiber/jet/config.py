@@ -267,3 +267,34 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     if cfg.integrator == "rk4":
         dt = min(dt, 2.78 * float(theta.min()))
     return cfg.dt_safety * dt
+
+
+def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
+                    q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """(J,) s: :func:`stable_dt` of every jet of a batch in one pass (the host's per-frame cost of a large
+    batch on a GPU), equal to it jet by jet bit for bit: the same elementwise operations in the same order.
+
+    ``cfgs`` one per row; ``x`` (J, C, 3) m; ``vol``, ``G``, ``theta``, ``q``, ``m`` (J, C); ``nozzle`` (J, 3)
+    m; ``n`` (J,) beads of each jet, ≥ 1 (the first n of each row are used)."""
+    c = int(n.max())
+    idx = np.arange(c)
+    valid = idx[None, :] < n[:, None]
+    top = idx[None, :] == (n - 1)[:, None]  # the newest bead: its segment ends at the nozzle
+    x = x[:, :c]
+    up = lambda a: np.where(top, a, np.concatenate([a[:, 1:], a[:, -1:]], axis=1))  # noqa: E731  the next bead's value
+    xu = np.where(top[..., None], nozzle[:, None, :], np.concatenate([x[:, 1:], x[:, -1:]], axis=1))
+    l = np.where(valid, np.linalg.norm(xu - x, axis=2), 1.0)
+    area = vol[:, :c] / l
+    m_c, q_c = m[:, :c], q[:, :c]
+    m_seg = np.where(valid, np.minimum(m_c, up(m_c)), 1.0)
+    st = np.array([cf.surface_tension for cf in cfgs])[:, None]
+    k_el = G[:, :c] * area / l
+    k_c = 2.0 * np.abs(q_c * up(q_c)) / (4 * math.pi * EPS0 * l**3)
+    k_st = 2.0 * st * area / l**2
+    w2 = np.where(valid, (4.0 * k_el + 2.0 * k_c + k_st) / m_seg, -np.inf)
+    lim = np.array([STABILITY[cf.integrator] for cf in cfgs])
+    dt = lim / np.sqrt(w2.max(axis=1))
+    for j, cf in enumerate(cfgs):
+        if cf.integrator == "rk4":
+            dt[j] = min(dt[j], 2.78 * float(theta[j, : n[j]].min()))
+    return np.array([cf.dt_safety for cf in cfgs]) * dt

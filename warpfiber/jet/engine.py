@@ -19,7 +19,7 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
-from .config import JetConfig, segment_lengths, stable_dt
+from .config import JetConfig, segment_lengths, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
                            bending_assemble, bending_solve,
@@ -30,6 +30,9 @@ HELD_STATE = int(HELD)  # the frozen state of a bead held by the closure (kernel
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
 VEC = {"x", "v", "land_v"}
+# per-bead host-only arrays moved with them: the bead's id, and whether its (dried, over-long) segment has
+# been counted in JetLog.dry_unsplit
+HOST_ONLY = ("id", "dry_seen")
 
 
 @dataclass
@@ -81,6 +84,10 @@ class JetBatch:
             if c.top_closure == "jetspin" and (c.feed != "drawn" or c.insertion_check != "step"):
                 raise ValueError('top_closure "jetspin" needs feed "drawn" and insertion_check "step"')
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
+        self._long = np.zeros(self.J, bool)  # a jet has a segment refine would split (set by _due)
+        # True: every jet's host terms run every frame, and a jet _due did not flag must come out unchanged
+        # but for its counters (RuntimeError otherwise): the oracle of the skip (tests/test_jet.py)
+        self.audit_due = False
         params = []
         for c, noz in zip(cfgs, self.nozzle):
             p = JetParams()
@@ -128,6 +135,7 @@ class JetBatch:
             dtype = np.int32 if k == "frozen" else np.float64
             h[k] = np.zeros(shape, dtype)
         h["id"] = np.full((self.J, cap), -1, np.int64)
+        h["dry_seen"] = np.zeros((self.J, cap), np.int8)
         if old is not None:
             c0 = old["x"].shape[1]
             for k in h:
@@ -179,8 +187,9 @@ class JetBatch:
         if n + 1 > self.C:
             self._alloc(2 * self.C)
         h = self.h
-        for k in list(BEAD) + ["id"]:
-            h[k][j, i + 1:n + 1] = h[k][j, i:n].copy()
+        for k in BEAD + HOST_ONLY:
+            if i < n:  # (an append at the top moves nothing)
+                h[k][j, i + 1:n + 1] = h[k][j, i:n].copy()
             h[k][j, i] = vals.get(k, 0)
         h["id"][j, i] = self.next_id[j]
         self.next_id[j] += 1
@@ -290,7 +299,9 @@ class JetBatch:
         long = long[(long < n - 1) & (h["frozen"][j, long] == 0)]  # the nozzle segment grows into insertions
         if c.evaporation:  # dried: at the evaporation kernel's floor, V = V0 c_p0 / c_solid
             dry = h["vol"][j, long] <= h["vol0"][j, long] * (c.cp0 / c.solid_fraction) * (1.0 + 1e-9)
-            self.logs[j].dry_unsplit += int(dry.sum())
+            new = long[dry & (h["dry_seen"][j, long] == 0)]  # each such segment counted once, whatever the frames
+            h["dry_seen"][j, new] = 1
+            self.logs[j].dry_unsplit += len(new)
             long = long[~dry]
         for i in long[::-1]:  # from the top down, so lower indices stay valid
             x = h["x"][j]
@@ -312,7 +323,7 @@ class JetBatch:
         if drop <= 0:
             return
         n = int(self.n[j])
-        for key in list(BEAD) + ["id"]:
+        for key in BEAD + HOST_ONLY:
             a = self.h[key]
             a[j, : n - drop] = a[j, drop:n].copy()
         self.n[j] = n - drop
@@ -411,26 +422,70 @@ class JetBatch:
 
     # -- frames ----------------------------------------------------------------------------------
     def _choose_steps(self):
-        """Per-jet stable steps from the current state; the frame length keeps the newest bead's
-        travel per frame near a tenth of the insertion length (insertion is checked every step on the
-        device, :func:`~warpfiber.kernels.jet.hold_for_insertion`: this only bounds the steps a jet
-        held for its insertion waits)."""
-        h, m, q = self.h, self.d["m"].numpy(), self.d["q"].numpy()
+        """Per-jet stable steps from the current state (:func:`~warpfiber.jet.config.stable_dt_batch`, all
+        jets at once); the frame length keeps the newest bead's travel per frame near a tenth of the
+        insertion length (insertion is checked every step on the device,
+        :func:`~warpfiber.kernels.jet.hold_for_insertion`: this only bounds the steps a jet held for its
+        insertion waits)."""
+        h = self.h
         steps = 256
-        for j, c in enumerate(self.cfgs):
-            if self.logs[j].done:
-                continue
-            n = int(self.n[j])
-            if c.dt_fixed > 0:
-                self.dt[j] = c.dt_fixed
-            else:
-                self.dt[j] = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n],
-                                       q[j, :n], m[j, :n], self.nozzle[j])
+        live = [j for j, lg in enumerate(self.logs) if not lg.done]
+        auto = [j for j in live if self.cfgs[j].dt_fixed <= 0]
+        for j in live:
+            if self.cfgs[j].dt_fixed > 0:
+                self.dt[j] = self.cfgs[j].dt_fixed
+        if auto:
+            m, q = self.d["m"].numpy(), self.d["q"].numpy()
+            self.dt[auto] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][auto], h["vol"][auto], h["G"][auto],
+                                            h["theta"][auto], q[auto], m[auto], self.nozzle[auto], self.n[auto])
+        for j in live:
+            c, n = self.cfgs[j], int(self.n[j])
             vtop = float(np.linalg.norm(h["v"][j, n - 1]))
             if vtop > 0 and c.insertion:
                 steps = min(steps, max(1, int(0.1 * c.insert_length / (vtop * self.dt[j]))))
         self.d["dt"].assign(self.dt)
         return 1 << (max(1, steps).bit_length() - 1)  # a power of two: few graphs to capture
+
+    def _due(self, err: np.ndarray) -> np.ndarray:
+        """(J,) bool: the jets whose host terms after this frame may do more than count steps — an error,
+        a bead above the nozzle, a landing to record, beads to prune, an insertion or a segment to split
+        due, a snapshot. The whole batch at once, with a relative margin of 1e-9 on every distance test,
+        so it may say yes where :meth:`_host_terms` then does nothing, never no where it would act
+        (``audit_due`` checks that claim frame by frame)."""
+        h, n, cfgs = self.h, self.n, self.cfgs  # (cfgs read each frame: a test may swap one in)
+        z_thrown = np.array([c.distance + c.insert_length for c in cfgs])
+        ins = np.array([c.insert_length if c.insertion else math.inf for c in cfgs])  # +inf: no insertion
+        closure = np.array([c.insertion and c.top_closure == "jetspin" for c in cfgs])
+        max_seg = np.array([c.max_segment for c in cfgs], dtype=float)
+        w = max(2, int(n.max()))  # columns in use
+        idx = np.arange(w)
+        valid = idx[None, :] < n[:, None]
+        fr, x = h["frozen"][:, :w], h["x"][:, :w]
+        rows = np.arange(self.J)
+        top = np.maximum(n - 1, 0)
+        lo = 1.0 - 1e-9
+        due = (err != 0) | (np.where(valid, x[:, :, 2], -np.inf).max(axis=1) > z_thrown * lo)
+        due |= ((fr == 1) & valid).any(axis=1)  # landed this frame
+        due |= (n >= 2) & (fr[:, 0] != 0) & (fr[:, 1] != 0)  # a landed prefix to prune
+        d_top = np.linalg.norm(x[rows, top] - self.nozzle, axis=1)
+        d_prev = np.linalg.norm(x[rows, np.maximum(n - 2, 0)] - self.nozzle, axis=1)
+        held = fr[rows, top] == HELD_STATE
+        due |= closure & held & (n > 1) & (d_prev >= 2.0 * ins * lo)
+        due |= closure & ~held & (d_top > 1.5 * ins * lo)
+        due |= ~closure & (d_top > ins * lo)
+        if np.isfinite(max_seg).any():
+            xu = np.where((idx[None, :] == top[:, None])[..., None], self.nozzle[:, None, :],
+                          np.concatenate([x[:, 1:], x[:, -1:]], axis=1))
+            long = (np.linalg.norm(xu - x, axis=2) > max_seg[:, None] * lo) & (idx[None, :] < (n - 1)[:, None])
+            long &= fr == 0
+            # refine's own dry test, elementwise the same: a dried segment already counted leaves it nothing to do
+            evap = np.array([c.evaporation for c in cfgs])[:, None]
+            dry_k = np.array([c.cp0 / c.solid_fraction for c in cfgs])[:, None]
+            dry = evap & (h["vol"][:, :w] <= h["vol0"][:, :w] * dry_k * (1.0 + 1e-9))
+            self._long = (long & ~(dry & (h["dry_seen"][:, :w] != 0))).any(axis=1)
+            due |= self._long
+        due |= self.t >= self.next_snap
+        return due
 
     def frame(self) -> bool:
         """Advance every running jet by one frame; returns True while any jet still runs."""
@@ -439,13 +494,22 @@ class JetBatch:
         t_start = self.t.copy()
         self.wp.capture_launch(self.graph(steps))
         err = self._download()
+        due = self._due(err)
         for j, lg in enumerate(self.logs):
             if lg.done:
                 continue
             # the steps jet j ran: all of the frame's, or fewer if it stopped for an insertion
             ran = min(steps, int(round((self.t[j] - t_start[j]) / self.dt[j]))) if self.dt[j] > 0 else steps
+            idle = not (due[j] or self._ending(j))
+            if idle and not self.audit_due:
+                self._count(j, ran, n_start[j])  # nothing else to do for this jet (a large batch's common case)
+                continue
+            before = self._row(j) if idle else None
             try:
                 self._host_terms(j, ran, n_start[j], err[j])
+                if idle and not self._same_row(before, self._row(j)):
+                    raise RuntimeError(f"jet {j}: the host terms acted at t = {self.t[j]:.6g} s where JetBatch._due "
+                                       "said nothing was due")
             except SimulationError as e:
                 if self.fail_fast:
                     raise
@@ -453,11 +517,34 @@ class JetBatch:
         self.upload()
         return not all(lg.done for lg in self.logs)
 
-    def _host_terms(self, j: int, steps: int, n_start: int, err: int):
-        """After a frame, for jet j: the error word, landings, insertion, refinement, snapshots, the end."""
+    def _row(self, j: int):
+        """Everything of jet j the host terms may change but the counters (for ``audit_due``)."""
+        lg = self.logs[j]
+        return ({k: self.h[k][j].copy() for k in self.h}, int(self.n[j]), float(self.next_snap[j]), lg.inserted,
+                lg.refined, lg.dry_unsplit, len(lg.landed_t), lg.first_land is None, lg.done, lg.error, len(lg.snaps))
+
+    @staticmethod
+    def _same_row(a, b) -> bool:
+        return a[1:] == b[1:] and all(np.array_equal(a[0][k], b[0][k], equal_nan=True) for k in a[0])
+
+    def _count(self, j: int, steps: int, n_start: int):
+        """Jet j's step, Coulomb-pair and pumped-volume counters after a frame of ``steps`` steps."""
         c, lg = self.cfgs[j], self.logs[j]
         lg.steps += steps
         lg.pairs += steps * n_start ** 2 * (4 if self.integrator == "rk4" else 1)
+        if c.feed == "pump":
+            lg.fed_volume += c.flow_rate * steps * self.dt[j]
+
+    def _ending(self, j: int) -> bool:
+        """Jet j has collected its window or run out of time (its host terms end or fail it)."""
+        c, lg = self.cfgs[j], self.logs[j]
+        return (lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time) or \
+            self.t[j] > c.max_time
+
+    def _host_terms(self, j: int, steps: int, n_start: int, err: int):
+        """After a frame, for jet j: the error word, landings, insertion, refinement, snapshots, the end."""
+        c, lg = self.cfgs[j], self.logs[j]
+        self._count(j, steps, n_start)
         if err:
             why = decode(err, {DeviceError.NAN: "a bead position, velocity or stress became NaN or infinite"})
             raise SimulationError(f"jet {j}: {'; '.join(why)} at t = {self.t[j] * 1e3:.4g} ms (dt = {self.dt[j]:.3g} s); "
@@ -468,14 +555,13 @@ class JetBatch:
         self._record_landings(j)
         self._prune(j)
         n = int(self.n[j])
-        if c.feed == "pump":
-            lg.fed_volume += c.flow_rate * steps * self.dt[j]
         if c.insertion and c.top_closure == "jetspin":
             self._jetspin_top(j)
         elif c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
             insert = self.split_at_nozzle if c.feed == "pump" else self.append_at_nozzle
             insert(j, 0.5 * c.insert_length)
-        self.refine(j)
+        if self.audit_due or self.n[j] != n or self._long[j]:  # (a new bead makes the old top segment an inner one)
+            self.refine(j)
         if self.n[j] > c.max_beads:
             raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
                                   f"t = {self.t[j] * 1e3:.4g} ms; raise it or coarsen jet.max_segment_um / "
