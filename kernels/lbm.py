@@ -36,16 +36,16 @@ def wrap(a: int, n: int):
 
 
 @wp.func
-def arriving(f: wp.array(dtype=float), solid: wp.array(dtype=wp.uint8), n: int, m: int, i: int, o: int, N: int):
+def arriving(f: wp.array2d(dtype=float), solid: wp.array(dtype=wp.uint8), n: int, m: int, i: int, o: int):
     """Population i arriving at node n from its source node m = n − c_i: m's post-collision f_i, or,
     where m is solid, n's own f_o (o = ī) bounced back halfway."""
     if solid[m] != wp.uint8(0):
-        return f[o * N + n]
-    return f[i * N + m]
+        return f[o, n]
+    return f[i, m]
 
 
 @wp.kernel
-def flux_z(f: wp.array(dtype=float), solid: wp.array(dtype=wp.uint8), N: int, cz: wp.array(dtype=int),
+def flux_z(f: wp.array2d(dtype=float), solid: wp.array(dtype=wp.uint8), cz: wp.array(dtype=int),
            gz: float, total: wp.array(dtype=wp.float64)):
     """Σ over fluid nodes of u_z from the stored post-collision populations: their momentum is
     j + g (collision adds g), so u = j + g/2 = Σ c f* − g/2 (at steady state, where each step repeats
@@ -55,12 +55,12 @@ def flux_z(f: wp.array(dtype=float), solid: wp.array(dtype=wp.uint8), N: int, cz
         return
     s = float(0.0)
     for i in range(Q):
-        s += float(cz[i]) * f[i * N + n]
+        s += float(cz[i]) * f[i, n]
     wp.atomic_add(total, 0, wp.float64(s - 0.5 * gz))
 
 
 @wp.kernel
-def moments(f: wp.array(dtype=float), solid: wp.array(dtype=wp.uint8), N: int, cx: wp.array(dtype=int),
+def moments(f: wp.array2d(dtype=float), solid: wp.array(dtype=wp.uint8), cx: wp.array(dtype=int),
             cy: wp.array(dtype=int), cz: wp.array(dtype=int), g: wp.vec3, rho_out: wp.array(dtype=float),
             u_out: wp.array(dtype=wp.vec3)):
     """Density deviation ρ' and velocity u of every node from its stored post-collision populations:
@@ -74,7 +74,7 @@ def moments(f: wp.array(dtype=float), solid: wp.array(dtype=wp.uint8), N: int, c
     rho = float(0.0)
     j = wp.vec3()
     for i in range(Q):
-        fi = f[i * N + n]
+        fi = f[i, n]
         rho += fi
         j += fi * wp.vec3(float(cx[i]), float(cy[i]), float(cz[i]))
     rho_out[n] = rho

@@ -191,3 +191,19 @@ def test_cpu_and_gpu_agree():
     k_gpu = wf.flow(VoxelImage(solid, 1.0), periodic_z=True, device="cuda:0", tol=1e-6)
     # the same arithmetic per node; only the flux sum's atomics (the residual) differ in order
     assert k_gpu["permeability_m2"] == pytest.approx(k_cpu["permeability_m2"], rel=1e-5)
+
+
+def test_a_box_past_one_population_row_is_refused_up_front(monkeypatch):
+    """The populations are (19, nodes) float32 arrays; Warp's byte strides are 32-bit, so one row holds at
+    most 2³¹/4 nodes (537 M: past an 80 GB card's memory anyway). A flat array of 19 × nodes failed inside
+    Warp at 113 M nodes (a 1 mm² × 100 µm mat at 0.75 µm, measured on an H100); a box past the row limit
+    is refused with the node count before anything is allocated (the limit lowered here to test it)."""
+    import sys
+
+    flow_mod = sys.modules["warpfiber.flow"]  # (the package's name is also its function's)
+    img = VoxelImage(np.repeat(cylinder(16, 4.0), 4, axis=2), 1.0)
+    monkeypatch.setattr(flow_mod, "MAX_NODES", 16 * 16 * 4 - 1)
+    with pytest.raises(BadInputError, match="1,024 nodes"):
+        wf.flow(img, periodic_z=True)
+    monkeypatch.setattr(flow_mod, "MAX_NODES", 16 * 16 * 4)
+    assert wf.flow(img, periodic_z=True, tol=1e-4)["permeability_m2"] > 0

@@ -41,6 +41,9 @@ def _check(name, v, integer=False):
     return int(v) if integer else float(v)
 
 
+MAX_NODES = 2**31 // 4 - 1  # one direction's float32 row of the (19, nodes) populations within a 32-bit byte stride
+
+
 def memory_bytes(shape) -> int:
     """Device bytes of a solve on a box of ``shape`` nodes (populations, mask, the field read-back)."""
     from .lbm import BYTES_PER_NODE
@@ -52,6 +55,11 @@ def _check_fits(shape, device: str, h: float):
     from ..device import init_warp
 
     wp = init_warp()
+    nodes = int(np.prod(shape))
+    if nodes > MAX_NODES:
+        raise BadInputError(f"the flow solve on {shape[2]}×{shape[1]}×{shape[0]} nodes of {h * 1e6:.4g} µm has "
+                            f"{nodes:,} nodes, more than the {MAX_NODES:,} one population row may hold (Warp's "
+                            "32-bit byte strides); use a larger --voxel-um or a smaller sample", key="--voxel-um")
     need = memory_bytes(shape)
     free = wp.get_device(device).free_memory
     if free and need > 0.9 * free:

@@ -62,7 +62,9 @@ class LBM:
         self.n_fluid = int(np.count_nonzero(~solid))
         self.solid = wp.array(np.ascontiguousarray(solid, dtype=np.uint8).ravel(), dtype=wp.uint8, device=device)
         self.cx, self.cy, self.cz = (wp.array(C[:, k].copy(), dtype=int, device=device) for k in range(3))
-        self.f = [wp.zeros(19 * self.n, dtype=float, device=device) for _ in range(2)]  # deviation from rest
+        # deviation from rest, f[i, node]: (19, n) arrays, as one flat array of 19 n would pass Warp's 2³¹
+        # elements at 113 M nodes (a 1 mm² × 100 µm mat at 0.75 µm has 236 M)
+        self.f = [wp.zeros((19, self.n), dtype=float, device=device) for _ in range(2)]
         self._sum = wp.zeros(1, dtype=wp.float64, device=device)
         self.steps = 0
         load_kernels(device, stream_collide, flux_z)
@@ -90,14 +92,14 @@ class LBM:
             fi = W[i] * (rho + 3.0 * (u @ C[i].astype(np.float64)))
             fi[solid] = 0.0
             src = wp.array(fi.astype(np.float32), dtype=float, device=self.device)
-            wp.copy(self.f[0], src, dest_offset=i * self.n, count=self.n)
+            self.f[0][i].assign(src)
 
     def superficial_velocity(self, g: float) -> float:
         """Mean u_z over all nodes (solid ones count 0): the Darcy velocity, for the residual."""
         wp = self.wp
         self._sum.zero_()
         wp.launch(flux_z, dim=self.n, device=self.device,
-                  inputs=[self.f[0], self.solid, self.n, self.cz, float(g), self._sum])
+                  inputs=[self.f[0], self.solid, self.cz, float(g), self._sum])
         return float(self._sum.numpy()[0]) / self.n
 
     def fields(self, g: float) -> tuple[np.ndarray, np.ndarray]:
@@ -107,7 +109,7 @@ class LBM:
         rho = wp.zeros(self.n, dtype=float, device=self.device)
         u = wp.zeros(self.n, dtype=wp.vec3, device=self.device)
         wp.launch(moments, dim=self.n, device=self.device,
-                  inputs=[self.f[0], self.solid, self.n, self.cx, self.cy, self.cz, wp.vec3(0.0, 0.0, float(g)),
+                  inputs=[self.f[0], self.solid, self.cx, self.cy, self.cz, wp.vec3(0.0, 0.0, float(g)),
                           rho, u])
         return rho.numpy().reshape(self.shape), u.numpy().reshape(self.shape + (3,))
 
