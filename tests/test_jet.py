@@ -1208,7 +1208,7 @@ def test_batch_host_terms_run_only_where_due(closure):
 def test_stable_dt_batch_is_stable_dt_jet_by_jet():
     """The batch's step (all jets in one pass) equals the one-jet reference bit for bit, for jets of
     different lengths and for RK4's stress bound."""
-    from warpfiber.jet.config import stable_dt, stable_dt_batch
+    from warpfiber.jet.config import segment_lengths, segment_lengths_batch, stable_dt, stable_dt_batch
 
     for integ in ("symplectic", "rk4"):
         cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d}))
@@ -1220,8 +1220,10 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
         m, q = b.d["m"].numpy(), b.d["q"].numpy()
         h = b.h
         got = stable_dt_batch(cfgs, h["x"], h["vol"], h["G"], h["theta"], q, m, b.nozzle, b.n)
+        lengths = segment_lengths_batch(h["x"], b.nozzle, b.n)
         for j, c in enumerate(cfgs):
             n = int(b.n[j])
+            np.testing.assert_array_equal(lengths[j, :n], segment_lengths(h["x"][j, :n], b.nozzle[j]))
             want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
                              b.nozzle[j])
             assert got[j] == want

@@ -269,6 +269,20 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     return cfg.dt_safety * dt
 
 
+def segment_lengths_batch(x: np.ndarray, nozzle: np.ndarray, n: np.ndarray, w: int | None = None) -> np.ndarray:
+    """(J, w) m: :func:`segment_lengths` of every row of ``x`` ((J, ≥ w, 3) m; w defaults to max n ≥ 1), the
+    newest bead's segment (index n − 1) ending at the row's ``nozzle`` ((J, 3) m); entries at index ≥ n are
+    meaningless. The same subtraction and norm as the one-jet function, so equal to it bit for bit there."""
+    w = int(n.max()) if w is None else w
+    x = x[:, :w]
+    d = np.empty_like(x)
+    d[:, :-1] = x[:, 1:] - x[:, :-1]
+    d[:, -1] = 0.0  # (the last column is a segment only in the longest rows, set next)
+    rows, top = np.arange(len(n)), n - 1
+    d[rows, top] = nozzle - x[rows, top]
+    return np.linalg.norm(d, axis=2)
+
+
 def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
                     q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, n: np.ndarray) -> np.ndarray:
     """(J,) s: :func:`stable_dt` of every jet of a batch in one pass (the host's per-frame cost of a large
@@ -276,22 +290,25 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
 
     ``cfgs`` one per row; ``x`` (J, C, 3) m; ``vol``, ``G``, ``theta``, ``q``, ``m`` (J, C); ``nozzle`` (J, 3)
     m; ``n`` (J,) beads of each jet, ≥ 1 (the first n of each row are used)."""
-    c = int(n.max())
-    idx = np.arange(c)
-    valid = idx[None, :] < n[:, None]
-    top = idx[None, :] == (n - 1)[:, None]  # the newest bead: its segment ends at the nozzle
-    x = x[:, :c]
-    up = lambda a: np.where(top, a, np.concatenate([a[:, 1:], a[:, -1:]], axis=1))  # noqa: E731  the next bead's value
-    xu = np.where(top[..., None], nozzle[:, None, :], np.concatenate([x[:, 1:], x[:, -1:]], axis=1))
-    l = np.where(valid, np.linalg.norm(xu - x, axis=2), 1.0)
-    area = vol[:, :c] / l
-    m_c, q_c = m[:, :c], q[:, :c]
-    m_seg = np.where(valid, np.minimum(m_c, up(m_c)), 1.0)
-    st = np.array([cf.surface_tension for cf in cfgs])[:, None]
-    k_el = G[:, :c] * area / l
-    k_c = 2.0 * np.abs(q_c * up(q_c)) / (4 * math.pi * EPS0 * l**3)
-    k_st = 2.0 * st * area / l**2
-    w2 = np.where(valid, (4.0 * k_el + 2.0 * k_c + k_st) / m_seg, -np.inf)
+    w = int(n.max())
+    rows, top = np.arange(len(n)), n - 1
+    valid = np.arange(w)[None, :] < n[:, None]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # entries past n are masked at the end
+        l = segment_lengths_batch(x, nozzle, n)
+        area = vol[:, :w] / l
+        m_c, q_c = m[:, :w], q[:, :w]
+        m_seg = m_c.copy()  # the lighter end of each segment; the newest bead's segment: its own mass
+        np.minimum(m_c[:, :-1], m_c[:, 1:], out=m_seg[:, :-1])
+        m_seg[rows, top] = m_c[rows, top]
+        q_up = np.empty_like(q_c)
+        q_up[:, :-1] = q_c[:, 1:]
+        q_up[rows, top] = q_c[rows, top]
+        st = np.array([cf.surface_tension for cf in cfgs])[:, None]
+        k_el = G[:, :w] * area / l
+        k_c = 2.0 * np.abs(q_c * q_up) / (4 * math.pi * EPS0 * l**3)
+        k_st = 2.0 * st * area / l**2
+        w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
+    w2[~valid] = -np.inf
     lim = np.array([STABILITY[cf.integrator] for cf in cfgs])
     dt = lim / np.sqrt(w2.max(axis=1))
     for j, cf in enumerate(cfgs):

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
-from .config import JetConfig, segment_lengths, stable_dt_batch
+from .config import JetConfig, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
                            bending_assemble, bending_solve,
@@ -436,8 +436,10 @@ class JetBatch:
                 self.dt[j] = self.cfgs[j].dt_fixed
         if auto:
             m, q = self.d["m"].numpy(), self.d["q"].numpy()
-            self.dt[auto] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][auto], h["vol"][auto], h["G"][auto],
-                                            h["theta"][auto], q[auto], m[auto], self.nozzle[auto], self.n[auto])
+            # (all rows as views when every jet takes the automatic step, the common case: no copies)
+            sel = slice(None) if len(auto) == self.J else auto
+            self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
+                                           h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel])
         for j in live:
             c, n = self.cfgs[j], int(self.n[j])
             vtop = float(np.linalg.norm(h["v"][j, n - 1]))
@@ -474,9 +476,8 @@ class JetBatch:
         due |= closure & ~held & (d_top > 1.5 * ins * lo)
         due |= ~closure & (d_top > ins * lo)
         if np.isfinite(max_seg).any():
-            xu = np.where((idx[None, :] == top[:, None])[..., None], self.nozzle[:, None, :],
-                          np.concatenate([x[:, 1:], x[:, -1:]], axis=1))
-            long = (np.linalg.norm(xu - x, axis=2) > max_seg[:, None] * lo) & (idx[None, :] < (n - 1)[:, None])
+            long = segment_lengths_batch(h["x"], self.nozzle, np.maximum(n, 1), w) > max_seg[:, None] * lo
+            long &= idx[None, :] < (n - 1)[:, None]
             long &= fr == 0
             # refine's own dry test, elementwise the same: a dried segment already counted leaves it nothing to do
             evap = np.array([c.evaporation for c in cfgs])[:, None]
