@@ -289,6 +289,7 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
     rows += _dust_mode_rows(device, dev, quick)
     rows += _export_rows(device, dev, quick)
     rows += _jet_rows(device, dev, quick)
+    rows += _coulomb_kernel_rows(device, dev, quick)
     rows += _flow_rows(device, dev, quick)
     return rows
 
@@ -381,6 +382,57 @@ def _jet_rows(device, dev, quick):
                      "throughput": n / wall, "throughput_unit": "jets/s", "error": err,
                      "error_metric": f"max |tip travel batch / alone − 1| at {t_end * 1e3:g} ms (same jets)"})
     return rows
+
+
+def _coulomb_kernel_rows(device, dev, quick):
+    """The jet's force kernel alone on a filled batch (J jets of n beads along jittered columns, no host work
+    between launches): Coulomb pairs per second, the figure JETSPIN publishes (~8e9 pairs/s on an A30).
+    Error: one jet's accelerations against a NumPy sum of the same forces (the softened Coulomb sum with
+    the nozzle charge, the uniform field), tension and surface tension switched off."""
+    import warpfiber as wf
+    from .jet import JetBatch, JetConfig
+    from .jet.config import EPS0
+
+    on_gpu = str(device).startswith("cuda")
+    J, n = (4, 256) if quick else ((256, 1024) if on_gpu else (16, 512))
+    cfg = JetConfig.from_scene(wf.load_scene("jetspin-pvp")).with_(surface_tension=0.0, gravity=0.0,
+                                                                    air_density=0.0, needle_radius=0.0)
+    b = JetBatch([cfg] * J, device, capacity=n, fail_fast=False)
+    rng = np.random.default_rng(3)
+    h = b.h
+    for j in range(J):
+        h["x"][j, :n] = np.c_[rng.normal(0, 1e-3, n), rng.normal(0, 1e-3, n), np.linspace(0.01, 0.19, n)]
+        h["vol"][j, :n] = h["vol0"][j, :n] = rng.uniform(1e-13, 2e-13, n)
+        h["G"][j, :n], h["theta"][j, :n], h["sig"][j, :n] = cfg.modulus, cfg.relaxation_time, 0.0
+    b.n[:] = n
+    b.upload()
+    b.d["dt"].fill_(1e-9)
+    b.rate_stage(0.0, "z", "k0")  # compile and warm up outside the timing
+    b.wp.synchronize_device(device)
+    reps = 3 if quick else 10
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        b.rate_stage(0.0, "z", "k0")
+    b.wp.synchronize_device(device)
+    wall = time.perf_counter() - t0
+    # the reference: jet 0 by NumPy from the same lumped masses, charges and softening radii
+    x, q, m = h["x"][0, :n], b.d["q"].numpy()[0, :n], b.d["m"].numpy()[0, :n]
+    soft2 = cfg.coulomb_softening**2 * b.d["soft"].numpy()[0, :n] ** 2
+    q_noz = float(b.d["q_noz"].numpy()[0])
+    d = x[:, None, :] - x[None, :, :]
+    r2 = (d**2).sum(-1) + soft2[:, None] + soft2[None, :]
+    np.fill_diagonal(r2, np.inf)
+    e = (q[None, :, None] * d / (4 * math.pi * EPS0 * r2[..., None] ** 1.5)).sum(1)
+    dn = x - b.nozzle[0]
+    rn2 = (dn**2).sum(-1) + soft2
+    e += q_noz * dn / (4 * math.pi * EPS0 * rn2[:, None] ** 1.5)
+    e[:, 2] -= cfg.field
+    want = q[:, None] * e / m[:, None]
+    got = b.d["k0v"].numpy()[0, :n]
+    err = float(np.abs(got - want).max() / np.abs(want).max())
+    return [{"case": "jet/coulomb-kernel", "device": dev, "variant": f"{J} jets × {n} beads, the force kernel alone",
+             "wall_s": wall, "throughput": J * n * n * reps / wall, "throughput_unit": "Coulomb pairs/s",
+             "error": err, "error_metric": "max |a − a(NumPy sum)| / max |a(NumPy sum)| (jet 0)"}]
 
 
 def _dust_mode_rows(device, dev, quick):
