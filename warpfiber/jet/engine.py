@@ -120,6 +120,8 @@ class JetBatch:
         self.t = np.zeros(self.J)
         self.dt = np.zeros(self.J)
         self.next_snap = np.zeros(self.J)
+        # on the CPU the device's per-bead arrays are the host's (wp.array(..., copy=False))
+        self.shared = wp.get_device(device).is_cpu
         self._alloc(capacity)
         for j, c in enumerate(cfgs):
             self._initial_jet(j)
@@ -144,8 +146,12 @@ class JetBatch:
         wp = self.wp
         vec = lambda: wp.zeros((self.J, cap), dtype=wp.vec3d, device=self.device)  # noqa: E731
         f64 = lambda: wp.zeros((self.J, cap), dtype=wp.float64, device=self.device)  # noqa: E731
-        d = {k: (vec() if k in VEC else f64()) for k in BEAD if k != "frozen"}
-        d["frozen"] = wp.zeros((self.J, cap), dtype=wp.int32, device=self.device)
+        if self.shared:  # the CPU: the kernels work on the host arrays themselves (no copies between frames)
+            d = {k: wp.array(h[k], dtype=wp.vec3d if k in VEC else (wp.int32 if k == "frozen" else wp.float64),
+                             copy=False, device=self.device) for k in BEAD}
+        else:
+            d = {k: (vec() if k in VEC else f64()) for k in BEAD if k != "frozen"}
+            d["frozen"] = wp.zeros((self.J, cap), dtype=wp.int32, device=self.device)
         for k in ("m", "q", "soft", "x_old"):
             d[k] = vec() if k == "x_old" else f64()
         for s in range(4):
@@ -162,9 +168,12 @@ class JetBatch:
         self.d = d
         self._graphs = {}
 
-    def upload(self):
-        for k in BEAD:
-            self.d[k].assign(np.ascontiguousarray(self.h[k]))
+    def upload(self, beads: bool = True):
+        """The host's state to the device (``beads`` False: the per-bead arrays are unchanged since the
+        last download, only the counts, clocks and lumped masses go)."""
+        if beads and not self.shared:
+            for k in BEAD:
+                self.d[k].assign(np.ascontiguousarray(self.h[k]))
         running = np.array([0 if lg.done else n for lg, n in zip(self.logs, self.n)], np.int32)
         self.d["n"].assign(running)
         self.d["t"].assign(self.t)
@@ -172,8 +181,9 @@ class JetBatch:
         self._launch_lump()
 
     def _download(self):
-        for k in BEAD:
-            self.h[k][...] = self.d[k].numpy()
+        if not self.shared:
+            for k in BEAD:
+                self.h[k][...] = self.d[k].numpy()
         self.t[:] = self.d["t"].numpy()
         env = self.d["envelope"].numpy()
         for j, lg in enumerate(self.logs):
@@ -496,6 +506,7 @@ class JetBatch:
         self.wp.capture_launch(self.graph(steps))
         err = self._download()
         due = self._due(err)
+        acted = False  # whether any jet's host terms ran (and may have changed its beads)
         for j, lg in enumerate(self.logs):
             if lg.done:
                 continue
@@ -506,6 +517,7 @@ class JetBatch:
                 self._count(j, ran, n_start[j])  # nothing else to do for this jet (a large batch's common case)
                 continue
             before = self._row(j) if idle else None
+            acted = True
             try:
                 self._host_terms(j, ran, n_start[j], err[j])
                 if idle and not self._same_row(before, self._row(j)):
@@ -515,7 +527,7 @@ class JetBatch:
                 if self.fail_fast:
                     raise
                 lg.error, lg.done, lg.t = str(e), True, float(self.t[j])  # the rest of the batch goes on
-        self.upload()
+        self.upload(beads=acted)
         return not all(lg.done for lg in self.logs)
 
     def _row(self, j: int):
@@ -628,5 +640,5 @@ class JetBatch:
             for j, lg in enumerate(self.logs):
                 if not lg.done and self.t[j] >= t_end:
                     lg.done, lg.t = True, float(self.t[j])
-            self.upload()  # holds the jets just stopped (n = 0 on the device)
+            self.upload(beads=False)  # holds the jets just stopped (n = 0 on the device)
         return self.logs
