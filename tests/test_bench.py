@@ -22,6 +22,8 @@ def test_bench_quick_json(capsys, tmp_path):
         by.setdefault(r["case"], []).append(r)
     # the oracles agree exactly; halving the step shrinks the error against the converged reference
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"] + by["mat/spacers"])
+    # each jet of a batch keeps its own frames: the batch is the jets one at a time, exactly
+    assert all(r["error"] == 0.0 for r in by["jet/batch"])
     # the jet's force kernel alone is the NumPy sum of the same Coulomb, nozzle and field forces (round-off)
     ck = by["jet/coulomb-kernel"]
     assert len(ck) == 1 and ck[0]["error"] < 1e-12 and ck[0]["throughput_unit"] == "Coulomb pairs/s"

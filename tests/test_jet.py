@@ -1227,3 +1227,52 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
             want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
                              b.nozzle[j])
             assert got[j] == want
+
+
+@pytest.mark.parametrize("scene,volts,t_end", [("jetspin-pvp", (8.5, 9.0, 10.0), 4e-3),
+                                              ("ps-cone-jet", (10.0, 11.0, 12.0), 1.5e-3)])
+def test_a_jet_in_a_batch_is_the_jet_alone(scene, volts, t_end):
+    """Each jet keeps its own frames (its step, its frame length, its host terms), so a batch of different
+    jets gives each the beads, clock and landings it gets alone, bit for bit. (A batch used to share one
+    frame length, the shortest any jet needed: the jets' steps and insertions then depended on their
+    neighbours in the batch, ±25 % in a 1 ms stream sample of the whipping cone jet.)"""
+    sc = wf.load_scene(scene)
+    over = {"jet.insert_length_um": 400.0} if scene == "ps-cone-jet" else {}
+    cfgs = [JetConfig.from_scene(sc.with_overrides(over | {"jet.voltage_kV": V})) for V in volts]
+    batch = JetBatch(cfgs, "cpu", fail_fast=False)
+    batch.run_until(t_end)
+    assert len({lg.steps for lg in batch.logs}) > 1  # the jets took different steps
+    for j, c in enumerate(cfgs):
+        alone = JetBatch([c], "cpu", fail_fast=False)
+        alone.run_until(t_end)
+        n = int(alone.n[0])
+        assert int(batch.n[j]) == n and batch.t[j] == alone.t[0]
+        for k in alone.h:
+            np.testing.assert_array_equal(batch.h[k][j, :n], alone.h[k][0, :n], err_msg=f"jet {j}: {k}")
+        assert _batch_logs(alone)[0] == _batch_logs(batch)[j]
+
+
+def test_refinement_that_grows_the_arrays_conserves_the_fluid():
+    """Splits that need more room than the arrays have: the arrays grow before the splits (a growth in
+    the middle of them used to leave the rest writing to the old arrays: a split's halving lost, fluid
+    made from nothing — found because a jet in a batch, whose arrays had grown earlier, differed from
+    the same jet alone)."""
+    from warpfiber.jet.config import segment_lengths
+
+    b = JetBatch([base_cfg(**PS)], "cpu", capacity=8)  # small arrays, grown as the jet needs
+    while b.logs[0].refined <= 5:
+        b.frame()
+        assert not b.logs[0].done
+    c, n = b.cfgs[0], int(b.n[0])
+    for f in (0.3, 0.2, 0.1, 0.05, 0.02):  # a refinement length that splits more segments than there is room for
+        long = np.flatnonzero(segment_lengths(b.h["x"][0, :n], b.nozzle[0])[: n - 1] > f * c.max_segment)
+        if n + len(long) > b.C:
+            break
+    assert n + len(long) > b.C
+    b.cfgs[0] = c.with_(max_segment=f * c.max_segment)
+    before = _totals(b)
+    b.refine(0)
+    b.upload()
+    assert int(b.n[0]) == n + len(long)
+    for x0, x1 in zip(before, _totals(b)):
+        np.testing.assert_allclose(x1, x0, rtol=1e-12, atol=1e-30)

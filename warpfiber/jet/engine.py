@@ -8,6 +8,8 @@ Maxwell stress), (2) landing on the collector, (3) the clock, (4) solvent evapor
 rheology it changes, (5) the beads' lumped masses and charges. Between frames the host inserts new
 beads at the nozzle, splits over-stretched segments (refinement), drops beads buried under later
 landed ones, records landings and snapshots, and picks each jet's next stable step from its state.
+Each jet keeps its own frames (length, step, host terms): a jet in a batch is the jet alone, bit for bit;
+the batch runs until the next jet's frame ends.
 """
 
 from __future__ import annotations
@@ -120,6 +122,12 @@ class JetBatch:
         self.t = np.zeros(self.J)
         self.dt = np.zeros(self.J)
         self.next_snap = np.zeros(self.J)
+        # each jet's own frame: steps in it, steps left, its start time and bead count (JetBatch.frame)
+        self.frame_steps = np.zeros(self.J, np.int64)
+        self.frame_left = np.zeros(self.J, np.int64)
+        self.frame_t0 = np.zeros(self.J)
+        self.frame_n0 = np.zeros(self.J, np.int64)
+        self.at_boundary = np.zeros(self.J, bool)
         # on the CPU the device's per-bead arrays are the host's (wp.array(..., copy=False))
         self.shared = wp.get_device(device).is_cpu
         self._alloc(capacity)
@@ -313,6 +321,9 @@ class JetBatch:
             h["dry_seen"][j, new] = 1
             self.logs[j].dry_unsplit += len(new)
             long = long[~dry]
+        if n + len(long) > self.C:  # room for every split first: a growth inside the loop would leave ``h``
+            self._alloc(max(2 * self.C, n + len(long)))  # the old arrays (a split's halving lost, fluid made)
+            h = self.h
         for i in long[::-1]:  # from the top down, so lower indices stay valid
             x = h["x"][j]
             mid = 0.5 * (x[i] + x[i + 1])
@@ -432,16 +443,16 @@ class JetBatch:
 
     # -- frames ----------------------------------------------------------------------------------
     def _choose_steps(self):
-        """Per-jet stable steps from the current state (:func:`~warpfiber.jet.config.stable_dt_batch`, all
-        jets at once); the frame length keeps the newest bead's travel per frame near a tenth of the
-        insertion length (insertion is checked every step on the device,
-        :func:`~warpfiber.kernels.jet.hold_for_insertion`: this only bounds the steps a jet held for its
-        insertion waits)."""
+        """Start a new frame for every running jet whose last one ended: its stable step from its current
+        state (:func:`~warpfiber.jet.config.stable_dt_batch`, all such jets at once) and its frame's length,
+        a power of two of steps keeping its newest bead's travel near a tenth of its insertion length
+        (insertion is checked every step on the device, :func:`~warpfiber.kernels.jet.hold_for_insertion`:
+        this only bounds the steps a jet held for its insertion waits). Each jet keeps its own frames, so a
+        jet in a batch takes the steps, and meets the host, exactly as it does alone."""
         h = self.h
-        steps = 256
-        live = [j for j, lg in enumerate(self.logs) if not lg.done]
-        auto = [j for j in live if self.cfgs[j].dt_fixed <= 0]
-        for j in live:
+        new = [j for j, lg in enumerate(self.logs) if not lg.done and self.frame_left[j] == 0]
+        auto = [j for j in new if self.cfgs[j].dt_fixed <= 0]
+        for j in new:
             if self.cfgs[j].dt_fixed > 0:
                 self.dt[j] = self.cfgs[j].dt_fixed
         if auto:
@@ -450,13 +461,16 @@ class JetBatch:
             sel = slice(None) if len(auto) == self.J else auto
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
                                            h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel])
-        for j in live:
+        for j in new:
             c, n = self.cfgs[j], int(self.n[j])
+            steps = 256
             vtop = float(np.linalg.norm(h["v"][j, n - 1]))
             if vtop > 0 and c.insertion:
                 steps = min(steps, max(1, int(0.1 * c.insert_length / (vtop * self.dt[j]))))
+            steps = 1 << (max(1, steps).bit_length() - 1)  # a power of two: few graphs to capture
+            self.frame_steps[j] = self.frame_left[j] = steps
+            self.frame_t0[j], self.frame_n0[j] = self.t[j], n
         self.d["dt"].assign(self.dt)
-        return 1 << (max(1, steps).bit_length() - 1)  # a power of two: few graphs to capture
 
     def _due(self, err: np.ndarray) -> np.ndarray:
         """(J,) bool: the jets whose host terms after this frame may do more than count steps — an error,
@@ -499,27 +513,39 @@ class JetBatch:
         return due
 
     def frame(self) -> bool:
-        """Advance every running jet by one frame; returns True while any jet still runs."""
-        steps = self._choose_steps()
-        n_start = [int(n) for n in self.n]
-        t_start = self.t.copy()
-        self.wp.capture_launch(self.graph(steps))
+        """Advance the batch until the next running jet ends its own frame (its steps run, or it stopped
+        for an insertion), then run the host terms of the jets that did; returns True while any jet still
+        runs. ``at_boundary`` (J,) says which jets ended a frame (for a single jet: every call)."""
+        self._choose_steps()
+        live = np.array([not lg.done for lg in self.logs])
+        if not live.any():
+            self.at_boundary[:] = False
+            return False
+        m = int(self.frame_left[live].min())
+        while m > 0:  # m steps as captured graphs of powers of two, queued without a host sync between
+            p = 1 << (m.bit_length() - 1)
+            self.wp.capture_launch(self.graph(p))
+            self.frame_left[live] -= p
+            m -= p
         err = self._download()
+        held = self.d["n"].numpy() == 0  # stopped on the device for an insertion: its frame ends here
+        self.at_boundary = live & ((self.frame_left == 0) | held)
         due = self._due(err)
         acted = False  # whether any jet's host terms ran (and may have changed its beads)
-        for j, lg in enumerate(self.logs):
-            if lg.done:
-                continue
-            # the steps jet j ran: all of the frame's, or fewer if it stopped for an insertion
-            ran = min(steps, int(round((self.t[j] - t_start[j]) / self.dt[j]))) if self.dt[j] > 0 else steps
+        for j in np.flatnonzero(self.at_boundary):
+            lg, steps = self.logs[j], int(self.frame_steps[j])
+            self.frame_left[j] = 0
+            # the steps jet j ran: all of its frame's, or fewer if it stopped for an insertion
+            ran = min(steps, int(round((self.t[j] - self.frame_t0[j]) / self.dt[j]))) if self.dt[j] > 0 else steps
+            n_start = int(self.frame_n0[j])
             idle = not (due[j] or self._ending(j))
             if idle and not self.audit_due:
-                self._count(j, ran, n_start[j])  # nothing else to do for this jet (a large batch's common case)
+                self._count(j, ran, n_start)  # nothing else to do for this jet (a large batch's common case)
                 continue
             before = self._row(j) if idle else None
             acted = True
             try:
-                self._host_terms(j, ran, n_start[j], err[j])
+                self._host_terms(j, ran, n_start, err[j])
                 if idle and not self._same_row(before, self._row(j)):
                     raise RuntimeError(f"jet {j}: the host terms acted at t = {self.t[j]:.6g} s where JetBatch._due "
                                        "said nothing was due")
@@ -638,7 +664,7 @@ class JetBatch:
         while not all(lg.done for lg in self.logs):
             self.frame()
             for j, lg in enumerate(self.logs):
-                if not lg.done and self.t[j] >= t_end:
+                if not lg.done and self.at_boundary[j] and self.t[j] >= t_end:  # (as alone: at its frame's end)
                     lg.done, lg.t = True, float(self.t[j])
             self.upload(beads=False)  # holds the jets just stopped (n = 0 on the device)
         return self.logs
