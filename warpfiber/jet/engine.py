@@ -472,13 +472,18 @@ class JetBatch:
             self.frame_t0[j], self.frame_n0[j] = self.t[j], n
         self.d["dt"].assign(self.dt)
 
-    def _due(self, err: np.ndarray) -> np.ndarray:
-        """(J,) bool: the jets whose host terms after this frame may do more than count steps — an error,
-        a bead above the nozzle, a landing to record, beads to prune, an insertion or a segment to split
-        due, a snapshot. The whole batch at once, with a relative margin of 1e-9 on every distance test,
-        so it may say yes where :meth:`_host_terms` then does nothing, never no where it would act
-        (``audit_due`` checks that claim frame by frame)."""
-        h, n, cfgs = self.h, self.n, self.cfgs  # (cfgs read each frame: a test may swap one in)
+    def _due(self, err: np.ndarray, jets: np.ndarray) -> np.ndarray:
+        """(J,) bool: which of ``jets`` (indices) have host terms after this frame that may do more than count
+        steps — an error, a bead above the nozzle, a landing to record, beads to prune, an insertion or a
+        segment to split due, a snapshot. Those jets at once, with a relative margin of 1e-9 on every
+        distance test, so it may say yes where :meth:`_host_terms` then does nothing, never no where it
+        would act (``audit_due`` checks that claim frame by frame). Also sets ``_long`` for them."""
+        out = np.zeros(self.J, bool)
+        if len(jets) == 0:
+            return out
+        sel = slice(None) if len(jets) == self.J else jets  # (views when every jet is due a look)
+        h = {k: self.h[k][sel] for k in ("x", "frozen", "vol", "vol0", "dry_seen")}
+        n, cfgs, err = self.n[sel], [self.cfgs[j] for j in jets], err[sel]  # (cfgs read each frame: tests swap one)
         z_thrown = np.array([c.distance + c.insert_length for c in cfgs])
         ins = np.array([c.insert_length if c.insertion else math.inf for c in cfgs])  # +inf: no insertion
         closure = np.array([c.insertion and c.top_closure == "jetspin" for c in cfgs])
@@ -487,30 +492,31 @@ class JetBatch:
         idx = np.arange(w)
         valid = idx[None, :] < n[:, None]
         fr, x = h["frozen"][:, :w], h["x"][:, :w]
-        rows = np.arange(self.J)
+        rows, nozzle = np.arange(len(jets)), self.nozzle[sel]
         top = np.maximum(n - 1, 0)
         lo = 1.0 - 1e-9
         due = (err != 0) | (np.where(valid, x[:, :, 2], -np.inf).max(axis=1) > z_thrown * lo)
         due |= ((fr == 1) & valid).any(axis=1)  # landed this frame
         due |= (n >= 2) & (fr[:, 0] != 0) & (fr[:, 1] != 0)  # a landed prefix to prune
-        d_top = np.linalg.norm(x[rows, top] - self.nozzle, axis=1)
-        d_prev = np.linalg.norm(x[rows, np.maximum(n - 2, 0)] - self.nozzle, axis=1)
+        d_top = np.linalg.norm(x[rows, top] - nozzle, axis=1)
+        d_prev = np.linalg.norm(x[rows, np.maximum(n - 2, 0)] - nozzle, axis=1)
         held = fr[rows, top] == HELD_STATE
         due |= closure & held & (n > 1) & (d_prev >= 2.0 * ins * lo)
         due |= closure & ~held & (d_top > 1.5 * ins * lo)
         due |= ~closure & (d_top > ins * lo)
         if np.isfinite(max_seg).any():
-            long = segment_lengths_batch(h["x"], self.nozzle, np.maximum(n, 1), w) > max_seg[:, None] * lo
+            long = segment_lengths_batch(h["x"], nozzle, np.maximum(n, 1), w) > max_seg[:, None] * lo
             long &= idx[None, :] < (n - 1)[:, None]
             long &= fr == 0
             # refine's own dry test, elementwise the same: a dried segment already counted leaves it nothing to do
             evap = np.array([c.evaporation for c in cfgs])[:, None]
             dry_k = np.array([c.cp0 / c.solid_fraction for c in cfgs])[:, None]
             dry = evap & (h["vol"][:, :w] <= h["vol0"][:, :w] * dry_k * (1.0 + 1e-9))
-            self._long = (long & ~(dry & (h["dry_seen"][:, :w] != 0))).any(axis=1)
-            due |= self._long
-        due |= self.t >= self.next_snap
-        return due
+            self._long[sel] = long_j = (long & ~(dry & (h["dry_seen"][:, :w] != 0))).any(axis=1)
+            due |= long_j
+        due |= self.t[sel] >= self.next_snap[sel]
+        out[sel] = due
+        return out
 
     def frame(self) -> bool:
         """Advance the batch until the next running jet ends its own frame (its steps run, or it stopped
@@ -530,7 +536,7 @@ class JetBatch:
         err = self._download()
         held = self.d["n"].numpy() == 0  # stopped on the device for an insertion: its frame ends here
         self.at_boundary = live & ((self.frame_left == 0) | held)
-        due = self._due(err)
+        due = self._due(err, np.flatnonzero(self.at_boundary))
         acted = False  # whether any jet's host terms ran (and may have changed its beads)
         for j in np.flatnonzero(self.at_boundary):
             lg, steps = self.logs[j], int(self.frame_steps[j])
