@@ -16,7 +16,7 @@ filtered to the query radius later, offers the same elements in the same order p
 
 import warp as wp
 
-from .periodic import neighbour_loops, wrap_xy
+from .periodic import append_capped, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -55,9 +55,7 @@ def list_entry(count: int, c: ListBuild, k: int, qs: wp.vec3d, dw: wp.vec3d):
     if wp.dot(dw, dw) <= c.r2:
         sx = int(wp.round((qs[0] - c.q[0]) / c.lx)) + 1
         sy = int(wp.round((qs[1] - c.q[1]) / c.ly)) + 1
-        if count < c.nbr.shape[1]:
-            c.nbr[c.i, count] = k * 9 + sx * 3 + sy
-        count += 1
+        count = append_capped(c.nbr, c.i, count, k * 9 + sx * 3 + sy)
     return count
 
 

@@ -3,7 +3,7 @@ meeting itself, fibres in flight together), rebuilt every frame."""
 
 import warp as wp
 
-from .periodic import neighbour_loops
+from .periodic import append_capped, neighbour_loops
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -40,9 +40,7 @@ def mobile_neighbour(count: int, c: MobileQuery, j: int, qs: wp.vec3d, dw: wp.ve
     listed (:func:`mobile_candidate`); ``count`` is the true count, written entries stop at the
     capacity."""
     if wp.dot(dw, dw) <= c.r2 and mobile_candidate(c.i, j, c.first, c.last, c.chain, c.chain_on):
-        if count < c.nbr.shape[1]:
-            c.nbr[c.i, count] = j
-        count += 1
+        count = append_capped(c.nbr, c.i, count, j)
     return count
 
 

@@ -58,6 +58,16 @@ def wrap_points(x: wp.array(dtype=wp.vec3d), lx: wp.float64, ly: wp.float64, out
     out[i] = wrap_xy(x[i], lx, ly)
 
 
+@wp.func
+def append_capped(nbr: wp.array2d(dtype=wp.int32), i: int, count: int, value: int):
+    """Append ``value`` to row i of a fixed-capacity list (``nbr`` (n, capacity)) holding ``count``
+    entries; returns the true count, counting past the capacity where nothing more is written (the
+    host grows the list and builds again: never a silent truncation)."""
+    if count < nbr.shape[1]:
+        nbr[i, count] = value
+    return count + 1
+
+
 def neighbour_loops(action):
     """The periodic neighbour query, written once: two ``@wp.func`` that call
     ``acc = action(acc, ctx, k, qs, dw)`` for candidate points ``k`` of ``pos`` near a query point

@@ -155,7 +155,31 @@ class _Mobile:
         self.x, self.first, self.last, self.radius = state.x, model.first, model.last, model.radius
 
 
-class MobileContactList:
+class _BeadLists:
+    """Per-bead lists of fixed capacity, ``nbr`` (n, capacity) int32 with each bead's true count in ``cnt``
+    (kernels/periodic.py ``append_capped``): a build that overflowed grows the capacity to 1.5× the largest
+    count and builds again; ``version`` changes with every growth (captured graphs are then re-captured)."""
+
+    def _init_lists(self, model: ChainModel, capacity: int):
+        self.cnt = self.wp.zeros(model.n, dtype=self.wp.int32, device=model.device)
+        self._alloc(capacity)
+
+    def _alloc(self, cap):
+        self.capacity = cap
+        self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
+        self.version = getattr(self, "version", 0) + 1
+
+    def _build_growing(self, launch):
+        """``launch()`` (which reads ``self.nbr`` when called) until no bead's list overflowed."""
+        while True:
+            launch()
+            most = int(self.cnt.numpy().max(initial=0))
+            if most <= self.capacity:
+                return
+            self._alloc(int(most * 1.5) + 1)
+
+
+class MobileContactList(_BeadLists):
     """Candidate mobile segments of every mobile bead (a curly fibre meeting itself, fibres in
     flight together): a Verlet list built on the device at the start of every frame
     (``kernels/mobile_list.py`` ``build_mobile_list``; ``search`` "grid" via a hash grid, "brute" the
@@ -180,16 +204,10 @@ class MobileContactList:
             raise ValueError("mobile contact list radius must be under half the domain size")
         self.use_grid = 1 if search == "grid" else 0
         dev = model.device
-        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=dev)
         self._xw = wp.zeros(model.n, dtype=wp.vec3d, device=dev)
         self.grid = wp.HashGrid(64, 64, 16, device=dev, dtype=wp.float64)
-        self._alloc(capacity)
+        self._init_lists(model, capacity)
         self._x_built = None
-
-    def _alloc(self, cap):
-        self.capacity = cap
-        self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
-        self.version = getattr(self, "version", 0) + 1
 
     def rebuild(self, x_dev, x: np.ndarray, chain_on, margin: float | None = None):
         """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
@@ -202,15 +220,10 @@ class MobileContactList:
         wp.launch(wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
         if self.use_grid:
             self.grid.build(self._xw, self.list_radius)
-        while True:
-            wp.launch(build_mobile_list, m.n,
-                      inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
-                              self.use_grid, self.list_radius, m.n, self.lx, self.ly],
-                      outputs=[self.nbr, self.cnt], device=m.device)
-            most = int(self.cnt.numpy().max(initial=0))
-            if most <= self.capacity:
-                break
-            self._alloc(int(most * 1.5) + 1)
+        self._build_growing(lambda: wp.launch(
+            build_mobile_list, m.n, inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
+                                            self.use_grid, self.list_radius, m.n, self.lx, self.ly],
+            outputs=[self.nbr, self.cnt], device=m.device))
         self._x_built = x.copy()
 
     def check(self, x: np.ndarray, active: np.ndarray):
@@ -226,7 +239,7 @@ class MobileContactList:
                 f"flight within one frame (allowed {0.5e6 * self.margin:.3g} µm); lower solver.check_every")
 
 
-class FrozenContactList:
+class FrozenContactList(_BeadLists):
     """The frozen elements near every mobile bead, gathered at the start of every frame within the
     deposit's query radius + ``margin`` (m) from its hash grid (``kernels/frozen_list.py``). A step
     reads a bead's list instead of walking the grid while the bead stays within ``margin`` of where
@@ -242,15 +255,8 @@ class FrozenContactList:
         self.list_radius = deposit.query_radius + self.margin
         if self.list_radius >= 0.5 * min(deposit.lx, deposit.ly):
             raise ValueError("frozen contact list radius must be under half the domain size")
-        dev = model.device
-        self.cnt = wp.zeros(model.n, dtype=wp.int32, device=dev)
-        self.xb = wp.zeros(model.n, dtype=wp.vec3d, device=dev)
-        self._alloc(capacity)
-
-    def _alloc(self, cap):
-        self.capacity = cap
-        self.nbr = self.wp.zeros((self.model.n, cap), dtype=self.wp.int32, device=self.model.device)
-        self.version = getattr(self, "version", 0) + 1
+        self.xb = wp.zeros(model.n, dtype=wp.vec3d, device=model.device)
+        self._init_lists(model, capacity)
 
     def view(self) -> FrozenList:
         v = FrozenList()
@@ -261,14 +267,9 @@ class FrozenContactList:
         """Build the lists from the device positions ``x_dev`` ((n,) vec3d, m); ``chain_on`` (n_chains,)
         int32 device array of active chains. Grows the capacity (and builds again) if a bead's list overflowed."""
         wp, m, d = self.wp, self.model, self.deposit
-        while True:
-            wp.launch(build_frozen_list, m.n,
-                      inputs=[x_dev, m.chain, chain_on, d.grid.id, d.w, self.list_radius, d.lx, d.ly],
-                      outputs=[self.nbr, self.cnt, self.xb], device=m.device)
-            most = int(self.cnt.numpy().max(initial=0))
-            if most <= self.capacity:
-                return
-            self._alloc(int(most * 1.5) + 1)
+        self._build_growing(lambda: wp.launch(
+            build_frozen_list, m.n, inputs=[x_dev, m.chain, chain_on, d.grid.id, d.w, self.list_radius, d.lx, d.ly],
+            outputs=[self.nbr, self.cnt, self.xb], device=m.device))
 
 
 class ChainSolver:
