@@ -296,11 +296,8 @@ def _shade(hit, t, normal, hit_z, direction, label, body, R, color_by, shading, 
         return rgba
     h = hit[m]
     if color_by == "fiber":
-        bh = body[h]
-        if bh.min() >= 0 and bh.max() < 4 * len(bh) + 1024:  # a table over the ids, not a colour per pixel
-            base = _body_colours(np.arange(int(bh.max()) + 1))[bh]
-        else:
-            base = _body_colours(bh)
+        bh = body[h]  # body ids index the result's bodies: a table of a colour per body, not one per pixel
+        base = _body_colours(np.arange(int(bh.max()) + 1))[bh] if bh.min() >= 0 else _body_colours(bh)
     elif color_by == "kind":
         base = np.array([KIND_RGB.get(int(k), (0.7, 0.7, 0.7)) for k in range(6)])[label[h].astype(int)]
     elif color_by == "height":

@@ -86,7 +86,6 @@ class JetBatch:
             if c.top_closure == "jetspin" and (c.feed != "drawn" or c.insertion_check != "step"):
                 raise ValueError('top_closure "jetspin" needs feed "drawn" and insertion_check "step"')
         self.nozzle = np.array([[0.0, 0.0, c.distance] for c in cfgs])
-        self._long = np.zeros(self.J, bool)  # a jet has a segment refine would split (set by _due)
         # True: every jet's host terms run every frame, and a jet _due did not flag must come out unchanged
         # but for its counters (RuntimeError otherwise): the oracle of the skip (tests/test_jet.py)
         self.audit_due = False
@@ -472,15 +471,16 @@ class JetBatch:
             self.frame_t0[j], self.frame_n0[j] = self.t[j], n
         self.d["dt"].assign(self.dt)
 
-    def _due(self, err: np.ndarray, jets: np.ndarray) -> np.ndarray:
-        """(J,) bool: which of ``jets`` (indices) have host terms after this frame that may do more than count
+    def _due(self, err: np.ndarray, jets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(due, split), (J,) bool each: which of ``jets`` (indices) have host terms after this frame that may do more than count
         steps — an error, a bead above the nozzle, a landing to record, beads to prune, an insertion or a
         segment to split due, a snapshot. Those jets at once, with a relative margin of 1e-9 on every
         distance test, so it may say yes where :meth:`_host_terms` then does nothing, never no where it
-        would act (``audit_due`` checks that claim frame by frame). Also sets ``_long`` for them."""
-        out = np.zeros(self.J, bool)
+        would act (``audit_due`` checks that claim frame by frame); ``split``: which have a segment
+        :meth:`refine` may split (or a dried one to count)."""
+        out, split = np.zeros(self.J, bool), np.zeros(self.J, bool)
         if len(jets) == 0:
-            return out
+            return out, split
         sel = slice(None) if len(jets) == self.J else jets  # (views when every jet is due a look)
         h = {k: self.h[k][sel] for k in ("x", "frozen", "vol", "vol0", "dry_seen")}
         n, cfgs, err = self.n[sel], [self.cfgs[j] for j in jets], err[sel]  # (cfgs read each frame: tests swap one)
@@ -512,11 +512,11 @@ class JetBatch:
             evap = np.array([c.evaporation for c in cfgs])[:, None]
             dry_k = np.array([c.cp0 / c.solid_fraction for c in cfgs])[:, None]
             dry = evap & (h["vol"][:, :w] <= h["vol0"][:, :w] * dry_k * (1.0 + 1e-9))
-            self._long[sel] = long_j = (long & ~(dry & (h["dry_seen"][:, :w] != 0))).any(axis=1)
+            split[sel] = long_j = (long & ~(dry & (h["dry_seen"][:, :w] != 0))).any(axis=1)
             due |= long_j
         due |= self.t[sel] >= self.next_snap[sel]
         out[sel] = due
-        return out
+        return out, split
 
     def frame(self) -> bool:
         """Advance the batch until the next running jet ends its own frame (its steps run, or it stopped
@@ -536,7 +536,7 @@ class JetBatch:
         err = self._download()
         held = self.d["n"].numpy() == 0  # stopped on the device for an insertion: its frame ends here
         self.at_boundary = live & ((self.frame_left == 0) | held)
-        due = self._due(err, np.flatnonzero(self.at_boundary))
+        due, split = self._due(err, np.flatnonzero(self.at_boundary))
         acted = False  # whether any jet's host terms ran (and may have changed its beads)
         for j in np.flatnonzero(self.at_boundary):
             lg, steps = self.logs[j], int(self.frame_steps[j])
@@ -551,7 +551,7 @@ class JetBatch:
             before = self._row(j) if idle else None
             acted = True
             try:
-                self._host_terms(j, ran, n_start, err[j])
+                self._host_terms(j, ran, n_start, err[j], split[j])
                 if idle and not self._same_row(before, self._row(j)):
                     raise RuntimeError(f"jet {j}: the host terms acted at t = {self.t[j]:.6g} s where JetBatch._due "
                                        "said nothing was due")
@@ -586,8 +586,9 @@ class JetBatch:
         return (lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time) or \
             self.t[j] > c.max_time
 
-    def _host_terms(self, j: int, steps: int, n_start: int, err: int):
-        """After a frame, for jet j: the error word, landings, insertion, refinement, snapshots, the end."""
+    def _host_terms(self, j: int, steps: int, n_start: int, err: int, split: bool = True):
+        """After a frame, for jet j: the error word, landings, insertion, refinement (``split`` False: no
+        segment to split before an insertion, :meth:`_due`), snapshots, the end."""
         c, lg = self.cfgs[j], self.logs[j]
         self._count(j, steps, n_start)
         if err:
@@ -605,7 +606,7 @@ class JetBatch:
         elif c.insertion and np.linalg.norm(self.h["x"][j, n - 1] - self.nozzle[j]) > c.insert_length:
             insert = self.split_at_nozzle if c.feed == "pump" else self.append_at_nozzle
             insert(j, 0.5 * c.insert_length)
-        if self.audit_due or self.n[j] != n or self._long[j]:  # (a new bead makes the old top segment an inner one)
+        if self.audit_due or self.n[j] != n or split:  # (a new bead makes the old top segment an inner one)
             self.refine(j)
         if self.n[j] > c.max_beads:
             raise SimulationError(f"jet {j}: {self.n[j]} beads exceed jet.max_beads = {c.max_beads} at "
@@ -669,8 +670,10 @@ class JetBatch:
         stops there (done, no error): a fixed flight time for benchmarks, whatever the landings."""
         while not all(lg.done for lg in self.logs):
             self.frame()
+            stopped = False
             for j, lg in enumerate(self.logs):
                 if not lg.done and self.at_boundary[j] and self.t[j] >= t_end:  # (as alone: at its frame's end)
-                    lg.done, lg.t = True, float(self.t[j])
-            self.upload(beads=False)  # holds the jets just stopped (n = 0 on the device)
+                    lg.done, lg.t, stopped = True, float(self.t[j]), True
+            if stopped:
+                self.upload(beads=False)  # holds the jets just stopped (n = 0 on the device)
         return self.logs
