@@ -2,6 +2,7 @@
 
 import json
 
+import warpfiber.bench as bench
 from warpfiber.cli import main
 
 KEYS = {"case", "device", "variant", "wall_s", "throughput", "throughput_unit", "error", "error_metric"}
@@ -13,7 +14,7 @@ def test_bench_quick_json(capsys, tmp_path):
     assert main(["bench", "--quick", "--json", "--device", "cpu", "-o", str(out), "--plot", str(plot)]) == 0
     assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert json.loads(out.read_text()) == doc
+    assert json.loads(out.read_text()) == doc and doc["complete"] is True and "flow" in doc["sections_done"]
     rows = doc["cases"]
     assert rows and all(KEYS <= set(r) for r in rows)
     assert all(r["throughput"] > 0 and r["wall_s"] > 0 for r in rows)
@@ -54,3 +55,24 @@ def test_bench_quick_json(capsys, tmp_path):
     # flow: the cylinder-array permeability within 3 % at 4 and 8 voxels of radius
     fl = by["flow/cylinders"]
     assert len(fl) == 2 and all(r["error"] < 0.03 for r in fl) and all(r["throughput"] > 0 for r in fl)
+
+
+def test_an_interrupted_bench_keeps_the_sections_it_finished(monkeypatch, tmp_path, capsys):
+    """Ctrl-C (or a time limit's SIGTERM) half-way: -o holds every finished section's rows, marked incomplete."""
+    row = {"case": "mat/crossing", "device": "cpu", "variant": "stand-in", "wall_s": 1.0, "throughput": 1.0,
+           "throughput_unit": "bead-steps/s", "error": 0.0, "error_metric": "none"}
+
+    def stopped(*a):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(bench, "_crossing_rows", lambda *a: [row])
+    monkeypatch.setattr(bench, "_contact_rows", stopped)
+    out = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--device", "cpu", "-o", str(out)]) == 130
+    doc = json.loads(out.read_text())
+    assert doc["complete"] is False and doc["sections_done"] == ["mat/crossing"] and doc["cases"] == [row]
+    assert "1 rows of 1 sections kept" in capsys.readouterr().err
+    # nothing finished: nothing is written (no empty file posing as a result)
+    monkeypatch.setattr(bench, "_crossing_rows", stopped)
+    out2 = tmp_path / "none.json"
+    assert main(["bench", "--quick", "--device", "cpu", "-o", str(out2)]) == 130 and not out2.exists()

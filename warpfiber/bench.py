@@ -212,13 +212,34 @@ def _polydisperse_rows(device, dev) -> list[dict]:
     return out
 
 
-def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
-    """Rows of the contract's bench table (see module docstring)."""
+def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[dict]:
+    """Rows of the contract's bench table (see module docstring).
+
+    ``progress(rows, section)``, when given, is called after each section with every row so far, so a
+    caller can keep what a long bench measured if it is stopped half-way (the CLI writes it to ``-o``).
+    """
     from .device import device_name
-    from .dust import BallisticDust, DustConfig
-    import warpfiber as wf
 
     dev = device_name(device)
+    sections = [("mat/crossing", _crossing_rows), ("mat/contact-search", _contact_rows),
+                ("mat/curly", lambda d, n, q: _oracle_rows(d, n, "mat/curly", CURLY.replace("{w}", str(0.1 if q else 0.3)),
+                                                           f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
+                                                           "g/m², implicit", 0.8e-6)),
+                ("mat/spacers", _spacer_rows), ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)),
+                ("mat/in-flight", _in_flight_rows)]
+    if not quick:
+        sections.append(("mat/default", lambda d, n, q: _default_rows(d, n)))
+    sections += [("dust/ballistic", _ballistic_rows), ("dust/modes", _dust_mode_rows), ("export", _export_rows),
+                 ("jet", _jet_rows), ("jet/coulomb-kernel", _coulomb_kernel_rows), ("flow", _flow_rows)]
+    rows = []
+    for name, section in sections:
+        rows += section(device, dev, quick)
+        if progress is not None:
+            progress(rows, name)
+    return rows
+
+
+def _crossing_rows(device, dev, quick):
     rows = []
     for ks in (1e16,) if quick else (1e16, 1e18):
         ref, _, _, cfg = _crossing(device, 0.0625, ks)
@@ -232,25 +253,40 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                              "wall_s": wall, "throughput": bead_steps / wall, "throughput_unit": "bead-steps/s",
                              "error": float(np.abs(x - ref).max() / cfg.diameter),
                              "error_metric": "max bead position difference / d_f vs symplectic dt_safety 0.0625"})
-    L, w = (50.0, 1.5) if quick else (100.0, 4.0)
+    return rows
+
+
+def _small_mat(quick):
+    """(side µm, basis weight g/m²) of the bench's small mat."""
+    return (50.0, 1.5) if quick else (100.0, 4.0)
+
+
+def _contact_rows(device, dev, quick):
+    L, w = _small_mat(quick)
     xb, wall_b, bs_b, _ = _mat(device, "brute", L, w)
     xg, wall_g, bs_g, _ = _mat(device, "grid", L, w)
+    rows = []
     for name, x, wall, bs in (("grid", xg, wall_g, bs_g), ("brute", xb, wall_b, bs_b)):
         rows.append({"case": "mat/contact-search", "device": dev, "variant": f"{name} ({L:g} µm, {w:g} g/m²)",
                      "wall_s": wall, "throughput": bs / max(wall, 1e-12),
                      "throughput_unit": "bead-steps/s",
                      "error": float(np.abs(xg - xb).max() / 3e-6),
                      "error_metric": "max bead position difference / d_f, grid vs brute force"})
-    w_c = 0.1 if quick else 0.3
-    rows += _oracle_rows(device, dev, "mat/curly", CURLY.replace("{w}", str(w_c)),
-                         f"0.8 µm curly, quarter-scale curl, {w_c:g} g/m², implicit", 0.8e-6)
+    return rows
+
+
+def _spacer_rows(device, dev, quick):
     sp = SPACERS.format(L=60.0, w=2.0, ks=1e13, safety=0.5, search="{search}", integ="symplectic", grow=1)
-    rows += _oracle_rows(device, dev, "mat/spacers", sp, "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
-    rows += _frozen_list_rows(device, dev, sp.replace("{search}", "grid"), "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²", 3e-6)
-    rows += _polydisperse_rows(device, dev)
+    what = "3 µm fibres 2 g/m² + 12 µm spacers 1 g/m²"
+    return (_oracle_rows(device, dev, "mat/spacers", sp, what, 3e-6)
+            + _frozen_list_rows(device, dev, sp.replace("{search}", "grid"), what, 3e-6))
+
+
+def _in_flight_rows(device, dev, quick):
     # fibres in flight at once (calibrated-like stiff fibres, implicit): one seed, so the error is
     # one sample of a chaotic deposit (tools/mat_integrators.py --in-flight gives the statistics)
-    ser = None
+    L, w = _small_mat(quick)
+    rows, ser = [], None
     for k in (1, 4) if quick else (1, 8, 32):
         _, wall, bs, s = _mat(device, "grid", L, w, in_flight=k, ks=2e19, integ="implicit")
         ser = ser or s
@@ -268,10 +304,16 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
                      "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
                      "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
                      "error_metric": "|thickness / thickness at the fixed step − 1| (one seed)"})
-    if not quick:
-        rows += _default_rows(device, dev)
+    return rows
+
+
+def _ballistic_rows(device, dev, quick):
+    from .dust import BallisticDust, DustConfig
+    import warpfiber as wf
+
+    side = 150.0 if quick else 300.0
     dust = DustConfig.from_scene(wf.Scene.from_toml(
-        f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{150.0 if quick else 300.0}, {150.0 if quick else 300.0}]\n"
+        f"[scene]\nkind='dust'\nseed=2\n[domain]\nsize_um=[{side}, {side}]\n"
         "[dust]\nshape='brick'\naspect_ratio=2\nmass_diameter_um=6.0\ndensity_kg_m3=1000.0\nbasis_weight_gsm=40.0\n"))
     pos = {}
     for search in ("grid", "brute"):
@@ -281,16 +323,12 @@ def run_bench(device: str = "cpu", quick: bool = True) -> list[dict]:
         wall = time.perf_counter() - t0
         pos[search] = (eng.x.numpy()[: eng.n], wall, eng.n_bodies)
     err = float(np.abs(pos["grid"][0] - pos["brute"][0]).max() / dust.diameter)
+    rows = []
     for search in ("grid", "brute"):
         _, wall, nb = pos[search]
         rows.append({"case": "dust/ballistic", "device": dev, "variant": f"bricks AR 2, {search} column search",
                      "wall_s": wall, "throughput": nb / wall, "throughput_unit": "bodies/s", "error": err,
                      "error_metric": "max sphere position difference / d_p, grid vs brute force"})
-    rows += _dust_mode_rows(device, dev, quick)
-    rows += _export_rows(device, dev, quick)
-    rows += _jet_rows(device, dev, quick)
-    rows += _coulomb_kernel_rows(device, dev, quick)
-    rows += _flow_rows(device, dev, quick)
     return rows
 
 

@@ -323,15 +323,37 @@ def _cmd_bench(args) -> int:
     if args.plot:
         check_plot_path(args.plot, "--plot")
     check_outputs([(path, key) for path, key in ((args.output, "-o"), (args.plot, "--plot")) if path])
+    def document(rows, complete, sections):
+        # a non-finite number (a case that failed: its row says why) is written as null, not as invalid JSON
+        safe = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows]
+        return json.dumps({"cases": safe, "complete": complete, "sections_done": sections,
+                           "warpfiber_version": __version__}, allow_nan=False)
+
+    done: list[str] = []
+    kept: list[dict] = []
+
+    def keep(rows, section):
+        # each section's rows reach -o as soon as they exist: a bench stopped half-way (Ctrl-C, a time limit)
+        # keeps what it measured, marked "complete": false
+        done.append(section)
+        kept[:] = rows
+        if args.output:
+            atomic_write_text(args.output, document(rows, False, done))
+
     with hold_outputs([args.output, args.plot]):
-        rows = run_bench(resolve_device(args.device), quick=args.quick)
+        try:
+            rows = run_bench(resolve_device(args.device), quick=args.quick, progress=keep)
+        except KeyboardInterrupt:
+            if args.output and kept:
+                print(f"warpfiber bench: interrupted; {len(kept)} rows of {len(done)} sections kept in {args.output} "
+                      '("complete": false)', file=sys.stderr)
+                return 130
+            raise
         if args.plot:
             from .bench import plot_speed_vs_error
 
             plot_speed_vs_error(rows, args.plot)
-        # a non-finite number (a case that failed: its row says why) is written as null, not as invalid JSON
-        safe = [{k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in r.items()} for r in rows]
-        doc = json.dumps({"cases": safe, "warpfiber_version": __version__}, allow_nan=False)
+        doc = document(rows, True, done)
         if args.output:
             atomic_write_text(args.output, doc)
     if args.json:
