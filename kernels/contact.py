@@ -10,7 +10,7 @@ bead k to bead ``fz_next[k]`` (a sphere when −1). Error bits: :mod:`.errors`.
 import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
-from .frozen_list import FrozenList, list_valid
+from .frozen_list import FrozenList, entry_element, list_valid
 from .laws import closest_segment_segment
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
@@ -116,18 +116,22 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
 @wp.func
 def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
                     f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
-                    vk: wp.vec3d, mu: wp.float64):
-    """All of bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
+                    vk: wp.vec3d, mu: wp.float64, caps: int):
+    """Bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
     the capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image and moving at
-    ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it."""
+    ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it. ``caps`` picks them
+    (bit 0: to i − 1 or the sphere, bit 1: to i + 1; 3 = all; :mod:`.mobile_list`)."""
     xi = x[i]
     vi = v[i] - vk
+    lower = caps == 1 or caps == 3
+    upper = caps >= 2
     if f == l:
-        acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
+        if lower:
+            acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
     else:
-        if i > f:
+        if i > f and lower:
             acc = capsule_contact(acc, x[i - 1], xi, v[i - 1] - vk, vi, 0, ri, p0, p1, rk, mu)
-        if i < l:
+        if i < l and upper:
             acc = capsule_contact(acc, xi, x[i + 1], vi, v[i + 1] - vk, 1, ri, p0, p1, rk, mu)
     return acc
 
@@ -136,23 +140,24 @@ def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.
 def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
                    f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
                    fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64):
-    """Bead i against frozen element k, whose first bead lies at displacement ``dw`` (minimum
-    image) from bead i."""
+                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64, caps: int):
+    """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against frozen element k, whose first bead
+    lies at displacement ``dw`` (minimum image) from bead i."""
     p0 = x[i] + dw
     p1 = p0
     kn = fz_next[k]
     if kn >= 0:
         p1 = p0 + (fz_x[kn] - fz_x[k])
-    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu)
+    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu, caps)
 
 
 @wp.func
 def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                           f: int, l: int, ri: wp.float64, j: int, radius: wp.array(dtype=wp.float64),
+                           f: int, l: int, ri: wp.float64, j: int, caps: int, radius: wp.array(dtype=wp.float64),
                            lx: wp.float64, ly: wp.float64, mu: wp.float64, share: wp.float64):
-    """Bead i's capsules against the mobile segment j–j+1 (minimum image), velocities relative
-    to the segment's mean velocity; bead i takes ``share`` of the correction (:func:`mobile_share`)."""
+    """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against the mobile segment j–j+1 (minimum
+    image), velocities relative to the segment's mean velocity; bead i takes ``share`` of the
+    correction (:func:`mobile_share`)."""
     if share <= wp.float64(0.0):
         return acc
     xi = x[i]
@@ -164,7 +169,7 @@ def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d),
     one.dv = wp.vec3d()
     one.w = wp.float64(0.0)
     one.pen = wp.float64(0.0)
-    one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu)
+    one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu, caps)
     acc.dx = acc.dx + share * one.dx
     acc.dv = acc.dv + share * one.dv
     acc.w = acc.w + share * one.w
@@ -218,7 +223,7 @@ class BeadQuery:
 def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
     """Frozen element k, whose first bead is within the query radius, against the bead."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu)
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, 3)
     return acc
 
 
@@ -227,7 +232,7 @@ def spacer_neighbour(acc: ContactSum, c: BeadQuery, s: int, qs: wp.vec3d, dw: wp
     """Frozen spacer sphere s, whose centre is within the spacer query radius, against the bead."""
     if wp.dot(dw, dw) <= c.rs2:
         cs = c.xi + dw
-        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu)
+        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu, 3)
     return acc
 
 
@@ -238,13 +243,17 @@ spacer_grid, spacer_brute = neighbour_loops(spacer_neighbour)
 @wp.func(inline=True)
 def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
     """The frozen elements of bead c.i's list (:mod:`.frozen_list`), each at the image it was found
-    from: the calls :func:`frozen_grid` makes for a bead that stayed within the list's margin, in
-    the same order, with the same displacements."""
+    from, against the capsules the list names: the calls :func:`frozen_grid` makes for a bead that
+    stayed within the list's margin, in the same order, with the same displacements, less the tests
+    that cannot find a contact."""
     for e in range(fl.cnt[c.i]):
-        ent = fl.nbr[c.i, e]
-        k = ent // 9
-        qs = q + image_shift(ent - 9 * k, c.dep.lx, c.dep.ly)
-        acc = frozen_neighbour(acc, c, k, qs, c.dep.w[k] - qs)
+        kmc = entry_element(fl.nbr[c.i, e])
+        k = kmc[0]
+        qs = q + image_shift(kmc[1], c.dep.lx, c.dep.ly)
+        dw = c.dep.w[k] - qs
+        if wp.dot(dw, dw) <= c.r2:
+            acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu,
+                                 kmc[2])
     return acc
 
 
@@ -272,7 +281,7 @@ def project_contacts(
     ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0, or at most
     ``sp.grid_min`` spheres). Mobile contacts
     (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
-    starting at ``mob_nbr[i, :mob_cnt[i]]`` (a Verlet list rebuilt every frame; ``mob_cnt`` is all
+    of the entries ``mob_nbr[i, :mob_cnt[i]]`` (``4 j + caps``, :mod:`.mobile_list`; a Verlet list rebuilt every frame; ``mob_cnt`` is all
     zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
     bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
     v_out.
@@ -306,7 +315,7 @@ def project_contacts(
     ctx.v = v
     ctx.dep = dep
     ctx.sp = sp
-    if use_grid == 1 and list_valid(fl, i, xi, lx, ly):
+    if use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly):
         acc = frozen_listed(acc, ctx, fl, q)
     elif use_grid == 1:
         acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)
@@ -319,8 +328,9 @@ def project_contacts(
     else:
         acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
-        j = mob_nbr[i, m]
-        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, radius, lx, ly, mu,
+        ent = mob_nbr[i, m]
+        j = ent // 4
+        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu,
                                      mobile_share(i, j, x, f, l, chain, chain_seq))
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale

@@ -2,11 +2,16 @@
 kernel's hash-grid query would offer it, gathered once a frame within the query radius plus a
 margin, so that a step reads a short list instead of walking the grid's cells.
 
-An entry is ``9 k + m``: frozen element k, found from periodic image m of the bead (0..8,
-:func:`~.periodic.image_ok`). The list is only an accelerator: ``project_contacts`` reads it for a
-bead only while that bead is within the margin of where the list was built and in the same periodic
-cell, and walks the grid otherwise (or when the bead's list overflowed), so a step sees exactly the
-elements, in exactly the order, that the grid walk gives it: the same floating-point result.
+An entry is ``4 (9 k + m) + caps``: frozen element k, found from periodic image m of the bead
+(0..8, :func:`~.periodic.image_ok`), and which of the bead's capsules may touch it (bit 0: the
+capsule to bead i − 1, or the bead itself if it is a sphere; bit 1: the capsule to i + 1). An
+element is listed only where one of the capsules lies within the contact distance plus the margin
+of it when the list is built. The list is only an accelerator: ``project_contacts`` reads it for a
+bead only while that bead and its chain neighbours are within the margin of where the list was
+built (so no capsule got nearer a frozen element by more than the margin) and the bead is in the
+same periodic cell, and walks the grid otherwise (or when the bead's list overflowed). A step so sees
+the elements the grid walk gives it, in the same order, less those that cannot touch, whose tests
+add nothing: the same floating-point result.
 
 Why the order is the grid's: Warp's hash-grid query visits the cells of its box in (z, y, x)
 lexicographic order and a cell's points in their sorted order; a larger box around the same point
@@ -16,7 +21,11 @@ filtered to the query radius later, offers the same elements in the same order p
 
 import warp as wp
 
-from .periodic import append_capped, neighbour_loops, wrap_xy
+from .laws import capsules_near
+from .periodic import append_capped, image_shift, neighbour_loops, wrap_xy
+
+#: the largest frozen element index an entry can hold (int32, 36 entries per element)
+MAX_ELEMENTS = (2**31 - 1) // 36
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -24,9 +33,10 @@ wp.set_module_options({"enable_backward": False})
 
 @wp.struct
 class FrozenList:
-    """The list as the contact kernel reads it: entries ``nbr[i, :cnt[i]]`` (``9 k + m``), the bead
-    positions ``xb`` (m, (n,) vec3d) it was built from, the squared margin ``margin2`` (m²; a bead
-    that moved further reads the grid instead) and ``on`` (0: no list, every bead walks the grid)."""
+    """The list as the contact kernel reads it: entries ``nbr[i, :cnt[i]]`` (``4 (9 k + m) + caps``),
+    the bead positions ``xb`` (m, (n,) vec3d) it was built from, the squared margin ``margin2`` (m²; a
+    bead that, or whose chain neighbour, moved further reads the grid instead) and ``on`` (0: no list,
+    every bead walks the grid)."""
 
     nbr: wp.array2d(dtype=wp.int32)
     cnt: wp.array(dtype=wp.int32)
@@ -37,25 +47,57 @@ class FrozenList:
 
 @wp.struct
 class ListBuild:
-    """What :func:`list_entry` reads: bead i, its wrapped position q (m), the squared list radius (m²),
-    the domain (m) and the entries it writes."""
+    """What :func:`list_entry` reads: bead i (chain range f..l, radius ri, m), its wrapped position q
+    (m), the squared list radius (m²), the capsule filter's margin (m; negative: every capsule listed,
+    the reference), the domain (m), the bead positions, the frozen elements and the entries it writes."""
 
     i: int
+    f: int
+    l: int
+    ri: wp.float64
     q: wp.vec3d
     r2: wp.float64
+    margin: wp.float64
     lx: wp.float64
     ly: wp.float64
+    x: wp.array(dtype=wp.vec3d)
+    fz_x: wp.array(dtype=wp.vec3d)
+    fz_next: wp.array(dtype=wp.int32)
+    fz_r: wp.array(dtype=wp.float64)
     nbr: wp.array2d(dtype=wp.int32)
+
+
+@wp.func
+def frozen_caps(c: ListBuild, k: int, dw: wp.vec3d):
+    """Which of bead c.i's capsules (bits, module docstring) lie within the contact distance plus the
+    margin of frozen element k, whose first bead is at ``dw`` (m) from the bead's image, placed as the
+    contact kernel places it; 3 without a filter."""
+    if c.margin < wp.float64(0.0):
+        return 3
+    x = c.x
+    i = c.i
+    xi = x[i]
+    p0 = xi + dw
+    p1 = p0
+    kn = c.fz_next[k]
+    if kn >= 0:
+        p1 = p0 + (c.fz_x[kn] - c.fz_x[k])
+    # the slack covers rounding in the distances, ~1e-16 of the coordinates
+    lim = c.ri + c.fz_r[k] + c.margin * wp.float64(1.000001)
+    return capsules_near(x, i, c.f, c.l, p0, p1, lim)
 
 
 @wp.func(inline=True)
 def list_entry(count: int, c: ListBuild, k: int, qs: wp.vec3d, dw: wp.vec3d):
-    """Record element k, offered from image qs of the bead, if within the list radius; ``count`` is
-    the true count, written entries stop at the capacity."""
+    """Record element k, offered from image qs of the bead, if within the list radius and one of the
+    bead's capsules may reach it (:func:`frozen_caps`); ``count`` is the true count, written entries
+    stop at the capacity."""
     if wp.dot(dw, dw) <= c.r2:
-        sx = int(wp.round((qs[0] - c.q[0]) / c.lx)) + 1
-        sy = int(wp.round((qs[1] - c.q[1]) / c.ly)) + 1
-        count = append_capped(c.nbr, c.i, count, k * 9 + sx * 3 + sy)
+        caps = frozen_caps(c, k, dw)
+        if caps != 0:
+            sx = int(wp.round((qs[0] - c.q[0]) / c.lx)) + 1
+            sy = int(wp.round((qs[1] - c.q[1]) / c.ly)) + 1
+            count = append_capped(c.nbr, c.i, count, 4 * (k * 9 + sx * 3 + sy) + caps)
     return count
 
 
@@ -64,41 +106,74 @@ list_grid, _list_brute = neighbour_loops(list_entry)
 
 @wp.kernel
 def build_frozen_list(
-    x: wp.array(dtype=wp.vec3d), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
-    grid: wp.uint64, fz_w: wp.array(dtype=wp.vec3d), list_radius: wp.float64, lx: wp.float64, ly: wp.float64,
+    x: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=wp.float64), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
+    grid: wp.uint64, fz_w: wp.array(dtype=wp.vec3d), fz_x: wp.array(dtype=wp.vec3d),
+    fz_next: wp.array(dtype=wp.int32), fz_r: wp.array(dtype=wp.float64), list_radius: wp.float64,
+    margin: wp.float64, lx: wp.float64, ly: wp.float64,
     nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32), xb: wp.array(dtype=wp.vec3d),
 ):
-    """Per mobile bead i (m positions ``x``): the frozen elements whose first bead (wrapped, ``fz_w``,
-    in the hash ``grid``) lies within ``list_radius`` (m) of an image of bead i, in the grid walk's
-    order. ``cnt[i]`` is the true count even past the capacity ``nbr.shape[1]`` (such a bead then
-    walks the grid every step until the host grows the list); ``xb[i]`` = x[i]. Idle chains get
-    empty lists."""
+    """Per mobile bead i (m positions ``x``, chain ranges ``first``..``last``, radii ``radius``): the
+    frozen elements (contact.py's layout) whose first bead (wrapped, ``fz_w``, in the hash ``grid``)
+    lies within ``list_radius`` (m) of an image of bead i and that one of its capsules may reach within
+    ``margin`` (m; negative: all, caps 3; :func:`frozen_caps`), in the grid walk's order. ``cnt[i]`` is
+    the true count even past the capacity ``nbr.shape[1]`` (such a bead then walks the grid every step
+    until the host grows the list); ``xb[i]`` = x[i]. Idle chains get empty lists."""
     i = wp.tid()
     xb[i] = x[i]
     count = int(0)
     if chain_on[chain[i]] != 0:
         c = ListBuild()
         c.i = i
+        c.f = first[i]
+        c.l = last[i]
+        c.ri = radius[i]
         c.q = wrap_xy(x[i], lx, ly)
         c.r2 = list_radius * list_radius
+        c.margin = margin
         c.lx = lx
         c.ly = ly
+        c.x = x
+        c.fz_x = fz_x
+        c.fz_next = fz_next
+        c.fz_r = fz_r
         c.nbr = nbr
         count = list_grid(count, c, grid, fz_w, c.q, list_radius, lx, ly)
     cnt[i] = count
 
 
 @wp.func
-def list_valid(fl: FrozenList, i: int, xi: wp.vec3d, lx: wp.float64, ly: wp.float64):
-    """Whether bead i (at ``xi``, m) may read its list: a list is on, it did not overflow, and the
-    bead is within the margin of where it was built and in the same periodic cell (the images m of
-    its entries are those of that cell)."""
+def near_built(fl: FrozenList, x: wp.array(dtype=wp.vec3d), j: int):
+    """Whether bead j is within the list's margin of where the list was built."""
+    d = x[j] - fl.xb[j]
+    return wp.dot(d, d) <= fl.margin2
+
+
+@wp.func
+def list_valid(fl: FrozenList, i: int, x: wp.array(dtype=wp.vec3d), f: int, l: int, lx: wp.float64,
+               ly: wp.float64):
+    """Whether bead i (positions ``x``, m; chain range f..l) may read its list: a list is on, it did
+    not overflow, the bead and its chain neighbours (the other ends of its capsules) are within the
+    margin of where it was built, and the bead is in the same periodic cell (the images m of its
+    entries are those of that cell)."""
     ok = fl.on == 1
     if ok:
         ok = fl.cnt[i] <= fl.nbr.shape[1]
     if ok:
+        xi = x[i]
         b = fl.xb[i]
-        d = xi - b
-        ok = (wp.dot(d, d) <= fl.margin2 and wp.floor(xi[0] / lx) == wp.floor(b[0] / lx)
+        ok = (near_built(fl, x, i) and wp.floor(xi[0] / lx) == wp.floor(b[0] / lx)
               and wp.floor(xi[1] / ly) == wp.floor(b[1] / ly))
+    if ok and i > f:
+        ok = near_built(fl, x, i - 1)
+    if ok and i < l:
+        ok = near_built(fl, x, i + 1)
     return ok
+
+
+@wp.func
+def entry_element(ent: int):
+    """(frozen element k, periodic image m, caps) of a list entry (module docstring)."""
+    e = ent // 4
+    k = e // 9
+    return wp.vec3i(k, e - 9 * k, ent - 4 * e)

@@ -1,7 +1,8 @@
 """Interaction laws, each written once as a ``@wp.func`` (float64, SI units).
 
 - :func:`kelvin_voigt_accel`: spring and parallel damper between two beads (dissertation Eq. 2.12–2.13).
-- :func:`closest_segment_segment`: closest points of two segments (the capsule contact geometry).
+- :func:`closest_segment_segment`: closest points of two segments (the capsule contact geometry);
+  :func:`capsules_near`: which capsules of a bead come near a segment (the contact lists' filter).
 (The periodic minimum image is in :mod:`.periodic`.)
 """
 
@@ -76,3 +77,24 @@ def closest_segment_segment(p1: wp.vec3d, q1: wp.vec3d, p2: wp.vec3d, q2: wp.vec
     c1 = p1 + s * d1
     c2 = p2 + t * d2
     return wp.vec3d(s, t, wp.length(c1 - c2))
+
+
+@wp.func
+def capsules_near(x: wp.array(dtype=wp.vec3d), i: int, f: int, l: int, p0: wp.vec3d, p1: wp.vec3d,
+                  lim: wp.float64):
+    """Which capsules of bead i (positions ``x``, m; chain range f..l) have their axis closer than
+    ``lim`` (m) to segment p0–p1, as bits: 1 = the capsule to bead i − 1 (or the bead itself if it is
+    a sphere, f == l), 2 = the capsule to bead i + 1."""
+    xi = x[i]
+    caps = int(0)
+    if f == l:
+        if closest_segment_segment(xi, xi, p0, p1)[2] < lim:
+            caps = 1
+    else:
+        if i > f:
+            if closest_segment_segment(x[i - 1], xi, p0, p1)[2] < lim:
+                caps = 1
+        if i < l:
+            if closest_segment_segment(xi, x[i + 1], p0, p1)[2] < lim:
+                caps = caps + 2
+    return caps

@@ -1,9 +1,20 @@
 """The mobile contact (Verlet) list: the segments of fibres in flight near each mobile bead (a curl
-meeting itself, fibres in flight together), rebuilt every frame."""
+meeting itself, fibres in flight together), rebuilt every frame.
+
+An entry is ``4 j + caps``: segment j–j+1, and which of bead i's capsules may reach it within the
+frame (bit 0: the capsule to i − 1, or the bead itself if it is a sphere; bit 1: the capsule to
+i + 1). A capsule is listed only if it is within the contact distance plus the margin of the segment
+when the list is built: while no bead moves more than margin/2 relative to the others (the list's
+stale check), no distance between points of two segments shrinks by more than the margin, so a
+capsule left out could not have touched, and a test that finds no contact adds nothing. The filter
+changes the cost, never the result (tests/test_curly.py): a curl's beads list ~15 segments by
+their first bead but touch ~3 (pcl-curly-mat, docs/performance.md).
+"""
 
 import warp as wp
 
-from .periodic import append_capped, neighbour_loops
+from .laws import capsules_near
+from .periodic import append_capped, min_image, neighbour_loops
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
 wp.set_module_options({"enable_backward": False})
@@ -23,10 +34,20 @@ def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.a
 
 @wp.struct
 class MobileQuery:
-    """Bead i, the squared list radius (m²) and the arrays :func:`mobile_neighbour` reads and writes."""
+    """Bead i (chain range f..l, radius ri, m), the squared list radius (m²), the capsule filter's
+    margin (m; negative: every capsule listed, the reference), the domain (m) and the arrays
+    :func:`mobile_neighbour` reads and writes."""
 
     i: int
+    f: int
+    l: int
+    ri: wp.float64
     r2: wp.float64
+    margin: wp.float64
+    lx: wp.float64
+    ly: wp.float64
+    x: wp.array(dtype=wp.vec3d)
+    radius: wp.array(dtype=wp.float64)
     first: wp.array(dtype=wp.int32)
     last: wp.array(dtype=wp.int32)
     chain: wp.array(dtype=wp.int32)
@@ -34,13 +55,31 @@ class MobileQuery:
     nbr: wp.array2d(dtype=wp.int32)
 
 
+@wp.func
+def mobile_caps(c: MobileQuery, j: int):
+    """Which of bead c.i's capsules (bits, module docstring) are within the contact distance plus
+    the margin of segment j–j+1 (minimum image, as the contact kernel places it); 3 without a filter."""
+    if c.margin < wp.float64(0.0):
+        return 3
+    x = c.x
+    i = c.i
+    xi = x[i]
+    p0 = xi + min_image(x[j] - xi, c.lx, c.ly)
+    p1 = p0 + (x[j + 1] - x[j])
+    # the slack covers rounding in the distances, ~1e-16 of the coordinates
+    lim = c.ri + c.radius[j] + c.margin * wp.float64(1.000001)
+    return capsules_near(x, i, c.f, c.l, p0, p1, lim)
+
+
 @wp.func(inline=True)
 def mobile_neighbour(count: int, c: MobileQuery, j: int, qs: wp.vec3d, dw: wp.vec3d):
-    """List segment j–j+1 for bead i if its first bead is within the list radius and it may be
-    listed (:func:`mobile_candidate`); ``count`` is the true count, written entries stop at the
-    capacity."""
+    """List segment j–j+1 for bead i (entry ``4 j + caps``) if its first bead is within the list
+    radius, it may be listed (:func:`mobile_candidate`) and one of bead i's capsules may reach it
+    (:func:`mobile_caps`); ``count`` is the true count, written entries stop at the capacity."""
     if wp.dot(dw, dw) <= c.r2 and mobile_candidate(c.i, j, c.first, c.last, c.chain, c.chain_on):
-        count = append_capped(c.nbr, c.i, count, j)
+        caps = mobile_caps(c, j)
+        if caps != 0:
+            count = append_capped(c.nbr, c.i, count, 4 * j + caps)
     return count
 
 
@@ -51,12 +90,15 @@ mobile_grid, mobile_brute = neighbour_loops(mobile_neighbour)
 def build_mobile_list(
     x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
     last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
-    grid: wp.uint64, use_grid: int, list_radius: wp.float64, n: int,
-    lx: wp.float64, ly: wp.float64, nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
+    radius: wp.array(dtype=wp.float64), grid: wp.uint64, use_grid: int, list_radius: wp.float64,
+    margin: wp.float64, n: int, lx: wp.float64, ly: wp.float64,
+    nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
 ):
-    """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the segments j–j+1 (see
-    :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m, minimum image) of
-    bead i. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
+    """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the entries ``4 j + caps`` of the
+    segments j–j+1 (see :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m,
+    minimum image) of bead i and that one of its capsules may reach within ``margin`` (m; negative:
+    all of them, caps 3; :func:`mobile_caps`). ``x`` (m) are the positions, ``radius`` (m) the bead
+    radii. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
     images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
     mobile beads (0, the test oracle): the same list, sorted by j. ``cnt[i]`` is the true
     count even where it exceeds the capacity ``nbr.shape[1]`` (the host then grows it and builds
@@ -67,7 +109,15 @@ def build_mobile_list(
         cap = nbr.shape[1]
         c = MobileQuery()
         c.i = i
+        c.f = first[i]
+        c.l = last[i]
+        c.ri = radius[i]
         c.r2 = list_radius * list_radius
+        c.margin = margin
+        c.lx = lx
+        c.ly = ly
+        c.x = x
+        c.radius = radius
         c.first = first
         c.last = last
         c.chain = chain

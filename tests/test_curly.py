@@ -61,17 +61,30 @@ def test_crossings_are_stacked_one_diameter_apart():
     assert np.all(np.abs(np.diff(pts[:, 2])) <= 0.25 * cfg.bead_spacing + 1e-15)  # gentle ramps
 
 
+def _sampled_distance(p, q, a, b, n=201):
+    """Distance of segments p–q and a–b from n samples on each: at least the true one, at most it
+    plus half the longer segment / (n − 1)."""
+    s = np.linspace(0.0, 1.0, n)[:, None]
+    return np.linalg.norm((p + s * (q - p))[:, None] - (a + s * (b - a))[None], axis=2).min()
+
+
 @pytest.mark.parametrize("search", ["grid", "brute"])
-def test_mobile_contact_list_against_numpy_and_stale_check(search):
+@pytest.mark.parametrize("capsule_filter", [False, True], ids=["all-capsules", "capsule-filter"])
+def test_mobile_contact_list_against_numpy_and_stale_check(search, capsule_filter, monkeypatch):
     """The device-built Verlet list (two random-walk chains in a periodic 20 µm box, one idle
     third chain) equals a numpy brute-force reference, grows instead of truncating, and a bead
-    moving more than margin/2 relative to the others within a frame is an error."""
+    moving more than margin/2 relative to the others within a frame is an error. With the capsule
+    filter an entry names exactly the capsules of the bead within contact distance + margin of the
+    segment (sampled distances; pairs within the sampling error of the limit are not judged)."""
     wp = pytest.importorskip("warp")
+    monkeypatch.setattr(MobileContactList, "capsule_filter", capsule_filter)
     rng = np.random.default_rng(1)
     chains = [np.cumsum(rng.normal(size=(60, 3)) * 0.6e-6, axis=0) + rng.uniform(0, 20e-6, 3) for _ in range(3)]
-    model = ChainModel.from_polylines(chains, [0.4e-6] * 3, "cpu")
+    r = 0.4e-6
+    model = ChainModel.from_polylines(chains, [r] * 3, "cpu")
     lx = ly = 20e-6
-    lst = MobileContactList(model, lx, ly, reach=2.4e-6, margin=1e-6, capacity=2, search=search)
+    margin = 1e-6
+    lst = MobileContactList(model, lx, ly, reach=2.4e-6, margin=margin, capacity=2, search=search)
     on = np.array([1, 1, 0], np.int32)
     pts = np.concatenate(chains)
     x_dev = wp.array(pts, dtype=wp.vec3d, device="cpu")
@@ -80,6 +93,7 @@ def test_mobile_contact_list_against_numpy_and_stale_check(search):
     assert lst.capacity >= cnt.max() > 2  # grew instead of truncating
     first, last = model.first.numpy(), model.last.numpy()
     active = np.repeat(on, 60) != 0
+    lim, judged, dropped = 2 * r + margin, 0, 0
     for a in range(len(pts)):
         ref = set()
         if active[a]:
@@ -90,9 +104,34 @@ def test_mobile_contact_list_against_numpy_and_stale_check(search):
                 if (active[b] and b < last[b] and np.linalg.norm(d) <= 3.4e-6
                         and (b < a - 3 or b > a + 2 or not own)):
                     ref.add(b)
-        assert list(nbr[a, :cnt[a]]) == sorted(ref)  # sorted: both search paths sum in the same order
-    listed = {(a // 60, b // 60) for a in range(len(pts)) for b in nbr[a, :cnt[a]]}
-    assert {(0, 1), (1, 0)} <= listed and not any(2 in p for p in listed)  # both ways; the idle chain never
+        entries = nbr[a, :cnt[a]]
+        assert list(entries) == sorted(entries)  # sorted: both search paths sum in the same order
+        listed = dict(zip(entries // 4, entries % 4))
+        if not capsule_filter:
+            assert sorted(listed) == sorted(ref) and set(listed.values()) <= {3}
+            continue
+        assert set(listed) <= ref
+        p0 = pts[a]
+        for b in ref:
+            s0 = p0 + (pts[b] - p0) - np.array([lx, ly, 0]) * np.round(np.r_[(pts[b] - p0)[:2] / [lx, ly], 0])
+            s1 = s0 + pts[b + 1] - pts[b]
+            for bit, other in ((1, a - 1), (2, a + 1)):
+                if not first[a] <= other <= last[a]:
+                    continue
+                dist = _sampled_distance(pts[min(a, other)], pts[max(a, other)], s0, s1)
+                err = 0.5 * max(np.linalg.norm(pts[other] - p0), np.linalg.norm(s1 - s0)) / 200
+                kept = bool(listed.get(b, 0) & bit)
+                if dist < lim:  # the true distance is at most the sampled one
+                    assert kept, (a, b, bit)
+                    judged += 1
+                elif dist - err > lim:
+                    assert not kept, (a, b, bit)
+                    judged += 1
+                    dropped += 1
+    if capsule_filter:
+        assert judged > 500 and dropped > 100  # the filter was exercised both ways
+    pairs = {(a // 60, b // 240) for a in range(len(pts)) for b in nbr[a, :cnt[a]]}
+    assert {(0, 1), (1, 0)} <= pairs and not any(2 in p for p in pairs)  # both ways; the idle chain never
     lst.check(pts + 5e-6, active)  # a rigid shift of everything is fine
     moved = pts.copy()
     moved[10] += 0.6e-6  # one bead moved more than margin/2 relative to the rest

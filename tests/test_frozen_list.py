@@ -108,6 +108,54 @@ def test_a_bead_outside_the_margin_or_past_the_capacity_walks_the_grid(crossing)
     np.testing.assert_array_equal(contact(True), ref)
 
 
+def test_a_bead_whose_chain_neighbour_left_the_margin_walks_the_grid(crossing):
+    """The capsule filter holds only while both ends of a bead's capsules stayed within the margin:
+    a bead within it whose neighbour is not must walk the grid (with emptied lists, reading them
+    would leave the crossing's beads where they are)."""
+    eng, contact, ref, moved = crossing
+    fc = eng.solver.frozen_contacts
+    fc.cnt.zero_()
+    xb = fc.xb.numpy()
+    shift = xb.copy()
+    shift[~moved, 2] += 1.01 * fc.margin  # built "elsewhere", all but the crossing's beads, which
+    fc.xb.assign(shift)  # are within their margins, each run of them next to a bead that is not
+    np.testing.assert_array_equal(contact(True), ref)
+
+
+@pytest.mark.parametrize("text, overrides", [
+    (CURLY, {"domain.size_um": [40.0, 40.0]}),  # a curl against itself and the deposit
+    (BASE, {"solver.fibers_in_flight": 3, "fibers.basis_weight_gsm": 1.0}),  # fibres in flight together
+], ids=["curly", "in-flight"])
+def test_the_capsule_filters_give_the_same_mat_with_fewer_tests(text, overrides, monkeypatch):
+    """Both lists name only the capsules that may touch (kernels/frozen_list.py, mobile_list.py):
+    with the filters off (every capsule of every listed element tested) the mat is the same bit for
+    bit, and the lists are longer."""
+    from warpfiber.mat import solver as S
+    counts = {}
+    for on in (False, True):
+        entries = {S.FrozenContactList: 0, S.MobileContactList: 0}
+        for cls in entries:
+            monkeypatch.setattr(cls, "capsule_filter", on)
+
+            def spy(self, *args, _orig=cls.rebuild, _cls=cls, **kw):
+                _orig(self, *args, **kw)
+                entries[_cls] += int(self.cnt.numpy().sum())
+
+            monkeypatch.setattr(cls, "rebuild", spy)
+        eng = MatEngine(MatConfig.from_scene(wf.Scene.from_toml(text).with_overrides(overrides)), "cpu")
+        eng.run()
+        monkeypatch.undo()  # the next pass wraps the original rebuild again
+        counts[on] = (eng, entries[S.FrozenContactList], entries[S.MobileContactList])
+    (ref, f_all, m_all), (fast, f_cut, m_cut) = counts[False], counts[True]
+    assert fast.solver.steps == ref.solver.steps and ref.deposit.n > 150
+    a, b = ref.deposit.numpy(), fast.deposit.numpy()
+    for key in ("x", "next", "body", "hmap"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    assert 0 < f_cut < 0.8 * f_all  # frozen entries the filter dropped
+    if m_all:
+        assert 0 < m_cut < 0.9 * m_all  # mobile entries too (a curl against itself; fibres in flight)
+
+
 def test_a_bead_that_crossed_the_periodic_edge_walks_the_grid(monkeypatch):
     """Built at x = −0.1 r (the periodic cell left of the domain), read at +0.1 r: within the margin,
     but the list's images are the other cell's."""
@@ -125,7 +173,7 @@ def test_a_bead_that_crossed_the_periodic_edge_walks_the_grid(monkeypatch):
     b_nbr, b_cnt = before
     for i in np.flatnonzero(moved):
         old, new = b_nbr[i, :b_cnt[i]], fc.nbr.numpy()[i, :fc.cnt.numpy()[i]]
-        assert sorted(old // 9) == sorted(new // 9) and sorted(old % 9) != sorted(new % 9)
+        assert sorted(old // 36) == sorted(new // 36) and sorted(old // 4 % 9) != sorted(new // 4 % 9)
     np.testing.assert_array_equal(contact(True), ref)
 
 

@@ -24,7 +24,7 @@ from ..kernels.chain_implicit import implicit_chains
 from ..kernels.chain_pcr import Blk, V6, pcr_assemble, pcr_finish, pcr_level
 from ..kernels.contact import project_contacts
 from ..kernels.errors import DeviceError, decode
-from ..kernels.frozen_list import FrozenList, build_frozen_list
+from ..kernels.frozen_list import MAX_ELEMENTS, FrozenList, build_frozen_list
 from ..kernels.mobile_list import build_mobile_list
 from ..kernels.periodic import wrap_points
 
@@ -190,9 +190,12 @@ class MobileContactList(_BeadLists):
     is decided per contact (``kernels/contact.py`` ``mobile_share``). The list stays
     complete while no bead moves more than ``margin``/2 relative to the mean motion of the mobile
     beads within the frame; :meth:`check` verifies that after the frame (SimulationError, never a
-    silent miss). The capacity per bead grows as needed (the graph is then re-captured:
-    ``version``).
+    silent miss). Each entry also says which of bead i's capsules may reach the segment within the
+    margin (``capsule_filter``; off: all, the reference the filter is tested against). The capacity
+    per bead grows as needed (the graph is then re-captured: ``version``).
     """
+
+    capsule_filter = True
 
     def __init__(self, model: ChainModel, lx, ly, reach, margin, capacity=16, search="grid"):
         wp = init_warp()
@@ -221,8 +224,9 @@ class MobileContactList(_BeadLists):
         if self.use_grid:
             self.grid.build(self._xw, self.list_radius)
         self._build_growing(lambda: wp.launch(
-            build_mobile_list, m.n, inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, self.grid.id,
-                                            self.use_grid, self.list_radius, m.n, self.lx, self.ly],
+            build_mobile_list, m.n, inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, m.radius,
+                                            self.grid.id, self.use_grid, self.list_radius,
+                                            self.margin if self.capsule_filter else -1.0, m.n, self.lx, self.ly],
             outputs=[self.nbr, self.cnt], device=m.device))
         self._x_built = x.copy()
 
@@ -245,9 +249,13 @@ class FrozenContactList(_BeadLists):
     reads a bead's list instead of walking the grid while the bead stays within ``margin`` of where
     the list was built (and in the same periodic cell); otherwise, or past the capacity, the bead walks
     the grid as without a list. Either way it meets the same elements in the same order: the list
-    changes the cost, never the result (tests/test_frozen_list.py). The capacity per bead grows as
-    needed (the graph is then re-captured: ``version``).
+    changes the cost, never the result (tests/test_frozen_list.py). Each entry also says which of the
+    bead's capsules may touch the element within the margin (``capsule_filter``; off: all, the
+    reference the filter is tested against); a bead whose chain neighbour left the margin walks the
+    grid too. The capacity per bead grows as needed (the graph is then re-captured: ``version``).
     """
+
+    capsule_filter = True
 
     def __init__(self, model: ChainModel, deposit, margin: float, capacity: int = 32):
         wp = init_warp()
@@ -260,15 +268,26 @@ class FrozenContactList(_BeadLists):
 
     def view(self) -> FrozenList:
         v = FrozenList()
-        v.nbr, v.cnt, v.xb, v.margin2, v.on = self.nbr, self.cnt, self.xb, self.margin * self.margin, 1
+        v.nbr, v.cnt, v.xb, v.margin2 = self.nbr, self.cnt, self.xb, self.margin * self.margin
+        v.on = 1 if self.usable else 0
         return v
+
+    @property
+    def usable(self) -> bool:
+        """Whether the entries can hold every frozen element index (int32; past it every bead walks
+        the grid: the same mat, slower)."""
+        return self.deposit.capacity <= MAX_ELEMENTS
 
     def rebuild(self, x_dev, chain_on):
         """Build the lists from the device positions ``x_dev`` ((n,) vec3d, m); ``chain_on`` (n_chains,)
         int32 device array of active chains. Grows the capacity (and builds again) if a bead's list overflowed."""
         wp, m, d = self.wp, self.model, self.deposit
+        if not self.usable:
+            return
+        margin = self.margin if self.capsule_filter else -1.0
         self._build_growing(lambda: wp.launch(
-            build_frozen_list, m.n, inputs=[x_dev, m.chain, chain_on, d.grid.id, d.w, self.list_radius, d.lx, d.ly],
+            build_frozen_list, m.n, inputs=[x_dev, m.first, m.last, m.radius, m.chain, chain_on, d.grid.id, d.w, d.x,
+                                            d.next, d.r, self.list_radius, margin, d.lx, d.ly],
             outputs=[self.nbr, self.cnt, self.xb], device=m.device))
 
 
