@@ -31,6 +31,9 @@ def test_bench_quick_json(capsys, tmp_path):
     # the frozen-neighbour list gives the grid walk's mat bit for bit
     fz = by["mat/frozen-list"]
     assert len(fz) == 2 and fz[0]["error"] == 0.0 and fz[1]["error"] == 0.0
+    # the capsule-filtered contact lists give the mat of every capsule tested, bit for bit
+    cf = by["mat/capsule-filter"]
+    assert len(cf) == 2 and cf[0]["error"] == 0.0 and cf[1]["error"] == 0.0
     # the polydisperse engine with every fibre alike is the monodisperse deposit exactly
     pd = by["mat/polydisperse"]
     assert len(pd) == 3 and pd[0]["error"] == 0.0 and pd[1]["error"] == 0.0

@@ -162,6 +162,34 @@ def _frozen_list_rows(device, dev, text, variant, d_f) -> list[dict]:
     return out
 
 
+def _capsule_filter_rows(device, dev, quick) -> list[dict]:
+    """``mat/capsule-filter``: a curly mat (the curl against itself and the deposit: both contact lists
+    busy) with every capsule of every listed element tested, and with the lists naming only the capsules
+    within contact distance + margin (the default): the speed-up, and the largest bead-position
+    difference (0: a left-out test could not have found a contact, kernels/mobile_list.py)."""
+    import warpfiber as wf
+    from .mat.solver import FrozenContactList, MobileContactList
+
+    w = 0.1 if quick else 0.3
+    text = CURLY.replace("{w}", str(w)).replace("{search}", "grid")
+    out, ref = [], None
+    try:
+        for name, on in (("every capsule of each listed element", False), ("capsule-filtered lists", True)):
+            MobileContactList.capsule_filter = FrozenContactList.capsule_filter = on
+            r = wf.run(wf.Scene.from_toml(text), device=device)
+            x, s = r["beads/position_m"], r.summary
+            ref = x if ref is None else ref
+            out.append({"case": "mat/capsule-filter", "device": dev,
+                        "variant": f"{name}, 0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit",
+                        "wall_s": s["engine_s"], "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12),
+                        "throughput_unit": "bead-steps/s",
+                        "error": float(np.abs(x - ref).max() / 0.8e-6) if x.shape == ref.shape else float("inf"),
+                        "error_metric": "max bead position difference / d_f vs every capsule tested"})
+    finally:
+        MobileContactList.capsule_filter = FrozenContactList.capsule_filter = True
+    return out
+
+
 def _default_rows(device, dev) -> list[dict]:
     """``mat/default``: the mats' default integrator (``auto``: at the calibrated PS stiffness the
     implicit θ-step, growing to 8×) against the explicit reference on the same small mat and seed:
@@ -225,7 +253,7 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
                 ("mat/curly", lambda d, n, q: _oracle_rows(d, n, "mat/curly", CURLY.replace("{w}", str(0.1 if q else 0.3)),
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
                                                            "g/m², implicit", 0.8e-6)),
-                ("mat/spacers", _spacer_rows), ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)),
+                ("mat/capsule-filter", _capsule_filter_rows), ("mat/spacers", _spacer_rows), ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)),
                 ("mat/in-flight", _in_flight_rows)]
     if not quick:
         sections.append(("mat/default", lambda d, n, q: _default_rows(d, n)))
