@@ -11,7 +11,7 @@ import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
 from .frozen_list import FrozenList, entry_element, list_valid
-from .laws import closest_segment_segment
+from .laws import CAPS_ALL, closest_segment_segment
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -120,10 +120,10 @@ def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.
     """Bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
     the capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image and moving at
     ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it. ``caps`` picks them
-    (bit 0: to i − 1 or the sphere, bit 1: to i + 1; 3 = all; :mod:`.mobile_list`)."""
+    (bit 0: to i − 1 or the sphere, bit 1: to i + 1; CAPS_ALL = both; :mod:`.mobile_list`)."""
     xi = x[i]
     vi = v[i] - vk
-    lower = caps == 1 or caps == 3
+    lower = caps == 1 or caps == CAPS_ALL
     upper = caps >= 2
     if f == l:
         if lower:
@@ -223,7 +223,7 @@ class BeadQuery:
 def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
     """Frozen element k, whose first bead is within the query radius, against the bead."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, 3)
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, CAPS_ALL)
     return acc
 
 
@@ -232,7 +232,7 @@ def spacer_neighbour(acc: ContactSum, c: BeadQuery, s: int, qs: wp.vec3d, dw: wp
     """Frozen spacer sphere s, whose centre is within the spacer query radius, against the bead."""
     if wp.dot(dw, dw) <= c.rs2:
         cs = c.xi + dw
-        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu, 3)
+        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu, CAPS_ALL)
     return acc
 
 
@@ -276,13 +276,13 @@ def project_contacts(
     bead lies within ``dep.query_radius`` (minimum image), so they see the same contacts
     (:func:`~.periodic.neighbour_loops`). With the grid, a bead that stayed within the margin of
     the frozen-neighbour list ``fl`` (built at the frame's start, :mod:`.frozen_list`) reads the
-    same elements from it instead of walking the cells. ``z_max`` (escape height, m) is a device scalar. Frozen
-    spheres larger than the query reach (spacers, ``sp``) come from their own hash grid within
-    ``sp.query[0]`` (m) of the bead, or from a loop over all of them (``use_grid`` = 0, or at most
-    ``sp.grid_min`` spheres). Mobile contacts
-    (a curly fibre with itself, fibres in flight together): bead i against the mobile segments
-    of the entries ``mob_nbr[i, :mob_cnt[i]]`` (``4 j + caps``, :mod:`.mobile_list`; a Verlet list rebuilt every frame; ``mob_cnt`` is all
-    zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
+    same elements from it, less the capsule tests that cannot find a contact, instead of walking the
+    cells. ``z_max`` (escape height, m) is a device scalar. Frozen spheres larger than the query reach
+    (spacers, ``sp``) come from their own hash grid within ``sp.query[0]`` (m) of the bead, or from a
+    loop over all of them (``use_grid`` = 0, or at most ``sp.grid_min`` spheres). Mobile contacts (a
+    curly fibre with itself, fibres in flight together): bead i against the mobile segments of the
+    entries ``mob_nbr[i, :mob_cnt[i]]`` (``4 j + caps``, :mod:`.mobile_list`; a Verlet list rebuilt
+    every frame; ``mob_cnt`` is all zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
     bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
     v_out.
     """

@@ -21,7 +21,7 @@ filtered to the query radius later, offers the same elements in the same order p
 
 import warp as wp
 
-from .laws import capsules_near
+from .laws import CAPS_ALL, capsules_near
 from .periodic import append_capped, image_shift, neighbour_loops, wrap_xy
 
 #: the largest frozen element index an entry can hold (int32, 36 entries per element)
@@ -73,7 +73,7 @@ def frozen_caps(c: ListBuild, k: int, dw: wp.vec3d):
     margin of frozen element k, whose first bead is at ``dw`` (m) from the bead's image, placed as the
     contact kernel places it; 3 without a filter."""
     if c.margin < wp.float64(0.0):
-        return 3
+        return CAPS_ALL
     x = c.x
     i = c.i
     xi = x[i]

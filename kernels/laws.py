@@ -79,6 +79,10 @@ def closest_segment_segment(p1: wp.vec3d, q1: wp.vec3d, p2: wp.vec3d, q2: wp.vec
     return wp.vec3d(s, t, wp.length(c1 - c2))
 
 
+#: every capsule of a bead (the bits of :func:`capsules_near`): what a contact test without a list filter uses
+CAPS_ALL = wp.constant(3)
+
+
 @wp.func
 def capsules_near(x: wp.array(dtype=wp.vec3d), i: int, f: int, l: int, p0: wp.vec3d, p1: wp.vec3d,
                   lim: wp.float64):

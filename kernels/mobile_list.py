@@ -13,7 +13,7 @@ their first bead but touch ~3 (pcl-curly-mat, docs/performance.md).
 
 import warp as wp
 
-from .laws import capsules_near
+from .laws import CAPS_ALL, capsules_near
 from .periodic import append_capped, min_image, neighbour_loops
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -60,7 +60,7 @@ def mobile_caps(c: MobileQuery, j: int):
     """Which of bead c.i's capsules (bits, module docstring) are within the contact distance plus
     the margin of segment j–j+1 (minimum image, as the contact kernel places it); 3 without a filter."""
     if c.margin < wp.float64(0.0):
-        return 3
+        return CAPS_ALL
     x = c.x
     i = c.i
     xi = x[i]
