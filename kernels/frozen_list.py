@@ -71,7 +71,7 @@ class ListBuild:
 def frozen_caps(c: ListBuild, k: int, dw: wp.vec3d):
     """Which of bead c.i's capsules (bits, module docstring) lie within the contact distance plus the
     margin of frozen element k, whose first bead is at ``dw`` (m) from the bead's image, placed as the
-    contact kernel places it; 3 without a filter."""
+    contact kernel places it; CAPS_ALL without a filter."""
     if c.margin < wp.float64(0.0):
         return CAPS_ALL
     x = c.x
@@ -116,7 +116,7 @@ def build_frozen_list(
     """Per mobile bead i (m positions ``x``, chain ranges ``first``..``last``, radii ``radius``): the
     frozen elements (contact.py's layout) whose first bead (wrapped, ``fz_w``, in the hash ``grid``)
     lies within ``list_radius`` (m) of an image of bead i and that one of its capsules may reach within
-    ``margin`` (m; negative: all, caps 3; :func:`frozen_caps`), in the grid walk's order. ``cnt[i]`` is
+    ``margin`` (m; negative: all, CAPS_ALL; :func:`frozen_caps`), in the grid walk's order. ``cnt[i]`` is
     the true count even past the capacity ``nbr.shape[1]`` (such a bead then walks the grid every step
     until the host grows the list); ``xb[i]`` = x[i]. Idle chains get empty lists."""
     i = wp.tid()

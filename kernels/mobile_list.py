@@ -7,8 +7,9 @@ i + 1). A capsule is listed only if it is within the contact distance plus the m
 when the list is built: while no bead moves more than margin/2 relative to the others (the list's
 stale check), no distance between points of two segments shrinks by more than the margin, so a
 capsule left out could not have touched, and a test that finds no contact adds nothing. The filter
-changes the cost, never the result (tests/test_curly.py): a curl's beads list ~15 segments by
-their first bead but touch ~3 (pcl-curly-mat, docs/performance.md).
+changes the cost, never the result (tests/test_curly.py, tests/test_frozen_list.py): at an arrival's
+margin a settling curl's bead lists ~12 segments by their first bead and ~8 within a capsule's reach
+(pcl-curly-mat, docs/performance.md).
 """
 
 import warp as wp
@@ -58,7 +59,7 @@ class MobileQuery:
 @wp.func
 def mobile_caps(c: MobileQuery, j: int):
     """Which of bead c.i's capsules (bits, module docstring) are within the contact distance plus
-    the margin of segment j–j+1 (minimum image, as the contact kernel places it); 3 without a filter."""
+    the margin of segment j–j+1 (minimum image, as the contact kernel places it); CAPS_ALL without a filter."""
     if c.margin < wp.float64(0.0):
         return CAPS_ALL
     x = c.x
@@ -97,7 +98,7 @@ def build_mobile_list(
     """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the entries ``4 j + caps`` of the
     segments j–j+1 (see :func:`mobile_candidate`) whose first bead lies within ``list_radius`` (m,
     minimum image) of bead i and that one of its capsules may reach within ``margin`` (m; negative:
-    all of them, caps 3; :func:`mobile_caps`). ``x`` (m) are the positions, ``radius`` (m) the bead
+    all of them, CAPS_ALL; :func:`mobile_caps`). ``x`` (m) are the positions, ``radius`` (m) the bead
     radii. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
     images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
     mobile beads (0, the test oracle): the same list, sorted by j. ``cnt[i]`` is the true
