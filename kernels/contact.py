@@ -10,7 +10,7 @@ bead k to bead ``fz_next[k]`` (a sphere when −1). Error bits: :mod:`.errors`.
 import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
-from .frozen_list import FrozenList, entry_element, list_valid
+from .frozen_list import FrozenList, entry_element, frozen_axis, list_valid
 from .laws import CAPS_ALL, closest_segment_segment
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
@@ -123,8 +123,8 @@ def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.
     (bit 0: to i − 1 or the sphere, bit 1: to i + 1; CAPS_ALL = both; :mod:`.mobile_list`)."""
     xi = x[i]
     vi = v[i] - vk
-    lower = caps == 1 or caps == CAPS_ALL
-    upper = caps >= 2
+    lower = (caps & 1) != 0
+    upper = (caps & 2) != 0
     if f == l:
         if lower:
             acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
@@ -144,10 +144,7 @@ def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.a
     """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against frozen element k, whose first bead
     lies at displacement ``dw`` (minimum image) from bead i."""
     p0 = x[i] + dw
-    p1 = p0
-    kn = fz_next[k]
-    if kn >= 0:
-        p1 = p0 + (fz_x[kn] - fz_x[k])
+    p1 = p0 + frozen_axis(k, fz_x, fz_next)
     return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu, caps)
 
 
@@ -220,11 +217,18 @@ class BeadQuery:
 
 
 @wp.func(inline=True)
-def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
-    """Frozen element k, whose first bead is within the query radius, against the bead."""
+def frozen_element(acc: ContactSum, c: BeadQuery, k: int, dw: wp.vec3d, caps: int):
+    """Frozen element k, whose first bead is at ``dw`` (m) from the bead, against the bead's capsules
+    ``caps`` if that first bead is within the query radius."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, CAPS_ALL)
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, caps)
     return acc
+
+
+@wp.func(inline=True)
+def frozen_neighbour(acc: ContactSum, c: BeadQuery, k: int, qs: wp.vec3d, dw: wp.vec3d):
+    """Frozen element k offered by the grid walk, against all of the bead's capsules."""
+    return frozen_element(acc, c, k, dw, CAPS_ALL)
 
 
 @wp.func(inline=True)
@@ -250,10 +254,7 @@ def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
         kmc = entry_element(fl.nbr[c.i, e])
         k = kmc[0]
         qs = q + image_shift(kmc[1], c.dep.lx, c.dep.ly)
-        dw = c.dep.w[k] - qs
-        if wp.dot(dw, dw) <= c.r2:
-            acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu,
-                                 kmc[2])
+        acc = frozen_element(acc, c, k, c.dep.w[k] - qs, kmc[2])
     return acc
 
 
@@ -282,9 +283,9 @@ def project_contacts(
     loop over all of them (``use_grid`` = 0, or at most ``sp.grid_min`` spheres). Mobile contacts (a
     curly fibre with itself, fibres in flight together): bead i against the mobile segments of the
     entries ``mob_nbr[i, :mob_cnt[i]]`` (``4 j + caps``, :mod:`.mobile_list`; a Verlet list rebuilt
-    every frame; ``mob_cnt`` is all zero without one). Beads of idle chains (``chain_on`` 0) are copied unchanged. Jacobi update:
-    bead i moves by its summed shares divided by max(1, summed weights). Reads x, v; writes x_out,
-    v_out.
+    every frame; ``mob_cnt`` is all zero without one). Beads of idle chains (``chain_on`` 0) are copied
+    unchanged. Jacobi update: bead i moves by its summed shares divided by max(1, summed weights).
+    Reads x, v; writes x_out, v_out.
     """
     i = wp.tid()
     if chain_on[chain[i]] == 0:

@@ -68,23 +68,25 @@ class ListBuild:
 
 
 @wp.func
+def frozen_axis(k: int, fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32)):
+    """Frozen element k's axis (m): from its bead to the next bead of its fibre; zero for a sphere
+    (the element layout: kernels/contact.py)."""
+    kn = fz_next[k]
+    if kn >= 0:
+        return fz_x[kn] - fz_x[k]
+    return wp.vec3d()
+
+
+@wp.func
 def frozen_caps(c: ListBuild, k: int, dw: wp.vec3d):
     """Which of bead c.i's capsules (bits, module docstring) lie within the contact distance plus the
     margin of frozen element k, whose first bead is at ``dw`` (m) from the bead's image, placed as the
     contact kernel places it; CAPS_ALL without a filter."""
     if c.margin < wp.float64(0.0):
         return CAPS_ALL
-    x = c.x
-    i = c.i
-    xi = x[i]
-    p0 = xi + dw
-    p1 = p0
-    kn = c.fz_next[k]
-    if kn >= 0:
-        p1 = p0 + (c.fz_x[kn] - c.fz_x[k])
-    # the slack covers rounding in the distances, ~1e-16 of the coordinates
-    lim = c.ri + c.fz_r[k] + c.margin * wp.float64(1.000001)
-    return capsules_near(x, i, c.f, c.l, p0, p1, lim)
+    p0 = c.x[c.i] + dw
+    p1 = p0 + frozen_axis(k, c.fz_x, c.fz_next)
+    return capsules_near(c.x, c.i, c.f, c.l, p0, p1, c.ri + c.fz_r[k], c.margin)
 
 
 @wp.func(inline=True)

@@ -85,10 +85,12 @@ CAPS_ALL = wp.constant(3)
 
 @wp.func
 def capsules_near(x: wp.array(dtype=wp.vec3d), i: int, f: int, l: int, p0: wp.vec3d, p1: wp.vec3d,
-                  lim: wp.float64):
-    """Which capsules of bead i (positions ``x``, m; chain range f..l) have their axis closer than
-    ``lim`` (m) to segment p0–p1, as bits: 1 = the capsule to bead i − 1 (or the bead itself if it is
-    a sphere, f == l), 2 = the capsule to bead i + 1."""
+                  rc: wp.float64, margin: wp.float64):
+    """Which capsules of bead i (positions ``x``, m; chain range f..l) have their axis closer than the
+    contact distance ``rc`` plus ``margin`` (m) to segment p0–p1, as bits: 1 = the capsule to bead
+    i − 1 (or the bead itself if it is a sphere, f == l), 2 = the capsule to bead i + 1."""
+    # the slack covers rounding in the distances, ~1e-16 of the coordinates
+    lim = rc + margin * wp.float64(1.000001)
     xi = x[i]
     caps = int(0)
     if f == l:

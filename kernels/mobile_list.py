@@ -63,13 +63,10 @@ def mobile_caps(c: MobileQuery, j: int):
     if c.margin < wp.float64(0.0):
         return CAPS_ALL
     x = c.x
-    i = c.i
-    xi = x[i]
+    xi = x[c.i]
     p0 = xi + min_image(x[j] - xi, c.lx, c.ly)
     p1 = p0 + (x[j + 1] - x[j])
-    # the slack covers rounding in the distances, ~1e-16 of the coordinates
-    lim = c.ri + c.radius[j] + c.margin * wp.float64(1.000001)
-    return capsules_near(x, i, c.f, c.l, p0, p1, lim)
+    return capsules_near(x, c.i, c.f, c.l, p0, p1, c.ri + c.radius[j], c.margin)
 
 
 @wp.func(inline=True)

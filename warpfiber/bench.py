@@ -138,28 +138,43 @@ def _oracle_rows(device, dev, case, text, variant, d_f):
             for search, (_, s) in out.items()]
 
 
+def _switch_rows(device, dev, case, text, d_f, variants, metric) -> list[dict]:
+    """One scene run once per ``(name, apply)`` of ``variants`` (``apply()`` sets a class-level switch
+    before the run; the caller restores it): one row each, error = the largest bead-position
+    difference from the first variant's deposit / ``d_f`` (m)."""
+    import warpfiber as wf
+
+    out, ref = [], None
+    for name, apply in variants:
+        apply()
+        r = wf.run(wf.Scene.from_toml(text), device=device)
+        x, s = r["beads/position_m"], r.summary
+        ref = x if ref is None else ref
+        out.append({"case": case, "device": dev, "variant": name, "wall_s": s["engine_s"],
+                    "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12), "throughput_unit": "bead-steps/s",
+                    "error": float(np.abs(x - ref).max() / d_f) if x.shape == ref.shape else float("inf"),
+                    "error_metric": metric})
+    return out
+
+
 def _frozen_list_rows(device, dev, text, variant, d_f) -> list[dict]:
     """``mat/frozen-list``: the same mat with the frozen-neighbour list (the default) and with every bead
     walking the hash grid every step: the speed-up, and the largest bead-position difference (0: the
     list gives the walk's contacts in the walk's order, kernels/frozen_list.py)."""
-    import warpfiber as wf
     from .mat import MatEngine
 
-    out, ref = [], None
     default = MatEngine.frozen_list_margin
+
+    def margin(m):
+        return lambda: setattr(MatEngine, "frozen_list_margin", m)
+
     try:
-        for name, margin in (("grid walk every step", 0.0), (f"frozen-neighbour list (margin {default:g} d_f)", default)):
-            MatEngine.frozen_list_margin = margin
-            r = wf.run(wf.Scene.from_toml(text), device=device)
-            x, s = r["beads/position_m"], r.summary
-            ref = x if ref is None else ref
-            out.append({"case": "mat/frozen-list", "device": dev, "variant": f"{name}, {variant}", "wall_s": s["engine_s"],
-                        "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12), "throughput_unit": "bead-steps/s",
-                        "error": float(np.abs(x - ref).max() / d_f) if x.shape == ref.shape else float("inf"),
-                        "error_metric": "max bead position difference / d_f vs the grid walk"})
+        return _switch_rows(device, dev, "mat/frozen-list", text, d_f,
+                            [(f"grid walk every step, {variant}", margin(0.0)),
+                             (f"frozen-neighbour list (margin {default:g} d_f), {variant}", margin(default))],
+                            "max bead position difference / d_f vs the grid walk")
     finally:
         MatEngine.frozen_list_margin = default
-    return out
 
 
 def _capsule_filter_rows(device, dev, quick) -> list[dict]:
@@ -167,27 +182,23 @@ def _capsule_filter_rows(device, dev, quick) -> list[dict]:
     busy) with every capsule of every listed element tested, and with the lists naming only the capsules
     within contact distance + margin (the default): the speed-up, and the largest bead-position
     difference (0: a left-out test could not have found a contact, kernels/mobile_list.py)."""
-    import warpfiber as wf
     from .mat.solver import FrozenContactList, MobileContactList
 
+    def filters(on):
+        def apply():
+            FrozenContactList.capsule_filter = MobileContactList.capsule_filter = on
+        return apply
+
     w = 0.1 if quick else 0.3
+    what = f"0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit"
     text = CURLY.replace("{w}", str(w)).replace("{search}", "grid")
-    out, ref = [], None
     try:
-        for name, on in (("every capsule of each listed element", False), ("capsule-filtered lists", True)):
-            MobileContactList.capsule_filter = FrozenContactList.capsule_filter = on
-            r = wf.run(wf.Scene.from_toml(text), device=device)
-            x, s = r["beads/position_m"], r.summary
-            ref = x if ref is None else ref
-            out.append({"case": "mat/capsule-filter", "device": dev,
-                        "variant": f"{name}, 0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit",
-                        "wall_s": s["engine_s"], "throughput": s["bead_steps"] / max(s["engine_s"], 1e-12),
-                        "throughput_unit": "bead-steps/s",
-                        "error": float(np.abs(x - ref).max() / 0.8e-6) if x.shape == ref.shape else float("inf"),
-                        "error_metric": "max bead position difference / d_f vs every capsule tested"})
+        return _switch_rows(device, dev, "mat/capsule-filter", text, 0.8e-6,
+                            [(f"every capsule of each listed element, {what}", filters(False)),
+                             (f"capsule-filtered lists, {what}", filters(True))],
+                            "max bead position difference / d_f vs every capsule tested")
     finally:
-        MobileContactList.capsule_filter = FrozenContactList.capsule_filter = True
-    return out
+        filters(True)()
 
 
 def _default_rows(device, dev) -> list[dict]:
@@ -253,8 +264,8 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
                 ("mat/curly", lambda d, n, q: _oracle_rows(d, n, "mat/curly", CURLY.replace("{w}", str(0.1 if q else 0.3)),
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
                                                            "g/m², implicit", 0.8e-6)),
-                ("mat/capsule-filter", _capsule_filter_rows), ("mat/spacers", _spacer_rows), ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)),
-                ("mat/in-flight", _in_flight_rows)]
+                ("mat/capsule-filter", _capsule_filter_rows), ("mat/spacers", _spacer_rows),
+                ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)), ("mat/in-flight", _in_flight_rows)]
     if not quick:
         sections.append(("mat/default", lambda d, n, q: _default_rows(d, n)))
     sections += [("dust/ballistic", _ballistic_rows), ("dust/modes", _dust_mode_rows), ("export", _export_rows),
