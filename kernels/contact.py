@@ -64,15 +64,20 @@ class ContactSum:
 
 @wp.func
 def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, vb: wp.vec3d,
-                    i_is_a: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
-                    mu: wp.float64):
+                    da: wp.vec3d, db: wp.vec3d, i_is_a: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d,
+                    rk: wp.float64, mu: wp.float64, mu_x: wp.float64):
     """The non-penetration law: mobile capsule a–b (radius ri) against a frozen capsule p0–p1 (rk).
 
     If they overlap by δ at the closest points (parameter u on a–b), the mobile capsule is moved out
     by δ along the contact normal, shared between a and b with weights (1−u), u (the least-norm
     split, divided by (1−u)² + u²), and the approaching normal velocity of the contact point is
     removed (perfectly inelastic) together with up to ``mu`` times as much of its tangential velocity
-    (Coulomb friction). Returns the accumulators with bead i's share.
+    (Coulomb friction). ``da``, ``db`` (m): a's and b's displacements over this step relative to
+    p0–p1; static friction at the position level (``mu_x`` > 0): the contact point's tangential
+    displacement of the step is undone up to ``mu_x`` times the depth δ the contact removes — all of
+    it while the contact sticks — so a stuck contact does not creep by what the integrated pull moved
+    it before the projection (Macklin et al. 2014, "Unified particle physics", eq. 24). ``mu_x`` 0:
+    velocity-level friction only. Returns the accumulators with bead i's share.
     """
     rc = ri + rk
     # exact broad-phase: the capsules can only touch if their centres are within half-lengths + rc
@@ -97,6 +102,12 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
         denom = (one - u) * (one - u) + u * u
         delta = rc - dist
         acc.dx = acc.dx + (wi * delta / denom) * n
+        if mu_x > wp.float64(0.0):
+            dc = (one - u) * da + u * db
+            dct = dc - wp.dot(dc, n) * n
+            dct_len = wp.length(dct)
+            if dct_len > wp.float64(0.0):
+                acc.dx = acc.dx - (wi * wp.min(one, mu_x * delta / dct_len) / denom) * dct
         vc = (one - u) * va + u * vb
         vn = wp.dot(vc, n)
         if vn < wp.float64(0.0):
@@ -115,45 +126,51 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
 
 @wp.func
 def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                    f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d, rk: wp.float64,
-                    vk: wp.vec3d, mu: wp.float64, caps: int):
+                    x0: wp.array(dtype=wp.vec3d), f: int, l: int, ri: wp.float64, p0: wp.vec3d, p1: wp.vec3d,
+                    rk: wp.float64, vk: wp.vec3d, dk: wp.vec3d, mu: wp.float64, mu_x: wp.float64, caps: int):
     """Bead i's capsules (its segments to i−1 and i+1, or itself if it is a sphere) against
     the capsule p0–p1 of radius rk (a sphere when p0 == p1), given in bead i's image and moving at
-    ``vk`` (m/s; zero for the frozen deposit): velocities enter relative to it. ``caps`` picks them
+    ``vk`` (m/s; zero for the frozen deposit) and displaced by ``dk`` (m) over this step: velocities and
+    the step's displacements (``x`` − ``x0``, the positions at the step's start) enter relative to
+    them (:func:`capsule_contact`). ``caps`` picks them
     (bit 0: to i − 1 or the sphere, bit 1: to i + 1; CAPS_ALL = both; :mod:`.mobile_list`)."""
     xi = x[i]
     vi = v[i] - vk
+    di = xi - x0[i] - dk
     lower = (caps & 1) != 0
     upper = (caps & 2) != 0
     if f == l:
         if lower:
-            acc = capsule_contact(acc, xi, xi, vi, vi, 1, ri, p0, p1, rk, mu)
+            acc = capsule_contact(acc, xi, xi, vi, vi, di, di, 1, ri, p0, p1, rk, mu, mu_x)
     else:
         if i > f and lower:
-            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1] - vk, vi, 0, ri, p0, p1, rk, mu)
+            acc = capsule_contact(acc, x[i - 1], xi, v[i - 1] - vk, vi, x[i - 1] - x0[i - 1] - dk, di, 0,
+                                  ri, p0, p1, rk, mu, mu_x)
         if i < l and upper:
-            acc = capsule_contact(acc, xi, x[i + 1], vi, v[i + 1] - vk, 1, ri, p0, p1, rk, mu)
+            acc = capsule_contact(acc, xi, x[i + 1], vi, v[i + 1] - vk, di, x[i + 1] - x0[i + 1] - dk, 1,
+                                  ri, p0, p1, rk, mu, mu_x)
     return acc
 
 
 @wp.func
 def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                   f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
+                   x0: wp.array(dtype=wp.vec3d), f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
                    fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64, caps: int):
+                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64, mu_x: wp.float64, caps: int):
     """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against frozen element k, whose first bead
     lies at displacement ``dw`` (minimum image) from bead i."""
     p0 = x[i] + dw
     p1 = p0 + frozen_axis(k, fz_x, fz_next)
-    return bead_vs_capsule(acc, i, x, v, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), mu, caps)
+    return bead_vs_capsule(acc, i, x, v, x0, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), wp.vec3d(), mu, mu_x, caps)
 
 
 @wp.func
 def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                           f: int, l: int, ri: wp.float64, j: int, caps: int, radius: wp.array(dtype=wp.float64),
-                           lx: wp.float64, ly: wp.float64, mu: wp.float64, share: wp.float64):
+                           x0: wp.array(dtype=wp.vec3d), f: int, l: int, ri: wp.float64, j: int, caps: int,
+                           radius: wp.array(dtype=wp.float64), lx: wp.float64, ly: wp.float64, mu: wp.float64,
+                           mu_x: wp.float64, share: wp.float64):
     """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against the mobile segment j–j+1 (minimum
-    image), velocities relative to the segment's mean velocity; bead i takes ``share`` of the
+    image), velocities and step displacements relative to the segment's mean ones; bead i takes ``share`` of the
     correction (:func:`mobile_share`)."""
     if share <= wp.float64(0.0):
         return acc
@@ -161,12 +178,13 @@ def bead_vs_mobile_segment(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d),
     p0 = xi + min_image(x[j] - xi, lx, ly)
     p1 = p0 + (x[j + 1] - x[j])
     vs = wp.float64(0.5) * (v[j] + v[j + 1])
+    ds = wp.float64(0.5) * (x[j] - x0[j] + x[j + 1] - x0[j + 1])
     one = ContactSum()
     one.dx = wp.vec3d()
     one.dv = wp.vec3d()
     one.w = wp.float64(0.0)
     one.pen = wp.float64(0.0)
-    one = bead_vs_capsule(one, i, x, v, f, l, ri, p0, p1, radius[j], vs, mu, caps)
+    one = bead_vs_capsule(one, i, x, v, x0, f, l, ri, p0, p1, radius[j], vs, ds, mu, mu_x, caps)
     acc.dx = acc.dx + share * one.dx
     acc.dv = acc.dv + share * one.dv
     acc.w = acc.w + share * one.w
@@ -199,7 +217,7 @@ def mobile_share(i: int, j: int, x: wp.array(dtype=wp.vec3d), f: int, l: int, ch
 @wp.struct
 class BeadQuery:
     """What a mobile bead's neighbour actions read: the bead (index i, chain range f..l, radius ri,
-    position xi), the friction coefficient, the squared query radii (m²) of the frozen elements and
+    position xi), the friction coefficients (velocity, position level), the squared query radii (m²) of the frozen elements and
     the spacers, and the arrays they index."""
 
     i: int
@@ -208,10 +226,12 @@ class BeadQuery:
     ri: wp.float64
     xi: wp.vec3d
     mu: wp.float64
+    mu_x: wp.float64
     r2: wp.float64
     rs2: wp.float64
     x: wp.array(dtype=wp.vec3d)
     v: wp.array(dtype=wp.vec3d)
+    x0: wp.array(dtype=wp.vec3d)
     dep: FrozenDeposit
     sp: FrozenSpheres
 
@@ -221,7 +241,8 @@ def frozen_element(acc: ContactSum, c: BeadQuery, k: int, dw: wp.vec3d, caps: in
     """Frozen element k, whose first bead is at ``dw`` (m) from the bead, against the bead's capsules
     ``caps`` if that first bead is within the query radius."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu, caps)
+        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.x0, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu,
+                             c.mu_x, caps)
     return acc
 
 
@@ -236,7 +257,8 @@ def spacer_neighbour(acc: ContactSum, c: BeadQuery, s: int, qs: wp.vec3d, dw: wp
     """Frozen spacer sphere s, whose centre is within the spacer query radius, against the bead."""
     if wp.dot(dw, dw) <= c.rs2:
         cs = c.xi + dw
-        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), c.mu, CAPS_ALL)
+        acc = bead_vs_capsule(acc, c.i, c.x, c.v, c.x0, c.f, c.l, c.ri, cs, cs, c.sp.r[s], wp.vec3d(), wp.vec3d(),
+                              c.mu, c.mu_x, CAPS_ALL)
     return acc
 
 
@@ -265,6 +287,7 @@ def project_contacts(
     dep: FrozenDeposit, sp: FrozenSpheres, fl: FrozenList, use_grid: int, z_max: wp.array(dtype=wp.float64),
     mu: wp.float64, mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
+    x0: wp.array(dtype=wp.vec3d), mu_x: wp.float64,
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -285,7 +308,9 @@ def project_contacts(
     entries ``mob_nbr[i, :mob_cnt[i]]`` (``4 j + caps``, :mod:`.mobile_list`; a Verlet list rebuilt
     every frame; ``mob_cnt`` is all zero without one). Beads of idle chains (``chain_on`` 0) are copied
     unchanged. Jacobi update: bead i moves by its summed shares divided by max(1, summed weights).
-    Reads x, v; writes x_out, v_out.
+    ``x0``: the positions at the step's start (a copy, not ``x_out``: neighbours read it) and ``mu_x``
+    the position-level friction coefficient (:func:`capsule_contact`; 0: off, ``x0`` unread).
+    Reads x, v, x0; writes x_out, v_out.
     """
     i = wp.tid()
     if chain_on[chain[i]] == 0:
@@ -311,9 +336,11 @@ def project_contacts(
     ctx.ri = ri
     ctx.xi = xi
     ctx.mu = mu
+    ctx.mu_x = mu_x
     ctx.r2 = dep.query_radius * dep.query_radius
     ctx.x = x
     ctx.v = v
+    ctx.x0 = x0
     ctx.dep = dep
     ctx.sp = sp
     if use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly):
@@ -331,15 +358,21 @@ def project_contacts(
     for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
         ent = mob_nbr[i, m]
         j = ent // 4
-        acc = bead_vs_mobile_segment(acc, i, x, v, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu,
+        acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
                                      mobile_share(i, j, x, f, l, chain, chain_seq))
     scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
     xn = xi + acc.dx * scale
     vn = v[i] + acc.dv * scale
     # substrate z = 0: bead centres stay at least one radius above it
     if xn[2] < ri:
-        acc.pen = wp.max(acc.pen, (ri - xn[2]) / ri)
+        depth = ri - xn[2]
+        acc.pen = wp.max(acc.pen, depth / ri)
         xn = wp.vec3d(xn[0], xn[1], ri)
+        if mu_x > wp.float64(0.0):  # static friction at the position level, as in capsule_contact
+            dh = wp.vec3d(xn[0] - x0[i][0], xn[1] - x0[i][1], wp.float64(0.0))
+            dh_len = wp.length(dh)
+            if dh_len > wp.float64(0.0):
+                xn = xn - wp.min(wp.float64(1.0), mu_x * depth / dh_len) * dh
         if vn[2] < wp.float64(0.0):
             vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
             keep = wp.float64(0.0)

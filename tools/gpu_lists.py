@@ -65,9 +65,15 @@ def main():
             print(name, a_, "vs", b_, rows[f"{name}/{a_}-vs-{b_}"], flush=True)
         save()
     if a.full:
-        for fl in (1, 16):
+        for fl in (1, 16):  # a case that fails is recorded and the next one runs
             sc = wf.load_scene("pcl-curly-mat").with_overrides({"solver.fibers_in_flight": fl})
-            _, s, wall = run(sc, a.gpu)
+            try:
+                _, s, wall = run(sc, a.gpu)
+            except wf.SimulationError as e:
+                rows[f"pcl-curly-mat/{a.gpu}/x{fl}"] = {"error": str(e)[:300]}
+                print("full", fl, "failed:", e, flush=True)
+                save()
+                continue
             rows[f"pcl-curly-mat/{a.gpu}/x{fl}"] = {k: s[k] for k in ("thickness_um", "porosity", "steps", "engine_s",
                                                                       "n_fibers", "max_overlap_frac", "device")}
             print("full", fl, rows[f"pcl-curly-mat/{a.gpu}/x{fl}"], flush=True)

@@ -82,7 +82,7 @@ def main():
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
             wp.launch(project_contacts, m.n,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(zero), d.spheres_view(), s.no_list, 0, s.z_max,
-                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq],
+                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq, s.x_start, s.mu_x],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():

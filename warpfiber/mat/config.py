@@ -67,6 +67,7 @@ class MatConfig:
     theta: float = 0.6  # the implicit θ-method's θ (solver.implicit_theta)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     fibers_in_flight: int = 1  # fibres falling at once (solver.fibers_in_flight)
+    position_friction: bool = False  # friction also at the position level (solver.position_friction)
     implicit_solver: str = "auto"  # "sweep", "pcr" or auto (solver.implicit_solver)
     dt_levels: int = 0  # the step may grow to dt · 2**dt_levels while the beads in flight are slow
     spacer_diameter: float = 0.0
@@ -280,7 +281,8 @@ class MatConfig:
             contact_search=s["contact_search"], rest_speed=s["rest_speed_frac"] * v0,
             max_settle_time=s["max_settle_time_s"] or 200.0 * length / v0,
             check_every=s["check_every"], seed=scene.seed, shape=f["shape"], integrator=integrator,
-            theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"], dt_levels=dt_levels,
+            theta=s["implicit_theta"], curl=curl, fibers_in_flight=s["fibers_in_flight"],
+            position_friction=s["position_friction"], dt_levels=dt_levels,
             implicit_solver=s["implicit_solver"],
             **spacer, **poly,
         )

@@ -126,7 +126,7 @@ class MatEngine:
         self.solver = ChainSolver(self.model, self.deposit, cfg.ks, cfg.kd, (0.0, 0.0, -cfg.field_accel),
                                   cfg.dt, cfg.contact_search, cfg.friction, mobile, cfg.integrator,
                                   cfg.theta, None if cfg.implicit_solver == "auto" else cfg.implicit_solver,
-                                  frozen)
+                                  frozen, cfg.position_friction)
         self.rng = np.random.default_rng(cfg.seed)
         # the step: cfg.dt · 2**level, level 0 while anything in flight is fast (.step.StepControl)
         self.step = StepControl(cfg.dt, cfg.dt_levels, frame_steps, cfg.check_every, cfg.velocity,
@@ -297,10 +297,16 @@ class MatEngine:
         imp = cfg.velocity / (cfg.diameter * math.sqrt(cfg.ks))
         zeta = cfg.kd / (2 * math.sqrt(cfg.ks))
         pull = cfg.field_accel * cfg.diameter / cfg.velocity**2
-        return (f"; similarity groups of this fibre: impact v/(d_f √κ_s) = {imp:.2g}, damping κ_d/(2√κ_s) = "
+        hint = (f"; similarity groups of this fibre: impact v/(d_f √κ_s) = {imp:.2g}, damping κ_d/(2√κ_s) = "
                 f"{zeta:.2g}, pull a d_f/v² = {pull:.2g} (the bundled 3 µm PS mat: ≤ 0.02, ≥ 0.01, 8e-4). A "
                 "rebound means high impact, low damping or low pull: scale fibers.spring_N_m_kg ∝ 1/d_f², "
                 "fibers.damping_N_s_m_kg and fibers.field_force_N_kg ∝ 1/d_f to keep them")
+        if self.slots > 1:
+            # measured: pcl-curly-mat at 16 in flight throws its top curls back up (docs/performance.md)
+            hint += (f"; {self.slots} fibres are in flight (solver.fibers_in_flight): fibres stacked over one "
+                     "another land onto fibres still moving, and a stack of lightly damped curls can throw its "
+                     "top ones back up; solver.fibers_in_flight = 1 deposits them one after another")
+        return hint
 
     def deposit_one(self):
         """Deposit the next random fibre on its own (no other fibre in flight)."""

@@ -299,6 +299,8 @@ class ChainSolver:
         chain (each fibre its own: :meth:`set_ks`).
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
+        position_friction: also enforce it at the position level (a stuck contact's tangential
+        displacement of the step undone, kernels/contact.py ``capsule_contact``); False: on velocities only.
         integrator: "symplectic" (explicit) or "implicit" (linearly implicit θ-method; ``theta`` in
         [½, 1], 1 = backward Euler). ``implicit_solver``: "sweep" or "pcr" (default: sweep on the
         CPU, pcr on a GPU; the same system, kernels/chain_pcr.py).
@@ -310,7 +312,7 @@ class ChainSolver:
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
                  mobile_contacts: MobileContactList | None = None, integrator: str = "symplectic",
                  theta: float = 1.0, implicit_solver: str | None = None,
-                 frozen_contacts: FrozenContactList | None = None):
+                 frozen_contacts: FrozenContactList | None = None, position_friction: bool = False):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
@@ -325,9 +327,13 @@ class ChainSolver:
         self.inv_frame_t = self.wp.zeros(1, dtype=self.wp.float64, device=self.device)
         self.accel = wp.vec3d(*[float(a) for a in accel])
         self.friction = float(friction)
+        #: μ of the position-level friction (0: off); it reads the step's start positions, copied
+        #: before the contact term writes the new ones (its neighbours' must stay readable)
+        self.mu_x = self.friction if position_friction else 0.0
         self.use_grid = 1 if contact_search == "grid" else 0
         self.state = ChainState(model.n, self.device)  # result of every step
         self.stage = ChainState(model.n, self.device)  # after the chain term, before contacts
+        self.x_start = wp.zeros(model.n, dtype=wp.vec3d, device=self.device) if self.mu_x > 0 else self.state.x
         if integrator not in ("symplectic", "implicit"):
             raise ValueError(f"unknown chain integrator {integrator!r}")
         self.integrator = integrator
@@ -463,10 +469,12 @@ class ChainSolver:
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self.no_nbr, self.no_cnt)
         fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
+        if self.mu_x > 0:
+            self.wp.copy(self.x_start, s.x)
         self.wp.launch(project_contacts, m.n,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(), fl,
                                self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
-                               self.chain_seq],
+                               self.chain_seq, self.x_start, self.mu_x],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
@@ -552,6 +560,12 @@ class ChainSolver:
                                      "(the impact is too fast for the step, or the step is unstable for these constants)",
             DeviceError.ESCAPED: "a bead left the domain upward (a rebound, or the step is unstable for these constants)"})
         raise SimulationError("; ".join(why) + f" after {self.steps} steps at dt = {self.dt:.3g} s")
+
+    def set_accel(self, accel):
+        """The body force per mass (3,) m/s² (the field pull: (0, 0, −a) in a mat); drops the captured
+        graphs, which hold the old one."""
+        self.accel = self.wp.vec3d(*[float(c) for c in accel])
+        self._graphs = {}
 
     def set_escape_height(self, z: float):
         """Height (m) above which a bead counts as escaped (error word)."""

@@ -312,6 +312,11 @@ SOLVER = {
                             "the whole contact correction, as in serial order; 4 and 16 gave the serial statistics "
                             "within the sampling error, docs/performance.md)",
                             lo=1, hi=100_000),
+    "position_friction": Key(bool, False, "mats: enforce the Coulomb friction of fibers.friction also at the "
+                             "position level (a stuck contact's tangential displacement of the step undone, up to "
+                             "friction × the depth the contact removes), not only on velocities; without it a "
+                             "statically stuck contact creeps by what the integrated pull moved it each step "
+                             "(docs/performance.md)"),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),
@@ -321,7 +326,8 @@ SOLVER = {
 # an error naming the kinds it belongs to; a process scene's [solver] serves its jet and its mat.
 _SOLVER_JET = ("dt_s", "dt_safety", "integrator")
 _SOLVER_MAT = ("dt_s", "dt_safety", "integrator", "contact_search", "rest_speed_frac", "max_settle_time_s",
-               "dt_growth", "check_every", "implicit_theta", "implicit_solver", "fibers_in_flight")
+               "dt_growth", "check_every", "implicit_theta", "implicit_solver", "fibers_in_flight",
+               "position_friction")
 _SOLVER_DUST = ("dt_s", "dt_safety", "integrator", "contact_search", "check_every", "bodies_in_flight")
 SOLVER_KEYS = {"jet": _SOLVER_JET, "mat": _SOLVER_MAT, "dust": _SOLVER_DUST,
                "process": tuple(dict.fromkeys(_SOLVER_JET + _SOLVER_MAT))}
