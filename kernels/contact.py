@@ -76,8 +76,10 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
     p0–p1; static friction at the position level (``mu_x`` > 0): the contact point's tangential
     displacement of the step is undone up to ``mu_x`` times the depth δ the contact removes — all of
     it while the contact sticks — so a stuck contact does not creep by what the integrated pull moved
-    it before the projection (Macklin et al. 2014, "Unified particle physics", eq. 24). ``mu_x`` 0:
-    velocity-level friction only. Returns the accumulators with bead i's share.
+    it before the projection (Macklin et al. 2014, "Unified particle physics", eq. 24) — and the same
+    fraction r of its tangential velocity (at least; so a held contact keeps none, and r, continuous
+    across stick and slip, does not turn rounding into a branch). ``mu_x`` 0: velocity-level friction
+    only. Returns the accumulators with bead i's share.
     """
     rc = ri + rk
     # exact broad-phase: the capsules can only touch if their centres are within half-lengths + rc
@@ -102,23 +104,34 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
         denom = (one - u) * (one - u) + u * u
         delta = rc - dist
         acc.dx = acc.dx + (wi * delta / denom) * n
+        r = wp.float64(0.0)  # the fraction of the contact point's tangential step that friction takes back
         if mu_x > wp.float64(0.0):
             dc = (one - u) * da + u * db
             dct = dc - wp.dot(dc, n) * n
             dct_len = wp.length(dct)
-            if dct_len > wp.float64(0.0):
-                acc.dx = acc.dx - (wi * wp.min(one, mu_x * delta / dct_len) / denom) * dct
+            r = one
+            if dct_len > mu_x * delta:
+                r = mu_x * delta / dct_len
+            acc.dx = acc.dx - (wi * r / denom) * dct
         vc = (one - u) * va + u * vb
         vn = wp.dot(vc, n)
-        if vn < wp.float64(0.0):
-            # Coulomb friction: the tangential velocity of the contact point loses up to mu times
-            # the normal velocity the contact removed (sticks when that is enough)
+        if vn < wp.float64(0.0) or r > wp.float64(0.0):
+            # Coulomb friction: the tangential velocity of the contact point loses up to mu times the
+            # normal velocity the contact removed, and at least the fraction r the position level took
+            # back of its displacement (all of it while the contact sticks: a held contact keeps no
+            # tangential velocity; r is continuous across stick and slip, so rounding is not amplified)
             vt = vc - vn * n
             vt_len = wp.length(vt)
             dvt = wp.vec3d()
             if vt_len > wp.float64(0.0):
-                dvt = -wp.min(vt_len, -mu * vn) / vt_len * vt
-            acc.dv = acc.dv + (wi / denom) * (dvt - vn * n)
+                remove = r * vt_len
+                if vn < wp.float64(0.0):
+                    remove = wp.max(remove, wp.min(vt_len, -mu * vn))
+                dvt = -remove / vt_len * vt
+            dvn = wp.vec3d()
+            if vn < wp.float64(0.0):
+                dvn = -vn * n
+            acc.dv = acc.dv + (wi / denom) * (dvt + dvn)
         acc.w = acc.w + wi
         acc.pen = wp.max(acc.pen, delta / rc)
     return acc
@@ -368,17 +381,24 @@ def project_contacts(
         depth = ri - xn[2]
         acc.pen = wp.max(acc.pen, depth / ri)
         xn = wp.vec3d(xn[0], xn[1], ri)
-        if mu_x > wp.float64(0.0):  # static friction at the position level, as in capsule_contact
+        r = wp.float64(0.0)
+        if mu_x > wp.float64(0.0):  # friction at the position level, as in capsule_contact
             dh = wp.vec3d(xn[0] - x0[i][0], xn[1] - x0[i][1], wp.float64(0.0))
             dh_len = wp.length(dh)
-            if dh_len > wp.float64(0.0):
-                xn = xn - wp.min(wp.float64(1.0), mu_x * depth / dh_len) * dh
+            r = wp.float64(1.0)
+            if dh_len > mu_x * depth:
+                r = mu_x * depth / dh_len
+            xn = xn - r * dh
         if vn[2] < wp.float64(0.0):
             vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
             keep = wp.float64(0.0)
             if vt > wp.float64(0.0):
                 keep = wp.max(wp.float64(0.0), wp.float64(1.0) + mu * vn[2] / vt)
+            keep = wp.min(keep, wp.float64(1.0) - r)
             vn = wp.vec3d(vn[0] * keep, vn[1] * keep, wp.float64(0.0))
+        elif r > wp.float64(0.0):
+            keep = wp.float64(1.0) - r
+            vn = wp.vec3d(vn[0] * keep, vn[1] * keep, vn[2])
     x_out[i] = xn
     v_out[i] = vn
     wp.atomic_max(max_pen, 0, wp.float32(acc.pen))

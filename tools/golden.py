@@ -36,6 +36,8 @@ CASES = {
     "ps-mat-in-flight-4": ("ps-mat", {**SMALL_MAT, "solver.integrator": "implicit", "solver.fibers_in_flight": 4,
                                       "domain.size_um": [60.0, 60.0]}),
     "ps-mat-brute": ("ps-mat", {**SMALL_MAT, "solver.contact_search": "brute"}),
+    # friction on velocities only, the default until 2026-12-22 (the same record as ps-mat's before then)
+    "ps-mat-velocity-friction": ("ps-mat", {**SMALL_MAT, "solver.position_friction": False}),
     "ps-mat-nonsquare": ("ps-mat", {**SMALL_MAT, "domain.size_um": [40.0, 56.0], "fibers.length_um": 34.0}),
     "ps-polydisperse-mat": ("ps-polydisperse-mat", {"domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.5}),
     "ps-polydisperse-in-flight-3": ("ps-polydisperse-mat", {"domain.size_um": [80.0, 80.0], "fibers.basis_weight_gsm": 1.5,
@@ -44,6 +46,8 @@ CASES = {
     "pcl-curly-mat": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014,
                                         "solver.integrator": "symplectic"}),
     "pcl-curly-mat-implicit": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014}),
+    "pcl-curly-mat-velocity-friction": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014,
+                                                          "solver.position_friction": False}),
     "spacer-mat": ("spacer-mat", {"domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 1.0,
                                   "spacers.basis_weight_gsm": 1.0, "solver.integrator": "implicit"}),
     "dust-spherocylinder": ("dust-spherocylinder", {"domain.size_um": [100.0, 100.0]}),

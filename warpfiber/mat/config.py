@@ -67,7 +67,7 @@ class MatConfig:
     theta: float = 0.6  # the implicit θ-method's θ (solver.implicit_theta)
     curl: tuple = ()  # (R, r, a) m of the epitrochoid, curly fibres only
     fibers_in_flight: int = 1  # fibres falling at once (solver.fibers_in_flight)
-    position_friction: bool = False  # friction also at the position level (solver.position_friction)
+    position_friction: bool = True  # friction also at the position level (solver.position_friction)
     implicit_solver: str = "auto"  # "sweep", "pcr" or auto (solver.implicit_solver)
     dt_levels: int = 0  # the step may grow to dt · 2**dt_levels while the beads in flight are slow
     spacer_diameter: float = 0.0

@@ -312,11 +312,11 @@ SOLVER = {
                             "the whole contact correction, as in serial order; 4 and 16 gave the serial statistics "
                             "within the sampling error, docs/performance.md)",
                             lo=1, hi=100_000),
-    "position_friction": Key(bool, False, "mats: enforce the Coulomb friction of fibers.friction also at the "
+    "position_friction": Key(bool, True, "mats: enforce the Coulomb friction of fibers.friction also at the "
                              "position level (a stuck contact's tangential displacement of the step undone, up to "
-                             "friction × the depth the contact removes), not only on velocities; without it a "
-                             "statically stuck contact creeps by what the integrated pull moved it each step "
-                             "(docs/performance.md)"),
+                             "friction × the depth the contact removes), not only on velocities; false: velocities "
+                             "only, where a statically stuck contact creeps by what the integrated pull moved it "
+                             "each step, so the growing step compacts mats (3–5 % thinner; docs/performance.md)"),
     "bodies_in_flight": Key(int, 0, "dust dynamic mode: bodies falling at once (1 = strictly one at a time; "
                             "0 = automatic: 1 on the CPU, 1024 on a GPU); bodies sharing a column never fly "
                             "together, so the deposit does not depend on it", lo=0, hi=1_000_000),
