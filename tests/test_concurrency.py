@@ -160,3 +160,20 @@ def test_older_fibre_coming_down_onto_a_younger_one_does_not_pin_it():
     assert d * (1 - 0.01) <= capsule_gaps(lower, upper) <= d * 1.01
     assert upper[:, 2].max() == pytest.approx(cfg.radius + d, rel=0.02)
     assert eng.deposit.max_overlap() <= 0.01
+
+
+def test_four_in_flight_give_the_serial_statistics():
+    """Over seeds, 4 fibres in flight give the serial mat's thickness (each seed one sample of a chaotic
+    deposit: ±6 % here). The first concurrent version, where both fibres yielded, was 18 % thin
+    (docs/performance.md); the bound is 3 standard errors of the paired ratio."""
+    from warpfiber.bench import MAT, _small_mat
+
+    L, w = _small_mat(True)
+    sc = wf.Scene.from_toml(MAT.format(L=L, w=w, ks=2e19, safety=0.5, search="grid", integ="implicit", grow=1))
+    ratio = []
+    for seed in range(1, 7):
+        t = [wf.run(sc.with_overrides({"scene.seed": seed, "solver.fibers_in_flight": k}), device="cpu")
+             .summary["thickness_um"] for k in (1, 4)]
+        ratio.append(t[1] / t[0] - 1.0)
+    r = np.array(ratio)
+    assert abs(r.mean()) < max(3 * r.std(ddof=1) / np.sqrt(len(r)), 0.01) and abs(r.mean()) < 0.05

@@ -261,9 +261,13 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
 
     dev = device_name(device)
     sections = [("mat/crossing", _crossing_rows), ("mat/contact-search", _contact_rows),
-                ("mat/curly", lambda d, n, q: _oracle_rows(d, n, "mat/curly", CURLY.replace("{w}", str(0.1 if q else 0.3)),
+                # the search oracle on velocity-only friction: with position-level friction the grid's and
+                # brute force's summation order (rounding) moved a curl's freeze here (10,080 vs 10,030 steps,
+                # 8e-3 d_f; measured 2026-12-22), velocity-only keeps them within 1e-9 d_f
+                ("mat/curly", lambda d, n, q: _oracle_rows(d, n, "mat/curly", CURLY.replace("{w}", str(0.1 if q else 0.3))
+                                                           .replace("[solver]\n", "[solver]\nposition_friction = false\n"),
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
-                                                           "g/m², implicit", 0.8e-6)),
+                                                           "g/m², implicit, velocity-only friction", 0.8e-6)),
                 ("mat/capsule-filter", _capsule_filter_rows), ("mat/spacers", _spacer_rows),
                 ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)), ("mat/in-flight", _in_flight_rows)]
     if not quick:
