@@ -36,8 +36,10 @@ CASES = {
     "ps-mat-in-flight-4": ("ps-mat", {**SMALL_MAT, "solver.integrator": "implicit", "solver.fibers_in_flight": 4,
                                       "domain.size_um": [60.0, 60.0]}),
     "ps-mat-brute": ("ps-mat", {**SMALL_MAT, "solver.contact_search": "brute"}),
-    # friction on velocities only, the default until 2026-12-22 (the same record as ps-mat's before then)
-    "ps-mat-velocity-friction": ("ps-mat", {**SMALL_MAT, "solver.position_friction": False}),
+    # friction on velocities only and the table's κ_s at 3 µm as it was, the defaults until 2026-12-22: the
+    # record of ps-mat before then, but for its finite-size warning (a numeric κ_s is not the table's claim)
+    "ps-mat-velocity-friction": ("ps-mat", {**SMALL_MAT, "solver.position_friction": False,
+                                            "fibers.spring_N_m_kg": 9.421041780996234e19}),
     "ps-mat-nonsquare": ("ps-mat", {**SMALL_MAT, "domain.size_um": [40.0, 56.0], "fibers.length_um": 34.0}),
     "ps-polydisperse-mat": ("ps-polydisperse-mat", {"domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.5}),
     "ps-polydisperse-in-flight-3": ("ps-polydisperse-mat", {"domain.size_um": [80.0, 80.0], "fibers.basis_weight_gsm": 1.5,

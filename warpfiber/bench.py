@@ -216,7 +216,7 @@ def _default_rows(device, dev) -> list[dict]:
     for name, integ in (("explicit (the reference)", "symplectic"), ("auto (the default)", "auto")):
         s = wf.run(base.with_overrides({"solver.integrator": integ}), device=device).summary
         ref = ref or s
-        out.append({"case": "mat/default", "device": dev, "variant": f"{name}: {s['integrator']} (κ_s 9.4e19, 40 µm, "
+        out.append({"case": "mat/default", "device": dev, "variant": f"{name}: {s['integrator']} (κ_s {s['spring_N_m_kg']:.2g}, 40 µm, "
                                                                      "1 g/m²)",
                     "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
                     "throughput_unit": "fibres/s",
