@@ -164,16 +164,17 @@ def test_two_diameter_mat_filtration_is_the_length_weighted_sum(two_diameters, t
     assert media.fiber_diameter == pytest.approx(math.sqrt(np.dot(f, u * u)))
 
 
-@pytest.mark.parametrize("size, oracle, both, atol", [
-    (80.0, {"solver.contact_search": "brute"}, {}, 1e-12),  # the hash grid against the brute-force oracle
-    # PCR against the sweep: one system, roundoff apart — on a mat with velocity-only friction, whose
-    # contact sequence keeps 1e-16 differences under 1e-9 m here; with position-level friction this mat's
-    # contact order diverges from them (a fibre lands elsewhere), as a changed seed would
-    (100.0, {"solver.implicit_solver": "pcr"}, {"solver.position_friction": False}, 1e-9),
+@pytest.mark.parametrize("size, oracle, atol", [
+    (80.0, {"solver.contact_search": "brute"}, 1e-12),  # the hash grid against the brute-force oracle
+    (100.0, {"solver.implicit_solver": "pcr"}, 1e-9),  # PCR against the sweep: one system, roundoff apart
 ])
-def test_fast_paths_agree_with_their_oracles_across_diameters(size, oracle, both, atol):
+def test_fast_paths_agree_with_their_oracles_across_diameters(size, oracle, atol):
+    # whole mats on velocity-only friction: the two paths differ by rounding (summation order, solver),
+    # and with position-level friction these mats carry it further (1.2e-11 m at 80 µm; a fibre landing
+    # elsewhere at 100 µm), as their chaos does with any change of rounding; the contacts found and the
+    # systems solved do not depend on the friction law (tests/test_mat.py checks grid = brute with it)
     s = PS.with_overrides({"domain.size_um": [size, size], "fibers.basis_weight_gsm": 2.0,
-                           "fibers.diameter_um": {"values": [2.0, 4.0]}, **both})
+                           "fibers.diameter_um": {"values": [2.0, 4.0]}, "solver.position_friction": False})
     a = wf.run(s, device="cpu")
     b = wf.run(s.with_overrides(oracle), device="cpu")
     np.testing.assert_allclose(a["beads/position_m"], b["beads/position_m"], rtol=0, atol=atol)
