@@ -11,7 +11,7 @@ import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
 from .frozen_list import FrozenList, entry_element, frozen_axis, list_valid
-from .laws import CAPS_ALL, closest_segment_segment
+from .laws import CAPS_ALL, closest_segment_segment, friction_fraction
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -108,10 +108,7 @@ def capsule_contact(acc: ContactSum, xa: wp.vec3d, xb: wp.vec3d, va: wp.vec3d, v
         if mu_x > wp.float64(0.0):
             dc = (one - u) * da + u * db
             dct = dc - wp.dot(dc, n) * n
-            dct_len = wp.length(dct)
-            r = one
-            if dct_len > mu_x * delta:
-                r = mu_x * delta / dct_len
+            r = friction_fraction(wp.length(dct), mu_x, delta)
             acc.dx = acc.dx - (wi * r / denom) * dct
         vc = (one - u) * va + u * vb
         vn = wp.dot(vc, n)
@@ -384,10 +381,7 @@ def project_contacts(
         r = wp.float64(0.0)
         if mu_x > wp.float64(0.0):  # friction at the position level, as in capsule_contact
             dh = wp.vec3d(xn[0] - x0[i][0], xn[1] - x0[i][1], wp.float64(0.0))
-            dh_len = wp.length(dh)
-            r = wp.float64(1.0)
-            if dh_len > mu_x * depth:
-                r = mu_x * depth / dh_len
+            r = friction_fraction(wp.length(dh), mu_x, depth)
             xn = xn - r * dh
         if vn[2] < wp.float64(0.0):
             vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])

@@ -79,6 +79,17 @@ def closest_segment_segment(p1: wp.vec3d, q1: wp.vec3d, p2: wp.vec3d, q2: wp.vec
     return wp.vec3d(s, t, wp.length(c1 - c2))
 
 
+@wp.func
+def friction_fraction(slip: wp.float64, mu: wp.float64, depth: wp.float64):
+    """Coulomb friction at the position level: the fraction of a contact's tangential step ``slip`` (m)
+    taken back when the contact removes an overlap ``depth`` (m) — all of it while the contact sticks
+    (slip ≤ μ·depth), else μ·depth / slip (it slides by the rest; Macklin et al. 2014, eq. 24)."""
+    r = wp.float64(1.0)
+    if slip > mu * depth:
+        r = mu * depth / slip
+    return r
+
+
 #: every capsule of a bead (the bits of :func:`capsules_near`): what a contact test without a list filter uses
 CAPS_ALL = wp.constant(3)
 
