@@ -42,6 +42,7 @@ def run(d_um: float, size_um: float, seed: int) -> dict:
             "n_fibers": s["n_fibers"], "thickness_caliper_um": t_cal * 1e6, "thickness_mean_um": t_mean * 1e6,
             "tau_caliper": t_cal * rho / w, "tau_mean": t_mean * rho / w, "svf_caliper": svf_cal,
             "porosity_caliper": 1 - svf_cal, "max_overlap_frac": s["max_overlap_frac"],
+            "friction_law": s.get("friction_law", "velocity"), "dt_growth": s.get("dt_growth"),
             "wall_s": round(time.perf_counter() - t0, 2)}
 
 

@@ -84,6 +84,10 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
         "dt_max_s": eng.dt_max,
         "integrator": INTEGRATOR[cfg.integrator].format(theta=cfg.theta),
         "fibers_in_flight": eng.slots,
+        # the contact law's friction: μ, and whether it also holds positions (solver.position_friction)
+        "friction": cfg.friction,
+        "friction_law": "position" if cfg.position_friction else "velocity",
+        "dt_growth": 2 ** cfg.dt_levels,
         "bead_steps": int(np.dot(np.asarray(eng.settle_steps, np.int64), np.asarray(eng.settle_beads, np.int64))),
         "contact_search": cfg.contact_search,
         "max_step_penetration_frac": eng.max_pen,

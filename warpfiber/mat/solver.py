@@ -300,7 +300,8 @@ class ChainSolver:
         accel: (3,) body force per mass (m/s²).
         dt: time step (s). ``contact_search``: "grid" or "brute". ``friction``: Coulomb μ at contacts.
         position_friction: also enforce it at the position level (a stuck contact's tangential
-        displacement of the step undone, kernels/contact.py ``capsule_contact``); False: on velocities only.
+        displacement of the step undone, kernels/contact.py ``capsule_contact``; the default, as
+        solver.position_friction); False: on velocities only (the law before 2026-12-22).
         integrator: "symplectic" (explicit) or "implicit" (linearly implicit θ-method; ``theta`` in
         [½, 1], 1 = backward Euler). ``implicit_solver``: "sweep" or "pcr" (default: sweep on the
         CPU, pcr on a GPU; the same system, kernels/chain_pcr.py).
@@ -312,7 +313,7 @@ class ChainSolver:
     def __init__(self, model: ChainModel, deposit, ks, kd, accel, dt, contact_search="grid", friction=0.5,
                  mobile_contacts: MobileContactList | None = None, integrator: str = "symplectic",
                  theta: float = 1.0, implicit_solver: str | None = None,
-                 frozen_contacts: FrozenContactList | None = None, position_friction: bool = False):
+                 frozen_contacts: FrozenContactList | None = None, position_friction: bool = True):
         wp = init_warp()
         self.wp = wp
         self.model, self.deposit = model, deposit
