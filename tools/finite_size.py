@@ -74,7 +74,9 @@ def plot(rows: list[dict], path: str):
     ax.set_xscale("log")
     ax.set_xlabel("domain side (µm)")
     ax.set_ylabel("caliper τ = t ρ / W")
-    ax.set_title("PS mat, full-size κ_s table: τ against the domain (mean ± sd over seeds)", fontsize=8)
+    laws = sorted({r.get("friction_law", "velocity") for r in rows})
+    ax.set_title("PS mat, full-size κ_s table: τ against the domain (mean ± sd over seeds)\n"
+                 f"friction: {', '.join(laws)}", fontsize=8)
     ax.legend(title="fibre diameter", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
