@@ -157,6 +157,29 @@ def _switch_rows(device, dev, case, text, d_f, variants, metric) -> list[dict]:
     return out
 
 
+def _curly_rest_rows(device, dev, quick) -> list[dict]:
+    """The rest threshold of a curl (solver.rest_speed_frac: a fibre freezes once every bead stayed under
+    this fraction of the deposition speed for the rest window): fibres/s against the caliper's change from
+    1e-3, the general default. pcl-curly-mat takes 3e-3 (measured over seeds: docs/performance.md, "the
+    rest threshold of curls"); one seed here, so the error is one sample."""
+    import warpfiber as wf
+
+    w = 0.1 if quick else 0.3
+    rows, ref = [], None
+    for frac in (1e-3, 3e-3, 1e-2):
+        text = CURLY.replace("{w}", str(w)).replace("{search}", "grid").replace(
+            "[solver]\n", f"[solver]\nrest_speed_frac = {frac:g}\n")
+        s = wf.run(wf.Scene.from_toml(text), device=device).summary
+        ref = ref or s
+        rows.append({"case": "mat/curly-rest", "device": dev,
+                     "variant": f"rest_speed_frac {frac:g}, quarter-scale curl, {w:g} g/m², implicit "
+                                f"({s['steps']} steps)",
+                     "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
+                     "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ref["thickness_um"] - 1.0),
+                     "error_metric": "|caliper / caliper at rest_speed_frac 1e-3 − 1| (one seed)"})
+    return rows
+
+
 def _frozen_list_rows(device, dev, text, variant, d_f) -> list[dict]:
     """``mat/frozen-list``: the same mat with the frozen-neighbour list (the default) and with every bead
     walking the hash grid every step: the speed-up, and the largest bead-position difference (0: the
@@ -268,7 +291,8 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
                                                            .replace("[solver]\n", "[solver]\nposition_friction = false\n"),
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
                                                            "g/m², implicit, velocity-only friction", 0.8e-6)),
-                ("mat/capsule-filter", _capsule_filter_rows), ("mat/spacers", _spacer_rows),
+                ("mat/capsule-filter", _capsule_filter_rows), ("mat/curly-rest", _curly_rest_rows),
+                ("mat/spacers", _spacer_rows),
                 ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)), ("mat/in-flight", _in_flight_rows)]
     if not quick:
         sections.append(("mat/default", lambda d, n, q: _default_rows(d, n)))
