@@ -48,8 +48,10 @@ CASES = {
     "pcl-curly-mat": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014,
                                         "solver.integrator": "symplectic"}),
     "pcl-curly-mat-implicit": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014}),
+    # the old law at the old rest threshold (the scene takes 3e-3 since 2026-12-23): the record from before both
     "pcl-curly-mat-velocity-friction": ("pcl-curly-mat", {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.014,
-                                                          "solver.position_friction": False}),
+                                                          "solver.position_friction": False,
+                                                          "solver.rest_speed_frac": 1e-3}),
     "spacer-mat": ("spacer-mat", {"domain.size_um": [100.0, 100.0], "fibers.basis_weight_gsm": 1.0,
                                   "spacers.basis_weight_gsm": 1.0, "solver.integrator": "implicit"}),
     "dust-spherocylinder": ("dust-spherocylinder", {"domain.size_um": [100.0, 100.0]}),

@@ -279,7 +279,8 @@ SOLVER = {
     "rest_speed_frac": Key(float, 1e-3, "an incoming fibre freezes once every bead has stayed slower than "
                            "this fraction of the deposition velocity for 20 d_f / v, a bead's speed being its "
                            "displacement over a frame (check_every base steps) / the frame's time (residual "
-                           "creep, e.g. a fibre balanced on a crossing tipping under the field pull, is slower)",
+                           "creep, e.g. a fibre balanced on a crossing tipping under the field pull, is slower; "
+                           "pcl-curly-mat takes 3e-3, measured inside the seed scatter: docs/performance.md)",
                            lo=0.0, lo_open=True, hi=1.0),
     "max_settle_time_s": Key(float, 0.0, "longest time one fibre may take to come to rest, s; "
                              "0 = automatic (200 × fibre length / velocity); a fibre still moving then "
@@ -288,7 +289,8 @@ SOLVER = {
                      "per frame) while every bead in flight is slow enough that it still moves at most the "
                      "contact bound 0.02 d_f per step (dt_safety / 0.5 times); 1 = a fixed step. The explicit "
                      "integrator stays under its stability bound, so this helps the implicit one "
-                     "(docs/performance.md)", lo=1, hi=1024),
+                     "(docs/performance.md; spacer-mat takes 4: 8 made spacer media 11-14 % thicker than a "
+                     "fixed step, docs/filtration.md)", lo=1, hi=1024),
     "check_every": Key(int, 200, "sub-steps between host checks (rest, error word)", lo=1, hi=100000),
     "integrator": Key(str, "auto", "time integrator: jets rk4 (classical RK4 on (x, v, σ), the dissertation's; "
                       "the default) or symplectic (Euler, the Maxwell stress integrated exactly, one force "
