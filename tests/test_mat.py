@@ -313,6 +313,12 @@ def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):
 
     assert finite_size_min_um(3.0) == 300.0 and finite_size_min_um(5.0) == 500.0
     assert finite_size_warning(wf.load_scene("ps-mat")) is None  # the bundled 300 µm
+    # a spacer medium's thickness needs a larger domain than its fibres' (docs/filtration.md): the bundled
+    # 300 µm spacer-mat warns, at 600 µm it does not, and without spacers it is the fibres' rule again
+    sp = wf.load_scene("spacer-mat")
+    assert "spacer medium" in finite_size_warning(sp)
+    assert finite_size_warning(sp.with_overrides({"domain.size_um": [600.0, 600.0]})) is None
+    assert finite_size_warning(sp.with_overrides({"spacers.basis_weight_gsm": 0.0})) is None
     assert finite_size_warning(wf.load_scene("ps-mat").with_overrides({"fibers.spring_N_m_kg": 9e19,
                                                                        "domain.size_um": [40.0, 40.0]})) is None
     out = tmp_path / "m.h5"

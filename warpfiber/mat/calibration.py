@@ -94,13 +94,28 @@ def finite_size_min_um(d_um: float) -> float:
     return FINITE_SIZE_MIN_D * d_um
 
 
+#: µm: the smallest domain side at which a spacer medium's thickness was found domain-independent
+#: (20 µm spheres at 1 of 8 g/m² among calibrated 3 µm fibres: at 300 µm seeds 1-6 were 18 % thicker on
+#: average than at 600 µm, where spacers and fibres-only mats agreed within 1 % on two seeds, as on 1 mm²;
+#: docs/filtration.md, "The spacer sign with position-level friction"). Other sizes were not studied.
+SPACER_MEDIA_MIN_UM = 600.0
+
+
 def finite_size_warning(scene) -> str | None:
     """The warning for a straight-fibre mat at a bundled calibration on a domain smaller than
-    :func:`finite_size_min_um`, or None. (Curly fibres and explicit κ_s were not studied.)"""
+    :func:`finite_size_min_um`, or for a spacer medium on one smaller than :data:`SPACER_MEDIA_MIN_UM`;
+    None otherwise. (Curly fibres and explicit κ_s were not studied.)"""
     f = scene["fibers"]
+    side = min(scene["domain"]["size_um"])
+    sp = scene["spacers"] if "spacers" in scene else None
+    if sp is not None and sp["basis_weight_gsm"] > 0 and side < SPACER_MEDIA_MIN_UM:
+        return (f"a {side:g} µm domain is under the {SPACER_MEDIA_MIN_UM:.0f} µm from which a spacer medium's "
+                f"thickness was found not to depend on the domain (20 µm spacers among 3 µm fibres; smaller "
+                f"domains gave media ~18 % thicker on average, one seed in six a 'tent' of +46-73 %: "
+                f"docs/filtration.md): thickness and τ may differ from the full-size values by more (the summary "
+                f"says finite_size_warning = true)")
     if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
         return None
-    side = min(scene["domain"]["size_um"])
     # at the (mean) diameter: the threshold of a spread of diameters was not studied (docs/polydisperse.md)
     need = finite_size_min_um(f["diameter_um"])
     if side >= need:
