@@ -1214,19 +1214,27 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
         cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d}))
                 for V, d in ((9e3, 100e-6), (11e3, 150e-6), (13e3, 250e-6))]
         b = JetBatch(cfgs, "cpu")
-        for _ in range(30):
+
+        def running():  # (a finished jet's lumped masses are zeroed: it takes no more steps)
+            return [j for j, lg in enumerate(b.logs) if not lg.done]
+
+        for _ in range(30):  # until two running rows differ in length
             b.frame()
-        assert len(set(b.n.tolist())) > 1  # rows of different lengths
+            if len({int(b.n[j]) for j in running()}) > 1:
+                break
+        live = running()
+        assert len({int(b.n[j]) for j in live}) > 1  # rows of different lengths
         m, q = b.d["m"].numpy(), b.d["q"].numpy()
+        assert all((m[j, :int(b.n[j])] > 0).all() for j in live)  # finite steps to compare
         h = b.h
         got = stable_dt_batch(cfgs, h["x"], h["vol"], h["G"], h["theta"], q, m, b.nozzle, b.n)
         lengths = segment_lengths_batch(h["x"], b.nozzle, b.n)
-        for j, c in enumerate(cfgs):
-            n = int(b.n[j])
+        for j in live:
+            c, n = cfgs[j], int(b.n[j])
             np.testing.assert_array_equal(lengths[j, :n], segment_lengths(h["x"][j, :n], b.nozzle[j]))
             want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
                              b.nozzle[j])
-            assert got[j] == want
+            assert got[j] == want and 0 < want < math.inf
 
 
 @pytest.mark.parametrize("scene,volts,t_end", [("jetspin-pvp", (8.5, 9.0, 10.0), 4e-3),
