@@ -87,6 +87,7 @@ def mat_result(scene, cfg: MatConfig, eng, wall: float) -> Result:
         # the contact law's friction: μ, and whether it also holds positions (solver.position_friction)
         "friction": cfg.friction,
         "friction_law": "position" if cfg.position_friction else "velocity",
+        # the growth cap in effect (solver.dt_growth within the explicit stability bound; 1 = a fixed step)
         "dt_growth": 2 ** cfg.dt_levels,
         "bead_steps": int(np.dot(np.asarray(eng.settle_steps, np.int64), np.asarray(eng.settle_beads, np.int64))),
         "contact_search": cfg.contact_search,
