@@ -81,12 +81,12 @@ def test_the_summary_names_the_friction_law_that_made_the_mat():
     """A mat's summary says which law held its contacts (results must be reproducible from it); the two
     laws give different mats, so the key names something that matters."""
     base = wf.Scene.from_toml(SMALL_MAT).with_overrides({"fibers.basis_weight_gsm": 1.0})
+    cfg = MatConfig.from_scene(base)
     got = {}
     for on in (True, False):
         r = wf.run(base.with_overrides({"solver.position_friction": on}), device="cpu")
         s = r.summary
         assert s["friction_law"] == ("position" if on else "velocity")
-        cfg = MatConfig.from_scene(base)
         assert s["friction"] == cfg.friction and s["dt_growth"] == 2 ** cfg.dt_levels
         got[on] = r["beads/position_m"]
     assert got[True].shape != got[False].shape or not np.array_equal(got[True], got[False])

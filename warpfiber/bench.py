@@ -171,13 +171,18 @@ def _curly_rest_rows(device, dev, quick) -> list[dict]:
             "[solver]\n", f"[solver]\nrest_speed_frac = {frac:g}\n")
         s = wf.run(wf.Scene.from_toml(text), device=device).summary
         ref = ref or s
-        rows.append({"case": "mat/curly-rest", "device": dev,
-                     "variant": f"rest_speed_frac {frac:g}, quarter-scale curl, {w:g} g/m², implicit "
-                                f"({s['steps']} steps)",
-                     "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
-                     "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ref["thickness_um"] - 1.0),
-                     "error_metric": "|caliper / caliper at rest_speed_frac 1e-3 − 1| (one seed)"})
+        rows.append(_fibres_row("mat/curly-rest", dev, f"rest_speed_frac {frac:g}, quarter-scale curl, {w:g} g/m², "
+                                f"implicit ({s['steps']} steps)", s, ref,
+                                "|caliper / caliper at rest_speed_frac 1e-3 − 1| (one seed)"))
     return rows
+
+
+def _fibres_row(case, dev, variant, s, ref, metric) -> dict:
+    """A bench row in fibres/s for the mat summary ``s``, its error the thickness relative to ``ref``'s
+    (a grown or coarser step does more per bead-step, so fibres/s compares such variants fairly)."""
+    return {"case": case, "device": dev, "variant": variant, "wall_s": s["engine_s"],
+            "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12), "throughput_unit": "fibres/s",
+            "error": abs(s["thickness_um"] / ref["thickness_um"] - 1.0), "error_metric": metric}
 
 
 def _frozen_list_rows(device, dev, text, variant, d_f) -> list[dict]:
@@ -365,12 +370,10 @@ def _in_flight_rows(device, dev, quick):
     # the growing step (solver.dt_growth) against the fixed one, one fibre in flight: fibres/s,
     # since a grown step does more per bead-step
     for grow, s in ((1, ser), (8, _mat(device, "grid", L, w, ks=2e19, integ="implicit", grow=8)[3])):
-        rows.append({"case": "mat/step-growth", "device": dev,
-                     "variant": f"implicit, κ_s 2e19, {'fixed dt' if grow == 1 else f'dt growing to ×{grow}'} "
-                                f"({L:g} µm, {w:g} g/m²)",
-                     "wall_s": s["engine_s"], "throughput": s["n_fibers"] / max(s["engine_s"], 1e-12),
-                     "throughput_unit": "fibres/s", "error": abs(s["thickness_um"] / ser["thickness_um"] - 1.0),
-                     "error_metric": "|thickness / thickness at the fixed step − 1| (one seed)"})
+        rows.append(_fibres_row("mat/step-growth", dev,
+                                f"implicit, κ_s 2e19, {'fixed dt' if grow == 1 else f'dt growing to ×{grow}'} "
+                                f"({L:g} µm, {w:g} g/m²)", s, ser,
+                                "|thickness / thickness at the fixed step − 1| (one seed)"))
     return rows
 
 
