@@ -46,8 +46,10 @@ def implicit_chains(
     stiffest bond. The matrix is block-pentadiagonal (3×3 blocks D_i, A_{i+1,i} = −B1_i,
     A_{i+2,i} = −B2_i, B = bond_block at θh): block LDLᵀ in one sweep down the chain, D̃_i = D_i −
     P_{i−1} D̃_{i−1} P_{i−1}ᵀ − Q_{i−2} D̃_{i−2} Q_{i−2}ᵀ, P_i = (−B1_i − Q_{i−1} D̃_{i−1} P_{i−1}ᵀ) D̃_i⁻¹,
-    Q_i = −B2_i D̃_i⁻¹, with the forward substitution alongside, then one sweep back. O(m), serial
-    in one thread; the factors (per bead) live in ``fac_*`` (scratch of N)."""
+    Q_i = −B2_i D̃_i⁻¹, with the forward substitution alongside, then one sweep back. Five 3×3 products
+    a bead, not eight: with W_i = P_i D̃_i = −B1_i + B2_{i−1} P_{i−1}ᵀ (as Q_{i−1} D̃_{i−1} = −B2_{i−1}),
+    P_{i−1} D̃_{i−1} P_{i−1}ᵀ = W_{i−1} P_{i−1}ᵀ and Q_{i−2} D̃_{i−2} Q_{i−2}ᵀ = −B2_{i−2} Q_{i−2}ᵀ. O(m),
+    serial in one thread; the factors (per bead) live in ``fac_*`` (scratch of N)."""
     c = wp.tid()
     s0 = starts[c]
     m = starts[c + 1] - s0
@@ -67,10 +69,9 @@ def implicit_chains(
     o = wp.vec3d()
     # values of the previous one or two beads, carried down the sweep
     p1 = O  # P_{i-1}
+    w1 = O  # W_{i-1} = P_{i-1} D̃_{i-1}
     q1 = O  # Q_{i-1}
     q2 = O  # Q_{i-2}
-    dt1 = O  # D̃_{i-1}
-    dt2 = O  # D̃_{i-2}
     y1 = o
     y2 = o
     b1p = O  # B1_{i-1}: bond (i-1, i)
@@ -95,11 +96,12 @@ def implicit_chains(
             bb2 = bond_block(xi, x[s0 + i + 2], rest2[s0 + i], ks, kd, ht)
             r2 = h * kelvin_voigt_accel(xi, x[s0 + i + 2], o, o, rest2[s0 + i], ks, zero)
             r2 = r2 - inv_t * (bb2 * (vi - v[s0 + i + 2]))
-        dti = eye + b1p + b2pp + bb1 + bb2 - p1 * dt1 * wp.transpose(p1) - q2 * dt2 * wp.transpose(q2)
+        dti = eye + b1p + b2pp + bb1 + bb2 - w1 * wp.transpose(p1) + b2pp * wp.transpose(q2)
         dinv = wp.inverse(dti)
         b = h * accel_ext + r1 + r2 - r1p - r2pp
         yi = b - p1 * y1 - q2 * y2
-        pi = (-bb1 - q1 * dt1 * wp.transpose(p1)) * dinv
+        wi = b2p * wp.transpose(p1) - bb1
+        pi = wi * dinv
         qi = -bb2 * dinv
         fac_p[s0 + i] = pi
         fac_q[s0 + i] = qi
@@ -108,8 +110,7 @@ def implicit_chains(
         q2 = q1
         q1 = qi
         p1 = pi
-        dt2 = dt1
-        dt1 = dti
+        w1 = wi
         y2 = y1
         y1 = yi
         b1p = bb1

@@ -297,7 +297,7 @@ def project_contacts(
     dep: FrozenDeposit, sp: FrozenSpheres, fl: FrozenList, use_grid: int, z_max: wp.array(dtype=wp.float64),
     mu: wp.float64, mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
-    x0: wp.array(dtype=wp.vec3d), mu_x: wp.float64,
+    x0: wp.array(dtype=wp.vec3d), mu_x: wp.float64, per_thread: int, n: int,
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
     max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
 ):
@@ -320,88 +320,91 @@ def project_contacts(
     unchanged. Jacobi update: bead i moves by its summed shares divided by max(1, summed weights).
     ``x0``: the positions at the step's start (a copy, not ``x_out``: neighbours read it) and ``mu_x``
     the position-level friction coefficient (:func:`capsule_contact`; 0: off, ``x0`` unread).
-    Reads x, v, x0; writes x_out, v_out.
+    Reads x, v, x0; writes x_out, v_out. Thread t takes beads t·``per_thread`` … t·``per_thread`` +
+    ``per_thread`` − 1 (of ``n``): one on a GPU; on a CPU, which runs the threads one after another anyway,
+    all of them, so a thread's entry (loading every argument, ~30 ns) is paid once a launch, not once a bead.
     """
-    i = wp.tid()
-    if chain_on[chain[i]] == 0:
-        x_out[i] = x[i]
-        v_out[i] = v[i]
-        return
-    xi = x[i]
-    ri = radius[i]
-    f = first[i]
-    l = last[i]
-    acc = ContactSum()
-    acc.dx = wp.vec3d()
-    acc.dv = wp.vec3d()
-    acc.w = wp.float64(0.0)
-    acc.pen = wp.float64(0.0)
-    lx = dep.lx
-    ly = dep.ly
-    q = wrap_xy(xi, lx, ly)
-    ctx = BeadQuery()
-    ctx.i = i
-    ctx.f = f
-    ctx.l = l
-    ctx.ri = ri
-    ctx.xi = xi
-    ctx.mu = mu
-    ctx.mu_x = mu_x
-    ctx.r2 = dep.query_radius * dep.query_radius
-    ctx.x = x
-    ctx.v = v
-    ctx.x0 = x0
-    ctx.dep = dep
-    ctx.sp = sp
-    if use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly):
-        acc = frozen_listed(acc, ctx, fl, q)
-    elif use_grid == 1:
-        acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)
-    else:
-        acc = frozen_brute(acc, ctx, 0, dep.n[0], dep.w, q, lx, ly)
-    rs = sp.query[0]
-    ctx.rs2 = rs * rs
-    if use_grid == 1 and sp.n[0] > sp.grid_min:
-        acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
-    else:
-        acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
-    for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
-        ent = mob_nbr[i, m]
-        j = ent // 4
-        acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
-                                     mobile_share(i, j, x, f, l, chain, chain_seq))
-    scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
-    xn = xi + acc.dx * scale
-    vn = v[i] + acc.dv * scale
-    # substrate z = 0: bead centres stay at least one radius above it
-    if xn[2] < ri:
-        depth = ri - xn[2]
-        acc.pen = wp.max(acc.pen, depth / ri)
-        xn = wp.vec3d(xn[0], xn[1], ri)
-        r = wp.float64(0.0)
-        if mu_x > wp.float64(0.0):  # friction at the position level, as in capsule_contact
-            dh = wp.vec3d(xn[0] - x0[i][0], xn[1] - x0[i][1], wp.float64(0.0))
-            r = friction_fraction(wp.length(dh), mu_x, depth)
-            xn = xn - r * dh
-        if vn[2] < wp.float64(0.0):
-            vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
-            keep = wp.float64(0.0)
-            if vt > wp.float64(0.0):
-                keep = wp.max(wp.float64(0.0), wp.float64(1.0) + mu * vn[2] / vt)
-            keep = wp.min(keep, wp.float64(1.0) - r)
-            vn = wp.vec3d(vn[0] * keep, vn[1] * keep, wp.float64(0.0))
-        elif r > wp.float64(0.0):
-            keep = wp.float64(1.0) - r
-            vn = wp.vec3d(vn[0] * keep, vn[1] * keep, vn[2])
-    x_out[i] = xn
-    v_out[i] = vn
-    wp.atomic_max(max_pen, 0, wp.float32(acc.pen))
-    if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn))):
-        wp.atomic_or(err, 0, ERR_NAN)
-    if acc.pen > wp.float64(0.5):
-        wp.atomic_or(err, 0, ERR_PENETRATION)
-    if xn[2] > z_max[0]:
-        wp.atomic_or(err, 0, ERR_ESCAPED)
+    t = wp.tid()
+    for i in range(t * per_thread, wp.min(t * per_thread + per_thread, n)):
+        if chain_on[chain[i]] == 0:
+            x_out[i] = x[i]
+            v_out[i] = v[i]
+            continue
+        xi = x[i]
+        ri = radius[i]
+        f = first[i]
+        l = last[i]
+        acc = ContactSum()
+        acc.dx = wp.vec3d()
+        acc.dv = wp.vec3d()
+        acc.w = wp.float64(0.0)
+        acc.pen = wp.float64(0.0)
+        lx = dep.lx
+        ly = dep.ly
+        q = wrap_xy(xi, lx, ly)
+        ctx = BeadQuery()
+        ctx.i = i
+        ctx.f = f
+        ctx.l = l
+        ctx.ri = ri
+        ctx.xi = xi
+        ctx.mu = mu
+        ctx.mu_x = mu_x
+        ctx.r2 = dep.query_radius * dep.query_radius
+        ctx.x = x
+        ctx.v = v
+        ctx.x0 = x0
+        ctx.dep = dep
+        ctx.sp = sp
+        if use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly):
+            acc = frozen_listed(acc, ctx, fl, q)
+        elif use_grid == 1:
+            acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)
+        else:
+            acc = frozen_brute(acc, ctx, 0, dep.n[0], dep.w, q, lx, ly)
+        rs = sp.query[0]
+        ctx.rs2 = rs * rs
+        if use_grid == 1 and sp.n[0] > sp.grid_min:
+            acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
+        else:
+            acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
+        for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
+            ent = mob_nbr[i, m]
+            j = ent // 4
+            acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
+                                         mobile_share(i, j, x, f, l, chain, chain_seq))
+        scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
+        xn = xi + acc.dx * scale
+        vn = v[i] + acc.dv * scale
+        # substrate z = 0: bead centres stay at least one radius above it
+        if xn[2] < ri:
+            depth = ri - xn[2]
+            acc.pen = wp.max(acc.pen, depth / ri)
+            xn = wp.vec3d(xn[0], xn[1], ri)
+            r = wp.float64(0.0)
+            if mu_x > wp.float64(0.0):  # friction at the position level, as in capsule_contact
+                dh = wp.vec3d(xn[0] - x0[i][0], xn[1] - x0[i][1], wp.float64(0.0))
+                r = friction_fraction(wp.length(dh), mu_x, depth)
+                xn = xn - r * dh
+            if vn[2] < wp.float64(0.0):
+                vt = wp.sqrt(vn[0] * vn[0] + vn[1] * vn[1])
+                keep = wp.float64(0.0)
+                if vt > wp.float64(0.0):
+                    keep = wp.max(wp.float64(0.0), wp.float64(1.0) + mu * vn[2] / vt)
+                keep = wp.min(keep, wp.float64(1.0) - r)
+                vn = wp.vec3d(vn[0] * keep, vn[1] * keep, wp.float64(0.0))
+            elif r > wp.float64(0.0):
+                keep = wp.float64(1.0) - r
+                vn = wp.vec3d(vn[0] * keep, vn[1] * keep, vn[2])
+        x_out[i] = xn
+        v_out[i] = vn
+        wp.atomic_max(max_pen, 0, wp.float32(acc.pen))
+        if not (wp.isfinite(wp.dot(xn, xn)) and wp.isfinite(wp.dot(vn, vn))):
+            wp.atomic_or(err, 0, ERR_NAN)
+        if acc.pen > wp.float64(0.5):
+            wp.atomic_or(err, 0, ERR_PENETRATION)
+        if xn[2] > z_max[0]:
+            wp.atomic_or(err, 0, ERR_ESCAPED)
 
 
 @wp.struct

@@ -46,6 +46,34 @@ def test_the_list_gives_the_grid_walks_mat_bit_for_bit(text, overrides, monkeypa
     assert listed.solver.frozen_contacts.cnt.numpy().max() > 0  # the lists were not empty
 
 
+@pytest.mark.parametrize("text, overrides", [
+    (CURLY, {"domain.size_um": [40.0, 40.0]}),  # a curl meeting itself and the deposit
+    (SPACER_MAT, {"fibers.basis_weight_gsm": 1.0}),  # straight fibres and spacers
+    (BASE, {"solver.fibers_in_flight": 3, "fibers.basis_weight_gsm": 1.0}),  # idle slots among the beads
+], ids=["curly", "spacers", "in-flight"])
+def test_one_contact_thread_per_bead_gives_the_cpu_loops_mat_bit_for_bit(text, overrides, monkeypatch):
+    """The contact kernel takes every bead in one thread on a CPU (``ChainSolver.beads_per_thread``: the
+    per-thread entry paid once) and one bead a thread on a GPU: the same mat bit for bit either way, and
+    the CPU default is the loop."""
+    mats = {}
+    for per in ("loop", 1, 7):  # 7: threads of several beads, the last one short
+        sc = wf.Scene.from_toml(text).with_overrides(overrides)
+        eng = MatEngine(MatConfig.from_scene(sc), "cpu")
+        if per == "loop":
+            assert eng.solver.beads_per_thread == eng.model.n
+        else:
+            eng.solver.beads_per_thread = per
+        eng.run()
+        mats[per] = eng
+    ref = mats["loop"]
+    assert ref.deposit.n > 100
+    for per in (1, 7):
+        assert mats[per].solver.steps == ref.solver.steps
+        a, b = ref.deposit.numpy(), mats[per].deposit.numpy()
+        for key in ("x", "next", "body", "sp_x"):
+            np.testing.assert_array_equal(a[key], b[key], err_msg=f"{per}: {key}")
+
+
 def cross(monkeypatch, x0, built_dx=0.0):
     """A fibre frozen on the substrate along x and a mobile one along y at x = ``x0`` (m) across it,
     4 % too low (in contact), the frozen list built with the mobile fibre ``built_dx`` (m) along x

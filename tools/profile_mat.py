@@ -1,8 +1,9 @@
 """Where a mat step's time goes: graph replay vs each kernel vs host work, on one device.
 
-    python tools/profile_mat.py [--device cuda:0] [--size-um 100] [--ks 1e17] [--pre 20] [--out profile_mat.json]
+    python tools/profile_mat.py [--scene ps-mat] [--device cuda:0] [--size-um 100] [--ks 1e17] [--pre 20]
+                                [--out profile_mat.json]
 
-Deposits ``--pre`` fibres of a ps-mat (so the contact search has a deposit to search), places the
+Deposits ``--pre`` fibres of the scene (default ps-mat) (so the contact search has a deposit to search), places the
 next fibre and then times, synchronized, on that fibre: ``advance(check_every)`` (one replayed
 graph plus the frame's three readbacks), the same number of bare launches of each kernel of a step
 (``integrate_chains``, ``project_contacts`` with the hash grid, and with the grid skipped so only
@@ -36,22 +37,27 @@ def timed(fn, n, wp, device):
 
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--scene", default="ps-mat")
     ap.add_argument("--device", default="cuda:0")
     ap.add_argument("--size-um", type=float, default=100.0)
-    ap.add_argument("--ks", type=float, default=1e17)
+    ap.add_argument("--ks", type=float, default=None, help="κ_s (N/(m·kg); default: 1e17 for ps-mat, else the scene's)")
     ap.add_argument("--pre", type=int, default=20)
     ap.add_argument("--in-flight", type=int, default=1, help="fibres placed in flight together for the timing")
-    ap.add_argument("--integrator", default="symplectic")
+    ap.add_argument("--integrator", default=None, help="default: symplectic for ps-mat, else the scene's")
     ap.add_argument("--implicit-solver", default="auto", choices=("auto", "sweep", "pcr"))
     ap.add_argument("--out", default="profile_mat.json")
     a = ap.parse_args()
     import warp as wp
 
 
-    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [a.size_um, a.size_um],
-                                                "fibers.spring_N_m_kg": a.ks, "solver.integrator": a.integrator,
-                                                "solver.fibers_in_flight": a.in_flight,
-                                                "solver.implicit_solver": a.implicit_solver})
+    ps = a.scene == "ps-mat"  # the profile of earlier sessions: explicit, κ_s 1e17
+    over = {"domain.size_um": [a.size_um, a.size_um], "solver.fibers_in_flight": a.in_flight,
+            "solver.implicit_solver": a.implicit_solver}
+    if a.ks is not None or ps:
+        over["fibers.spring_N_m_kg"] = a.ks if a.ks is not None else 1e17
+    if a.integrator is not None or ps:
+        over["solver.integrator"] = a.integrator or "symplectic"
+    sc = wf.load_scene(a.scene).with_overrides(over)
     cfg = MatConfig.from_scene(sc)
     eng = MatEngine(cfg, a.device)
     for _ in range(a.pre):
@@ -79,10 +85,11 @@ def main():
         sc_ = s.mobile_contacts
         nbr, cnt = (sc_.nbr, sc_.cnt) if sc_ is not None else (s.no_nbr, s.no_cnt)
         zero = wp.zeros(1, dtype=wp.int32, device=a.device)
+        per = s.beads_per_thread
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
-            wp.launch(project_contacts, m.n,
+            wp.launch(project_contacts, (m.n + per - 1) // per,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(zero), d.spheres_view(), s.no_list, 0, s.z_max,
-                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq, s.x_start, s.mu_x],
+                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq, s.x_start, s.mu_x, per, m.n],
                       outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
 
     def readback():

@@ -264,6 +264,7 @@ class FrozenContactList(_BeadLists):
         if self.list_radius >= 0.5 * min(deposit.lx, deposit.ly):
             raise ValueError("frozen contact list radius must be under half the domain size")
         self.xb = wp.zeros(model.n, dtype=wp.vec3d, device=model.device)
+        self._launch = None  # (key, recorded launch) of the last build
         self._init_lists(model, capacity)
 
     def view(self) -> FrozenList:
@@ -285,10 +286,20 @@ class FrozenContactList(_BeadLists):
         if not self.usable:
             return
         margin = self.margin if self.capsule_filter else -1.0
-        self._build_growing(lambda: wp.launch(
-            build_frozen_list, m.n, inputs=[x_dev, m.first, m.last, m.radius, m.chain, chain_on, d.grid.id, d.w, d.x,
-                                            d.next, d.r, self.list_radius, margin, d.lx, d.ly],
-            outputs=[self.nbr, self.cnt, self.xb], device=m.device))
+
+        def launch():
+            # recorded once per set of arrays and replayed: Warp's packing of these 18 arguments costs
+            # ~150 µs a frame on a CPU, more than the kernel itself on a small mat
+            key = (x_dev.ptr, chain_on.ptr, d.layout_key, d.grid.id, self.version, margin, self.list_radius)
+            if self._launch is None or self._launch[0] != key:
+                cmd = wp.launch(build_frozen_list, m.n,
+                                inputs=[x_dev, m.first, m.last, m.radius, m.chain, chain_on, d.grid.id, d.w, d.x,
+                                        d.next, d.r, self.list_radius, margin, d.lx, d.ly],
+                                outputs=[self.nbr, self.cnt, self.xb], device=m.device, record_cmd=True)
+                self._launch = (key, cmd)
+            self._launch[1].launch()
+
+        self._build_growing(launch)
 
 
 class ChainSolver:
@@ -332,6 +343,9 @@ class ChainSolver:
         #: before the contact term writes the new ones (its neighbours' must stay readable)
         self.mu_x = self.friction if position_friction else 0.0
         self.use_grid = 1 if contact_search == "grid" else 0
+        #: beads a thread of the contact kernel takes: one on a GPU; all on a CPU, whose threads run one
+        #: after another (the same arithmetic in the same order, without a per-bead entry cost)
+        self.beads_per_thread = max(1, model.n) if wp.get_device(self.device).is_cpu else 1
         self.state = ChainState(model.n, self.device)  # result of every step
         self.stage = ChainState(model.n, self.device)  # after the chain term, before contacts
         self.x_start = wp.zeros(model.n, dtype=wp.vec3d, device=self.device) if self.mu_x > 0 else self.state.x
@@ -472,10 +486,11 @@ class ChainSolver:
         fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
         if self.mu_x > 0:
             self.wp.copy(self.x_start, s.x)
-        self.wp.launch(project_contacts, m.n,
+        per = self.beads_per_thread
+        self.wp.launch(project_contacts, (m.n + per - 1) // per,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(), fl,
                                self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
-                               self.chain_seq, self.x_start, self.mu_x],
+                               self.chain_seq, self.x_start, self.mu_x, per, m.n],
                        outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
 
     def step(self):
