@@ -290,6 +290,41 @@ def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
     return acc
 
 
+@wp.func
+def band_clear(i: int, f: int, l: int, band: int, x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64)):
+    """Whether no capsule of bead i (positions ``x``, m; chain range f..l) can touch the own-chain segments
+    j–j+1 the mobile list leaves out (``band`` of them beyond the bonded ones on either side,
+    j ∈ [i − 3 − band, i − 4] ∪ [i + 3, i + 2 + band]): every point of bead i's capsules lies within R (the
+    longer of its two bonds) of x_i, so a segment whose distance from x_i is at least R + r_i + r_j is out of
+    contact reach. A curl's neighbours 3–5 bonds along are ~2 contact distances away unless the chain folds
+    into a hairpin; then this is False and the frame is run again with them listed."""
+    xi = x[i]
+    rr = wp.float64(0.0)
+    if i > f:
+        rr = wp.length(xi - x[i - 1])
+    if i < l:
+        rr = wp.max(rr, wp.length(x[i + 1] - xi))
+    ok = int(1)
+    for side in range(2):
+        j0 = wp.max(f, i - 3 - band)
+        j1 = i - 4
+        if side == 1:
+            j0 = i + 3
+            j1 = wp.min(l - 1, i + 2 + band)
+        for j in range(j0, j1 + 1):
+            d = x[j + 1] - x[j]
+            w = xi - x[j]
+            t = wp.float64(0.0)
+            dd = wp.dot(d, d)
+            if dd > wp.float64(0.0):
+                t = wp.clamp(wp.dot(w, d) / dd, wp.float64(0.0), wp.float64(1.0))
+            e = w - t * d
+            lim = (rr + radius[i] + radius[j]) * wp.float64(1.000001)  # the slack covers rounding
+            if wp.dot(e, e) < lim * lim:
+                ok = 0
+    return ok != 0
+
+
 @wp.kernel
 def project_contacts(
     x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
@@ -297,9 +332,9 @@ def project_contacts(
     dep: FrozenDeposit, sp: FrozenSpheres, fl: FrozenList, use_grid: int, z_max: wp.array(dtype=wp.float64),
     mu: wp.float64, mob_nbr: wp.array2d(dtype=wp.int32), mob_cnt: wp.array(dtype=wp.int32),
     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), chain_seq: wp.array(dtype=wp.int32),
-    x0: wp.array(dtype=wp.vec3d), mu_x: wp.float64, per_thread: int, n: int,
+    x0: wp.array(dtype=wp.vec3d), mu_x: wp.float64, per_thread: int, n: int, band: int,
     x_out: wp.array(dtype=wp.vec3d), v_out: wp.array(dtype=wp.vec3d),
-    max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32),
+    max_pen: wp.array(dtype=wp.float32), err: wp.array(dtype=wp.int32), band_hit: wp.array(dtype=wp.int32),
 ):
     """Non-penetration correction of every mobile bead against the frozen deposit, the substrate
     and the mobile segments of its list.
@@ -323,6 +358,9 @@ def project_contacts(
     Reads x, v, x0; writes x_out, v_out. Thread t takes beads t·``per_thread`` … t·``per_thread`` +
     ``per_thread`` − 1 (of ``n``): one on a GPU; on a CPU, which runs the threads one after another anyway,
     all of them, so a thread's entry (loading every argument, ~30 ns) is paid once a launch, not once a bead.
+    ``band`` > 0: the mobile list left out that many own-chain segments beyond the bonded ones on either
+    side; each bead checks they are out of reach (:func:`band_clear`) and sets ``band_hit[0]`` = 1 if not
+    (the host then runs the frame again with them listed: the result is the full list's bit for bit).
     """
     t = wp.tid()
     for i in range(t * per_thread, wp.min(t * per_thread + per_thread, n)):
@@ -368,6 +406,9 @@ def project_contacts(
             acc = spacer_grid(acc, ctx, sp.grid, sp.x, q, rs, lx, ly)
         else:
             acc = spacer_brute(acc, ctx, 0, sp.n[0], sp.x, q, lx, ly)
+        if band > 0:
+            if not band_clear(i, f, l, band, x, radius):
+                band_hit[0] = 1
         for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
             ent = mob_nbr[i, m]
             j = ent // 4

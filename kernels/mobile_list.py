@@ -23,25 +23,29 @@ wp.set_module_options({"enable_backward": False})
 
 @wp.func
 def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.array(dtype=wp.int32),
-                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32)):
+                     chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32), band: int):
     """Whether segment j–j+1 may be listed for bead i: j starts a segment of an active chain,
-    and in bead i's own chain shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2]).
+    and in bead i's own chain shares no segment with bead i nor borders one (j ∉ [i − 3, i + 2]),
+    nor lies in the ``band`` segments beyond those on either side (j ∉ [i − 3 − band, i + 2 + band]:
+    the contact kernel proves those cannot touch at every step instead, :func:`~.contact.band_clear`).
     (Who yields to whom is decided per contact: :func:`mobile_share`.)"""
     ok = j < last[j] and chain_on[chain[j]] != 0
     if ok and first[j] == first[i]:
-        ok = j < i - 3 or j > i + 2
+        ok = j < i - 3 - band or j > i + 2 + band
     return ok
 
 
 @wp.struct
 class MobileQuery:
-    """Bead i (chain range f..l, radius ri, m), the squared list radius (m²), the capsule filter's
+    """Bead i (chain range f..l, radius ri, m), the own-chain band left out (:func:`mobile_candidate`), the
+    squared list radius (m²), the capsule filter's
     margin (m; negative: every capsule listed, the reference), the domain (m) and the arrays
     :func:`mobile_neighbour` reads and writes."""
 
     i: int
     f: int
     l: int
+    band: int
     ri: wp.float64
     r2: wp.float64
     margin: wp.float64
@@ -74,7 +78,7 @@ def mobile_neighbour(count: int, c: MobileQuery, j: int, qs: wp.vec3d, dw: wp.ve
     """List segment j–j+1 for bead i (entry ``4 j + caps``) if its first bead is within the list
     radius, it may be listed (:func:`mobile_candidate`) and one of bead i's capsules may reach it
     (:func:`mobile_caps`); ``count`` is the true count, written entries stop at the capacity."""
-    if wp.dot(dw, dw) <= c.r2 and mobile_candidate(c.i, j, c.first, c.last, c.chain, c.chain_on):
+    if wp.dot(dw, dw) <= c.r2 and mobile_candidate(c.i, j, c.first, c.last, c.chain, c.chain_on, c.band):
         caps = mobile_caps(c, j)
         if caps != 0:
             count = append_capped(c.nbr, c.i, count, 4 * j + caps)
@@ -89,7 +93,7 @@ def build_mobile_list(
     x: wp.array(dtype=wp.vec3d), xw: wp.array(dtype=wp.vec3d), first: wp.array(dtype=wp.int32),
     last: wp.array(dtype=wp.int32), chain: wp.array(dtype=wp.int32), chain_on: wp.array(dtype=wp.int32),
     radius: wp.array(dtype=wp.float64), grid: wp.uint64, use_grid: int, list_radius: wp.float64,
-    margin: wp.float64, n: int, lx: wp.float64, ly: wp.float64,
+    margin: wp.float64, n: int, lx: wp.float64, ly: wp.float64, band: int,
     nbr: wp.array2d(dtype=wp.int32), cnt: wp.array(dtype=wp.int32),
 ):
     """The mobile contact (Verlet) list: ``nbr[i, :cnt[i]]`` = the entries ``4 j + caps`` of the
@@ -98,7 +102,8 @@ def build_mobile_list(
     all of them, CAPS_ALL; :func:`mobile_caps`). ``x`` (m) are the positions, ``radius`` (m) the bead
     radii. Candidates from the hash grid over the wrapped positions ``xw`` at the periodic
     images of bead i that reach into the domain (``use_grid`` = 1), or from a loop over all ``n``
-    mobile beads (0, the test oracle): the same list, sorted by j. ``cnt[i]`` is the true
+    mobile beads (0, the test oracle): the same list, sorted by j. ``band`` own-chain segments beyond the
+    bonded ones on either side are left out (0: none; :func:`mobile_candidate`). ``cnt[i]`` is the true
     count even where it exceeds the capacity ``nbr.shape[1]`` (the host then grows it and builds
     again: never a silent truncation). Idle chains get empty lists."""
     i = wp.tid()
@@ -109,6 +114,7 @@ def build_mobile_list(
         c.i = i
         c.f = first[i]
         c.l = last[i]
+        c.band = band
         c.ri = radius[i]
         c.r2 = list_radius * list_radius
         c.margin = margin

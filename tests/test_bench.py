@@ -36,6 +36,9 @@ def test_bench_quick_json(capsys, tmp_path):
     # the capsule-filtered contact lists give the mat of every capsule tested, bit for bit
     cf = by["mat/capsule-filter"]
     assert len(cf) == 2 and cf[0]["error"] == 0.0 and cf[1]["error"] == 0.0
+    # and so does the curl's own band left out of its list and proven out of reach at every step
+    cb = by["mat/contact-band"]
+    assert len(cb) == 2 and cb[0]["error"] == 0.0 and cb[1]["error"] == 0.0
     # the polydisperse engine with every fibre alike is the monodisperse deposit exactly
     pd = by["mat/polydisperse"]
     assert len(pd) == 3 and pd[0]["error"] == 0.0 and pd[1]["error"] == 0.0

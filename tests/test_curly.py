@@ -183,3 +183,51 @@ def test_bundled_pcl_curly_mat_small():
     assert s["n_unsettled"] == 0
     assert s["svf"] * s["dimensionless_thickness"] == pytest.approx(1.0)
     assert s["thickness_max_um"] <= 4 * 0.8 + 0.4 + 1e-6  # two thin curls: at most a few diameters high
+
+
+def _hairpin_solver(band, monkeypatch):
+    """A chain folded into a hairpin whose legs (0.9 of a contact distance apart) touch 3–4 bonds along: an
+    implicit solver with a mobile list that leaves out ``band`` own-chain segments (MobileContactList.band)."""
+    from warpfiber.mat.deposit import Deposit
+    from warpfiber.mat.solver import ChainSolver
+
+    monkeypatch.setattr(MobileContactList, "band", band)
+    r, l, z = 0.4e-6, 0.8e-6, 20e-6
+    leg = [(k * l, 0.0, z) for k in range(6)]
+    pts = np.array(leg + [(5.45 * l, 0.45 * l, z)] + [(x, 0.9 * l, z) for x, _, _ in leg[::-1]])
+    model = ChainModel.from_polylines([pts], [r], "cpu")
+    dep = Deposit(40e-6, 40e-6, 16, 4 * l, 2 * r, "cpu")
+    mc = MobileContactList(model, 40e-6, 40e-6, reach=2 * l + 2 * r, margin=1e-6)
+    sol = ChainSolver(model, dep, 5e18, 8e6, (0.0, 0.0, -9.3e4), 1.6e-9, mobile_contacts=mc, integrator="implicit")
+    sol.set_escape_height(1.0)
+    sol.state.assign(pts, np.zeros_like(pts))
+    return sol
+
+
+def test_the_left_out_band_is_checked_every_step_and_a_hairpin_reruns_the_frame(monkeypatch):
+    """The mobile list leaves out a curl's own segments 3–4 bonds along (MobileContactList.band) and the
+    contact kernel proves them out of reach at every step (kernels/contact.py band_clear): a hairpin whose legs
+    touch within the band fails the proof, and the frame is run again with the band listed — the same
+    positions, bit for bit, as a list that never left it out; a bundled-like curl never needs the rerun and
+    gives the same mat (tests/test_frozen_list.py style: equal arrays)."""
+    runs = {}
+    for band in (0, 2):
+        sol = _hairpin_solver(band, monkeypatch)
+        for _ in range(3):
+            sol.advance(20)
+        runs[band] = (sol.state.x.numpy(), sol.band_reruns, sol.mobile_contacts.cnt.numpy().sum())
+    (x0, reruns0, _), (x2, reruns2, _) = runs[0], runs[2]
+    assert reruns0 == 0 and reruns2 == 3  # every frame: the legs stay in contact
+    np.testing.assert_array_equal(x2, x0)
+    legs = np.linalg.norm(x0[4] - x0[8])
+    assert legs > 0.9 * 0.8e-6  # the contact pushed the legs apart (the band's contacts were applied)
+    mats = {}
+    for band in (0, 2):
+        monkeypatch.setattr(MobileContactList, "band", band)
+        eng = MatEngine(MatConfig.from_scene(wf.Scene.from_toml(CURLY).with_overrides({"fibers.basis_weight_gsm": 0.1})), "cpu")
+        eng.run()
+        mats[band] = eng
+    assert mats[2].solver.band_reruns == 0 and mats[2].solver.steps == mats[0].solver.steps
+    a, b = mats[0].deposit.numpy(), mats[2].deposit.numpy()
+    for key in ("x", "next", "body"):
+        np.testing.assert_array_equal(a[key], b[key], err_msg=key)

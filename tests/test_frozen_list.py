@@ -224,8 +224,8 @@ def test_the_mobile_list_margin_follows_the_last_frame_and_changes_nothing(monke
     margins = []
     orig = S.MobileContactList.rebuild
 
-    def spy(self, x_dev, x, chain_on, margin=None):
-        orig(self, x_dev, x, chain_on, margin)
+    def spy(self, x_dev, x, chain_on, margin=None, **kw):
+        orig(self, x_dev, x, chain_on, margin, **kw)
         margins.append((self.margin, self.max_margin))
 
     monkeypatch.setattr(S.MobileContactList, "rebuild", spy)

@@ -89,8 +89,8 @@ def main():
         for _ in range(n):  # use_grid 0 with n_frozen 0: the substrate/spacer part alone
             wp.launch(project_contacts, (m.n + per - 1) // per,
                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(zero), d.spheres_view(), s.no_list, 0, s.z_max,
-                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq, s.x_start, s.mu_x, per, m.n],
-                      outputs=[st.x, st.v, s.stats_pen, s.err], device=a.device)
+                              s.friction, nbr, cnt, m.chain, s.chain_on, s.chain_seq, s.x_start, s.mu_x, per, m.n, 0],
+                      outputs=[st.x, st.v, s.stats_pen, s.err, s.band_hit], device=a.device)
 
     def readback():
         for _ in range(3):

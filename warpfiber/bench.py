@@ -12,6 +12,9 @@ reference computed in the same run:
 - ``mat/curly``, ``mat/spacers``: a small curly mat (quarter-scale dissertation curl, implicit,
   self-contact through the mobile contact list) and a small mat with spacer spheres, hash grid vs
   brute force (frozen search and mobile list alike); error as for contact-search. Bead-steps/s.
+- ``mat/capsule-filter``, ``mat/contact-band``: a curly mat with the contact lists' shortcuts off and on
+  (every capsule tested vs the capsules that may touch; a curl's own segments 3–4 bonds along listed vs
+  proven out of reach each step); error = largest bead-position difference / d_f (0: the same mat).
 - ``mat/in-flight``: the calibrated-stiffness mat (implicit) with 1 and 4 (8, 32) fibres in flight;
   error = |thickness / thickness one at a time − 1| for one seed (the statistics over seeds are
   ``tools/mat_integrators.py --in-flight``). Bead-steps/s.
@@ -229,6 +232,30 @@ def _capsule_filter_rows(device, dev, quick) -> list[dict]:
         filters(True)()
 
 
+def _contact_band_rows(device, dev, quick) -> list[dict]:
+    """``mat/contact-band``: a curly mat with the curl's own segments 3–4 bonds along listed in its mobile
+    contact list, and left out of it with the contact kernel proving them out of reach at every step (the
+    default, ``MobileContactList.band``; a frame where one is not runs again with them listed): the
+    speed-up, and the largest bead-position difference (0: a left-out segment could not have touched)."""
+    from .mat.solver import MobileContactList
+
+    default = MobileContactList.band
+
+    def band(b):
+        return lambda: setattr(MobileContactList, "band", b)
+
+    w = 0.1 if quick else 0.3
+    what = f"0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit"
+    text = CURLY.replace("{w}", str(w)).replace("{search}", "grid")
+    try:
+        return _switch_rows(device, dev, "mat/contact-band", text, 0.8e-6,
+                            [(f"own segments 3–4 bonds along listed, {what}", band(0)),
+                             (f"left out, proven out of reach each step (band {default}), {what}", band(default))],
+                            "max bead position difference / d_f vs the band listed")
+    finally:
+        MobileContactList.band = default
+
+
 def _default_rows(device, dev) -> list[dict]:
     """``mat/default``: the mats' default integrator (``auto``: at the calibrated PS stiffness the
     implicit θ-step, growing to 8×) against the explicit reference on the same small mat and seed:
@@ -296,7 +323,8 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
                                                            .replace("[solver]\n", "[solver]\nposition_friction = false\n"),
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
                                                            "g/m², implicit, velocity-only friction", 0.8e-6)),
-                ("mat/capsule-filter", _capsule_filter_rows), ("mat/curly-rest", _curly_rest_rows),
+                ("mat/capsule-filter", _capsule_filter_rows), ("mat/contact-band", _contact_band_rows),
+                ("mat/curly-rest", _curly_rest_rows),
                 ("mat/spacers", _spacer_rows),
                 ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)), ("mat/in-flight", _in_flight_rows)]
     if not quick:

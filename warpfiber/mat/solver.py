@@ -196,6 +196,11 @@ class MobileContactList(_BeadLists):
     """
 
     capsule_filter = True
+    #: own-chain segments beyond the bonded ones left out on either side while the solver runs a frame in
+    #: band mode (:meth:`rebuild` ``band=True``): the contact kernel proves them out of reach at every step
+    #: instead (kernels/contact.py ``band_clear``) and a frame where one is not is run again with them
+    #: listed. ~42 % of a curl's entries are these (its neighbours 3–4 bonds along); 0: never left out
+    band = 2
 
     def __init__(self, model: ChainModel, lx, ly, reach, margin, capacity=16, search="grid"):
         wp = init_warp()
@@ -211,13 +216,16 @@ class MobileContactList(_BeadLists):
         self.grid = wp.HashGrid(64, 64, 16, device=dev, dtype=wp.float64)
         self._init_lists(model, capacity)
         self._x_built = None
+        self.band_out = 0
 
-    def rebuild(self, x_dev, x: np.ndarray, chain_on, margin: float | None = None):
+    def rebuild(self, x_dev, x: np.ndarray, chain_on, margin: float | None = None, band: bool = False):
         """Build the list from the device positions ``x_dev`` ((n,) vec3d, m); ``x`` ((n, 3) m) is
         their host copy, kept for :meth:`check`; ``chain_on`` (n_chains,) int32 device array of
-        active chains; ``margin`` (m) this frame's, at most the constructor's (default)."""
+        active chains; ``margin`` (m) this frame's, at most the constructor's (default); ``band``: leave
+        out the :attr:`band` own-chain segments (``band_out`` then says how many; 0 otherwise)."""
 
         wp, m = self.wp, self.model
+        self.band_out = self.band if band else 0
         self.margin = self.max_margin if margin is None else min(float(margin), self.max_margin)
         self.list_radius = self.reach + self.margin
         wp.launch(wrap_points, m.n, inputs=[x_dev, self.lx, self.ly], outputs=[self._xw], device=m.device)
@@ -226,7 +234,8 @@ class MobileContactList(_BeadLists):
         self._build_growing(lambda: wp.launch(
             build_mobile_list, m.n, inputs=[x_dev, self._xw, m.first, m.last, m.chain, chain_on, m.radius,
                                             self.grid.id, self.use_grid, self.list_radius,
-                                            self.margin if self.capsule_filter else -1.0, m.n, self.lx, self.ly],
+                                            self.margin if self.capsule_filter else -1.0, m.n, self.lx, self.ly,
+                                            self.band_out],
             outputs=[self.nbr, self.cnt], device=m.device))
         self._x_built = x.copy()
 
@@ -375,6 +384,10 @@ class ChainSolver:
         self._v_frame0 = wp.zeros(model.n, dtype=wp.vec3d, device=self.device)
         self.stats_pen = wp.zeros(1, dtype=wp.float32, device=self.device)
         self.err = wp.zeros(1, dtype=wp.int32, device=self.device)
+        #: set by the contact kernel when a segment the mobile list left out came within reach (the frame is
+        #: then run again with it listed); ``band_reruns`` counts those frames
+        self.band_hit = wp.zeros(1, dtype=wp.int32, device=self.device)
+        self.band_reruns = 0
         # device scalars read by the captured graph: frozen count, escape height (m)
         self.n_frozen = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.z_max = wp.full(1, 1.0, dtype=wp.float64, device=self.device)
@@ -483,6 +496,7 @@ class ChainSolver:
         m, s, t, d = self.model, self.state, self.stage, self.deposit
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self.no_nbr, self.no_cnt)
+        band = mc.band_out if mc is not None else 0
         fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
         if self.mu_x > 0:
             self.wp.copy(self.x_start, s.x)
@@ -490,8 +504,8 @@ class ChainSolver:
         self.wp.launch(project_contacts, (m.n + per - 1) // per,
                        inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(), fl,
                                self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
-                               self.chain_seq, self.x_start, self.mu_x, per, m.n],
-                       outputs=[s.x, s.v, self.stats_pen, self.err], device=self.device)
+                               self.chain_seq, self.x_start, self.mu_x, per, m.n, band],
+                       outputs=[s.x, s.v, self.stats_pen, self.err, self.band_hit], device=self.device)
 
     def step(self):
         """One time step: chain forces + integration, then non-penetration."""
@@ -530,24 +544,26 @@ class ChainSolver:
         # the graph holds array pointers and the grid id, which change only when the deposit's
         # capacity grows; counts and heights are read from device scalars
         mc = self.mobile_contacts
+        band = mc is not None and mc.band > 0
         if mc is not None:
-            mc.rebuild(self.state.x, self.state.x.numpy(), self.chain_on, list_margin)
+            x_host = self.state.x.numpy()
+            mc.rebuild(self.state.x, x_host, self.chain_on, list_margin, band=band)
         fc = self.frozen_contacts
         if fc is not None:
             fc.rebuild(self.state.x, self.chain_on)
-        layout = (self.deposit.layout_key, mc.version if mc else 0, fc.version if fc else 0)
-        key = (n, layout)
         self.dt_dev.fill_(self.dt)
         self.inv_frame_t.fill_(1.0 / (n * self.dt))
         self.n_frozen.fill_(self.deposit.n)
-        self.stats_speed.zero_()
-        self.stats_travel.zero_()
-        self.stats_pen.zero_()
-        if key not in self._graphs:
-            # graphs of an older layout hold stale pointers: drop them
-            self._graphs = {k: g for k, g in self._graphs.items() if k[1] == layout}
-            self._graphs[key] = self._capture(n)
-        wp.capture_launch(self._graphs[key])
+        self._replay(n)
+        if band and int(self.band_hit.numpy()[0]):
+            # a segment the list left out came within reach (a hairpin): the frame again from its start,
+            # with the band listed, which is what a run without the band computes for it
+            self.band_reruns += 1
+            wp.copy(self.state.x, self._x_frame0)
+            wp.copy(self.state.v, self._v_frame0)
+            self.err.zero_()
+            mc.rebuild(self.state.x, x_host, self.chain_on, list_margin, band=False)
+            self._replay(n)
         self.steps += n
         speed = self.stats_speed.numpy()
         self.travel_speed = self.stats_travel.numpy()
@@ -558,6 +574,22 @@ class ChainSolver:
         if err:
             self._raise(err, pen)
         return speed, pen
+
+    def _replay(self, n: int):
+        """One frame of ``n`` steps: zero its statistics and replay its captured graph (captured first if new:
+        a graph is kept per frame length, layout of the arrays it points to, and band of the mobile list)."""
+        wp, mc, fc = self.wp, self.mobile_contacts, self.frozen_contacts
+        layout = (self.deposit.layout_key, mc.version if mc else 0, fc.version if fc else 0)
+        key = (n, layout, mc.band_out if mc else 0)
+        self.stats_speed.zero_()
+        self.stats_travel.zero_()
+        self.stats_pen.zero_()
+        self.band_hit.zero_()
+        if key not in self._graphs:
+            # graphs of an older layout hold stale pointers: drop them
+            self._graphs = {k: g for k, g in self._graphs.items() if k[1] == layout}
+            self._graphs[key] = self._capture(n)
+        wp.capture_launch(self._graphs[key])
 
     def rewind(self, n: int):
         """Undo the last ``advance(n)`` (after a StaleListError): positions and velocities back to
