@@ -827,6 +827,15 @@ def test_bundled_ps_process_small(tmp_path):
     res.save(tmp_path / "p.h5")
     back = wf.load_result(tmp_path / "p.h5")
     assert back.summary["flight_time_ms"] == pytest.approx(s["flight_time_ms"])
+    # fiber_diameter_* are the jet's (its leading bead lands wet and fat); the mat's keep a mat_ prefix, and
+    # filtration and analysis of the result take the mat's fibres, not the jet's bead
+    assert s["fiber_diameter_um"] > 5 * s["mat_fiber_diameter_um"]
+    assert s["mat_fiber_diameter_rms_um"] == pytest.approx(s["mat_fiber_diameter_um"])
+    assert s["mat_fiber_diameter_distribution"] == "monodisperse" and "fiber_diameter_rms_um" not in s
+    from warpfiber.cli import main
+    from warpfiber.filtration import media_from_result
+    assert media_from_result(back).fiber_diameter == pytest.approx(1e-6 * s["mat_fiber_diameter_um"])
+    assert main(["filter", str(tmp_path / "p.h5"), "--json"]) == 0
 
 
 def test_bundled_ps_cone_process_small():

@@ -88,7 +88,10 @@ def run_process(scene: Scene, device: str, progress: bool = False) -> Result:
                               f"{mat_scene['fibers']['velocity_m_s']:.3g} m/s; see [process])") from None
     clash = ("steps", "engine_s", "n_beads", "integrator")  # the mat's own keys keep these names
     js = {(f"jet_{k}" if k in clash else k): v for k, v in jet.summary.items()}
-    summary = {**mat.summary, **js, "mat_fiber_diameter_um": mat_scene["fibers"]["diameter_um"],
+    # the jet owns fiber_diameter_* in a process (the contract's jet keys: its leading bead, wet); the mat's
+    # diameters (what lies in the mat: its rms/min/max/sd and distribution) are mat_fiber_diameter_*
+    ms = {(f"mat_{k}" if k.startswith("fiber_diameter") else k): v for k, v in mat.summary.items()}
+    summary = {**ms, **js, "mat_fiber_diameter_um": mat_scene["fibers"]["diameter_um"],
                "mat_velocity_m_s": mat_scene["fibers"]["velocity_m_s"]}
     return Result(summary, scene, {**mat.arrays, **jet.arrays}, {**mat.units, **jet.units})
 

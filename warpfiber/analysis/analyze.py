@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ..errors import BadInputError
+from ..filtration import mat_diameter_keys
 
 SAMPLES = ("thickness", "top")
 #: default voxel: the thinnest solid's diameter / this (docs/analysis.md: the pore sizes move < 3 %
@@ -77,7 +78,7 @@ def analyze(obj, voxel_um: float | None = None, device: str = "cpu", periodic_z:
             pass
     out.update(orient)
     if result is not None and out.get("orientation_tensor") is not None:
-        out["fiber_diameter_um"] = result.summary.get("fiber_diameter_um")
+        out["fiber_diameter_um"] = result.summary.get(mat_diameter_keys(result.summary)[0])  # the mat's
     out["source"] = img.source
     out["wall_s"] = time.perf_counter() - t0
     return out

@@ -215,7 +215,8 @@ def media_from_result(result, thickness: str = "caliper") -> Media:
         raise BadInputError(f'thickness must be "caliper" or "mean", got {thickness!r}', key="thickness")
     legacy = "thickness_definition" not in s
     mean_key = "thickness_um" if legacy else "thickness_mean_um"
-    need = ["thickness_um", "svf", "fiber_diameter_um", "thickness_caliper_um", mean_key]
+    d_key, dist_key = mat_diameter_keys(s)
+    need = ["thickness_um", "svf", d_key, "thickness_caliper_um", mean_key]
     missing = [k for k in need if not isinstance(s.get(k), (int, float)) or isinstance(s.get(k), bool)]
     if missing:
         raise BadInputError(f"the result's summary lacks {', '.join(missing)} (a damaged or hand-edited file); "
@@ -223,10 +224,18 @@ def media_from_result(result, thickness: str = "caliper") -> Media:
     # svf_fibers is over the headline thickness (the mean surface in a legacy file)
     vol_per_area = s.get("svf_fibers", s["svf"]) * s["thickness_um"] * 1e-6
     t = (s["thickness_caliper_um"] if thickness == "caliper" else s[mean_key]) * 1e-6
-    if s.get("fiber_diameter_distribution", "monodisperse") != "monodisperse":
+    if s.get(dist_key, "monodisperse") != "monodisperse":
         d, f = fiber_diameters_of(result)
         return Media(float(np.sqrt(np.dot(f, d * d))), vol_per_area / t, t, tuple(d.tolist()), tuple(f.tolist()))
-    return Media(fiber_diameter=s["fiber_diameter_um"] * 1e-6, svf=vol_per_area / t, thickness=t)
+    return Media(fiber_diameter=s[d_key] * 1e-6, svf=vol_per_area / t, thickness=t)
+
+
+def mat_diameter_keys(summary: dict) -> tuple[str, str]:
+    """The summary keys of the mat's fibre diameter (µm) and diameter distribution: ``fiber_diameter_um`` and
+    ``fiber_diameter_distribution`` for a mat; in a process the jet owns ``fiber_diameter_*`` (its leading
+    bead, wet), and the mat's are ``mat_fiber_diameter_um`` and ``mat_fiber_diameter_distribution``."""
+    pre = "mat_" if summary.get("kind") == "process" else ""
+    return pre + "fiber_diameter_um", pre + "fiber_diameter_distribution"
 
 
 def fiber_diameters_of(result) -> tuple[np.ndarray, np.ndarray]:
