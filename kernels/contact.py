@@ -296,8 +296,9 @@ def band_clear(i: int, f: int, l: int, band: int, x: wp.array(dtype=wp.vec3d), r
     j–j+1 the mobile list leaves out (``band`` of them beyond the bonded ones on either side,
     j ∈ [i − 3 − band, i − 4] ∪ [i + 3, i + 2 + band]): every point of bead i's capsules lies within R (the
     longer of its two bonds) of x_i, so a segment whose distance from x_i is at least R + r_i + r_j is out of
-    contact reach. A curl's neighbours 3–5 bonds along are ~2 contact distances away unless the chain folds
-    into a hairpin; then this is False and the frame is run again with them listed."""
+    contact reach. At band 2 these are the segments starting at beads i + 3, i + 4, i − 4 and i − 5, ~2 contact
+    distances away on a curl unless the chain folds into a hairpin; then this is False and the frame is run
+    again with them listed."""
     xi = x[i]
     rr = wp.float64(0.0)
     if i > f:
