@@ -220,16 +220,22 @@ def _capsule_filter_rows(device, dev, quick) -> list[dict]:
             FrozenContactList.capsule_filter = MobileContactList.capsule_filter = on
         return apply
 
+    try:
+        return _curl_switch_rows(device, dev, quick, "mat/capsule-filter",
+                                 [("every capsule of each listed element", filters(False)),
+                                  ("capsule-filtered lists", filters(True))],
+                                 "max bead position difference / d_f vs every capsule tested")
+    finally:
+        filters(True)()
+
+
+def _curl_switch_rows(device, dev, quick, case, switches, metric) -> list[dict]:
+    """:func:`_switch_rows` on the bench's quarter-scale implicit curl (0.1 g/m² quick, else 0.3), each
+    variant named by its switch."""
     w = 0.1 if quick else 0.3
     what = f"0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit"
     text = CURLY.replace("{w}", str(w)).replace("{search}", "grid")
-    try:
-        return _switch_rows(device, dev, "mat/capsule-filter", text, 0.8e-6,
-                            [(f"every capsule of each listed element, {what}", filters(False)),
-                             (f"capsule-filtered lists, {what}", filters(True))],
-                            "max bead position difference / d_f vs every capsule tested")
-    finally:
-        filters(True)()
+    return _switch_rows(device, dev, case, text, 0.8e-6, [(f"{name}, {what}", f) for name, f in switches], metric)
 
 
 def _contact_band_rows(device, dev, quick) -> list[dict]:
@@ -244,14 +250,11 @@ def _contact_band_rows(device, dev, quick) -> list[dict]:
     def band(b):
         return lambda: setattr(MobileContactList, "band", b)
 
-    w = 0.1 if quick else 0.3
-    what = f"0.8 µm curly, quarter-scale curl, {w:g} g/m², implicit"
-    text = CURLY.replace("{w}", str(w)).replace("{search}", "grid")
     try:
-        return _switch_rows(device, dev, "mat/contact-band", text, 0.8e-6,
-                            [(f"own segments 3–4 bonds along listed, {what}", band(0)),
-                             (f"left out, proven out of reach each step (band {default}), {what}", band(default))],
-                            "max bead position difference / d_f vs the band listed")
+        return _curl_switch_rows(device, dev, quick, "mat/contact-band",
+                                 [("own segments 3–4 bonds along listed", band(0)),
+                                  (f"left out, proven out of reach each step (band {default})", band(default))],
+                                 "max bead position difference / d_f vs the band listed")
     finally:
         MobileContactList.band = default
 

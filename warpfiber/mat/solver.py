@@ -559,9 +559,7 @@ class ChainSolver:
             # a segment the list left out came within reach (a hairpin): the frame again from its start,
             # with the band listed, which is what a run without the band computes for it
             self.band_reruns += 1
-            wp.copy(self.state.x, self._x_frame0)
-            wp.copy(self.state.v, self._v_frame0)
-            self.err.zero_()
+            self._restore_frame_start()
             mc.rebuild(self.state.x, x_host, self.chain_on, list_margin, band=False)
             self._replay(n)
         self.steps += n
@@ -594,11 +592,14 @@ class ChainSolver:
     def rewind(self, n: int):
         """Undo the last ``advance(n)`` (after a StaleListError): positions and velocities back to
         the frame's start, its steps and error word forgotten."""
-        wp = self.wp
-        wp.copy(self.state.x, self._x_frame0)
-        wp.copy(self.state.v, self._v_frame0)
-        self.err.zero_()
+        self._restore_frame_start()
         self.steps -= n
+
+    def _restore_frame_start(self):
+        """Positions and velocities back to the last frame's start, its error word cleared."""
+        self.wp.copy(self.state.x, self._x_frame0)
+        self.wp.copy(self.state.v, self._v_frame0)
+        self.err.zero_()
 
     def _raise(self, err, pen):
         why = decode(err, {
