@@ -1172,6 +1172,38 @@ def test_viscous_bending_step_is_backward_euler_at_any_step(wp):
         assert np.sum(m[1:, None] * v1[1:] ** 2) < np.sum(m[1:, None] * v0[1:] ** 2)
 
 
+def _cone_tip_at(t_end, **over):
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.viscous_bending": True, "jet.insert_length_um": 100.0}
+                                                      | over)
+    b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    b.run_until(t_end)
+    return b
+
+
+def test_viscous_bending_runs_the_cone_jets_bunched_top_at_the_default_step():
+    """ps-cone-jet with viscous bending at 100 µm insertion: at 0.15 ms the top's fresh, thin jet runs into the
+    thick start-up column and bunches (segments of 6-20 µm whose ends move their own length in one step). The
+    bending solve holds each joint's geometry at the step's start, so the step is held to a fifth of a
+    segment's length over its ends' speed difference (config.BENDING_GEOMETRY). With it the default step runs
+    the first millisecond, and its tip agrees with a 5× finer step within 1 % of its travel; without it
+    (BENDING_GEOMETRY = inf, as before 2026-12-24) the top is thrown back past the nozzle at ~0.14 ms."""
+    import warpfiber.jet.config as jc
+
+    ref = _cone_tip_at(1e-3, **{"solver.dt_safety": 0.1})
+    got = _cone_tip_at(1e-3)
+    travel = ref.nozzle[0, 2] - ref.h["x"][0, 0, 2]
+    assert travel > 1e-2  # the tip left the needle's region: 1.26 cm in 1 ms
+    assert abs(got.h["x"][0, 0, 2] - ref.h["x"][0, 0, 2]) < 0.01 * travel
+    assert got.logs[0].steps < 0.5 * ref.logs[0].steps  # and the default is the cheaper step
+    old = jc.BENDING_GEOMETRY
+    try:
+        jc.BENDING_GEOMETRY = math.inf
+        with pytest.raises(wf.SimulationError, match="pushed back up past the nozzle"):
+            _cone_tip_at(1e-3)
+    finally:
+        jc.BENDING_GEOMETRY = old
+
+
 def _batch_state(b):
     return {k: b.h[k].copy() for k in b.h} | {"n": b.n.copy(), "t": b.t.copy(), "dt": b.dt.copy()}
 
@@ -1216,12 +1248,12 @@ def test_batch_host_terms_run_only_where_due(closure):
 
 def test_stable_dt_batch_is_stable_dt_jet_by_jet():
     """The batch's step (all jets in one pass) equals the one-jet reference bit for bit, for jets of
-    different lengths and for RK4's stress bound."""
+    different lengths, for RK4's stress bound and for the viscous bending's geometric bound (the middle jet)."""
     from warpfiber.jet.config import segment_lengths, segment_lengths_batch, stable_dt, stable_dt_batch
 
     for integ in ("symplectic", "rk4"):
-        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d}))
-                for V, d in ((9e3, 100e-6), (11e3, 150e-6), (13e3, 250e-6))]
+        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d, "viscous_bending": bend}))
+                for V, d, bend in ((9e3, 100e-6, False), (11e3, 150e-6, True), (13e3, 250e-6, False))]
         b = JetBatch(cfgs, "cpu")
 
         def running():  # (a finished jet's lumped masses are zeroed: it takes no more steps)
@@ -1236,14 +1268,17 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
         m, q = b.d["m"].numpy(), b.d["q"].numpy()
         assert all((m[j, :int(b.n[j])] > 0).all() for j in live)  # finite steps to compare
         h = b.h
-        got = stable_dt_batch(cfgs, h["x"], h["vol"], h["G"], h["theta"], q, m, b.nozzle, b.n)
+        got = stable_dt_batch(cfgs, h["x"], h["vol"], h["G"], h["theta"], q, m, b.nozzle, b.n, h["v"])
         lengths = segment_lengths_batch(h["x"], b.nozzle, b.n)
         for j in live:
             c, n = cfgs[j], int(b.n[j])
             np.testing.assert_array_equal(lengths[j, :n], segment_lengths(h["x"][j, :n], b.nozzle[j]))
             want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
-                             b.nozzle[j])
+                             b.nozzle[j], h["v"][j, :n])
             assert got[j] == want and 0 < want < math.inf
+            if c.viscous_bending:  # the geometric bound is a bound: never longer than without it
+                assert want <= stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n],
+                                         q[j, :n], m[j, :n], b.nozzle[j])
 
 
 @pytest.mark.parametrize("scene,volts,t_end", [("jetspin-pvp", (8.5, 9.0, 10.0), 4e-3),

@@ -234,6 +234,12 @@ class JetConfig:
 
 # explicit stability limits of ω·dt for an undamped oscillator: symplectic Euler 2, RK4 2√2
 STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
+#: with jet.viscous_bending, the step is also held to BENDING_GEOMETRY · l / |Δv| at the default dt_safety 0.5
+#: (it scales with dt_safety like every bound): the bending solve takes its joints' geometry from the step's start, so no segment may turn or
+#: stretch by more than a fifth of itself in one step. Measured (ps-cone-jet, 100 µm insertion): without it the
+#: top's short, bunched segments (6-20 µm, ends 10 m/s apart, i.e. their own length in one step) are thrown back
+#: at 0.15 ms at dt_safety 0.5 and 0.25, and run at 0.2 and below (docs/jet.md, "Viscous bending").
+BENDING_GEOMETRY = 0.2
 
 
 def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
@@ -243,7 +249,7 @@ def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
 
 
 def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
-              q: np.ndarray, m: np.ndarray, nozzle: np.ndarray) -> float:
+              q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, v: np.ndarray | None = None) -> float:
     """Largest stable step (s) for one jet's current state, times ``dt_safety``.
 
     ``x`` (n, 3) m bead positions, ``vol``/``G``/``theta`` (n,) per segment, ``q``/``m`` (n,) per
@@ -251,8 +257,10 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
     k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
-    The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve) and bounds
-    nothing.
+    The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve), so its rate bounds
+    nothing; but that solve holds its joints' geometry at the step's start, so with ``cfg.viscous_bending`` and
+    ``v`` ((n, 3) m/s) the step is also at most 2 :data:`BENDING_GEOMETRY` l/|Δv| of every segment (Δv: the
+    velocity difference of its ends, the nozzle at rest), times ``dt_safety``.
     """
     l = segment_lengths(x, nozzle)
     area = vol / l
@@ -266,6 +274,10 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     dt = lim / math.sqrt(float(w2.max()))
     if cfg.integrator == "rk4":
         dt = min(dt, 2.78 * float(theta.min()))
+    if cfg.viscous_bending and v is not None:
+        dv = np.linalg.norm(np.vstack([v[1:], np.zeros((1, 3))]) - v, axis=1)
+        with np.errstate(divide="ignore"):
+            dt = min(dt, 2.0 * BENDING_GEOMETRY * float((l / dv).min()))
     return cfg.dt_safety * dt
 
 
@@ -284,12 +296,14 @@ def segment_lengths_batch(x: np.ndarray, nozzle: np.ndarray, n: np.ndarray, w: i
 
 
 def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
-                    q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, n: np.ndarray) -> np.ndarray:
+                    q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, n: np.ndarray,
+                    v: np.ndarray | None = None) -> np.ndarray:
     """(J,) s: :func:`stable_dt` of every jet of a batch in one pass (the host's per-frame cost of a large
     batch on a GPU), equal to it jet by jet bit for bit: the same elementwise operations in the same order.
 
     ``cfgs`` one per row; ``x`` (J, C, 3) m; ``vol``, ``G``, ``theta``, ``q``, ``m`` (J, C); ``nozzle`` (J, 3)
-    m; ``n`` (J,) beads of each jet, ≥ 1 (the first n of each row are used)."""
+    m; ``n`` (J,) beads of each jet, ≥ 1 (the first n of each row are used); ``v`` (J, C, 3) m/s, read for the
+    jets with viscous bending (their geometric bound)."""
     w = int(n.max())
     rows, top = np.arange(len(n)), n - 1
     valid = np.arange(w)[None, :] < n[:, None]
@@ -314,4 +328,9 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
     for j, cf in enumerate(cfgs):
         if cf.integrator == "rk4":
             dt[j] = min(dt[j], 2.78 * float(theta[j, : n[j]].min()))
+        if cf.viscous_bending and v is not None:  # (the same operations as stable_dt's, on this row)
+            k = int(n[j])
+            dv = np.linalg.norm(np.vstack([v[j, 1:k], np.zeros((1, 3))]) - v[j, :k], axis=1)
+            with np.errstate(divide="ignore"):
+                dt[j] = min(dt[j], 2.0 * BENDING_GEOMETRY * float((l[j, :k] / dv).min()))
     return np.array([cf.dt_safety for cf in cfgs]) * dt

@@ -459,7 +459,8 @@ class JetBatch:
             # (all rows as views when every jet takes the automatic step, the common case: no copies)
             sel = slice(None) if len(auto) == self.J else auto
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
-                                           h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel])
+                                           h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel],
+                                           h["v"][sel] if self.bending else None)
         for j in new:
             c, n = self.cfgs[j], int(self.n[j])
             steps = 256
