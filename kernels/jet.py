@@ -13,6 +13,7 @@ in the Coulomb sum) and keep anchoring the chain.
 
 import warp as wp
 
+from .chain_pcr import V6, Blk, blk, blk_inv, blk_vec
 from .errors import ERR_NAN
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -608,6 +609,85 @@ def bending_solve(
             v[j, i] = vi
         up2 = up1
         up1 = vi
+
+
+@wp.kernel
+def bending_pack(
+    n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams), Dg: wp.array2d(dtype=wp.mat33d),
+    U1: wp.array2d(dtype=wp.mat33d), U2: wp.array2d(dtype=wp.mat33d), rhs: wp.array2d(dtype=wp.vec3d), cs: int,
+    s_out: wp.array(dtype=Blk), l_out: wp.array(dtype=Blk), u_out: wp.array(dtype=Blk), b_out: wp.array(dtype=V6),
+    sb_k: wp.array(dtype=wp.int32), sb_m: wp.array(dtype=wp.int32),
+):
+    """The system of :func:`bending_assemble` as block-tridiagonal rows of bead pairs (2k, 2k+1), for the
+    parallel cyclic reduction of kernels/chain_pcr.py (``pcr_level``): superblock g = j·cs + k of jet j holds
+    S_k (the pair's diagonal), U_k (to pair k+1: bead 2k couples to 2k+2, bead 2k+1 to 2k+2 and 2k+3),
+    L_k = U_{k−1}ᵀ and the right side M v (kg·m/s). Pairs past the jet's ⌈n/2⌉ and the dummy second bead
+    of an odd n are identity rows without couplings. One thread a pair: on a GPU the serial sweep
+    (:func:`bending_solve`, one thread a jet) is ~1 µs a bead a step."""
+    j, k = wp.tid()
+    g = j * cs + k
+    n = n_b[j]
+    m = (n + 1) // 2
+    if params[j].bend == 0:
+        m = 0
+    sb_k[g] = k
+    sb_m[g] = m
+    eye = wp.identity(n=3, dtype=wp.float64)
+    O = wp.mat33d()
+    none = blk(O, O, O, O)
+    zero = V6()
+    if k >= m:
+        s_out[g] = blk(eye, O, O, eye)
+        l_out[g] = none
+        u_out[g] = none
+        b_out[g] = zero
+        return
+    i0 = 2 * k
+    i1 = i0 + 1
+    two = i1 < n
+    c01 = O
+    d1 = eye
+    r = V6()
+    r.a = rhs[j, i0]
+    if two:
+        c01 = U1[j, i0]
+        d1 = Dg[j, i1]
+        r.b = rhs[j, i1]
+    s_out[g] = blk(Dg[j, i0], c01, wp.transpose(c01), d1)
+    b_out[g] = r
+    u = none
+    if k + 1 < m:  # then bead 2k+2 exists (and so does 2k+1)
+        bb = O
+        if i0 + 3 < n:
+            bb = U2[j, i1]
+        u = blk(U2[j, i0], O, U1[j, i1], bb)
+    u_out[g] = u
+    lo = none
+    if k >= 1:  # U_{k−1} = [[U2[2k−2], 0], [U1[2k−1], U2[2k−1]]], transposed
+        ubb = O
+        if two:
+            ubb = wp.transpose(U2[j, i0 - 1])
+        lo = blk(wp.transpose(U2[j, i0 - 2]), wp.transpose(U1[j, i0 - 1]), O, ubb)
+    l_out[g] = lo
+
+
+@wp.kernel
+def bending_pcr_finish(
+    n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams), frozen: wp.array2d(dtype=wp.int32),
+    s_in: wp.array(dtype=Blk), b_in: wp.array(dtype=V6), cs: int, v: wp.array2d(dtype=wp.vec3d),
+):
+    """v⁺ = S_k⁻¹ b_k of the fully reduced system (m/s), written for the beads that move (as
+    :func:`bending_solve` does)."""
+    j, k = wp.tid()
+    n = n_b[j]
+    i0 = 2 * k
+    if params[j].bend == 0 or i0 >= n:
+        return
+    d = blk_vec(blk_inv(s_in[j * cs + k]), b_in[j * cs + k])
+    if frozen[j, i0] == 0:
+        v[j, i0] = d.a
+    if i0 + 1 < n and frozen[j, i0 + 1] == 0:
+        v[j, i0 + 1] = d.b
 
 
 @wp.kernel

@@ -1172,6 +1172,28 @@ def test_viscous_bending_step_is_backward_euler_at_any_step(wp):
         assert np.sum(m[1:, None] * v1[1:] ** 2) < np.sum(m[1:, None] * v0[1:] ** 2)
 
 
+@pytest.mark.parametrize("lengths", [(16,), (15, 9, 2)])
+def test_viscous_bending_pcr_solves_the_sweeps_system(lengths):
+    """The GPU's bending solve (parallel cyclic reduction over bead pairs: kernels/jet.py bending_pack,
+    kernels/chain_pcr.py pcr_level, bending_pcr_finish) gives the serial sweep's v⁺ to round-off, on curved
+    3-D jets of even and odd lengths in one batch (rows of different lengths: the pairs past a jet's end and
+    an odd jet's dummy bead), with a landed bead left as it is, at a small step and at a large one (where
+    the couplings dominate the mass matrix)."""
+    cfgs = [base_cfg(charge_density=0.0, initial_length=n * 1e-4, insert_length=1e-4, viscous_bending=True,
+                     viscosity=50.0, relaxation_time=1e-3, nozzle_radius=2e-5) for n in lengths]
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from gpu_bend import bending_solves
+
+    for h in (1e-7, 1e-3):
+        v0, got = bending_solves(cfgs, "cpu", h)
+        scale = np.abs(v0).max()
+        assert np.abs(got["pcr"] - got["sweep"]).max() < 1e-11 * scale
+        assert np.abs(got["sweep"] - v0).max() > 1e-3 * scale  # the solve changed something to compare
+        assert np.array_equal(got["pcr"][0, 0], v0[0, 0])  # the landed bead
+    with pytest.raises(ValueError, match="bending_solver"):
+        JetBatch(cfgs, "cpu", bending_solver="lu")
+
+
 def _cone_tip_at(t_end, **over):
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.viscous_bending": True, "jet.insert_length_um": 100.0}
                                                       | over)

@@ -3,14 +3,19 @@
 # three install calls (README of ../shared/gpu):
 #   setsid bash tools/gpu_run_all.sh > /tmp/gpuwork.log 2>&1 < /dev/null &
 # then collect /tmp/gpuwork/* with `sleep N; cp /tmp/gpuwork/* $OUT/` calls (the machine is released after 30 s
-# idle). Updated 2026-12-23 (thirteenth session): the contact kernel's thread layouts (one bead a thread on a
-# GPU, all on a CPU) and a curl's band left out of its list, checked on the card (tools/gpu_band.py); then the
-# quick bench on the card (its rows are kept section by section if the time runs out).
+# idle). Updated 2026-12-24 (fourteenth session): the viscous bending's cyclic-reduction solve against the sweep
+# on the card (tools/gpu_bend.py), then ps-cone-jet with viscous bending over its 10 ms window at 50 and 25 µm
+# insertion (issue 24 items 2 and 4: does the bending resistance make the whipping converge?), both at once.
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
 nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
-timeout 420 python3 tools/gpu_band.py --device cuda:0 --out $W/gpu_band.json > $W/log_band.txt 2>&1
-echo "band done" >> $W/status.txt
-timeout 600 python3 -m warpfiber bench --quick --device cuda:0 -o $W/bench_quick_cuda.json > $W/log_bench.txt 2>&1
+timeout 300 python3 tools/gpu_bend.py --device cuda:0 --out $W/bend_solve.json > $W/log_bend.txt 2>&1
+echo "bend done" >> $W/status.txt
+for L in 50 25; do
+  timeout 1700 python3 tools/jet_convergence.py --scene ps-cone-jet --levels $L:8000 --integrators symplectic \
+    --set jet.collect_ms=10 jet.viscous_bending=true --device cuda:0 --max-wall 1500 \
+    --out $W/cone_bend_$L.jsonl > $W/log_cone_$L.txt 2>&1 &
+done
+wait
 echo done > $W/DONE

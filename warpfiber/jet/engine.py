@@ -23,8 +23,9 @@ from ..device import init_warp, load_kernels
 from ..errors import SimulationError
 from .config import JetConfig, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
+from ..kernels.chain_pcr import V6, Blk, pcr_level
 from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
-                           bending_assemble, bending_solve,
+                           bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
                            rk4_combine, symplectic_update)
 
 HELD_STATE = int(HELD)  # the frozen state of a bead held by the closure (kernels/jet.py)
@@ -66,9 +67,13 @@ class JetLog:
 
 
 class JetBatch:
-    """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device."""
+    """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device; ``bending_solver``
+    (jets with viscous bending): ``"sweep"``, one thread a jet eliminating bead by bead (the CPU's default), or
+    ``"pcr"``, parallel cyclic reduction over bead pairs (a GPU's default); the same system, solved to round-off
+    (tests/test_jet.py)."""
 
-    def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64, fail_fast: bool = True):
+    def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64, fail_fast: bool = True,
+                 bending_solver: str | None = None):
         wp = init_warp()
 
         self.wp, self.device = wp, device
@@ -81,6 +86,11 @@ class JetBatch:
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
         self.bending = any(c.viscous_bending for c in cfgs)
+        if bending_solver is None:
+            bending_solver = "sweep" if wp.get_device(device).is_cpu else "pcr"
+        if bending_solver not in ("sweep", "pcr"):
+            raise ValueError(f"bending_solver must be 'sweep' or 'pcr', not {bending_solver!r}")
+        self.bending_solver = bending_solver
         self.step_insertion = any(c.insertion and c.insertion_check == "step" for c in cfgs)
         for c in cfgs:
             if c.top_closure == "jetspin" and (c.feed != "drawn" or c.insertion_check != "step"):
@@ -168,6 +178,17 @@ class JetBatch:
             for k in ("bend_D", "bend_U1", "bend_U2"):
                 d[k] = wp.zeros((self.J, cap), dtype=wp.mat33d, device=self.device)
             d["bend_rhs"] = vec()
+            if self.bending_solver == "pcr":  # bead pairs: two buffers of block rows, read and written by turns
+                self.cs = (cap + 1) // 2
+                g = self.J * self.cs
+                for k in ("S", "L", "U"):
+                    for t in "ab":
+                        d[f"pcr_{k}{t}"] = wp.zeros(g, dtype=Blk, device=self.device)
+                for t in "ab":
+                    d[f"pcr_b{t}"] = wp.zeros(g, dtype=V6, device=self.device)
+                d["pcr_k"] = wp.zeros(g, dtype=wp.int32, device=self.device)
+                d["pcr_m"] = wp.zeros(g, dtype=wp.int32, device=self.device)
+                self.pcr_levels = max(1, int(math.ceil(math.log2(max(self.cs, 2)))))
         for k in ("t", "dt", "q_noz", "envelope"):
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
         d["n"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
@@ -388,15 +409,42 @@ class JetBatch:
             d["q_noz"], d["m"], d["q"], d["vol"], d["G"], d["theta"], d["frozen"], d["soft"]],
             outputs=[d[kout + "x"], d[kout + "v"], d[kout + "s"]], device=self.device)
 
+    def bending_term(self):
+        """The viscous bending's backward-Euler step on the velocities: (M + h D) v⁺ = M v assembled per bead
+        (kernels/jet.py bending_assemble), solved by the sweep or by cyclic reduction (``bending_solver``)."""
+        wp, d, dim = self.wp, self.d, (self.J, self.C)
+        wp.launch(bending_assemble, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["m"], d["frozen"],
+                                                 d["vol"], d["G"], d["theta"]],
+                  outputs=[d["bend_D"], d["bend_U1"], d["bend_U2"], d["bend_rhs"]], device=self.device)
+        if self.bending_solver == "pcr":
+            self._bending_pcr()
+        else:
+            wp.launch(bending_solve, self.J, inputs=[d["n"], self.params, d["frozen"], d["bend_D"], d["bend_U1"],
+                                                     d["bend_U2"], d["bend_rhs"]], outputs=[d["v"]], device=self.device)
+
+    def _bending_pcr(self):
+        """The bending system solved by parallel cyclic reduction over bead pairs (kernels/chain_pcr.py)."""
+        wp, d, dim = self.wp, self.d, (self.J, self.cs)
+        wp.launch(bending_pack, dim, inputs=[d["n"], self.params, d["bend_D"], d["bend_U1"], d["bend_U2"], d["bend_rhs"],
+                                             self.cs],
+                  outputs=[d["pcr_Sa"], d["pcr_La"], d["pcr_Ua"], d["pcr_ba"], d["pcr_k"], d["pcr_m"]],
+                  device=self.device)
+        src, dst = "a", "b"
+        for lev in range(self.pcr_levels):
+            wp.launch(pcr_level, self.J * self.cs,
+                      inputs=[d["pcr_S" + src], d["pcr_L" + src], d["pcr_U" + src], d["pcr_b" + src], d["pcr_k"],
+                              d["pcr_m"], 1 << lev],
+                      outputs=[d["pcr_S" + dst], d["pcr_L" + dst], d["pcr_U" + dst], d["pcr_b" + dst]],
+                      device=self.device)
+            src, dst = dst, src
+        wp.launch(bending_pcr_finish, dim, inputs=[d["n"], self.params, d["frozen"], d["pcr_S" + src],
+                                                   d["pcr_b" + src], self.cs], outputs=[d["v"]], device=self.device)
+
     def step(self):
         """One time step of every running jet (the ordered physics terms)."""
         wp, d, dim = self.wp, self.d, (self.J, self.C)
         if self.bending:  # backward Euler, split off before the explicit terms (first order in the step)
-            wp.launch(bending_assemble, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["m"], d["frozen"],
-                                                     d["vol"], d["G"], d["theta"]],
-                      outputs=[d["bend_D"], d["bend_U1"], d["bend_U2"], d["bend_rhs"]], device=self.device)
-            wp.launch(bending_solve, self.J, inputs=[d["n"], self.params, d["frozen"], d["bend_D"], d["bend_U1"],
-                                                     d["bend_U2"], d["bend_rhs"]], outputs=[d["v"]], device=self.device)
+            self.bending_term()
         if self.integrator == "rk4":
             self.rate_stage(0.0, "z", "k0")
             self.rate_stage(0.5, "k0", "k1")
@@ -433,7 +481,7 @@ class JetBatch:
         if g is None:
             wp = self.wp
             load_kernels(self.device, lump, rates, rk4_combine, symplectic_update,  # compile outside the capture
-                         bending_assemble, bending_solve)
+                         bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
                     self.step()
