@@ -68,6 +68,7 @@ class JetParams:
     rheo: int  # 0: μ/μ₀ = 10^{B (c_p^m − c_p0^m)} (Yarin); 1: μ/μ₀ = (c_p/c_p0)^vn (entangled)
     vn: wp.float64
     bend: int  # 1: the viscous bending moment 3 μ π a⁴ κ̇ / 4 (bending_assemble, bending_solve)
+    bend_travel: wp.float64  # with bend: the largest h |Δv| / l a segment may take in a step (hold_for_bending; 0: unchecked)
     slender: int  # 1: the local slender-body field the bead sum misses (slender_field)
 
 
@@ -772,6 +773,29 @@ def lump(
         q_noz[j] = half * p.rho_q * vol0[j, i]
         if p.closure == 1:
             q_noz[j] = p.q_full
+
+
+@wp.kernel
+def hold_for_bending(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int32),
+                     params: wp.array(dtype=JetParams), frozen: wp.array2d(dtype=wp.int32),
+                     dt: wp.array(dtype=wp.float64)):
+    """The bending solve's geometric bound checked every step, not once a frame: a bending jet one of whose
+    segments (bead i to i + 1, the newest to the nozzle) would turn or stretch by more than ``bend_travel``
+    of its length l in the next step (h |v_{i+1} − v_i| > bend_travel · l, the nozzle and landed beads at
+    rest) stops for the rest of the frame (``n_b`` = 0, as :func:`hold_for_insertion` does), and the host
+    picks a shorter step from the new state (config.stable_dt). The frame's first step keeps the bound by
+    construction; this catches a top that bunches within a frame (ps-jet: thrown back at 0.26–0.35 ms with
+    frames of 8–256 steps, runs with one-step frames). One thread a bead; every writer writes 0."""
+    j, i = wp.tid()
+    n = n_b[j]
+    p = params[j]
+    if i >= n or p.bend == 0 or p.bend_travel <= wp.float64(0.0):
+        return
+    vi = bead_velocity(v, frozen, j, i, n)
+    vu = bead_velocity(v, frozen, j, i + 1, n)
+    l = wp.length(bead_position(x, j, i + 1, n, p.nozzle) - x[j, i])
+    if dt[j] * wp.length(vu - vi) > p.bend_travel * l:
+        n_b[j] = 0
 
 
 @wp.kernel

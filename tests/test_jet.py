@@ -1226,6 +1226,21 @@ def test_viscous_bending_runs_the_cone_jets_bunched_top_at_the_default_step():
         jc.BENDING_GEOMETRY = old
 
 
+def test_viscous_bending_bound_is_checked_every_step():
+    """ps-jet with viscous bending: the fresh jet rams the start-up column's top, which crumples into a tangle
+    of 7-50 µm segments whose ends whirl 20-36 m/s apart. Each frame starts within the geometric bound, but
+    within a frame of 8 or more steps the tangle outruns it and the top is thrown back (0.26-0.35 ms); the
+    device's check every step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs."""
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True})
+    b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    b.run_until(6e-4)
+    assert b.logs[0].error == "" and b.t[0] >= 6e-4
+    late = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    late.bending_hold = False
+    with pytest.raises(wf.SimulationError, match="pushed back up past the nozzle"):
+        late.run_until(6e-4)
+
+
 def _batch_state(b):
     return {k: b.h[k].copy() for k in b.h} | {"n": b.n.copy(), "t": b.t.copy(), "dt": b.dt.copy()}
 

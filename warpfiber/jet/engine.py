@@ -21,10 +21,12 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
+from . import config as jet_config
 from .config import JetConfig, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
-from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_insertion, land, lump, maxwell_exact, pump, rates,
+from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_bending, hold_for_insertion, land, lump, maxwell_exact,
+                           pump, rates,
                            bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
                            rk4_combine, symplectic_update)
 
@@ -99,6 +101,9 @@ class JetBatch:
         # True: every jet's host terms run every frame, and a jet _due did not flag must come out unchanged
         # but for its counters (RuntimeError otherwise): the oracle of the skip (tests/test_jet.py)
         self.audit_due = False
+        # False: the bending's geometric bound only at each frame's start (as before 2026-12-24), not every step
+        # (hold_for_bending): what the per-step check prevents (tests/test_jet.py)
+        self.bending_hold = True
         params = []
         for c, noz in zip(cfgs, self.nozzle):
             p = JetParams()
@@ -114,6 +119,8 @@ class JetBatch:
             p.solid_G = c.solid_modulus
             p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)
             p.bend = 1 if c.viscous_bending else 0
+            # stable_dt's geometric bound, checked every step (not with a fixed step: there is no shorter one to take)
+            p.bend_travel = 2.0 * jet_config.BENDING_GEOMETRY * c.dt_safety if c.dt_fixed <= 0 else 0.0
             p.slender = 1 if c.slender_coulomb else 0
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
@@ -474,6 +481,9 @@ class JetBatch:
         if self.step_insertion:
             wp.launch(hold_for_insertion, self.J, inputs=[d["x"], d["n"], self.params, d["frozen"]],
                       device=self.device)
+        if self.bending and self.bending_hold:
+            wp.launch(hold_for_bending, dim, inputs=[d["x"], d["v"], d["n"], self.params, d["frozen"], d["dt"]],
+                      device=self.device)
 
     def graph(self, n: int):
         key = (n, self.C)
@@ -481,7 +491,8 @@ class JetBatch:
         if g is None:
             wp = self.wp
             load_kernels(self.device, lump, rates, rk4_combine, symplectic_update,  # compile outside the capture
-                         bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level)
+                         bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level,
+                         hold_for_bending)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
                     self.step()
