@@ -5,14 +5,15 @@
 # then collect /tmp/gpuwork/* with `sleep N; cp /tmp/gpuwork/* $OUT/` calls (the machine is released after 30 s
 # idle). Updated 2026-12-24 (fourteenth session): the viscous bending's cyclic-reduction solve against the sweep
 # on the card (tools/gpu_bend.py), then ps-cone-jet with viscous bending over its 10 ms window at 50 and 25 µm
-# insertion (issue 24 items 2 and 4: does the bending resistance make the whipping converge?), both at once.
+# insertion (issue 24 items 2 and 4: does the bending resistance make the whipping converge?), both at once
+# (GPU_LEVELS="50" for one; GPU_SKIP_CHECK=1 skips the solve check).
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
 nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
-timeout 300 python3 tools/gpu_bend.py --device cuda:0 --out $W/bend_solve.json > $W/log_bend.txt 2>&1
+[ -n "$GPU_SKIP_CHECK" ] || timeout 300 python3 tools/gpu_bend.py --device cuda:0 --out $W/bend_solve.json > $W/log_bend.txt 2>&1
 echo "bend done" >> $W/status.txt
-for L in 50 25; do
+for L in ${GPU_LEVELS:-50 25}; do
   timeout 1700 python3 tools/jet_convergence.py --scene ps-cone-jet --levels $L:8000 --integrators symplectic \
     --set jet.collect_ms=10 jet.viscous_bending=true --device cuda:0 --max-wall 1500 \
     --out $W/cone_bend_$L.jsonl > $W/log_cone_$L.txt 2>&1 &
