@@ -27,6 +27,9 @@ def test_bench_quick_json(capsys, tmp_path):
     assert all(r["error"] < 1e-9 for r in by["mat/contact-search"] + by["dust/ballistic"] + by["mat/spacers"])
     # each jet of a batch keeps its own frames: the batch is the jets one at a time, exactly
     assert all(r["error"] == 0.0 for r in by["jet/batch"])
+    # a bending jet runs through its bunched top at the default step, its tip within 1 % of a 5x finer step's
+    bd = by["jet/bending"]
+    assert len(bd) == 3 and "failed" not in bd[0] and bd[0]["error"] < 0.01 and bd[1]["error"] < 0.01
     # the jet's force kernel alone is the NumPy sum of the same Coulomb, nozzle and field forces (round-off)
     ck = by["jet/coulomb-kernel"]
     assert len(ck) == 1 and ck[0]["error"] < 1e-12 and ck[0]["throughput_unit"] == "Coulomb pairs/s"

@@ -35,6 +35,9 @@ reference computed in the same run:
   error = relative landing-diameter difference to RK4 at dt_safety 0.125. Coulomb pairs/s.
 - ``jet/batch``: jets at 10-25 kV integrated in one launch vs the same jets one at a time; error =
   largest relative diameter difference (0: batching does not change a jet). Jets/s.
+- ``jet/bending``: ps-cone-jet with viscous bending (100 µm insertion, 1 ms; 2 ms in the full run) at
+  dt_safety 0.5 (the default) and 0.25, and without bending at 0.5 (its cost); error = |tip travel / tip
+  travel(bending, dt_safety 0.1) − 1|. Coulomb pairs/s.
 Quote ratios from one run (same device, same load). ``tools/bench_export.py`` measures export at
 full size (1 mm², millions of beads).
 """
@@ -520,6 +523,39 @@ def _jet_rows(device, dev, quick):
         rows.append({"case": "jet/batch", "device": dev, "variant": f"{n} ps-jets 10-12 kV, {name}", "wall_s": wall,
                      "throughput": n / wall, "throughput_unit": "jets/s", "error": err,
                      "error_metric": f"max |tip travel batch / alone − 1| at {t_end * 1e3:g} ms (same jets)"})
+    return rows + _bending_rows(device, dev, quick)
+
+
+def _bending_rows(device, dev, quick):
+    """ps-cone-jet with viscous bending through the top's bunching (the start-up column's top, 0.15 ms at 100
+    µm insertion: what the geometric bound of the step is for, docs/jet.md): the default step and half of it
+    against a fifth, and the same jet without bending for its cost."""
+    import warpfiber as wf
+    from .jet import JetBatch, JetConfig
+
+    t_end = 1e-3 if quick else 2e-3
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 100.0})
+
+    def spin(bend, saf):
+        t0 = time.perf_counter()
+        b = JetBatch([JetConfig.from_scene(sc.with_overrides({"jet.viscous_bending": bend,
+                                                              "solver.dt_safety": saf}))], device, fail_fast=False)
+        b.run_until(t_end)
+        lg = b.logs[0]
+        travel = math.nan if lg.error else b.cfgs[0].distance - float(b.h["x"][0, 0, 2])
+        return travel, lg.pairs, time.perf_counter() - t0, lg.error, lg.steps
+
+    ref = spin(True, 0.1)[0]
+    rows = []
+    for bend, saf in ((True, 0.5), (True, 0.25), (False, 0.5)):
+        d, pairs, wall, why, steps = spin(bend, saf)
+        rows.append({"case": "jet/bending", "device": dev,
+                     "variant": f"ps-cone-jet 100 µm insertion, {'viscous bending' if bend else 'no bending'}, "
+                                f"dt_safety {saf}, {t_end * 1e3:g} ms, {steps} steps",
+                     "wall_s": wall, "throughput": pairs / wall, "throughput_unit": "Coulomb pairs/s",
+                     "error": abs(d / ref - 1),
+                     "error_metric": f"|tip travel / tip travel(bending, dt_safety 0.1) − 1| at {t_end * 1e3:g} ms"}
+                    | ({"failed": why} if why else {}))
     return rows
 
 
