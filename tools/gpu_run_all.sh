@@ -6,7 +6,10 @@
 # idle). Updated 2026-12-24 (fourteenth session): the viscous bending's cyclic-reduction solve against the sweep
 # on the card (tools/gpu_bend.py), then ps-cone-jet with viscous bending over its 10 ms window at 50 and 25 µm
 # insertion (issue 24 items 2 and 4: does the bending resistance make the whipping converge?), both at once
-# (GPU_LEVELS="50" for one; GPU_SKIP_CHECK=1 skips the solve check).
+# (GPU_LEVELS="50" for one; GPU_SKIP_CHECK=1 skips the solve check). A 1 mm start-up column
+# (GPU_START_UM, the scene's is 2 mm): the same stream within 0.5 % (d) and 3.6 % (v) at 100-200 µm on the CPU,
+# in 2.4x fewer steps, since the 2 mm column's crumpled top holds the step down (docs/jet.md). The 2026-12-24 run
+# was lost (the machine was taken back): run this first next time.
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
@@ -15,7 +18,7 @@ nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
 echo "bend done" >> $W/status.txt
 for L in ${GPU_LEVELS:-50 25}; do
   timeout 1700 python3 tools/jet_convergence.py --scene ps-cone-jet --levels $L:8000 --integrators symplectic \
-    --set jet.collect_ms=10 jet.viscous_bending=true --device cuda:0 --max-wall 1500 \
+    --set jet.collect_ms=10 jet.viscous_bending=true jet.initial_length_um=${GPU_START_UM:-1000} --device cuda:0 --max-wall 1500 \
     --out $W/cone_bend_$L.jsonl > $W/log_cone_$L.txt 2>&1 &
 done
 wait
