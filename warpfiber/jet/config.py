@@ -234,11 +234,13 @@ class JetConfig:
 
 # explicit stability limits of ω·dt for an undamped oscillator: symplectic Euler 2, RK4 2√2
 STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
-#: with jet.viscous_bending, the step is also held to BENDING_GEOMETRY · l / |Δv| at the default dt_safety 0.5
-#: (it scales with dt_safety like every bound): the bending solve takes its joints' geometry from the step's start, so no segment may turn or
-#: stretch by more than a fifth of itself in one step. Measured (ps-cone-jet, 100 µm insertion): without it the
-#: top's short, bunched segments (6-20 µm, ends 10 m/s apart, i.e. their own length in one step) are thrown back
-#: at 0.15 ms at dt_safety 0.5 and 0.25, and run at 0.2 and below (docs/jet.md, "Viscous bending").
+#: With jet.viscous_bending the step is also at most BENDING_GEOMETRY · l / |Δv| of every segment at the default
+#: dt_safety 0.5 (it scales with dt_safety like every bound). The bending solve takes its joints' geometry from
+#: the step's start, so no segment may turn or stretch by more than a fifth of itself in one step. Set here from
+#: each frame's start state and checked on the device after every step (kernels/jet.py hold_for_bending).
+#: Measured (ps-cone-jet, 100 µm insertion): without it the top's bunched segments (6-20 µm, ends 10-20 m/s apart,
+#: i.e. their own length in one step) are thrown back at 0.15 ms at dt_safety 0.5 and 0.25, and run at 0.2 and
+#: below (docs/jet.md, "Why viscous bending threw the top back").
 BENDING_GEOMETRY = 0.2
 
 

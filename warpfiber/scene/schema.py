@@ -187,7 +187,9 @@ JET = {
     "viscosity_exponent": Key(float, 3.75, "n in μ/μ₀ = (c_p/c_p0)^n (rheology = \"entangled\"; 3.4–4 for entangled "
                               "solutions and melts, 15/4 de Gennes' good-solvent scaling)", lo=0.0, hi=20.0),
     "viscous_bending": Key(bool, False, "resist bending with the viscous moment of a thread, 3 μ π a⁴ κ̇ / 4 "
-                           "(Trouton: a viscous rod's bending viscosity is 3 μ I); μ = G θ of each segment"),
+                           "(Trouton: a viscous rod's bending viscosity is 3 μ I); μ = G θ of each segment. It also holds the "
+                           "automatic step to a fifth of each segment's length over its ends' speed difference, "
+                           "checked every step (docs/jet.md, \"Why viscous bending threw the top back\")"),
     "slender_coulomb": Key(bool, False, "add to the bead-bead Coulomb sum the local slender-body field it misses: the "
                            "sum over charges Δ apart cuts the line charge's near field off at the spacing Δ, a thread "
                            "at its radius a, so each bead gets −ln(Δ/a) λ′/(2π ε₀) along the thread (λ′ the gradient "
