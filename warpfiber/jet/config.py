@@ -244,6 +244,15 @@ STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
 BENDING_GEOMETRY = 0.2
 
 
+def bending_travel(cfg: JetConfig) -> float:
+    """The largest h |Δv| / l a segment of a bending jet may take in one step (the device's check of the bound
+    above, kernels/jet.py hold_for_bending): 2 BENDING_GEOMETRY · dt_safety, or 0 (unchecked) without bending or
+    with a fixed step (there is no shorter one to take)."""
+    if not cfg.viscous_bending or cfg.dt_fixed > 0:
+        return 0.0
+    return 2.0 * BENDING_GEOMETRY * cfg.dt_safety
+
+
 def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
     """(n,) m: length of each segment of a jet with beads ``x`` ((n, 3) m, leading bead first); the
     last segment ends at the nozzle."""

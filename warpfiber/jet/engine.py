@@ -21,8 +21,7 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
-from . import config as jet_config
-from .config import JetConfig, segment_lengths, segment_lengths_batch, stable_dt_batch
+from .config import JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
 from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_bending, hold_for_insertion, land, lump, maxwell_exact,
@@ -119,8 +118,7 @@ class JetBatch:
             p.solid_G = c.solid_modulus
             p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)
             p.bend = 1 if c.viscous_bending else 0
-            # stable_dt's geometric bound, checked every step (not with a fixed step: there is no shorter one to take)
-            p.bend_travel = 2.0 * jet_config.BENDING_GEOMETRY * c.dt_safety if c.dt_fixed <= 0 else 0.0
+            p.bend_travel = bending_travel(c)  # stable_dt's geometric bound, checked every step
             p.slender = 1 if c.slender_coulomb else 0
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
