@@ -286,10 +286,16 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     if cfg.integrator == "rk4":
         dt = min(dt, 2.78 * float(theta.min()))
     if cfg.viscous_bending and v is not None:
-        dv = np.linalg.norm(np.vstack([v[1:], np.zeros((1, 3))]) - v, axis=1)
-        with np.errstate(divide="ignore"):
-            dt = min(dt, 2.0 * BENDING_GEOMETRY * float((l / dv).min()))
+        dt = min(dt, _bending_bound(l, v))
     return cfg.dt_safety * dt
+
+
+def _bending_bound(l: np.ndarray, v: np.ndarray) -> float:
+    """s, before dt_safety: 2 BENDING_GEOMETRY · min l/|Δv| over one jet's segments (``l`` (n,) m, ``v`` (n, 3)
+    m/s, the newest bead's segment ending at the nozzle, at rest)."""
+    dv = np.linalg.norm(np.vstack([v[1:], np.zeros((1, 3))]) - v, axis=1)
+    with np.errstate(divide="ignore"):
+        return 2.0 * BENDING_GEOMETRY * float((l / dv).min())
 
 
 def segment_lengths_batch(x: np.ndarray, nozzle: np.ndarray, n: np.ndarray, w: int | None = None) -> np.ndarray:
@@ -339,9 +345,6 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
     for j, cf in enumerate(cfgs):
         if cf.integrator == "rk4":
             dt[j] = min(dt[j], 2.78 * float(theta[j, : n[j]].min()))
-        if cf.viscous_bending and v is not None:  # (the same operations as stable_dt's, on this row)
-            k = int(n[j])
-            dv = np.linalg.norm(np.vstack([v[j, 1:k], np.zeros((1, 3))]) - v[j, :k], axis=1)
-            with np.errstate(divide="ignore"):
-                dt[j] = min(dt[j], 2.0 * BENDING_GEOMETRY * float((l[j, :k] / dv).min()))
+        if cf.viscous_bending and v is not None:  # (stable_dt's bound, on this row)
+            dt[j] = min(dt[j], _bending_bound(l[j, : n[j]], v[j, : n[j]]))
     return np.array([cf.dt_safety for cf in cfgs]) * dt
