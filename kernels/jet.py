@@ -70,6 +70,7 @@ class JetParams:
     bend: int  # 1: the viscous bending moment 3 μ π a⁴ κ̇ / 4 (bending_assemble, bending_solve)
     bend_travel: wp.float64  # with bend: the largest h |Δv| / l a segment may take in a step (hold_for_bending; 0: unchecked)
     slender: int  # 1: the local slender-body field the bead sum misses (slender_field)
+    probe_z: wp.float64  # m, height of the probe plane (probe); only read when the batch probes
 
 
 # ``frozen`` state of a new bead held on the nozzle line by JETSPIN's top closure: no forces, not moved,
@@ -223,6 +224,20 @@ def polymer_fraction(cp0: wp.float64, vol0: wp.float64, vol: wp.float64):
     """Polymer weight fraction c_p (1) of a segment fed as ``vol0`` (m³) at c_p0 and now ``vol`` (m³):
     the polymer stays, the solvent evaporates, c_p = c_p0 V0/V."""
     return cp0 * vol0 / vol
+
+
+@wp.func
+def bead_section(x: wp.array2d(dtype=wp.vec3d), vol: wp.array2d(dtype=wp.float64),
+                 vol0: wp.array2d(dtype=wp.float64), j: int, i: int, n: int, nozzle: wp.vec3d, cp0: wp.float64):
+    """(ā (m), c̄_p (1)) at bead i of jet j: the jet radius and polymer fraction, the mean of the bead's two
+    segments (the segment above alone for the leading bead); what ``land`` and ``probe`` record."""
+    xi = x[j, i]
+    a = jet_radius(vol[j, i], wp.length(top(x, j, i, n, nozzle) - xi))
+    cp = polymer_fraction(cp0, vol0[j, i], vol[j, i])
+    if i > 0:
+        a = wp.float64(0.5) * (a + jet_radius(vol[j, i - 1], wp.length(xi - x[j, i - 1])))
+        cp = wp.float64(0.5) * (cp + polymer_fraction(cp0, vol0[j, i - 1], vol[j, i - 1]))
+    return a, cp
 
 
 @wp.func
@@ -493,10 +508,12 @@ def land(
     land_t: wp.array2d(dtype=wp.float64), land_v: wp.array2d(dtype=wp.vec3d), land_a: wp.array2d(dtype=wp.float64),
     land_cp: wp.array2d(dtype=wp.float64), envelope: wp.array(dtype=wp.float64),
 ):
-    """Beads that reached the collector (z ≤ 0) freeze there; their landing time (s), velocity
+    """Beads that reached the collector (z ≤ 0) freeze (``frozen`` 1); their landing time (s), velocity
     (m/s), local jet radius ā (m) and polymer weight fraction c̄_p = c_p0 V0/V (1; both the mean of
     the bead's two segments) are recorded. ``envelope``: the largest distance (m) of any bead from
-    the nozzle axis so far."""
+    the nozzle axis so far. Positions are only read here: :func:`ground` puts the new landings on the
+    collector after (a bead's radius reads its neighbour, which may land in the same step: in place, the
+    result would depend on the threads' order)."""
     j, i = wp.tid()
     n = n_b[j]
     if i >= n:
@@ -509,15 +526,47 @@ def land(
     frozen[j, i] = 1
     land_t[j, i] = t[j] + dt[j]
     land_v[j, i] = v[j, i]
-    a = jet_radius(vol[j, i], wp.length(top(x, j, i, n, noz) - xi))
-    cp = polymer_fraction(params[j].cp0, vol0[j, i], vol[j, i])
-    if i > 0:
-        a = wp.float64(0.5) * (a + jet_radius(vol[j, i - 1], wp.length(xi - x[j, i - 1])))
-        cp = wp.float64(0.5) * (cp + polymer_fraction(params[j].cp0, vol0[j, i - 1], vol[j, i - 1]))
+    a, cp = bead_section(x, vol, vol0, j, i, n, noz, params[j].cp0)
     land_a[j, i] = a
     land_cp[j, i] = cp
+
+
+@wp.kernel
+def ground(n_b: wp.array(dtype=wp.int32), frozen: wp.array2d(dtype=wp.int32), x: wp.array2d(dtype=wp.vec3d),
+           v: wp.array2d(dtype=wp.vec3d)):
+    """Beads landed and not yet logged (``frozen`` 1) rest on the collector: z = 0 (m), v = 0."""
+    j, i = wp.tid()
+    if i >= n_b[j] or frozen[j, i] != 1:
+        return
+    xi = x[j, i]
     x[j, i] = wp.vec3d(xi[0], xi[1], wp.float64(0.0))
     v[j, i] = wp.vec3d()
+
+
+@wp.kernel
+def probe(
+    t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
+    params: wp.array(dtype=JetParams), vol: wp.array2d(dtype=wp.float64), vol0: wp.array2d(dtype=wp.float64),
+    x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
+    probe_t: wp.array2d(dtype=wp.float64), probe_v: wp.array2d(dtype=wp.vec3d), probe_a: wp.array2d(dtype=wp.float64),
+    probe_cp: wp.array2d(dtype=wp.float64),
+):
+    """A bead's first step below the probe plane z = ``params.probe_z`` (m) records, as ``land`` does at the
+    collector, the time (s), velocity (m/s), jet radius ā (m) and polymer fraction c̄_p (1) there; ``probe_t``
+    0 = not crossed yet. The thread is still free there, so these sample the stream, not the coils the
+    collector lays it in (docs/jet.md, "The stream above the collector")."""
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n or probe_t[j, i] > wp.float64(0.0):
+        return
+    xi = x[j, i]
+    if xi[2] > params[j].probe_z:
+        return
+    probe_t[j, i] = t[j] + dt[j]
+    probe_v[j, i] = v[j, i]
+    a, cp = bead_section(x, vol, vol0, j, i, n, params[j].nozzle, params[j].cp0)
+    probe_a[j, i] = a
+    probe_cp[j, i] = cp
 
 
 @wp.kernel

@@ -1365,3 +1365,78 @@ def test_refinement_that_grows_the_arrays_conserves_the_fluid():
     assert int(b.n[0]) == n + len(long)
     for x0, x1 in zip(before, _totals(b)):
         np.testing.assert_allclose(x1, x0, rtol=1e-12, atol=1e-30)
+
+
+def _cone(**over):
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 1.0, **over})
+    b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    while b.frame():
+        pass
+    return b
+
+
+def test_the_probe_plane_observes_without_changing_the_jet():
+    """The probe plane (jet.probe_height_mm) only records: the jet with it is the jet without it bit for bit;
+    what crosses in the stream window is the dried stream, at the landing stream's speed within 2x."""
+    plain, probed = _cone(), _cone(**{"jet.probe_height_mm": 5.0})
+    for k in plain.h:
+        np.testing.assert_array_equal(plain.h[k], probed.h[k], err_msg=k)
+    assert _batch_logs(plain) == _batch_logs(probed)
+    lg, n = probed.logs[0], int(probed.n[0])
+    assert len(lg.probe_t) > len(lg.landed_t) > 50 and min(lg.probe_t) < min(lg.landed_t)
+    assert len(set(lg.probe_id)) == len(lg.probe_id)  # each bead once
+    s = jet_summary(probed.cfgs[0], lg, n)
+    assert s["probe_stream_crossings"] > 20
+    assert s["probe_polymer_fraction"] == pytest.approx(probed.cfgs[0].solid_fraction, rel=1e-6)
+    assert 0.5 < s["probe_speed_m_s"] / s["deposition_velocity_median_m_s"] < 2.0
+
+
+def test_the_probe_plane_counts_each_fluid_once():
+    """Each segment's fluid is counted once, as its lower bead first crosses; a segment refined after it
+    crossed passes the mark to its new bead (else its upper half would be counted again): crossed + the
+    segments still above the plane = everything fed, exactly, on a jet that refines below the plane."""
+    b = JetBatch([base_cfg(**(PS | {"probe_height": 0.05, "collect_time": 2e-5}))], "cpu")
+    while b.frame():
+        pass
+    lg, h, n = b.logs[0], b.h, int(b.n[0])
+    crossed = set(lg.probe_id)
+    inherited = [i for i, t in zip(h["id"][0, :n], h["probe_t"][0, :n]) if t > 0 and i not in crossed]
+    assert lg.refined > 0 and len(inherited) > 5 and len(lg.probe_t) > 20  # the path under test ran
+    above = h["probe_t"][0, :n] == 0
+    np.testing.assert_allclose(sum(lg.probe_vol0) + h["vol0"][0, :n][above].sum(), lg.fed_volume, rtol=1e-12)
+
+
+def test_a_probe_plane_at_the_collector_records_what_the_landing_records():
+    """A plane 1 nm above the collector is crossed in the step a bead lands: the probe's time, velocity,
+    radius, polymer fraction and fluid are the landing's, bead by bead (the two kernels share bead_section)."""
+    b = _cone(**{"jet.probe_height_mm": 1e-6})
+    lg = b.logs[0]
+    probe = dict(zip(lg.probe_id, zip(lg.probe_t, lg.probe_v, lg.probe_a, lg.probe_cp, lg.probe_vol0)))
+    assert len(lg.landed_id) > 50
+    for i, t, v, a, cp, vol0 in zip(lg.landed_id, lg.landed_t, lg.landed_v, lg.landed_a, lg.landed_cp,
+                                    lg.landed_vol0):
+        pt, pv, pa, pcp, pvol0 = probe[i]
+        assert (pt, pa, pcp, pvol0) == (t, a, cp, vol0)
+        np.testing.assert_array_equal(pv, v)
+
+
+def test_weighted_median():
+    from warpfiber.jet import weighted_median
+    rng = np.random.default_rng(3)
+    for n in (1, 2, 7, 10):
+        x = rng.normal(size=n)
+        assert weighted_median(x, np.ones(n)) == pytest.approx(float(np.median(x)), abs=1e-15)
+    # a weight is a count: x with weight 3 is x three times
+    x, w = np.array([1.0, 2.0, 5.0]), np.array([1.0, 3.0, 1.0])
+    assert weighted_median(x, w) == float(np.median([1.0, 2.0, 2.0, 2.0, 5.0]))
+    assert weighted_median(np.array([1.0, 9.0]), np.array([1.0, 4.0])) == 9.0
+
+
+@pytest.mark.parametrize("over,key", [({"jet.probe_height_mm": 100.0}, "jet.probe_height_mm"),
+                                      ({"jet.probe_height_mm": 5.0, "jet.collect_ms": 0.0}, "jet.probe_height_mm")])
+def test_a_probe_plane_the_jet_cannot_cross_is_refused(tmp_path, over, key):
+    from warpfiber.errors import BadInputError
+    with pytest.raises(BadInputError) as e:
+        wf.load_scene("ps-cone-jet").with_overrides(over)
+    assert e.value.key == key

@@ -4,10 +4,12 @@ both integrators and two step safeties. Prints a table, appends JSON lines.
 
     python tools/jet_convergence.py [--scene ps-jet] [--levels 200:8000 100:4000 50:2000]
         [--safety 0.5 0.25] [--integrators rk4 symplectic] [--set KEY=VALUE ...] [--out docs/data/jet_convergence.jsonl]
-        [--max-wall 1200]
+        [--max-wall 1200] [--probe-mm 2 5 10]
 
 A level ``I:S`` is jet.insert_length_um = I, jet.max_segment_um = S (µm). Each run is capped at
-``--max-wall`` seconds (reported as not finished).
+``--max-wall`` seconds (reported as not finished). ``--probe-mm`` runs one jet per probe plane height
+(jet.probe_height_mm) in one batch: the plane only records, so the jets are the same jet (on a GPU the
+batch costs about what one jet does; on a CPU each jet costs its own), one row each.
 """
 
 import argparse
@@ -27,14 +29,15 @@ KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envel
         "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps", "deposit_spread_cm", "fragment_fraction", "stream_flux_ratio", "stream_mass_ratio")
 
 
-def one(scene, max_wall, device):
-    cfg = JetConfig.from_scene(scene)
-    b = JetBatch([cfg], device)
+def one(scenes, max_wall, device):
+    """One row per scene of ``scenes``, all run in one batch."""
+    cfgs = [JetConfig.from_scene(sc) for sc in scenes]
+    b = JetBatch(cfgs, device)
     t0 = time.perf_counter()
 
     def unfinished(**extra):  # where the jet got to
-        return {"finished": False, **extra, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
-                "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}
+        return [{"finished": False, **extra, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
+                 "tip_z_cm": float(b.h["x"][0, 0, 2] * 1e2), "n_beads": int(b.n[0])}] * len(cfgs)
 
     try:
         while b.frame():
@@ -42,8 +45,12 @@ def one(scene, max_wall, device):
                 return unfinished()
     except SimulationError as e:  # a failed run is a result of the ladder too
         return unfinished(failed=str(e))
-    s = jet_summary(cfg, b.logs[0], int(b.n[0]))
-    return {"finished": True, "wall_s": time.perf_counter() - t0, **{k: s.get(k, float("nan")) for k in KEYS}}
+    rows = []
+    for j, cfg in enumerate(cfgs):
+        s = jet_summary(cfg, b.logs[j], int(b.n[j]))
+        rows.append({"finished": True, "wall_s": time.perf_counter() - t0, **{k: s.get(k, float("nan")) for k in KEYS},
+                     **{k: v for k, v in s.items() if k.startswith("probe_")}})  # the stream through the plane
+    return rows
 
 
 def main():
@@ -56,6 +63,7 @@ def main():
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--max-wall", type=float, default=1200.0)
     ap.add_argument("--out", default="docs/data/jet_convergence.jsonl")
+    ap.add_argument("--probe-mm", type=float, nargs="*", default=[])
     a = ap.parse_args()
     base = wf.load_scene(a.scene)
     if a.set:
@@ -67,16 +75,19 @@ def main():
             for saf in a.safety:
                 sc = base.with_overrides({"jet.insert_length_um": ins, "jet.max_segment_um": seg,
                                           "solver.integrator": integ, "solver.dt_safety": saf})
-                r = one(sc, a.max_wall, a.device)
-                row = {"scene": a.scene, "set": a.set, "insert_length_um": ins, "max_segment_um": seg,
-                       "integrator": integ, "dt_safety": saf, "device": a.device, **r,
-                       "jet": dict(sc["jet"])}  # every jet key as run: a scene edited later cannot blur the row
-                with open(a.out, "a") as f:
-                    f.write(json.dumps(row) + "\n")
-                vals = " ".join(f"{r.get(k, float('nan')):>12.5g}" for k in KEYS) if r["finished"] else \
-                    f"  {'failed' if 'failed' in r else 'not finished'}: {r['simulated_ms']:.3g} ms simulated, tip at " \
-                    f"{r['tip_z_cm']:.3g} cm"
-                print(f"{lev:>12} {integ:>10} {saf:>6g} {vals}   {r['wall_s']:.1f}", flush=True)
+                scs = [sc.with_overrides({"jet.probe_height_mm": h}) for h in a.probe_mm] or [sc]
+                for sc, r in zip(scs, one(scs, a.max_wall, a.device)):
+                    row = {"scene": a.scene, "set": a.set, "insert_length_um": ins, "max_segment_um": seg,
+                           "integrator": integ, "dt_safety": saf, "device": a.device, **r,
+                           "jet": dict(sc["jet"])}  # every jet key as run: a scene edited later cannot blur the row
+                    with open(a.out, "a") as f:
+                        f.write(json.dumps(row) + "\n")
+                    vals = " ".join(f"{r.get(k, float('nan')):>12.5g}" for k in KEYS) if r["finished"] else \
+                        f"  {'failed' if 'failed' in r else 'not finished'}: {r['simulated_ms']:.3g} ms simulated, " \
+                        f"tip at {r['tip_z_cm']:.3g} cm"
+                    probe = f"  probe {r['probe_height_mm']:g} mm: {r.get('probe_speed_m_s', float('nan')):.4g} m/s, " \
+                        f"{r.get('probe_diameter_dry_um', float('nan')):.4g} um" if "probe_height_mm" in r else ""
+                    print(f"{lev:>12} {integ:>10} {saf:>6g} {vals}   {r['wall_s']:.1f}{probe}", flush=True)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,8 @@ from ..safety import warn
 from .config import JetConfig, charge_problem
 from .engine import JetBatch, JetLog
 
-__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "jet_arrays", "fragment_warning"]
+__all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "probe_summary", "weighted_median",
+           "jet_arrays", "fragment_warning"]
 
 
 def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
@@ -94,6 +95,55 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         span = float(t_land.max() - t_land.min())
         if q_eff > 0 and span > 0 and fed.any():
             s["stream_mass_ratio"] = float(np.sum(np.array(lg.landed_vol0)[fed]) / (q_eff * span))
+    if cfg.probe_height > 0:
+        s.update(probe_summary(cfg, lg))
+    return s
+
+
+def weighted_median(x: np.ndarray, w: np.ndarray) -> float:
+    """The median of ``x`` with weights ``w`` (≥ 0, not all 0): the smallest x whose cumulative weight
+    reaches half, the mean of two where it lands exactly on a boundary."""
+    o = np.argsort(x)
+    x, c = x[o], np.cumsum(w[o])
+    half = 0.5 * c[-1]
+    k = int(np.searchsorted(c, half))
+    if k + 1 < len(x) and np.isclose(c[k], half, rtol=1e-12, atol=0.0):
+        return float(0.5 * (x[k] + x[k + 1]))
+    return float(x[k])
+
+
+def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
+    """The stream through the probe plane (jet.probe_height_mm above the collector) within the stream window
+    (from the leading bead's landing on), over the beads fed after t = 0, each weighted by the fluid its
+    segment left the nozzle with (∝ its polymer): a bead's share of the flux, whatever the beads' spacing.
+    Medians by landing count beads, and where the collector lays the thread in loops or refinement splits
+    segments, beads are not equal shares (docs/jet.md, "The stream above the collector")."""
+    s = {"probe_height_mm": 1e3 * cfg.probe_height, "probe_crossings": len(lg.probe_t)}
+    if lg.first_land is None or not lg.probe_t:
+        return s
+    t = np.array(lg.probe_t)
+    ids = np.array(lg.probe_id)
+    sel = (t >= lg.first_land["t"]) & (ids >= lg.n_initial)
+    s["probe_stream_crossings"] = int(sel.sum())
+    if sel.sum() < 2:
+        return s
+    w = np.array(lg.probe_vol0)[sel]
+    sp = np.linalg.norm(np.array(lg.probe_v)[sel], axis=1)
+    a = np.array(lg.probe_a)[sel]
+    cp = np.array(lg.probe_cp)[sel]
+    a_dry = np.asarray(cfg.dry_radius(a, cp))
+    mean = lambda q: float(np.sum(w * q) / np.sum(w))  # noqa: E731
+    s["probe_speed_m_s"] = mean(sp)
+    s["probe_speed_median_m_s"] = weighted_median(sp, w)
+    s["probe_diameter_um"] = 2e6 * mean(a)
+    s["probe_diameter_dry_um"] = 2e6 * mean(a_dry)
+    s["probe_diameter_dry_median_um"] = 2e6 * weighted_median(a_dry, w)
+    s["probe_polymer_fraction"] = mean(cp)
+    # the fluid through the plane over what the nozzle gave in the same time (1 for a steady stream)
+    q_eff = (lg.fed_volume - lg.initial_volume) / lg.t if lg.t > 0 else 0.0
+    span = float(t[sel].max() - t[sel].min())
+    if q_eff > 0 and span > 0:
+        s["probe_mass_ratio"] = float(np.sum(w) / (q_eff * span))
     return s
 
 
@@ -113,8 +163,9 @@ def fragment_warning(s: dict) -> str:
             "(docs/jet.md, 'The dissertation's trends from the bundled jets')")
 
 
-def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
-    """``/jet/...`` datasets (snapshots as CSR over beads; deposition points) and their units."""
+def jet_arrays(lg: JetLog, probe: bool = False) -> tuple[dict, dict]:
+    """``/jet/...`` datasets (snapshots as CSR over beads; deposition points; with ``probe`` the crossings of
+    the probe plane) and their units."""
     snaps = lg.snaps
     offs = np.cumsum([0] + [len(s[1]) for s in snaps]).astype(np.int64)
     cat = (lambda i, w: np.concatenate([s[i] for s in snaps]) if snaps else np.zeros((0, w)))  # noqa: E731
@@ -140,6 +191,23 @@ def jet_arrays(lg: JetLog) -> tuple[dict, dict]:
              "jet/deposits/polymer_fraction": "1, polymer weight fraction c_p at landing (the dry radius is "
                                               "radius √(c_p ρ/ρ_p))",
              "jet/deposits/bead_id": "insertion order (0 = the leading bead)"}
+    if probe:
+        arrays.update({
+            "jet/probe/time_s": np.array(lg.probe_t),
+            "jet/probe/velocity_m_s": np.array(lg.probe_v).reshape(-1, 3),
+            "jet/probe/radius_m": np.array(lg.probe_a),
+            "jet/probe/polymer_fraction": np.array(lg.probe_cp),
+            "jet/probe/fluid_m3": np.array(lg.probe_vol0),
+            "jet/probe/bead_id": np.array(lg.probe_id, np.int64),
+        })
+        units.update({
+            "jet/probe/time_s": "s, when the bead first went below the probe plane (jet.probe_height_mm)",
+            "jet/probe/radius_m": "m, the wet jet radius there (mean of the bead's two segments)",
+            "jet/probe/polymer_fraction": "1, polymer weight fraction c_p there",
+            "jet/probe/fluid_m3": "m³, the fluid the segment above the bead left the nozzle with (its weight in "
+                                  "the probe_* means)",
+            "jet/probe/bead_id": "insertion order (0 = the leading bead; ids below the start column's count are "
+                                 "the column hanging at t = 0)"})
     return arrays, units
 
 
@@ -169,7 +237,7 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
         warn(frag)
     summary["engine_s"] = time.perf_counter() - t0
     summary["integrator"] = cfg.integrator
-    arrays, units = jet_arrays(lg)
+    arrays, units = jet_arrays(lg, probe=cfg.probe_height > 0)
     return Result(summary, scene, arrays, units)
 
 

@@ -135,6 +135,7 @@ class JetConfig:
     viscosity_exponent: float = 3.75
     viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: bending_solve)
     slender_coulomb: bool = False  # the local slender-body field the bead sum misses (kernels/jet.py: slender_field)
+    probe_height: float = 0.0  # m above the collector: the plane where beads' crossings are recorded; 0 = none
 
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
@@ -227,7 +228,7 @@ class JetConfig:
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
             solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"], rheology=j["rheology"],
             viscosity_exponent=j["viscosity_exponent"], viscous_bending=j["viscous_bending"],
-            slender_coulomb=j["slender_coulomb"],
+            slender_coulomb=j["slender_coulomb"], probe_height=j["probe_height_mm"] * 1e-3,
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

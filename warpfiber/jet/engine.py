@@ -24,8 +24,8 @@ from ..errors import SimulationError
 from .config import JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
-from ..kernels.jet import (HELD, JetParams, clock, evaporate, hold_for_bending, hold_for_insertion, land, lump, maxwell_exact,
-                           pump, rates,
+from ..kernels.jet import (HELD, JetParams, clock, evaporate, ground, hold_for_bending, hold_for_insertion, land, lump,
+                           maxwell_exact, probe, pump, rates,
                            bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
                            rk4_combine, symplectic_update)
 
@@ -33,10 +33,15 @@ HELD_STATE = int(HELD)  # the frozen state of a bead held by the closure (kernel
 
 # per-bead host arrays moved with the beads on insertion, refinement and pruning
 BEAD = ("x", "v", "sig", "vol", "vol0", "G", "theta", "frozen", "land_t", "land_v", "land_a", "land_cp")
-VEC = {"x", "v", "land_v"}
+VEC = {"x", "v", "land_v", "probe_v"}
+# per-bead arrays of a batch with a probe plane (jet.probe_height_mm): the first crossing's time, velocity, jet
+# radius and polymer fraction (kernels/jet.py probe)
+PROBE = ("probe_t", "probe_v", "probe_a", "probe_cp")
 # per-bead host-only arrays moved with them: the bead's id, and whether its (dried, over-long) segment has
 # been counted in JetLog.dry_unsplit
 HOST_ONLY = ("id", "dry_seen")
+# ... and with a probe plane, whether the bead's crossing has been logged (JetLog.probe_*)
+PROBE_HOST = ("probe_seen",)
 
 
 @dataclass
@@ -50,6 +55,14 @@ class JetLog:
     landed_cp: list = field(default_factory=list)  # polymer weight fraction at landing
     landed_vol0: list = field(default_factory=list)  # m³, the fluid its segment left the nozzle with
     landed_id: list = field(default_factory=list)
+    # first crossings of the probe plane (jet.probe_height_mm): time (s), velocity (m/s), jet radius (m),
+    # polymer fraction (1), the crossing segment's fluid as it left the nozzle (m³), bead id
+    probe_t: list = field(default_factory=list)
+    probe_v: list = field(default_factory=list)
+    probe_a: list = field(default_factory=list)
+    probe_cp: list = field(default_factory=list)
+    probe_vol0: list = field(default_factory=list)
+    probe_id: list = field(default_factory=list)
     snaps: list = field(default_factory=list)  # (t, x, a, sigma, v)
     first_land: dict | None = None
     inserted: int = 0
@@ -87,6 +100,9 @@ class JetBatch:
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
         self.bending = any(c.viscous_bending for c in cfgs)
+        self.probing = any(c.probe_height > 0 for c in cfgs)
+        self.bead_keys = BEAD + (PROBE if self.probing else ())  # the per-bead arrays this batch needs
+        self.host_keys = HOST_ONLY + (PROBE_HOST if self.probing else ())
         if bending_solver is None:
             bending_solver = "sweep" if wp.get_device(device).is_cpu else "pcr"
         if bending_solver not in ("sweep", "pcr"):
@@ -120,6 +136,7 @@ class JetBatch:
             p.bend = 1 if c.viscous_bending else 0
             p.bend_travel = bending_travel(c)  # stable_dt's geometric bound, checked every step
             p.slender = 1 if c.slender_coulomb else 0
+            p.probe_z = c.probe_height if c.probe_height > 0 else -1.0  # (-1: below the collector, never crossed)
             p.insert_length = c.insert_length if c.insertion and c.insertion_check == "step" else 0.0
             p.closure = 1 if c.top_closure == "jetspin" else 0
             p.q_full = c.charge_density * math.pi * c.nozzle_radius**2 * c.insert_length
@@ -154,12 +171,13 @@ class JetBatch:
         old = getattr(self, "h", None)
         self.C = cap
         h = {}
-        for k in BEAD:
+        for k in self.bead_keys:
             shape = (self.J, cap, 3) if k in VEC else (self.J, cap)
             dtype = np.int32 if k == "frozen" else np.float64
             h[k] = np.zeros(shape, dtype)
         h["id"] = np.full((self.J, cap), -1, np.int64)
-        h["dry_seen"] = np.zeros((self.J, cap), np.int8)
+        for k in self.host_keys[1:]:  # flags
+            h[k] = np.zeros((self.J, cap), np.int8)
         if old is not None:
             c0 = old["x"].shape[1]
             for k in h:
@@ -170,9 +188,9 @@ class JetBatch:
         f64 = lambda: wp.zeros((self.J, cap), dtype=wp.float64, device=self.device)  # noqa: E731
         if self.shared:  # the CPU: the kernels work on the host arrays themselves (no copies between frames)
             d = {k: wp.array(h[k], dtype=wp.vec3d if k in VEC else (wp.int32 if k == "frozen" else wp.float64),
-                             copy=False, device=self.device) for k in BEAD}
+                             copy=False, device=self.device) for k in self.bead_keys}
         else:
-            d = {k: (vec() if k in VEC else f64()) for k in BEAD if k != "frozen"}
+            d = {k: (vec() if k in VEC else f64()) for k in self.bead_keys if k != "frozen"}
             d["frozen"] = wp.zeros((self.J, cap), dtype=wp.int32, device=self.device)
         for k in ("m", "q", "soft", "x_old"):
             d[k] = vec() if k == "x_old" else f64()
@@ -205,7 +223,7 @@ class JetBatch:
         """The host's state to the device (``beads`` False: the per-bead arrays are unchanged since the
         last download, only the counts, clocks and lumped masses go)."""
         if beads and not self.shared:
-            for k in BEAD:
+            for k in self.bead_keys:
                 self.d[k].assign(np.ascontiguousarray(self.h[k]))
         running = np.array([0 if lg.done else n for lg, n in zip(self.logs, self.n)], np.int32)
         self.d["n"].assign(running)
@@ -215,7 +233,7 @@ class JetBatch:
 
     def _download(self):
         if not self.shared:
-            for k in BEAD:
+            for k in self.bead_keys:
                 self.h[k][...] = self.d[k].numpy()
         self.t[:] = self.d["t"].numpy()
         env = self.d["envelope"].numpy()
@@ -230,7 +248,7 @@ class JetBatch:
         if n + 1 > self.C:
             self._alloc(2 * self.C)
         h = self.h
-        for k in BEAD + HOST_ONLY:
+        for k in self.bead_keys + self.host_keys:
             if i < n:  # (an append at the top moves nothing)
                 h[k][j, i + 1:n + 1] = h[k][j, i:n].copy()
             h[k][j, i] = vals.get(k, 0)
@@ -355,6 +373,8 @@ class JetBatch:
             half = {k: h[k][j, i] * 0.5 for k in ("vol", "vol0")}
             vals = {"x": mid, "v": 0.5 * (h["v"][j, i] + h["v"][j, i + 1]), "sig": h["sig"][j, i],
                     "G": h["G"][j, i], "theta": h["theta"][j, i], **half}
+            if self.probing and h["probe_t"][j, i] > 0:  # its segment crossed the plane and was logged whole
+                vals.update({k: h[k][j, i] for k in PROBE + PROBE_HOST})
             h["vol"][j, i] *= 0.5
             h["vol0"][j, i] *= 0.5
             self._insert(j, int(i) + 1, vals)
@@ -369,7 +389,7 @@ class JetBatch:
         if drop <= 0:
             return
         n = int(self.n[j])
-        for key in BEAD + HOST_ONLY:
+        for key in self.bead_keys + self.host_keys:
             a = self.h[key]
             a[j, : n - drop] = a[j, drop:n].copy()
         self.n[j] = n - drop
@@ -390,6 +410,18 @@ class JetBatch:
                                  "radius": float(h["land_a"][j, i]), "cp": float(h["land_cp"][j, i]),
                                  "x": h["x"][j, i, :2].copy()}
             h["frozen"][j, i] = 2  # logged
+
+    def _record_probe(self, j: int):
+        """Log jet j's new crossings of the probe plane (before pruning and refinement move beads)."""
+        h, lg, n = self.h, self.logs[j], int(self.n[j])
+        for i in np.nonzero((h["probe_t"][j, :n] > 0) & (h["probe_seen"][j, :n] == 0))[0]:
+            lg.probe_t.append(float(h["probe_t"][j, i]))
+            lg.probe_v.append(h["probe_v"][j, i].copy())
+            lg.probe_a.append(float(h["probe_a"][j, i]))
+            lg.probe_cp.append(float(h["probe_cp"][j, i]))
+            lg.probe_vol0.append(float(h["vol0"][j, i]))
+            lg.probe_id.append(int(h["id"][j, i]))
+            h["probe_seen"][j, i] = 1
 
     def snapshot(self, j: int):
         """(x (n,3) m, a (n,) m jet radius at each bead, σ (n,) Pa of the segment above, v (n,3)) of jet j."""
@@ -464,10 +496,13 @@ class JetBatch:
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
             wp.launch(maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
                                                     d["theta"], d["vol"]], outputs=[d["sig"]], device=self.device)
-        wp.launch(land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"]],
-                  outputs=[d["x"], d["v"], d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["land_cp"],
-                           d["envelope"]],
+        if self.probing:
+            wp.launch(probe, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"], d["x"], d["v"]],
+                      outputs=[d["probe_t"], d["probe_v"], d["probe_a"], d["probe_cp"]], device=self.device)
+        wp.launch(land, dim, inputs=[d["t"], d["dt"], d["n"], self.params, d["vol"], d["vol0"], d["x"], d["v"]],
+                  outputs=[d["frozen"], d["land_t"], d["land_v"], d["land_a"], d["land_cp"], d["envelope"]],
                   device=self.device)
+        wp.launch(ground, dim, inputs=[d["n"], d["frozen"]], outputs=[d["x"], d["v"]], device=self.device)
         if self.pumped:
             wp.launch(pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
                       device=self.device)
@@ -540,7 +575,8 @@ class JetBatch:
         if len(jets) == 0:
             return out, split
         sel = slice(None) if len(jets) == self.J else jets  # (views when every jet is due a look)
-        h = {k: self.h[k][sel] for k in ("x", "frozen", "vol", "vol0", "dry_seen")}
+        h = {k: self.h[k][sel] for k in ("x", "frozen", "vol", "vol0", "dry_seen") + (
+            ("probe_t", "probe_seen") if self.probing else ())}
         n, cfgs, err = self.n[sel], [self.cfgs[j] for j in jets], err[sel]  # (cfgs read each frame: tests swap one)
         z_thrown = np.array([c.distance + c.insert_length for c in cfgs])
         ins = np.array([c.insert_length if c.insertion else math.inf for c in cfgs])  # +inf: no insertion
@@ -555,6 +591,8 @@ class JetBatch:
         lo = 1.0 - 1e-9
         due = (err != 0) | (np.where(valid, x[:, :, 2], -np.inf).max(axis=1) > z_thrown * lo)
         due |= ((fr == 1) & valid).any(axis=1)  # landed this frame
+        if self.probing:  # crossed the probe plane this frame
+            due |= ((h["probe_t"][:, :w] > 0) & (h["probe_seen"][:, :w] == 0) & valid).any(axis=1)
         due |= (n >= 2) & (fr[:, 0] != 0) & (fr[:, 1] != 0)  # a landed prefix to prune
         d_top = np.linalg.norm(x[rows, top] - nozzle, axis=1)
         d_prev = np.linalg.norm(x[rows, np.maximum(n - 2, 0)] - nozzle, axis=1)
@@ -624,7 +662,7 @@ class JetBatch:
         """Everything of jet j the host terms may change but the counters (for ``audit_due``)."""
         lg = self.logs[j]
         return ({k: self.h[k][j].copy() for k in self.h}, int(self.n[j]), float(self.next_snap[j]), lg.inserted,
-                lg.refined, lg.dry_unsplit, len(lg.landed_t), lg.first_land is None, lg.done, lg.error, len(lg.snaps))
+                lg.refined, lg.dry_unsplit, len(lg.landed_t), len(lg.probe_t), lg.first_land is None, lg.done, lg.error, len(lg.snaps))
 
     @staticmethod
     def _same_row(a, b) -> bool:
@@ -656,6 +694,8 @@ class JetBatch:
         n = int(self.n[j])
         if self.h["x"][j, :n, 2].max() > c.distance + c.insert_length:
             raise SimulationError(self.thrown_up_message(j))
+        if self.probing:
+            self._record_probe(j)
         self._record_landings(j)
         self._prune(j)
         n = int(self.n[j])

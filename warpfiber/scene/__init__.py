@@ -309,6 +309,12 @@ def _cross_checks(t: dict[str, dict], file, given: Mapping | None = None) -> Non
             if 0 < f["length_um"] < 3 * d:
                 raise BadInputError(f"a fibre needs at least 3 beads: length >= {3 * d:g} µm",
                                     file=file, key="fibers.length_um")
+    if "jet" in t and t["jet"]["probe_height_mm"] * 0.1 >= t["jet"]["distance_cm"]:
+        raise BadInputError(f"the probe plane ({t['jet']['probe_height_mm']:g} mm above the collector) must lie "
+                            f"below the nozzle ({t['jet']['distance_cm']:g} cm)", file=file, key="jet.probe_height_mm")
+    if "jet" in t and t["jet"]["probe_height_mm"] > 0 and t["jet"]["collect_ms"] <= 0:
+        raise BadInputError("jet.probe_height_mm > 0 measures the stream crossing the plane within jet.collect_ms of "
+                            "the first landing: set jet.collect_ms > 0 (e.g. 1)", file=file, key="jet.probe_height_mm")
     if "jet" in t and t["jet"]["initial_length_um"] * 1e-4 >= t["jet"]["distance_cm"]:
         raise BadInputError(f"the starting jet ({t['jet']['initial_length_um']:g} µm) must be shorter than the "
                             f"nozzle-to-collector distance ({t['jet']['distance_cm']:g} cm)", file=file,
