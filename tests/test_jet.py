@@ -855,6 +855,22 @@ def test_bundled_ps_cone_process_small():
     assert e.value.key == "process.jet_output"
 
 
+def test_a_process_can_take_the_stream_at_the_probe_plane():
+    """[process] jet_output = "probe": the mat's fibres are the stream's mass-weighted dry diameter and speed at
+    the plane; without a plane the scene is refused, naming the key."""
+    sc = wf.load_scene("ps-cone-process").with_overrides({
+        "jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0, "jet.collect_ms": 0.5,
+        "jet.probe_height_mm": 5.0, "process.jet_output": "probe",
+        "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
+    s = wf.run(sc, device="cpu").summary
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["probe_diameter_dry_um"])
+    assert s["mat_velocity_m_s"] == pytest.approx(s["probe_speed_m_s"])
+    assert s["probe_diameter_dry_um"] < s["probe_diameter_um"] and 0 < s["svf"] < 1
+    with pytest.raises(wf.BadInputError, match="probe_height_mm") as e:
+        wf.load_scene("ps-cone-process").with_overrides({"process.jet_output": "probe"})
+    assert e.value.key == "process.jet_output"
+
+
 def test_process_mat_errors_name_the_jet():
     """A mat that cannot take the jet's numbers says so, naming the key and the jet's values."""
     sc = wf.load_scene("ps-process").with_overrides({

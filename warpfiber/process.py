@@ -22,11 +22,18 @@ from .scene.schema import SOLVER_KEYS
 
 
 def jet_landing(scene: Scene, jet_summary: dict) -> tuple[float, float]:
-    """(fibre diameter µm, landing speed m/s) that the mat takes from the jet: the leading bead's or,
-    with ``[process] jet_output = "stream"``, the medians over the landed stream; the diameter dry
+    """(fibre diameter µm, landing speed m/s) that the mat takes from the jet: the leading bead's; with
+    ``[process] jet_output = "stream"`` the medians over the landed stream; with ``"probe"`` the stream's
+    mass-weighted means where it crosses the probe plane (``jet.probe_height_mm``); the diameter dry
     (``[process] jet_diameter = "dry"``, the polymer left once the solvent has gone) or wet."""
     pr = scene["process"]
     dry = "_dry" if pr["jet_diameter"] == "dry" else ""
+    if pr["jet_output"] == "probe":
+        if "probe_speed_m_s" not in jet_summary:
+            raise SimulationError(f"process.jet_output = \"probe\": {jet_summary.get('probe_stream_crossings', 0)} "
+                                  "bead(s) fed after the start crossed the probe plane within jet.collect_ms of the "
+                                  "first landing; collect longer")
+        return float(jet_summary[f"probe_diameter{dry}_um"]), float(jet_summary["probe_speed_m_s"])
     if pr["jet_output"] == "stream":
         if "fiber_diameter_median_um" not in jet_summary:
             raise SimulationError(f"process.jet_output = \"stream\": only {jet_summary.get('n_landed', 0)} bead(s) landed "

@@ -330,6 +330,10 @@ def _cross_checks(t: dict[str, dict], file, given: Mapping | None = None) -> Non
         raise BadInputError('process.jet_output = "stream" takes the medians of the beads landed within '
                             "jet.collect_ms of the first: set jet.collect_ms > 0 (e.g. 1)", file=file,
                             key="process.jet_output")
+    if "process" in t and t["process"]["jet_output"] == "probe" and t["jet"]["probe_height_mm"] <= 0:
+        raise BadInputError('process.jet_output = "probe" takes the stream where it crosses the probe plane: set '
+                            "jet.probe_height_mm > 0 (e.g. 5) and jet.collect_ms > 0", file=file,
+                            key="process.jet_output")
     if "dust" in t and t["dust"]["shape"] == "brick" and t["dust"]["aspect_ratio"] < 2:
         raise BadInputError("bricks need aspect_ratio >= 2", file=file, key="dust.aspect_ratio")
 

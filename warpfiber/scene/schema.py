@@ -258,7 +258,10 @@ PROCESS = {
                              "(else fibers.velocity_m_s)"),
     "jet_output": Key(str, "leading", "which landing the mat takes from the jet: \"leading\" (the leading bead, "
                       "the dissertation's definition) or \"stream\" (the medians over every bead landed within "
-                      "jet.collect_ms: the steady fibre, which is what a mat is made of)", choices=("leading", "stream")),
+                      "jet.collect_ms: the steady fibre, which is what a mat is made of) or \"probe\" (the stream's "
+                      "mass-weighted means where it crosses the plane jet.probe_height_mm above the collector, before "
+                      "the collector lays it in loops: docs/jet.md, 'The stream above the collector')",
+                      choices=("leading", "stream", "probe")),
     "jet_diameter": Key(str, "dry", "which diameter of the landed jet the mat's fibres get: \"dry\" (its polymer "
                         "once the solvent left on the collector, d √(c_p ρ/ρ_p): what lies in the mat) or \"wet\" "
                         "(the jet's diameter at landing, solvent included)", choices=("dry", "wet")),
