@@ -156,11 +156,22 @@ def test_scene_too_big_for_memory_is_refused_up_front(capsys):
 
 def test_jet_and_process_memory_is_estimated_and_checked():
     from warpfiber.device import init_warp
+    from warpfiber.jet import JetBatch, JetConfig
     from warpfiber.memory import BYTES_PER_JET_SLOT, HOST_BYTES_PER_JET_SLOT, estimate_bytes
 
     jet = wf.load_scene("ps-jet").with_overrides({"jet.max_beads": 10_000_000})
     dev, host = estimate_bytes(jet)
     assert dev == 10_000_000 * BYTES_PER_JET_SLOT and host == 10_000_000 * HOST_BYTES_PER_JET_SLOT
+    # what a batch allocates per slot, with each optional term (the bending with its GPU solver's buffers),
+    # is within the estimate and not far under it (the snapshots' host share is not in the batch)
+    C = 1024
+    for over in ({}, {"jet.viscous_bending": True}, {"jet.probe_height_mm": 5.0, "jet.collect_ms": 1.0}):
+        sc = wf.load_scene("ps-cone-jet").with_overrides({**over, "jet.max_beads": C})
+        b = JetBatch([JetConfig.from_scene(sc)], "cpu", capacity=C, bending_solver="pcr")
+        per_slot = sum(a.capacity for a in b.d.values() if a.size >= C // 2) / C  # (not the per-jet scalars)
+        est_dev, est_host = (x / C for x in estimate_bytes(sc))
+        assert 0.9 * est_dev < per_slot <= est_dev, over
+        assert sum(a.nbytes for a in b.h.values()) / C <= est_host
     proc = wf.load_scene("ps-process")
     pd, ph = estimate_bytes(proc)
     from warpfiber.process import jet_scene_of

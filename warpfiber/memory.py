@@ -32,8 +32,16 @@ BYTES_PER_BEAD = 80
 BYTES_PER_MOBILE_BEAD = 1550
 BYTES_PER_SPHERE = 84
 GRID_TABLE = 128 * 128 * 64 * 8
-BYTES_PER_JET_SLOT = 460
-HOST_BYTES_PER_JET_SLOT = 140 + 64 * 51
+BYTES_PER_JET_SLOT = 470  # per bead slot of a jet (jet.max_beads), measured from JetBatch's arrays
+HOST_BYTES_PER_JET_SLOT = 150 + 64 * 51  # (its host copies and the snapshots' share)
+JET_SLOT_BENDING = 1160  # more with jet.viscous_bending: 3 block rows + the cyclic reduction's pair buffers
+JET_SLOT_PROBE = (50, 50)  # (device, host) more with a probe plane (jet.probe_height_mm)
+
+
+def jet_slot_bytes(bending: bool, probe: bool) -> tuple[int, int]:
+    """(device, host) bytes per bead slot of a jet with these terms (tests/test_reliability.py measures them)."""
+    dev = BYTES_PER_JET_SLOT + (JET_SLOT_BENDING if bending else 0) + (JET_SLOT_PROBE[0] if probe else 0)
+    return dev, HOST_BYTES_PER_JET_SLOT + (JET_SLOT_PROBE[1] if probe else 0)
 
 
 def heightmap_bytes(lx: float, ly: float, diameter: float) -> int:

@@ -17,7 +17,7 @@ import time
 import numpy as np
 
 from ..kinds import SceneKind, register
-from ..memory import BYTES_PER_JET_SLOT, HOST_BYTES_PER_JET_SLOT
+from ..memory import jet_slot_bytes
 from ..progress import Progress
 from ..results import Result
 from ..safety import warn
@@ -244,8 +244,9 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
 def estimate_bytes(scene) -> tuple[int, int]:
     """(device bytes, host bytes) a jet run of ``scene`` needs: its bead slots up to ``jet.max_beads``
     (:mod:`warpfiber.memory`)."""
-    slots = scene["jet"]["max_beads"]
-    return slots * BYTES_PER_JET_SLOT, slots * HOST_BYTES_PER_JET_SLOT
+    j = scene["jet"]
+    dev, host = jet_slot_bytes(j["viscous_bending"], j["probe_height_mm"] > 0)
+    return j["max_beads"] * dev, j["max_beads"] * host
 
 
 KIND = register(SceneKind("jet", run_jet, estimate_bytes, memory_key="jet.max_beads"))
