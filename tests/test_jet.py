@@ -1456,3 +1456,33 @@ def test_a_probe_plane_the_jet_cannot_cross_is_refused(tmp_path, over, key):
     with pytest.raises(BadInputError) as e:
         wf.load_scene("ps-cone-jet").with_overrides(over)
     assert e.value.key == key
+
+
+def test_probe_summary_of_a_steady_stream_closed_form():
+    """A steady dried stream crossing the plane, a bead every L/v with the fluid of its length L: every probe
+    speed is v (the flux speed v N/(N−1): N segments over N−1 intervals), the diameters are the stream's,
+    the fluid ratio what the nozzle gave, and beads of the start column or from before the first landing are
+    left out."""
+    from warpfiber.jet import JetLog, probe_summary
+    cfg = JetConfig.from_scene(wf.load_scene("ps-cone-jet").with_overrides({"jet.probe_height_mm": 5.0}))
+    N, v, a, cp, L = 400, 24.0, 0.8e-6, 0.9, 40e-6
+    a_dry = float(cfg.dry_radius(a, cp))
+    w = math.pi * a_dry**2 * L * cfg.polymer_density / (cfg.density * cfg.cp0)  # fluid of length L at the nozzle
+    lg = JetLog()
+    lg.n_initial, lg.first_land = 5, {"t": 1e-3}
+    t = 1e-3 + np.arange(N) * L / v
+    lg.probe_t = [0.5e-3] + list(t) + [2e-3]  # one before the first landing, one of the start column
+    lg.probe_id = [10] + list(range(20, 20 + N)) + [3]
+    lg.probe_v = [np.array([3.0, 4.0, -12.0])] * (N + 2)
+    lg.probe_v[1:N + 1] = [np.array([0.0, 0.0, -v])] * N
+    lg.probe_a, lg.probe_cp, lg.probe_vol0 = [a] * (N + 2), [cp] * (N + 2), [w] * (N + 2)
+    lg.t = 5e-3
+    lg.fed_volume = lg.initial_volume + w * v / L * lg.t  # the nozzle gives the stream's flux
+    s = probe_summary(cfg, lg)
+    assert s["probe_stream_crossings"] == N
+    for k in ("probe_speed_m_s", "probe_speed_median_m_s", "probe_normal_speed_m_s"):
+        assert s[k] == pytest.approx(v, rel=1e-12), k
+    assert s["probe_flux_speed_m_s"] == pytest.approx(v * N / (N - 1), rel=1e-12)
+    assert s["probe_diameter_dry_um"] == pytest.approx(2e6 * a_dry, rel=1e-12)
+    assert s["probe_diameter_um"] == pytest.approx(2e6 * a, rel=1e-12)
+    assert s["probe_mass_ratio"] == pytest.approx(N / (N - 1), rel=1e-12)

@@ -128,13 +128,15 @@ def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
     if sel.sum() < 2:
         return s
     w = np.array(lg.probe_vol0)[sel]
-    sp = np.linalg.norm(np.array(lg.probe_v)[sel], axis=1)
+    vel = np.array(lg.probe_v)[sel]
+    sp = np.linalg.norm(vel, axis=1)
     a = np.array(lg.probe_a)[sel]
     cp = np.array(lg.probe_cp)[sel]
     a_dry = np.asarray(cfg.dry_radius(a, cp))
     mean = lambda q: float(np.sum(w * q) / np.sum(w))  # noqa: E731
     s["probe_speed_m_s"] = mean(sp)
     s["probe_speed_median_m_s"] = weighted_median(sp, w)
+    s["probe_normal_speed_m_s"] = mean(-vel[:, 2])  # towards the collector (the rest is the whipping's sideways)
     s["probe_diameter_um"] = 2e6 * mean(a)
     s["probe_diameter_dry_um"] = 2e6 * mean(a_dry)
     s["probe_diameter_dry_median_um"] = 2e6 * weighted_median(a_dry, w)
@@ -144,6 +146,11 @@ def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
     span = float(t[sel].max() - t[sel].min())
     if q_eff > 0 and span > 0:
         s["probe_mass_ratio"] = float(np.sum(w) / (q_eff * span))
+    if span > 0:
+        # the speed along the thread that carries the polymer through the plane at the stream's dry cross-section,
+        # (Σ V0 / T) (ρ c_p0 / ρ_p) / (π <a_dry²>): a bead's |v| adds the loops' sideways motion, this does not
+        rho_p = cfg.polymer_density or cfg.density
+        s["probe_flux_speed_m_s"] = float(np.sum(w) / span * cfg.density * cfg.cp0 / rho_p / (np.pi * mean(a_dry**2)))
     return s
 
 
