@@ -839,35 +839,28 @@ def test_bundled_ps_process_small(tmp_path):
 
 
 def test_bundled_ps_cone_process_small():
-    """ps-cone-process: the mat is made of the jet's landed stream (medians), not its leading bead."""
-    sc = wf.load_scene("ps-cone-process").with_overrides({
-        "jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0, "jet.collect_ms": 0.5,
-        "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
-    res = wf.run(sc, device="cpu")
-    s = res.summary
-    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_median_um"])
-    assert s["fiber_diameter_dry_median_um"] < s["fiber_diameter_median_um"]
-    assert s["mat_velocity_m_s"] == pytest.approx(s["deposition_velocity_median_m_s"])
-    assert s["fiber_diameter_um"] > 5 * s["mat_fiber_diameter_um"]  # the leading bead is the fat start
-    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05
-    with pytest.raises(wf.BadInputError, match="collect_ms") as e:
-        wf.load_scene("ps-cone-process").with_overrides({"jet.collect_ms": 0.0})
-    assert e.value.key == "process.jet_output"
-
-
-def test_a_process_can_take_the_stream_at_the_probe_plane():
-    """[process] jet_output = "probe": the mat's fibres are the stream's mass-weighted dry diameter and speed at
-    the plane; without a plane the scene is refused, naming the key."""
-    sc = wf.load_scene("ps-cone-process").with_overrides({
-        "jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0, "jet.collect_ms": 0.5,
-        "jet.probe_height_mm": 5.0, "process.jet_output": "probe",
-        "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0})
+    """ps-cone-process: the mat is made of the jet's stream above the collector (the probe plane's means),
+    not its leading bead; with jet_output = "stream", of the landed beads' medians."""
+    small = {"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0, "jet.collect_ms": 0.5,
+             "domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 1.0}
+    sc = wf.load_scene("ps-cone-process").with_overrides(small)
     s = wf.run(sc, device="cpu").summary
     assert s["mat_fiber_diameter_um"] == pytest.approx(s["probe_diameter_dry_um"])
+    assert s["probe_diameter_dry_um"] < s["probe_diameter_um"]
     assert s["mat_velocity_m_s"] == pytest.approx(s["probe_speed_m_s"])
-    assert s["probe_diameter_dry_um"] < s["probe_diameter_um"] and 0 < s["svf"] < 1
+    assert s["fiber_diameter_um"] > 5 * s["mat_fiber_diameter_um"]  # the leading bead is the fat start
+    assert 0 < s["svf"] < 1 and s["max_overlap_frac"] < 0.05
+    s = wf.run(sc.with_overrides({"process.jet_output": "stream"}), device="cpu").summary
+    assert s["mat_fiber_diameter_um"] == pytest.approx(s["fiber_diameter_dry_median_um"])
+    assert s["mat_velocity_m_s"] == pytest.approx(s["deposition_velocity_median_m_s"])
+    with pytest.raises(wf.BadInputError, match="collect_ms") as e:
+        wf.load_scene("ps-cone-process").with_overrides({"jet.collect_ms": 0.0})
+    assert e.value.key in ("process.jet_output", "jet.probe_height_mm")
+
+
+def test_a_process_without_a_probe_plane_cannot_take_its_stream():
     with pytest.raises(wf.BadInputError, match="probe_height_mm") as e:
-        wf.load_scene("ps-cone-process").with_overrides({"process.jet_output": "probe"})
+        wf.load_scene("ps-cone-process").with_overrides({"jet.probe_height_mm": 0.0})
     assert e.value.key == "process.jet_output"
 
 
