@@ -606,7 +606,8 @@ def _check_energy(cfg, s):
     more than a third of the field's work alone (viscous losses do not eat it all). Yarin's 1 C/L landed
     at ~600 m/s against 144 m/s: this fails for a charge the physics forbids."""
     top = cfg.energy_speed * math.sqrt(1.0 + cfg.charge_ratio)
-    for v in (s["deposition_velocity_m_s"], s["deposition_velocity_median_m_s"]):
+    probe = [s["probe_speed_m_s"]] if "probe_speed_m_s" in s else []  # the stream above the collector too
+    for v in [s["deposition_velocity_m_s"], s["deposition_velocity_median_m_s"]] + probe:
         assert cfg.energy_speed / 3 < v < top
 
 
@@ -647,6 +648,8 @@ def test_bundled_ps_cone_jet_coarse():
     d_flux = 2e6 * math.sqrt(cfg.flow_rate / (math.pi * v))
     assert 0.5 < d / d_flux < 2.0
     _check_dry_stream(cfg, s)
+    _check_energy(cfg, s)
+    assert s["probe_stream_crossings"] > 10  # the bundled scene's plane 5 mm above the collector
     assert s["flight_time_ms"] * 1e-3 > cfg.distance / v
     # the first 0.5 ms of landings still drain the start: more polymer lands than the pump feeds
     assert s["stream_flux_ratio"] > 1.2
