@@ -176,8 +176,9 @@ class JetBatch:
             dtype = np.int32 if k == "frozen" else np.float64
             h[k] = np.zeros(shape, dtype)
         h["id"] = np.full((self.J, cap), -1, np.int64)
-        for k in self.host_keys[1:]:  # flags
-            h[k] = np.zeros((self.J, cap), np.int8)
+        for k in self.host_keys:
+            if k != "id":  # the others are flags
+                h[k] = np.zeros((self.J, cap), np.int8)
         if old is not None:
             c0 = old["x"].shape[1]
             for k in h:
