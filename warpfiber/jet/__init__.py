@@ -76,7 +76,7 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
         # fragments: landed beads far thinner than a steady stream of the fluid the jet took off the nozzle
         # would be, a ≪ √(Q/(π v)); a stream of them is drawn-out dry loops, not a fibre (docs/jet.md)
-        q_eff = (lg.fed_volume - lg.initial_volume) / lg.t if lg.t > 0 else 0.0
+        q_eff = lg.fed_rate
         v_med = s["deposition_velocity_median_m_s"]
         if q_eff > 0 and v_med > 0:
             a_flux = float(np.sqrt(q_eff / (np.pi * v_med)))
@@ -85,7 +85,7 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
             # the landed stream's polymer flux (medians: π a_dry² v ρ_p) over what left the nozzle (Q ρ c_p0):
             # 1 for a steady stream; a window that still drains the start gives more (docs/jet.md, "Drying
             # without a switch": 1.2-1.7 in 3 ms windows of ps-cone-jet, 0.99-1.01 in 10 ms ones)
-            rho_p = cfg.polymer_density or cfg.density
+            rho_p = cfg.dry_density
             s["stream_flux_ratio"] = float(np.pi * a_dry**2 * v_med * rho_p / (q_eff * cfg.density * cfg.cp0))
         # the same by bookkeeping, free of the medians' bias: the fluid (as it left the nozzle) of the beads
         # fed after t = 0 that landed in the window, over what the nozzle gives in the window's time (1 for a
@@ -142,15 +142,15 @@ def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
     s["probe_diameter_dry_median_um"] = 2e6 * weighted_median(a_dry, w)
     s["probe_polymer_fraction"] = mean(cp)
     # the fluid through the plane over what the nozzle gave in the same time (1 for a steady stream)
-    q_eff = (lg.fed_volume - lg.initial_volume) / lg.t if lg.t > 0 else 0.0
+    q_eff = lg.fed_rate
     span = float(t[sel].max() - t[sel].min())
     if q_eff > 0 and span > 0:
         s["probe_mass_ratio"] = float(np.sum(w) / (q_eff * span))
     if span > 0:
         # the speed along the thread that carries the polymer through the plane at the stream's dry cross-section,
         # (Σ V0 / T) (ρ c_p0 / ρ_p) / (π <a_dry²>): a bead's |v| adds the loops' sideways motion, this does not
-        rho_p = cfg.polymer_density or cfg.density
-        s["probe_flux_speed_m_s"] = float(np.sum(w) / span * cfg.density * cfg.cp0 / rho_p / (np.pi * mean(a_dry**2)))
+        s["probe_flux_speed_m_s"] = float(np.sum(w) / span * cfg.density * cfg.cp0 / cfg.dry_density
+                                          / (np.pi * mean(a_dry**2)))
     return s
 
 

@@ -189,10 +189,15 @@ class JetConfig:
         below ~1 the jet only creeps out of the nozzle."""
         return self.charge_density * self.field * self.distance / self.modulus
 
+    @property
+    def dry_density(self) -> float:
+        """kg/m³ of the dried polymer: ``polymer_density``, or the solution's density where that is 0."""
+        return self.polymer_density or self.density
+
     def dry_radius(self, a, cp):
         """m: radius of a landed fibre of wet radius ``a`` (m) and polymer weight fraction ``cp`` once its
         solvent has left (polymer volume c_p ρ V/ρ_p at the same length)."""
-        rho_p = self.polymer_density or self.density
+        rho_p = self.dry_density
         return np.asarray(a) * np.sqrt(np.asarray(cp) * self.density / rho_p)
 
     def with_(self, **kw) -> "JetConfig":

@@ -79,6 +79,11 @@ class JetLog:
     t: float = 0.0
     envelope: float = 0.0
 
+    @property
+    def fed_rate(self) -> float:
+        """m³/s: the fluid the jet took off the nozzle after t = 0, over the time run (0 before any)."""
+        return (self.fed_volume - self.initial_volume) / self.t if self.t > 0 else 0.0
+
 
 class JetBatch:
     """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device; ``bending_solver``
