@@ -11,7 +11,9 @@
 # in 2.4x fewer steps, since the 2 mm column's crumpled top holds the step down (docs/jet.md). The 2026-12-24 run
 # was lost (the machine was taken back): run this first next time. Since the fifteenth session each level is a
 # batch of four identical jets with probe planes 2, 5, 10 and 20 mm above the collector (the stream's mass-weighted
-# speed and diameter there; the planes only record, so the four are one jet).
+# speed and diameter there; the planes only record, so the four are one jet). The 25 µm run of 2026-12-24 (16th
+# session) was lost after 1,150 s when the machine was taken back: since then each run appends progress lines
+# (cone_bend_L.jsonl.progress.jsonl, every GPU_PROGRESS s) for the polling calls to copy.
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
@@ -21,7 +23,7 @@ echo "bend done" >> $W/status.txt
 for L in ${GPU_LEVELS:-50 25}; do
   timeout 1700 python3 tools/jet_convergence.py --scene ps-cone-jet --levels $L:8000 --integrators symplectic \
     --set jet.collect_ms=10 jet.viscous_bending=true jet.initial_length_um=${GPU_START_UM:-1000} --device cuda:0 --max-wall ${GPU_MAX_WALL:-1500} \
-    --probe-mm 2 5 10 20 \
+    --probe-mm 2 5 10 20 --progress ${GPU_PROGRESS:-60} \
     --out $W/cone_bend_$L.jsonl > $W/log_cone_$L.txt 2>&1 &
 done
 wait

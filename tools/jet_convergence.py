@@ -4,12 +4,14 @@ both integrators and two step safeties. Prints a table, appends JSON lines.
 
     python tools/jet_convergence.py [--scene ps-jet] [--levels 200:8000 100:4000 50:2000]
         [--safety 0.5 0.25] [--integrators rk4 symplectic] [--set KEY=VALUE ...] [--out docs/data/jet_convergence.jsonl]
-        [--max-wall 1200] [--probe-mm 2 5 10]
+        [--max-wall 1200] [--probe-mm 2 5 10] [--progress 60]
 
 A level ``I:S`` is jet.insert_length_um = I, jet.max_segment_um = S (µm). Each run is capped at
 ``--max-wall`` seconds (reported as not finished). ``--probe-mm`` runs one jet per probe plane height
 (jet.probe_height_mm) in one batch: the plane only records, so the jets are the same jet (on a GPU the
-batch costs about what one jet does; on a CPU each jet costs its own), one row each.
+batch costs about what one jet does; on a CPU each jet costs its own), one row each. ``--progress S`` appends, every S seconds of wall time, where the batch has got to and the
+summary of what has landed or crossed so far to ``<out>.progress.jsonl`` (a run on a lent machine that is
+taken back still leaves its progress behind).
 """
 
 import argparse
@@ -29,11 +31,25 @@ KEYS = ("fiber_diameter_um", "deposition_velocity_m_s", "flight_time_ms", "envel
         "deposition_velocity_median_m_s", "n_landed", "n_beads_max", "steps", "deposit_spread_cm", "fragment_fraction", "stream_flux_ratio", "stream_mass_ratio")
 
 
-def one(scenes, max_wall, device):
-    """One row per scene of ``scenes``, all run in one batch."""
+def one(scenes, max_wall, device, progress=None, progress_s=60.0):
+    """One row per scene of ``scenes``, all run in one batch; every ``progress_s`` seconds a partial row per
+    scene is appended to the file ``progress`` (if given)."""
     cfgs = [JetConfig.from_scene(sc) for sc in scenes]
     b = JetBatch(cfgs, device)
     t0 = time.perf_counter()
+    t_last = t0
+
+    def report():  # the summary of the log so far, one line per jet
+        with open(progress, "a") as f:
+            for j, cfg in enumerate(cfgs):
+                row = {"wall_s": time.perf_counter() - t0, "simulated_ms": b.t[j] * 1e3, "n_beads": int(b.n[j]),
+                       "probe_height_mm": cfg.probe_height * 1e3, "insert_length_um": cfg.insert_length * 1e6}
+                try:
+                    s = jet_summary(cfg, b.logs[j], int(b.n[j]))
+                    row.update({k: v for k, v in s.items() if k in KEYS or k.startswith("probe_")})
+                except Exception as e:  # noqa: BLE001 -- nothing landed yet is a progress line too
+                    row["summary"] = f"not yet: {e}"
+                f.write(json.dumps(row) + "\n")
 
     def unfinished(**extra):  # where the jet got to
         return [{"finished": False, **extra, "wall_s": time.perf_counter() - t0, "simulated_ms": b.t[0] * 1e3,
@@ -41,7 +57,11 @@ def one(scenes, max_wall, device):
 
     try:
         while b.frame():
-            if time.perf_counter() - t0 > max_wall:
+            now = time.perf_counter()
+            if progress and now - t_last > progress_s:
+                report()
+                t_last = now
+            if now - t0 > max_wall:
                 return unfinished()
     except SimulationError as e:  # a failed run is a result of the ladder too
         return unfinished(failed=str(e))
@@ -64,6 +84,7 @@ def main():
     ap.add_argument("--max-wall", type=float, default=1200.0)
     ap.add_argument("--out", default="docs/data/jet_convergence.jsonl")
     ap.add_argument("--probe-mm", type=float, nargs="*", default=[])
+    ap.add_argument("--progress", type=float, default=0.0, help="seconds between progress lines (0: none)")
     a = ap.parse_args()
     base = wf.load_scene(a.scene)
     if a.set:
@@ -76,7 +97,7 @@ def main():
                 sc = base.with_overrides({"jet.insert_length_um": ins, "jet.max_segment_um": seg,
                                           "solver.integrator": integ, "solver.dt_safety": saf})
                 scs = [sc.with_overrides({"jet.probe_height_mm": h}) for h in a.probe_mm] or [sc]
-                for sc, r in zip(scs, one(scs, a.max_wall, a.device)):
+                for sc, r in zip(scs, one(scs, a.max_wall, a.device, a.out + ".progress.jsonl" if a.progress else None, a.progress)):
                     row = {"scene": a.scene, "set": a.set, "insert_length_um": ins, "max_segment_um": seg,
                            "integrator": integ, "dt_safety": saf, "device": a.device, **r,
                            "jet": dict(sc["jet"])}  # every jet key as run: a scene edited later cannot blur the row
