@@ -99,6 +99,14 @@ def coulomb_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.float64)
 
 
 @wp.func
+def coulomb_potential(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.float64):
+    """Potential (V) at xi of the softened point charge qk (C) at xk whose field is :func:`coulomb_field`
+    (R² → R² + soft2, m²): φ = qk / (4π ε₀ √(R² + soft2)), so that field = −∇φ."""
+    d = xi - xk
+    return qk / (wp.float64(4.0) * PI * EPS0 * wp.sqrt(wp.dot(d, d) + soft2))
+
+
+@wp.func
 def slender_field(xd: wp.vec3d, xi: wp.vec3d, xu: wp.vec3d, qd: wp.float64, qi: wp.float64, qu: wp.float64,
                   ai: wp.float64):
     """Field (V/m) at bead i that the bead-bead Coulomb sum misses, given beads i−1, i, i+1 at xd, xi, xu
@@ -139,6 +147,19 @@ def needle_field(x: wp.vec3d, p: JetParams):
     eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)  # inside the needle: its surface value
     grad = (dm / rm - dp / rp) / (wp.float64(2.0) * p.focal)
     return -p.phi_scale / (wp.float64(1.0) - eta * eta) * grad
+
+
+@wp.func
+def applied_potential(x: wp.vec3d, p: JetParams):
+    """Potential (V) at x of the applied field over the grounded collector: the needle's
+    V₀ artanh η / artanh η₀ (:func:`needle_field` is −∇ of it), or the uniform field's E z."""
+    if p.needle == 1:
+        axis = wp.vec3d(p.nozzle[0], p.nozzle[1], wp.float64(0.0))
+        rm = wp.length(x - (axis - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)))
+        rp = wp.length(x - (axis + wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)))
+        eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)
+        return p.phi_scale * wp.float64(0.5) * wp.log((wp.float64(1.0) + eta) / (wp.float64(1.0) - eta))  # artanh
+    return p.field * x[2]
 
 
 @wp.func
@@ -427,6 +448,32 @@ def rates(
     a = f / m[j, i] - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.g)
     kx[j, i] = vi
     kv[j, i] = a
+
+
+@wp.kernel
+def potentials(
+    x: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
+    q: wp.array2d(dtype=wp.float64), frozen: wp.array2d(dtype=wp.int32), soft: wp.array2d(dtype=wp.float64),
+    q_noz: wp.array(dtype=wp.float64),
+    phi_c: wp.array2d(dtype=wp.float64), phi_n: wp.array2d(dtype=wp.float64), phi_a: wp.array2d(dtype=wp.float64),
+):
+    """Per bead i of jet j (one thread each), the potentials (V) whose gradients ``rates`` takes as forces:
+    ``phi_c`` of the jet's other charged beads (the same pairs and softening as the Coulomb sum there),
+    ``phi_n`` of the nozzle charge, ``phi_a`` of the applied field. The electrostatic energy is then
+    Σ q (½ phi_c + phi_n + phi_a) over the charged beads (warpfiber/jet/energy.py). ``n_b``: bead counts."""
+    j, i = wp.tid()
+    if i >= n_b[j]:
+        return
+    p = params[j]
+    s2 = p.soft_scale * p.soft_scale
+    xi = x[j, i]
+    acc = wp.float64(0.0)
+    for k in range(n_b[j]):
+        if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
+            acc = acc + coulomb_potential(xi, x[j, k], q[j, k], s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k]))
+    phi_c[j, i] = acc
+    phi_n[j, i] = coulomb_potential(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
+    phi_a[j, i] = applied_potential(xi, p)
 
 
 @wp.kernel

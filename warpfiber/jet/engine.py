@@ -124,6 +124,10 @@ class JetBatch:
         # False: the bending's geometric bound only at each frame's start (as before 2026-12-24), not every step
         # (hold_for_bending): what the per-step check prevents (tests/test_jet.py)
         self.bending_hold = True
+        # observers of every frame (warpfiber/jet/energy.py EnergyAudit): before_host(batch, jets) after the
+        # device steps, after_host(batch, jets) after the host's terms and the upload, for the jets that ended
+        # a frame; none in a plain run
+        self.observers = []
         params = []
         for c, noz in zip(cfgs, self.nozzle):
             p = JetParams()
@@ -638,7 +642,10 @@ class JetBatch:
         err = self._download()
         held = self.d["n"].numpy() == 0  # stopped on the device for an insertion: its frame ends here
         self.at_boundary = live & ((self.frame_left == 0) | held)
-        due, split = self._due(err, np.flatnonzero(self.at_boundary))
+        ended = np.flatnonzero(self.at_boundary)
+        for o in self.observers:
+            o.before_host(self, ended)
+        due, split = self._due(err, ended)
         acted = False  # whether any jet's host terms ran (and may have changed its beads)
         for j in np.flatnonzero(self.at_boundary):
             lg, steps = self.logs[j], int(self.frame_steps[j])
@@ -662,6 +669,8 @@ class JetBatch:
                     raise
                 lg.error, lg.done, lg.t = str(e), True, float(self.t[j])  # the rest of the batch goes on
         self.upload(beads=acted)
+        for o in self.observers:
+            o.after_host(self, ended)
         return not all(lg.done for lg in self.logs)
 
     def _row(self, j: int):

@@ -1,0 +1,87 @@
+"""The jet's energy budget (warpfiber/jet/energy.py): the potentials are those whose gradients the force
+kernel applies (an elastic jet conserves K + U_e + U_s + U_g to the integrator's error), the Maxwell
+dashpots take what their dissipation Σ σ² V/(G θ) says, and every change is booked to one term."""
+
+import math
+
+import numpy as np
+import pytest
+
+from warpfiber.jet import JetBatch
+from warpfiber.jet.energy import TERMS, EnergyAudit
+
+from test_jet import base_cfg
+
+
+def _bent_column(b, rng_seed=1):
+    """Offset the beads of jet 0 sideways (a 3-D start: the Coulomb sum and the field act in every direction)."""
+    rng = np.random.default_rng(rng_seed)
+    n = int(b.n[0])
+    b.h["x"][0, :n, :2] += rng.uniform(-3e-4, 3e-4, (n, 2))
+    b.upload()
+
+
+def _run(b, t_end=3e-3):
+    audit = EnergyAudit(b)
+    while b.t[0] < t_end:
+        assert b.frame()
+    return audit.report(0)
+
+
+def _cfg(theta, dt, **kw):
+    """A 5 mm column of five beads 2 cm above the collector, 20 kV, ρ_q 1 C/m³ (0.17 of the charge bound),
+    G = 2e4 Pa, gravity on, a fixed step."""
+    return base_cfg(distance=0.02, initial_length=5e-3, relaxation_time=theta, viscosity=2e4 * theta, gravity=9.81,
+                    voltage=2e4, charge_density=1.0, dt_fixed=dt, **kw)
+
+
+@pytest.mark.parametrize("needle", [0.0, 2e-4])
+def test_elastic_jet_conserves_energy(needle):
+    """θ = 10 s ≫ the 3 ms run: the springs are all but elastic and every force is the gradient of a
+    potential (the uniform field or the needle's, the Coulomb sum and the nozzle charge without softening,
+    gravity, the springs), so E = K + U_e + U_s + U_g changes only by what the dashpots take, which is
+    ~0.4 % of the kinetic energy the jet gains. A potential that did not match its force (a factor, a sign,
+    the needle's artanh) would miss by the order of that kinetic energy."""
+    b = JetBatch([_cfg(10.0, 2e-6, needle_radius=needle)], "cpu")
+    _bent_column(b)
+    rep = _run(b)
+    assert rep["landed_mass"] == 0 and rep["now"]["K"] > 1e-3 * abs(rep["E_start"])
+    assert abs(rep["dynamics"]) < 1e-2 * rep["now"]["K"]
+    assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
+    for k in TERMS:  # nothing is inserted, refined, pumped, dried or landed
+        if k != "dynamics":
+            assert rep[k] == 0.0, k
+    assert abs(rep["residual"]) < 1e-12 * abs(rep["E_start"])
+
+
+def test_maxwell_jet_dissipates_what_its_dashpots_say():
+    """With θ = 1 ms the springs relax while the jet stretches: the dashpots take ~7 % of the energy, and the
+    dynamics term is their loss ∫ Σ σ² V/(G θ) dt (sampled at the frames' ends, 24 frames, trapezoidal)."""
+    b = JetBatch([_cfg(1e-3, 5e-7)], "cpu")
+    _bent_column(b)
+    rep = _run(b)
+    assert rep["dissipated_estimate"] > 0.5 * rep["now"]["K"]  # the dashpots matter here
+    assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.01)
+
+
+def test_budget_closes_on_a_pumped_drying_inserting_jet():
+    """Pump, insertion, refinement, evaporation, surface tension, softening and landing at once: the terms
+    sum to E(now) − E(start) + the landed kinetic energy (round-off: each term is a difference of the same
+    evaluations), every process shows up where it acts, and evaporation takes kinetic energy away."""
+    cfg = base_cfg(distance=0.01, flow_rate=5e-12, insertion=True, insert_length=5e-4, initial_length=2e-3,
+                   max_segment=1e-3, evaporation=True, voltage=5e3, charge_density=1.5, feed="pump",
+                   collect_time=5e-4, surface_tension=0.05, coulomb_softening=1.0, perturbation_amplitude=2e-5,
+                   perturbation_frequency=1e4)
+    b = JetBatch([cfg], "cpu")
+    audit = EnergyAudit(b)
+    while b.frame():
+        pass
+    rep, lg = audit.report(0), b.logs[0]
+    assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
+    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["charge"] != 0.0 and rep["stress"] != 0.0
+    assert rep["mass"] < 0 < rep["landed_kinetic"] and rep["dissipated_estimate"] > 0
+    scale = rep["landed_kinetic"] + sum(abs(rep[k]) for k in TERMS)
+    assert abs(rep["residual"]) < 1e-10 * scale
+    # the kinetic energy booked at the landings is that of the landing records: its rms speed lies among theirs
+    speeds = np.linalg.norm(np.array(lg.landed_v), axis=1)
+    assert speeds.min() <= rep["landed_speed_rms_m_s"] <= speeds.max()
