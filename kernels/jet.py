@@ -328,13 +328,15 @@ def joint(x: wp.array2d(dtype=wp.vec3d), frozen: wp.array2d(dtype=wp.int32), vol
     """Joint k (bead k, between segments k−1 and k) of jet j: (Ja, Jb, Jc, W) of :func:`bending_jacobian` for its
     beads k−1, k, k+1, a bead that does not move (frozen, held, the nozzle) given a zero matrix, and its
     weight W = B l̄ (N·m³·s: the dissipation there is ½ W |K|²). All zero where k is no joint (k = 0, the
-    free leading end, or k ≥ n: the nozzle is a hinge)."""
+    free leading end, or k ≥ n: the nozzle is a hinge, or a segment of zero length)."""
     zero = wp.mat33d()
     if k < 1 or k >= n:
         return zero, zero, zero, wp.float64(0.0)
     xa = bead_position(x, j, k - 1, n, nozzle)
     xb = bead_position(x, j, k, n, nozzle)
     xc = bead_position(x, j, k + 1, n, nozzle)
+    if wp.length(xb - xa) == wp.float64(0.0) or wp.length(xc - xb) == wp.float64(0.0):
+        return zero, zero, zero, wp.float64(0.0)  # two beads landed on one spot: no tangent, no joint
     Ja, Jb, Jc, lb = bending_jacobian(xa, xb, xc)
     if not moves(frozen, j, k - 1, n):
         Ja = zero
@@ -401,8 +403,11 @@ def rates(
         vu = v[j, i + 1] + h * kv_in[j, i + 1]
     d = xu - xi
     l = wp.length(d)
-    t = d / l
-    strain_rate = wp.dot(vu - vi, t) / l
+    t = wp.vec3d()
+    strain_rate = wp.float64(0.0)
+    if l > wp.float64(0.0):  # (two beads landed on one spot, a straight jet coiling in place: no segment left)
+        t = d / l
+        strain_rate = wp.dot(vu - vi, t) / l
     if i == n - 1:  # the pumped fluid fills part of the top segment's growth: only the rest stretches it
         strain_rate = strain_rate - p.feed / vol[j, i]
     ks[j, i] = maxwell_rate(si, strain_rate, G[j, i], theta[j, i])
@@ -539,7 +544,9 @@ def maxwell_exact(
     l0 = wp.length(top(x_old, j, i, n, noz) - x_old[j, i])
     l1 = wp.length(top(x, j, i, n, noz) - x[j, i])
     h = dt[j]
-    strain = wp.log(l1 / l0)
+    strain = wp.float64(0.0)
+    if l0 > wp.float64(0.0) and l1 > wp.float64(0.0):  # (zero length: two beads landed on one spot)
+        strain = wp.log(l1 / l0)
     if i == n - 1:  # the pumped fluid fills part of the top segment's growth (see ``rates``)
         strain = strain - params[j].feed * h / vol[j, i]
     th = theta[j, i]

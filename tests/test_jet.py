@@ -1482,3 +1482,35 @@ def test_probe_summary_of_a_steady_stream_closed_form():
     assert s["probe_diameter_dry_um"] == pytest.approx(2e6 * a_dry, rel=1e-12)
     assert s["probe_diameter_um"] == pytest.approx(2e6 * a, rel=1e-12)
     assert s["probe_mass_ratio"] == pytest.approx(N / (N - 1), rel=1e-12)
+
+
+@pytest.mark.parametrize("bending", [False, True])
+def test_two_beads_landed_on_one_spot(bending):
+    """A straight jet coils in place: two landed beads on one spot (behind a loop still in the air, so no
+    landed prefix is pruned) leave a segment of zero length. It neither moves nor deforms; the step
+    (stable_dt), the stress and the snapshot's radii stay finite and the beads in the air fly on (before: a
+    NaN step, then a NaN jet, or a ValueError)."""
+    from warpfiber.jet.config import stable_dt
+
+    cfg = base_cfg(distance=6e-3, initial_length=5e-3, voltage=5e3, charge_density=1.0, viscous_bending=bending,
+                   dt_fixed=1e-6)
+    b = JetBatch([cfg], "cpu")
+    assert int(b.n[0]) == 5
+    h = b.h
+    h["x"][0, 0] = (1e-3, 0.0, 0.0)  # the leading bead landed, a loop (bead 1) in the air, beads 2 and 3 on one spot
+    h["x"][0, 1] = (5e-4, 0.0, 2e-3)
+    h["x"][0, 2:4] = 0.0
+    h["frozen"][0, [0, 2, 3]] = 2  # landed and logged
+    h["sig"][0, :5] = 1e3
+    b.upload()
+    free0 = h["x"][0, [1, 4]].copy()
+    for _ in range(3):
+        assert b.frame()
+    n = int(b.n[0])
+    assert n == 5 and np.isfinite(h["sig"][0, :n]).all() and np.isfinite(b.snapshot(0)[1]).all()
+    assert 0 < stable_dt(cfg, h["x"][0, :n], h["vol"][0, :n], h["G"][0, :n], h["theta"][0, :n], b.d["q"].numpy()[0, :n],
+                         b.d["m"].numpy()[0, :n], b.nozzle[0], h["v"][0, :n]) < math.inf
+    assert np.isfinite(h["x"][0, :n]).all() and (h["x"][0, [1, 4]] != free0).any(axis=1).all()  # they fly on
+    assert (h["x"][0, 2:4] == 0.0).all()
+    # the zero-length segment is not strained: its stress only relaxes
+    assert h["sig"][0, 2] == pytest.approx(1e3 * math.exp(-b.t[0] / cfg.relaxation_time), rel=1e-9)

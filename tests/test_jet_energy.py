@@ -78,8 +78,11 @@ def test_budget_closes_on_a_pumped_drying_inserting_jet():
         pass
     rep, lg = audit.report(0), b.logs[0]
     assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
-    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["charge"] != 0.0 and rep["stress"] != 0.0
-    assert rep["mass"] < 0 < rep["landed_kinetic"] and rep["dissipated_estimate"] > 0
+    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["stress"] != 0.0
+    # the supply adds electrostatic energy, the collector takes it (a landed bead's charge), evaporation
+    # takes kinetic energy away, the dashpots dissipate
+    assert rep["grounding"] < 0 < rep["supply"] and rep["mass"] < 0 < rep["landed_kinetic"]
+    assert rep["dissipated_estimate"] > 0
     scale = rep["landed_kinetic"] + sum(abs(rep[k]) for k in TERMS)
     assert abs(rep["residual"]) < 1e-10 * scale
     # the kinetic energy booked at the landings is that of the landing records: its rms speed lies among theirs

@@ -280,13 +280,15 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     velocity difference of its ends, the nozzle at rest), times ``dt_safety``.
     """
     l = segment_lengths(x, nozzle)
-    area = vol / l
     m_seg = np.minimum(m, np.append(m[1:], m[-1]))  # lighter end of each segment
     q_up = np.append(q[1:], q[-1])
-    k_el = G * area / l
-    k_c = 2.0 * np.abs(q * q_up) / (4 * math.pi * EPS0 * l**3)
-    k_st = 2.0 * cfg.surface_tension * area / l**2
-    w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
+    with np.errstate(divide="ignore", invalid="ignore"):  # (zero-length segments are masked next)
+        area = vol / l
+        k_el = G * area / l
+        k_c = 2.0 * np.abs(q * q_up) / (4 * math.pi * EPS0 * l**3)
+        k_st = 2.0 * cfg.surface_tension * area / l**2
+        w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
+    w2[l == 0] = 0.0  # two beads landed on one spot (a straight jet coiling in place): nothing there moves
     lim = STABILITY[cfg.integrator]
     dt = lim / math.sqrt(float(w2.max()))
     if cfg.integrator == "rk4":
@@ -300,8 +302,10 @@ def _bending_bound(l: np.ndarray, v: np.ndarray) -> float:
     """s, before dt_safety: 2 BENDING_GEOMETRY · min l/|Δv| over one jet's segments (``l`` (n,) m, ``v`` (n, 3)
     m/s, the newest bead's segment ending at the nozzle, at rest)."""
     dv = np.linalg.norm(np.vstack([v[1:], np.zeros((1, 3))]) - v, axis=1)
-    with np.errstate(divide="ignore"):
-        return 2.0 * BENDING_GEOMETRY * float((l / dv).min())
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = l / dv
+    r[l == 0] = np.inf  # (two beads landed on one spot: no segment to bend)
+    return 2.0 * BENDING_GEOMETRY * float(r.min())
 
 
 def segment_lengths_batch(x: np.ndarray, nozzle: np.ndarray, n: np.ndarray, w: int | None = None) -> np.ndarray:
@@ -345,6 +349,7 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
         k_c = 2.0 * np.abs(q_c * q_up) / (4 * math.pi * EPS0 * l**3)
         k_st = 2.0 * st * area / l**2
         w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
+    w2[l == 0] = 0.0  # (stable_dt's: two beads landed on one spot)
     w2[~valid] = -np.inf
     lim = np.array([STABILITY[cf.integrator] for cf in cfgs])
     dt = lim / np.sqrt(w2.max(axis=1))

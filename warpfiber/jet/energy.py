@@ -3,7 +3,7 @@
 A jet's mechanical energy E = K + U_e + U_s + U_g is its kinetic energy K = Σ ½ m v² (moving beads), its
 electrostatic energy U_e = Σ q (½ φ_c + φ_n + φ_a) over the charged beads (the other beads' softened
 Coulomb potential φ_c, the nozzle charge's φ_n and the applied field's φ_a, kernels/jet.py ``potentials``:
-the potentials whose gradients ``rates`` takes as forces), the Maxwell springs' stored energy
+the potentials whose gradients ``rates`` takes as forces), and the nozzle charge's q_noz V₀, the Maxwell springs' stored energy
 U_s = Σ σ² V / (2 G) (segments) and gravity's U_g = Σ m g z. The surface energy U_γ = Σ 2 α √(π V l) is
 reported beside it, not in E: the bead model's surface tension is the curvature force only (no axial
 part), not the gradient of U_γ.
@@ -15,9 +15,10 @@ change of E to one term:
   E(x₁, v₁; p₀) − E(x₀, v₀; p₀) plus the kinetic energy of the beads that landed (booked to ``landed_kinetic``).
   Without dissipation this is zero to the integrator's error; the Maxwell dissipation Σ σ² V/(G θ) and the
   bending, surface-tension and air-drag work are in it.
-- ``charge``: E(x₁, v₁; p₁) − E(x₁, v₁; p₀) in U_e: what the changing charges add at fixed positions, the
-  pump's fresh charge at the top (the supply's work: a real needle's supply does it) and grounding at a
-  landing (charge given to the collector).
+- ``grounding``: what U_e loses when the beads that landed give their charge to the collector (at x₁).
+- ``supply``: the rest of E(x₁, v₁; p₁) − E(x₁, v₁; p₀) in U_e: the pump's fresh charge entering the top
+  segment and the nozzle charge (which sits at the needle's potential V₀, so each coulomb the supply
+  delivers brings V₀ plus the jet's own potential there: the field's work ρ_q V₀/ρ per kg is in here).
 - ``mass``: the same in K and U_g (evaporation takes mass, and its kinetic energy, away).
 - ``stress``: the same in U_s (drying stiffens G, the pump dilutes σ).
 - ``insertion``, ``refinement``, ``host``: E after the host's terms minus E before, in frames that inserted
@@ -33,7 +34,7 @@ import math
 
 import numpy as np
 
-TERMS = ("dynamics", "charge", "mass", "stress", "insertion", "refinement", "host")
+TERMS = ("dynamics", "supply", "grounding", "mass", "stress", "insertion", "refinement", "host")
 
 
 def _params_of(b, j: int, n: int) -> dict:
@@ -70,7 +71,8 @@ def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict
     l = np.linalg.norm(top - x, axis=1)
     e = {"K": float(0.5 * np.sum(m * np.einsum("ij,ij->i", v, v))),
          "U_coulomb": float(0.5 * np.sum(q * phi_c)), "U_nozzle": float(np.sum(q * phi_n)),
-         "U_field": float(np.sum(q * phi_a)),
+         # the nozzle charge sits at the needle's potential V₀: the supply's charge enters there
+         "U_field": float(np.sum(q * phi_a) + p["q_noz"] * cfg.voltage),
          "U_s": float(np.sum(sig**2 * p["vol"] / (2.0 * p["G"]))),
          "U_g": float(cfg.gravity * np.sum(m * x[:, 2])),
          "U_surface": float(cfg.surface_tension * np.sum(2.0 * np.sqrt(math.pi * p["vol"] * l)))}
@@ -136,7 +138,11 @@ class EnergyAudit:
             tot["dynamics"] += e_p0["E"] - self.now[j]["E"] + landed_k
             p1 = _params_of(b, j, n1)
             e1 = jet_energy(b, j, x1, v1, s1, p1)
-            tot["charge"] += e1["U_e"] - e_p0["U_e"]
+            e_g = e_p0
+            if landed.any():  # the landed beads' charge went to the collector
+                e_g = jet_energy(b, j, x1, v1, s1, {**p0, "q": np.where(landed, 0.0, p0["q"])})
+            tot["grounding"] += e_g["U_e"] - e_p0["U_e"]
+            tot["supply"] += e1["U_e"] - e_g["U_e"]
             tot["mass"] += (e1["K"] + e1["U_g"]) - (e_p0["K"] + e_p0["U_g"])
             tot["stress"] += e1["U_s"] - e_p0["U_s"]
             tot["dissipated_estimate"] += 0.5 * (d0 + self._dissipation(j, s1, p1)) * (float(b.t[j]) - t0)

@@ -437,7 +437,12 @@ class JetBatch:
         """(x (n,3) m, a (n,) m jet radius at each bead, σ (n,) Pa of the segment above, v (n,3)) of jet j."""
         h, n = self.h, int(self.n[j])
         x = h["x"][j, :n]
-        a_seg = np.sqrt(h["vol"][j, :n] / (math.pi * segment_lengths(x, self.nozzle[j])))
+        l = segment_lengths(x, self.nozzle[j])
+        with np.errstate(divide="ignore"):
+            a_seg = np.sqrt(h["vol"][j, :n] / (math.pi * l))
+        if (l == 0).any():  # two beads landed on one spot: the radius of the segment before (a coil in place)
+            last = np.maximum.accumulate(np.where(l > 0, np.arange(n), 0))
+            a_seg = a_seg[last]
         a = a_seg.copy()
         a[1:] = 0.5 * (a_seg[1:] + a_seg[:-1])
         return x.copy(), a, h["sig"][j, :n].copy(), h["v"][j, :n].copy()
