@@ -79,12 +79,34 @@ def test_budget_closes_on_a_pumped_drying_inserting_jet():
     rep, lg = audit.report(0), b.logs[0]
     assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
     assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["stress"] != 0.0
-    # the supply adds electrostatic energy, the collector takes it (a landed bead's charge), evaporation
+    # the supply adds electrostatic energy, the collector takes it (a landed bead's charge, its springs), evaporation
     # takes kinetic energy away, the dashpots dissipate
-    assert rep["grounding"] < 0 < rep["supply"] and rep["mass"] < 0 < rep["landed_kinetic"]
+    assert rep["landing"] < 0 < rep["supply"] and rep["mass"] < 0 < rep["landed_kinetic"]
     assert rep["dissipated_estimate"] > 0
     scale = rep["landed_kinetic"] + sum(abs(rep[k]) for k in TERMS)
     assert abs(rep["residual"]) < 1e-10 * scale
     # the kinetic energy booked at the landings is that of the landing records: its rms speed lies among theirs
     speeds = np.linalg.norm(np.array(lg.landed_v), axis=1)
     assert speeds.min() <= rep["landed_speed_rms_m_s"] <= speeds.max()
+
+
+def test_the_scene_key_books_a_bundled_jet_without_changing_it():
+    """`jet.energy_audit = true` on ps-cone-jet (300 µm, 0.5 ms of landings): the jet is the same jet (every
+    other summary key equal), the budget closes, nothing is booked to the host terms (a pruned landed bead
+    holds no energy) and the supply brings each kilogram fed its charge's share of the needle's potential:
+    ρ_q V₀/ρ, less because half of a fresh segment's charge enters at the top bead, below the needle's
+    potential, more by the jet's own potential there (small: U_coulomb ≪ U_field)."""
+    import warpfiber as wf
+
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 0.5})
+    plain = wf.run(sc, device="cpu").summary
+    s = wf.run(sc.with_overrides({"jet.energy_audit": True}), device="cpu").summary
+    timing = {"engine_s", "wall_s"}
+    assert set(s) - set(plain) == {k for k in s if k.startswith("energy_")} - {"energy_speed_m_s"}
+    assert all(s[k] == plain[k] for k in set(plain) - timing)
+    terms = [s[f"energy_{k}_J"] for k in TERMS] + [s["energy_landed_kinetic_J"]]
+    assert abs(s["energy_residual_J"]) < 1e-12 * sum(abs(t) for t in terms)
+    assert abs(s["energy_host_J"]) < 1e-12 * s["energy_supply_J"]
+    assert 0.8 * s["energy_field_work_J_kg"] < s["energy_supply_J_kg"] < 1.02 * s["energy_field_work_J_kg"]
+    assert s["energy_landed_speed_rms_m_s"] <= s["energy_speed_m_s"]  # the collector gets at most the field's work

@@ -22,6 +22,7 @@ from ..progress import Progress
 from ..results import Result
 from ..safety import warn
 from .config import JetConfig, charge_problem
+from .energy import EnergyAudit, energy_summary
 from .engine import JetBatch, JetLog
 
 __all__ = ["JetConfig", "JetBatch", "JetLog", "run_jet", "jet_summary", "probe_summary", "weighted_median",
@@ -226,6 +227,7 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
         warn(problem)
     t0 = time.perf_counter()
     batch = JetBatch([cfg], device)
+    audit = EnergyAudit(batch) if scene["jet"]["energy_audit"] else None
     with Progress(100, "% of the gap", enabled=progress, desc="spinning") as bar:
         done = [0]
 
@@ -242,6 +244,8 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
     frag = fragment_warning(summary)
     if frag:
         warn(frag)
+    if audit is not None:
+        summary.update(energy_summary(audit.report(0)))
     summary["engine_s"] = time.perf_counter() - t0
     summary["integrator"] = cfg.integrator
     arrays, units = jet_arrays(lg, probe=cfg.probe_height > 0)

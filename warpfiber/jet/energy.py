@@ -15,7 +15,9 @@ change of E to one term:
   E(x₁, v₁; p₀) − E(x₀, v₀; p₀) plus the kinetic energy of the beads that landed (booked to ``landed_kinetic``).
   Without dissipation this is zero to the integrator's error; the Maxwell dissipation Σ σ² V/(G θ) and the
   bending, surface-tension and air-drag work are in it.
-- ``grounding``: what U_e loses when the beads that landed give their charge to the collector (at x₁).
+- ``landing``: what E loses when the beads that landed stop (at x₁): their charge goes to the collector, and
+  the springs between two landed beads no longer act on anything (U_s counts a spring only while one of its
+  ends moves). Their kinetic energy is ``landed_kinetic``.
 - ``supply``: the rest of E(x₁, v₁; p₁) − E(x₁, v₁; p₀) in U_e: the pump's fresh charge entering the top
   segment and the nozzle charge (which sits at the needle's potential V₀, so each coulomb the supply
   delivers brings V₀ plus the jet's own potential there: the field's work ρ_q V₀/ρ per kg is in here).
@@ -34,7 +36,7 @@ import math
 
 import numpy as np
 
-TERMS = ("dynamics", "supply", "grounding", "mass", "stress", "insertion", "refinement", "host")
+TERMS = ("dynamics", "supply", "landing", "mass", "stress", "insertion", "refinement", "host")
 
 
 def _params_of(b, j: int, n: int) -> dict:
@@ -73,7 +75,8 @@ def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict
          "U_coulomb": float(0.5 * np.sum(q * phi_c)), "U_nozzle": float(np.sum(q * phi_n)),
          # the nozzle charge sits at the needle's potential V₀: the supply's charge enters there
          "U_field": float(np.sum(q * phi_a) + p["q_noz"] * cfg.voltage),
-         "U_s": float(np.sum(sig**2 * p["vol"] / (2.0 * p["G"]))),
+         # the springs that still act on a moving bead (one between two landed beads holds nothing)
+         "U_s": float(np.sum(np.where(moving | np.append(moving[1:], False), sig**2 * p["vol"] / (2.0 * p["G"]), 0.0))),
          "U_g": float(cfg.gravity * np.sum(m * x[:, 2])),
          "U_surface": float(cfg.surface_tension * np.sum(2.0 * np.sqrt(math.pi * p["vol"] * l)))}
     e["U_e"] = e["U_coulomb"] + e["U_nozzle"] + e["U_field"]
@@ -139,12 +142,13 @@ class EnergyAudit:
             p1 = _params_of(b, j, n1)
             e1 = jet_energy(b, j, x1, v1, s1, p1)
             e_g = e_p0
-            if landed.any():  # the landed beads' charge went to the collector
-                e_g = jet_energy(b, j, x1, v1, s1, {**p0, "q": np.where(landed, 0.0, p0["q"])})
-            tot["grounding"] += e_g["U_e"] - e_p0["U_e"]
+            if landed.any():  # the landed beads' charge, and the springs they stopped, went to the collector
+                e_g = jet_energy(b, j, x1, v1, s1, {**p0, "q": np.where(landed, 0.0, p0["q"]),
+                                                   "frozen": np.where(landed, 1, p0["frozen"])})
+            tot["landing"] += e_g["E"] - e_p0["E"]
             tot["supply"] += e1["U_e"] - e_g["U_e"]
-            tot["mass"] += (e1["K"] + e1["U_g"]) - (e_p0["K"] + e_p0["U_g"])
-            tot["stress"] += e1["U_s"] - e_p0["U_s"]
+            tot["mass"] += (e1["K"] + e1["U_g"]) - (e_g["K"] + e_g["U_g"])
+            tot["stress"] += e1["U_s"] - e_g["U_s"]
             tot["dissipated_estimate"] += 0.5 * (d0 + self._dissipation(j, s1, p1)) * (float(b.t[j]) - t0)
             lg = b.logs[j]
             self._mid[j] = (e1, lg.inserted, lg.refined)
@@ -161,7 +165,8 @@ class EnergyAudit:
 
     def report(self, j: int = 0) -> dict:
         """Jet j's budget (J), with its closure: ``residual`` = E(now) − E(start) + landed kinetic − Σ terms
-        (round-off only) and the specific energies (J/kg) of what landed and of the field's work ρ_q V₀/ρ."""
+        (round-off only), the mass fed after t = 0 (kg; the start column's energy is in E_start) and the specific energies (J/kg) of the
+        supply per kg fed, of what landed and of the field's work ρ_q V₀/ρ."""
         tot = dict(self.totals[j])
         booked = sum(tot[k] for k in TERMS)
         cfg = self.b.cfgs[j]
@@ -169,7 +174,21 @@ class EnergyAudit:
                "residual": self.now[j]["E"] - self.E0[j]["E"] + tot["landed_kinetic"] - booked,
                "frames": self.frames[j], "now": dict(self.now[j]),
                "field_work_J_kg": cfg.charge_density * cfg.voltage / cfg.density}
+        lg = self.b.logs[j]
+        out["fed_mass"] = cfg.density * (lg.fed_volume - lg.initial_volume)  # kg of solution fed after t = 0
+        out["supply_J_kg_fed"] = tot["supply"] / out["fed_mass"] if out["fed_mass"] > 0 else 0.0
         if tot["landed_mass"] > 0:
             out["landed_kinetic_J_kg"] = tot["landed_kinetic"] / tot["landed_mass"]
             out["landed_speed_rms_m_s"] = math.sqrt(2.0 * out["landed_kinetic_J_kg"])
         return out
+
+
+def energy_summary(rep: dict) -> dict:
+    """Summary keys (``energy_*``) of :meth:`EnergyAudit.report`: each term and the landed kinetic energy (J),
+    the supply per kg fed after t = 0 beside the field's work ρ_q V₀/ρ (J/kg), the landed rms speed (m/s)."""
+    out = {f"energy_{k}_J": float(rep[k]) for k in TERMS + ("landed_kinetic", "dissipated_estimate", "residual")}
+    out.update({"energy_start_J": rep["E_start"], "energy_end_J": rep["E_now"],
+                "energy_supply_J_kg": rep["supply_J_kg_fed"], "energy_field_work_J_kg": rep["field_work_J_kg"]})
+    if "landed_speed_rms_m_s" in rep:
+        out["energy_landed_speed_rms_m_s"] = rep["landed_speed_rms_m_s"]
+    return out

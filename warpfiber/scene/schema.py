@@ -245,6 +245,9 @@ JET = {
                            "crossing is recorded (time, velocity, radius, polymer fraction; /jet/probe), giving the "
                            "stream's mass-weighted speed and diameter before the collector lays it in loops "
                            "(needs collect_ms > 0), mm; 0 = no plane", lo=0.0, hi=1e4),
+    "energy_audit": Key(bool, False, "book the jet's energy frame by frame (kinetic, electrostatic, springs, "
+                        "gravity) to the supply, the dynamics' losses, evaporation, drying, insertion, refinement "
+                        "and the landings: summary keys energy_*; costs ~3 Coulomb sums a frame"),
     "max_time_ms": _pos(200.0, "give up (error) if the leading bead has not landed by then, ms", hi=1e6),
     "max_beads": Key(int, 20000, "bead capacity per jet (error if exceeded)", lo=4, hi=10_000_000),
     "snapshot_ms": Key(float, 0.0, "interval of trajectory snapshots in /jet, ms; 0 = about 50 per flight", lo=0.0,
