@@ -602,13 +602,20 @@ def test_straight_jet_stays_straight_and_perturbed_one_bends():
 
 def _check_energy(cfg, s):
     """A jet within the charge bound lands no faster than the work of the field plus its own column's
-    potential allow, v ≤ √(2 ρ_q V₀ (1 + λ₀/λ_max)/ρ) (λ₀/λ_max bounds the self-potential over V₀), and at
-    more than a third of the field's work alone (viscous losses do not eat it all). Yarin's 1 C/L landed
-    at ~600 m/s against 144 m/s: this fails for a charge the physics forbids."""
-    top = cfg.energy_speed * math.sqrt(1.0 + cfg.charge_ratio)
+    potential allow, on the charge of what arrives: v ≤ √(2 ρ_q V₀ (1 + λ₀/λ_max) r/ρ) (λ₀/λ_max bounds the
+    self-potential over V₀; r = c_p/c_p0 ≤ solid_fraction/c_p0, the fed mass over the dried mass that carries the
+    same charge: the solvent's share of the work left with it), and at more than a third of the field's work
+    on the wet fluid (viscous losses do not eat it all). Yarin's 1 C/L landed at ~600 m/s against 144 m/s (wet;
+    273 m/s dry): this fails for a charge the physics forbids. At the probe plane, bead by bead at its own c_p:
+    the stream carries at most that share of the work (until 2026-12-24 this used the wet bound, which a dried
+    stream may pass: ps-cone-jet at 50 µm, 31.9 m/s against 24.95 wet and 47.3 dry)."""
+    top = cfg.energy_speed_dry * math.sqrt(1.0 + cfg.charge_ratio)
     probe = [s["probe_speed_m_s"]] if "probe_speed_m_s" in s else []  # the stream above the collector too
     for v in [s["deposition_velocity_m_s"], s["deposition_velocity_median_m_s"]] + probe:
         assert cfg.energy_speed / 3 < v < top
+    if "probe_energy_fraction" in s:
+        assert 0.1 < s["probe_energy_fraction"] < 1.0 + cfg.charge_ratio
+        assert s["probe_speed_m_s"] < s["probe_energy_speed_m_s"] * math.sqrt(1.0 + cfg.charge_ratio)
 
 
 def test_bundled_ps_jet_coarse():

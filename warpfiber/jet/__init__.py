@@ -21,7 +21,7 @@ from ..memory import jet_slot_bytes
 from ..progress import Progress
 from ..results import Result
 from ..safety import warn
-from .config import JetConfig, charge_problem
+from .config import JetConfig, charge_problem, energy_speed
 from .energy import EnergyAudit, energy_summary
 from .engine import JetBatch, JetLog
 
@@ -61,6 +61,7 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "line_charge_bound_C_m": cfg.line_charge_bound,
         "charge_ratio": cfg.charge_ratio,
         "energy_speed_m_s": cfg.energy_speed,
+        "energy_speed_dry_m_s": cfg.energy_speed_dry,
         "end_number": cfg.end_number,
         "field_number": cfg.field_number,
     }
@@ -142,6 +143,13 @@ def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
     s["probe_diameter_dry_um"] = 2e6 * mean(a_dry)
     s["probe_diameter_dry_median_um"] = 2e6 * weighted_median(a_dry, w)
     s["probe_polymer_fraction"] = mean(cp)
+    # the field's work on each bead's charge, over its mass now (its solvent gone, its charge kept): the most
+    # kinetic energy it can carry (config.energy_speed); the share of it the stream still moves with
+    e_max = 0.5 * energy_speed(cfg.charge_density, cfg.voltage, cfg.density, cfg.feed_speed, cfg.gravity,
+                               cfg.distance, cp / cfg.cp0) ** 2
+    s["probe_energy_speed_m_s"] = energy_speed(cfg.charge_density, cfg.voltage, cfg.density, cfg.feed_speed,
+                                               cfg.gravity, cfg.distance, s["probe_polymer_fraction"] / cfg.cp0)
+    s["probe_energy_fraction"] = mean(0.5 * sp**2 / e_max)
     # the fluid through the plane over what the nozzle gave in the same time (1 for a steady stream)
     q_eff = lg.fed_rate
     span = float(t[sel].max() - t[sel].min())

@@ -34,12 +34,17 @@ def max_start_radius(charge_density: float, voltage: float, distance: float) -> 
 
 
 def energy_speed(charge_density: float, voltage: float, density: float, feed_speed: float = 0.0,
-                 gravity: float = 0.0, distance: float = 0.0) -> float:
+                 gravity: float = 0.0, distance: float = 0.0, mass_ratio: float = 1.0) -> float:
     """m/s: the landing speed if all the work of the field (ρ_q V₀ per volume, the fluid falling through
-    the whole potential drop) and of gravity became kinetic energy, v² = v_feed² + 2 ρ_q V₀/ρ + 2 g H.
-    An upper bound on a jet whose start is within :func:`line_charge_bound` (viscous work only takes
-    energy away); a leading bead can beat it only by its own column's repulsion."""
-    return math.sqrt(feed_speed**2 + 2.0 * charge_density * voltage / density + 2.0 * gravity * distance)
+    the whole potential drop) and of gravity became kinetic energy of what arrives,
+    v² = r (v_feed² + 2 ρ_q V₀/ρ) + 2 g H, with ``mass_ratio`` r the mass that left the nozzle over the mass
+    that arrives (c_p/c_p0 for fluid dried to the polymer fraction c_p: the solvent leaves, its charge stays,
+    so each kilogram that arrives has had the field's work on r kilograms' charge; 1 without evaporation).
+    An upper bound on a jet whose start is within :func:`line_charge_bound` (viscous work and the solvent's
+    own kinetic energy only take energy away; the energy audit, warpfiber/jet/energy.py, books both); a
+    leading bead can beat it only by its own column's repulsion."""
+    v2 = mass_ratio * (feed_speed**2 + 2.0 * charge_density * voltage / density) + 2.0 * gravity * distance
+    return np.sqrt(v2) if isinstance(v2, np.ndarray) else math.sqrt(v2)  # (an array of mass ratios: one each)
 
 
 def charge_problem(voltage: float, distance: float, radius: float, charge_density: float,
@@ -182,6 +187,14 @@ class JetConfig:
         """m/s: :func:`energy_speed` of this scene (the field's, and with jet.gravity gravity's, work)."""
         return energy_speed(self.charge_density, self.voltage, self.density, self.feed_speed, self.gravity,
                             self.distance)
+
+    @property
+    def energy_speed_dry(self) -> float:
+        """m/s: :func:`energy_speed` of fluid dried to ``solid_fraction`` (evaporation's limit; without
+        evaporation the wet bound): the bound on any bead's speed."""
+        r = self.solid_fraction / self.cp0 if self.evaporation else 1.0
+        return energy_speed(self.charge_density, self.voltage, self.density, self.feed_speed, self.gravity,
+                            self.distance, r)
 
     @property
     def field_number(self) -> float:
