@@ -627,15 +627,19 @@ def probe(
 def pump(
     dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams),
     vol: wp.array2d(dtype=wp.float64), vol0: wp.array2d(dtype=wp.float64), sig: wp.array2d(dtype=wp.float64),
+    work: wp.array(dtype=wp.float64),
 ):
     """The pump pushes Q·dt (m³) of fresh, stress-free solution into each running jet's top segment
-    (one thread per jet); the segment's stress is the volume-weighted mean, σ ← σ V/(V + Q dt)."""
+    (one thread per jet); the segment's stress is the volume-weighted mean, σ ← σ V/(V + Q dt). ``work``
+    (J, cumulative) gains the pump's work −σ Q dt: it pushes against the top segment's pressure −σ (a
+    compressed top takes work, a stretched one draws the fluid out and gives it back; the energy audit's)."""
     j = wp.tid()
     n = n_b[j]
     dv = params[j].feed * dt[j]
     if n == 0 or dv == wp.float64(0.0):
         return
     i = n - 1
+    work[j] = work[j] - sig[j, i] * dv
     v_old = vol[j, i]
     vol[j, i] = v_old + dv
     vol0[j, i] = vol0[j, i] + dv

@@ -64,6 +64,24 @@ def test_maxwell_jet_dissipates_what_its_dashpots_say():
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.01)
 
 
+def test_an_inserting_refining_landing_jet_loses_what_its_dashpots_say():
+    """Pump, insertion, refinement and landings, without evaporation, surface tension or softening: every
+    event is booked to its own term, so the dynamics are the dashpots' loss alone, within 2 % at the
+    automatic step (37 frames)."""
+    cfg = base_cfg(distance=0.01, flow_rate=5e-12, insertion=True, insert_length=5e-4, initial_length=2e-3,
+                   max_segment=1e-3, voltage=5e3, charge_density=1.5, feed="pump", collect_time=5e-4,
+                   perturbation_amplitude=2e-5, perturbation_frequency=1e4)
+    b = JetBatch([cfg], "cpu")
+    audit = EnergyAudit(b)
+    while b.frame():
+        pass
+    rep, lg = audit.report(0), b.logs[0]
+    assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
+    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["pump"] != 0.0 and rep["landing"] < 0
+    assert rep["mass"] == pytest.approx(0.0, abs=1e-3 * rep["dissipated_estimate"])  # (the pump's fresh mass only)
+    assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
+
+
 def test_budget_closes_on_a_pumped_drying_inserting_jet():
     """Pump, insertion, refinement, evaporation, surface tension, softening and landing at once: the terms
     sum to E(now) − E(start) + the landed kinetic energy (round-off: each term is a difference of the same
@@ -103,7 +121,7 @@ def test_the_scene_key_books_a_bundled_jet_without_changing_it():
     plain = wf.run(sc, device="cpu").summary
     s = wf.run(sc.with_overrides({"jet.energy_audit": True}), device="cpu").summary
     timing = {"engine_s", "wall_s"}
-    assert set(s) - set(plain) == {k for k in s if k.startswith("energy_")} - {"energy_speed_m_s"}
+    assert {f"energy_{k}_J" for k in TERMS} <= set(s) - set(plain) and all(k.startswith("energy_") for k in set(s) - set(plain))
     assert all(s[k] == plain[k] for k in set(plain) - timing)
     terms = [s[f"energy_{k}_J"] for k in TERMS] + [s["energy_landed_kinetic_J"]]
     assert abs(s["energy_residual_J"]) < 1e-12 * sum(abs(t) for t in terms)

@@ -1,5 +1,5 @@
 """The energy budget of a jet (warpfiber/jet/energy.py EnergyAudit): where the energy the stream lands with
-comes from, at each insertion length. Prints a table (J/kg of the mass landed), appends one JSON line a run.
+comes from, at each insertion length. Prints a table (J per kg fed after t = 0), appends one JSON line a run.
 
     python tools/jet_energy.py [--scene ps-cone-jet] [--levels 200:8000 100:4000] [--set KEY=VALUE ...]
         [--device cpu] [--out docs/data/jet_energy.jsonl] [--series 50]
@@ -51,13 +51,14 @@ def main():
     base = wf.load_scene(a.scene)
     if a.set:
         base = base.with_overrides(list(a.set))
-    print(f"J/kg of the mass landed; field work rho_q V0/rho and the landed 1/2 v^2 for scale")
+    print("J per kg of solution fed after t = 0 (the start column's energy is E_start); the field's work rho_q V0/rho "
+          "and the landed beads' rms speed for scale")
     print(f"{'level':>10} " + " ".join(f"{k[:11]:>11}" for k in COLS) + f" {'field_work':>11} {'landed_v_rms':>12} {'wall_s':>7}")
     for lev in a.levels:
         ins, seg = (float(v) for v in lev.split(":"))
         sc = base.with_overrides({"jet.insert_length_um": ins, "jet.max_segment_um": seg})
         rep, s, wall, series = run(sc, a.device, a.series)
-        mass = rep["landed_mass"] or float("nan")
+        mass = rep["fed_mass"] or float("nan")
         print(f"{lev:>10} " + " ".join(f"{rep[k] / mass:>11.4g}" for k in COLS)
               + f" {rep['field_work_J_kg']:>11.4g} {rep.get('landed_speed_rms_m_s', float('nan')):>12.4g} {wall:>7.1f}",
               flush=True)

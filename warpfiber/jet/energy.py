@@ -12,7 +12,10 @@ part), not the gradient of U_γ.
 change of E to one term:
 
 - ``dynamics``: over the device steps at the frame's start parameters (charges, masses, moduli, softening),
-  E(x₁, v₁; p₀) − E(x₀, v₀; p₀) plus the kinetic energy of the beads that landed (booked to ``landed_kinetic``).
+  E(x₁, v₁; p₀) − E(x₀, v₀; p₀) plus the kinetic energy of the beads that landed (booked to ``landed_kinetic``),
+  less the pump's work.
+- ``pump``: the pump's work −σ Q dt on the top segment, summed every step on the device (kernels/jet.py ``pump``):
+  it pushes fresh fluid in against the top segment's pressure −σ.
   Without dissipation this is zero to the integrator's error; the Maxwell dissipation Σ σ² V/(G θ) and the
   bending, surface-tension and air-drag work are in it.
 - ``landing``: what E loses when the beads that landed stop (at x₁): their charge goes to the collector, and
@@ -36,7 +39,7 @@ import math
 
 import numpy as np
 
-TERMS = ("dynamics", "supply", "landing", "mass", "stress", "insertion", "refinement", "host")
+TERMS = ("dynamics", "pump", "supply", "landing", "mass", "stress", "insertion", "refinement", "host")
 
 
 def _params_of(b, j: int, n: int) -> dict:
@@ -99,6 +102,7 @@ class EnergyAudit:
         self.frames = [0] * J
         self._start = [None] * J  # (x, v, sig, params, t, D) at each jet's frame start
         self._mid = [None] * J
+        self._pump = [float(w) for w in batch.d["pump_work"].numpy()]  # J, the pump's work so far
         self.E0 = [None] * J
         self.now = [None] * J
         for j in range(J):
@@ -137,8 +141,12 @@ class EnergyAudit:
             tot["landed_kinetic"] += landed_k
             tot["landed_mass"] += float(np.sum(p0["m"][landed]))
             e_p0 = jet_energy(b, j, x1, v1, s1, p0)
-            # a landed bead's kinetic energy went to the collector (landed_kinetic), not to the dynamics
-            tot["dynamics"] += e_p0["E"] - self.now[j]["E"] + landed_k
+            # a landed bead's kinetic energy went to the collector (landed_kinetic), not to the dynamics; the
+            # pump's work on the top segment (kernels/jet.py pump, summed each step) is the pump's
+            pw = float(b.d["pump_work"].numpy()[j])
+            tot["pump"] += pw - self._pump[j]
+            tot["dynamics"] += e_p0["E"] - self.now[j]["E"] + landed_k - (pw - self._pump[j])
+            self._pump[j] = pw
             p1 = _params_of(b, j, n1)
             e1 = jet_energy(b, j, x1, v1, s1, p1)
             e_g = e_p0

@@ -222,8 +222,10 @@ class JetBatch:
                 d["pcr_k"] = wp.zeros(g, dtype=wp.int32, device=self.device)
                 d["pcr_m"] = wp.zeros(g, dtype=wp.int32, device=self.device)
                 self.pcr_levels = max(1, int(math.ceil(math.log2(max(self.cs, 2)))))
-        for k in ("t", "dt", "q_noz", "envelope"):
+        for k in ("t", "dt", "q_noz", "envelope", "pump_work"):  # (pump_work: J, the pump's, cumulative)
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
+        if old is not None:  # (a counter, not state the host holds: carried over to the larger arrays)
+            d["pump_work"].assign(self.d["pump_work"].numpy())
         d["n"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
         d["err"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
         self.d = d
@@ -519,7 +521,8 @@ class JetBatch:
                   device=self.device)
         wp.launch(ground, dim, inputs=[d["n"], d["frozen"]], outputs=[d["x"], d["v"]], device=self.device)
         if self.pumped:
-            wp.launch(pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"]],
+            wp.launch(pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"],
+                                                                                    d["pump_work"]],
                       device=self.device)
         wp.launch(clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
         if self.evaporating:
