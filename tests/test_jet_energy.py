@@ -64,20 +64,29 @@ def test_maxwell_jet_dissipates_what_its_dashpots_say():
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.01)
 
 
-def test_an_inserting_refining_landing_jet_loses_what_its_dashpots_say():
-    """Pump, insertion, refinement and landings, without evaporation, surface tension or softening: every
-    event is booked to its own term, so the dynamics are the dashpots' loss alone, within 2 % at the
-    automatic step (37 frames)."""
+def _pumped_run(**kw):
+    """A pumped jet 1 cm above the collector, 0.5 mm insertion, refined past 1 mm, 0.5 ms of landings, run to
+    its end with an audit: (report, log), after checking that it inserted, refined and landed, and booked
+    both bead-model jumps."""
     cfg = base_cfg(distance=0.01, flow_rate=5e-12, insertion=True, insert_length=5e-4, initial_length=2e-3,
                    max_segment=1e-3, voltage=5e3, charge_density=1.5, feed="pump", collect_time=5e-4,
-                   perturbation_amplitude=2e-5, perturbation_frequency=1e4)
+                   perturbation_amplitude=2e-5, perturbation_frequency=1e4, **kw)
     b = JetBatch([cfg], "cpu")
     audit = EnergyAudit(b)
     while b.frame():
         pass
     rep, lg = audit.report(0), b.logs[0]
     assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
-    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["pump"] != 0.0 and rep["landing"] < 0
+    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0
+    return rep, lg
+
+
+def test_an_inserting_refining_landing_jet_loses_what_its_dashpots_say():
+    """Pump, insertion, refinement and landings, without evaporation, surface tension or softening: every
+    event is booked to its own term, so the dynamics are the dashpots' loss alone, within 2 % at the
+    automatic step (37 frames)."""
+    rep, lg = _pumped_run()
+    assert rep["pump"] != 0.0 and rep["landing"] < 0
     assert rep["mass"] == pytest.approx(0.0, abs=1e-3 * rep["dissipated_estimate"])  # (the pump's fresh mass only)
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
 
@@ -86,17 +95,8 @@ def test_budget_closes_on_a_pumped_drying_inserting_jet():
     """Pump, insertion, refinement, evaporation, surface tension, softening and landing at once: the terms
     sum to E(now) − E(start) + the landed kinetic energy (round-off: each term is a difference of the same
     evaluations), every process shows up where it acts, and evaporation takes kinetic energy away."""
-    cfg = base_cfg(distance=0.01, flow_rate=5e-12, insertion=True, insert_length=5e-4, initial_length=2e-3,
-                   max_segment=1e-3, evaporation=True, voltage=5e3, charge_density=1.5, feed="pump",
-                   collect_time=5e-4, surface_tension=0.05, coulomb_softening=1.0, perturbation_amplitude=2e-5,
-                   perturbation_frequency=1e4)
-    b = JetBatch([cfg], "cpu")
-    audit = EnergyAudit(b)
-    while b.frame():
-        pass
-    rep, lg = audit.report(0), b.logs[0]
-    assert lg.inserted > 0 and lg.refined > 0 and len(lg.landed_t) > 0
-    assert rep["insertion"] != 0.0 and rep["refinement"] != 0.0 and rep["stress"] != 0.0
+    rep, lg = _pumped_run(evaporation=True, surface_tension=0.05, coulomb_softening=1.0)
+    assert rep["stress"] != 0.0
     # the supply adds electrostatic energy, the collector takes it (a landed bead's charge, its springs), evaporation
     # takes kinetic energy away, the dashpots dissipate
     assert rep["landing"] < 0 < rep["supply"] and rep["mass"] < 0 < rep["landed_kinetic"]
