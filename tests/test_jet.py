@@ -160,7 +160,7 @@ def test_pumped_fluid_does_not_stretch_the_top_segment(wp):
                                                          b.d["theta"], b.d["vol"]], outputs=[b.d["sig"]], device="cpu")
             if feed == "pump":
                 wp.launch(pump, 1, inputs=[b.d["dt"], b.d["n"], b.params],
-                          outputs=[b.d["vol"], b.d["vol0"], b.d["sig"]], device="cpu")
+                          outputs=[b.d["vol"], b.d["vol0"], b.d["sig"], b.d["pump_work"]], device="cpu")
         sig = float(b.d["sig"].numpy()[0, 0])
         strain = U * 30 * h / l0  # 0.096: what a drawn segment is stretched by
         if stressed:
