@@ -1,36 +1,35 @@
 """The energy budget of a jet: where the kinetic energy it lands with comes from (SI units, J).
 
-A jet's mechanical energy E = K + U_e + U_s + U_g is its kinetic energy K = Σ ½ m v² (moving beads), its
-electrostatic energy U_e = Σ q (½ φ_c + φ_n + φ_a) over the charged beads (the other beads' softened
-Coulomb potential φ_c, the nozzle charge's φ_n and the applied field's φ_a, kernels/jet.py ``potentials``:
-the potentials whose gradients ``rates`` takes as forces), and the nozzle charge's q_noz V₀, the Maxwell springs' stored energy
-U_s = Σ σ² V / (2 G) (segments) and gravity's U_g = Σ m g z. The surface energy U_γ = Σ 2 α √(π V l) is
-reported beside it, not in E: the bead model's surface tension is the curvature force only (no axial
-part), not the gradient of U_γ.
+A jet's mechanical energy E = K + U_e + U_s + U_g is its kinetic energy K = Σ ½ m v² (moving beads); its
+electrostatic energy U_e = Σ q (½ φ_c + φ_n + φ_a) over the charged beads (the other beads' softened Coulomb
+potential φ_c, the nozzle charge's φ_n and the applied field's φ_a, kernels/jet.py ``potentials``: the
+potentials whose gradients ``rates`` takes as forces) plus the nozzle charge's q_noz V₀; the Maxwell springs'
+stored energy U_s = Σ σ² V / (2 G) (the segments with a moving end); and gravity's U_g = Σ m g z. The surface
+energy U_γ = Σ 2 α √(π V l) is reported beside it, not in E: the bead model's surface tension is the curvature
+force only (no axial part), not the gradient of U_γ.
 
 :class:`EnergyAudit` follows a :class:`~warpfiber.jet.engine.JetBatch` frame by frame and books every
 change of E to one term:
 
 - ``dynamics``: over the device steps at the frame's start parameters (charges, masses, moduli, softening),
   E(x₁, v₁; p₀) − E(x₀, v₀; p₀) plus the kinetic energy of the beads that landed (booked to ``landed_kinetic``),
-  less the pump's work.
+  less the pump's work. Without dissipation this is zero to the integrator's error; the Maxwell dissipation
+  Σ σ² V/(G θ), the bending's and the air's losses and the surface tension's work are in it.
 - ``pump``: the pump's work −σ Q dt on the top segment, summed every step on the device (kernels/jet.py ``pump``):
   it pushes fresh fluid in against the top segment's pressure −σ.
-  Without dissipation this is zero to the integrator's error; the Maxwell dissipation Σ σ² V/(G θ) and the
-  bending, surface-tension and air-drag work are in it.
 - ``landing``: what E loses when the beads that landed stop (at x₁): their charge goes to the collector, and
-  the springs between two landed beads no longer act on anything (U_s counts a spring only while one of its
-  ends moves). Their kinetic energy is ``landed_kinetic``.
+  the springs between two landed beads no longer act on anything. Their kinetic energy is ``landed_kinetic``.
 - ``supply``: the rest of E(x₁, v₁; p₁) − E(x₁, v₁; p₀) in U_e: the pump's fresh charge entering the top
   segment and the nozzle charge (which sits at the needle's potential V₀, so each coulomb the supply
   delivers brings V₀ plus the jet's own potential there: the field's work ρ_q V₀/ρ per kg is in here).
 - ``mass``: the same in K and U_g (evaporation takes mass, and its kinetic energy, away).
 - ``stress``: the same in U_s (drying stiffens G, the pump dilutes σ).
 - ``insertion``, ``refinement``, ``host``: E after the host's terms minus E before, in frames that inserted
-  a bead, split a segment (and inserted none), or only landed/pruned.
+  a bead, split a segment (and inserted none), or neither.
 
-The sum of the terms is E(now) − E(start), exactly (each is a difference of the same evaluations). The
-booking is first order in a frame's change of the parameters (at most 256 steps, :meth:`JetBatch._choose_steps`).
+The terms sum to E(now) − E(start) + the landed kinetic energy, exactly (each is a difference of the same
+evaluations). The booking is first order in a frame's change of the parameters (at most 256 steps,
+:meth:`JetBatch._choose_steps`). Cost: three or four Coulomb sums a frame on the batch's device.
 """
 
 from __future__ import annotations
@@ -173,8 +172,8 @@ class EnergyAudit:
 
     def report(self, j: int = 0) -> dict:
         """Jet j's budget (J), with its closure: ``residual`` = E(now) − E(start) + landed kinetic − Σ terms
-        (round-off only), the mass fed after t = 0 (kg; the start column's energy is in E_start) and the specific energies (J/kg) of the
-        supply per kg fed, of what landed and of the field's work ρ_q V₀/ρ."""
+        (round-off only), the mass fed after t = 0 (kg; the start column's energy is in E_start) and the
+        specific energies (J/kg) of the supply per kg fed, of what landed and of the field's work ρ_q V₀/ρ."""
         tot = dict(self.totals[j])
         booked = sum(tot[k] for k in TERMS)
         cfg = self.b.cfgs[j]
