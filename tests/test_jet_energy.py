@@ -48,6 +48,9 @@ def test_elastic_jet_conserves_energy(needle):
     assert rep["landed_mass"] == 0 and rep["now"]["K"] > 1e-3 * abs(rep["E_start"])
     assert abs(rep["dynamics"]) < 1e-2 * rep["now"]["K"]
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
+    # the arrays grown from 4 slots on the way (the pump's work carried over): the same budget
+    small, _ = _pumped_run(capacity=4)
+    assert all(small[k] == rep[k] for k in TERMS)
     for k in TERMS:  # nothing is inserted, refined, pumped, dried or landed
         if k != "dynamics":
             assert rep[k] == 0.0, k
@@ -64,14 +67,14 @@ def test_maxwell_jet_dissipates_what_its_dashpots_say():
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.01)
 
 
-def _pumped_run(**kw):
+def _pumped_run(capacity=64, **kw):
     """A pumped jet 1 cm above the collector, 0.5 mm insertion, refined past 1 mm, 0.5 ms of landings, run to
     its end with an audit: (report, log), after checking that it inserted, refined and landed, and booked
     both bead-model jumps."""
     cfg = base_cfg(distance=0.01, flow_rate=5e-12, insertion=True, insert_length=5e-4, initial_length=2e-3,
                    max_segment=1e-3, voltage=5e3, charge_density=1.5, feed="pump", collect_time=5e-4,
                    perturbation_amplitude=2e-5, perturbation_frequency=1e4, **kw)
-    b = JetBatch([cfg], "cpu")
+    b = JetBatch([cfg], "cpu", capacity=capacity)
     audit = EnergyAudit(b)
     while b.frame():
         pass
