@@ -48,9 +48,6 @@ def test_elastic_jet_conserves_energy(needle):
     assert rep["landed_mass"] == 0 and rep["now"]["K"] > 1e-3 * abs(rep["E_start"])
     assert abs(rep["dynamics"]) < 1e-2 * rep["now"]["K"]
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
-    # the arrays grown from 4 slots on the way (the pump's work carried over): the same budget
-    small, _ = _pumped_run(capacity=4)
-    assert all(small[k] == rep[k] for k in TERMS)
     for k in TERMS:  # nothing is inserted, refined, pumped, dried or landed
         if k != "dynamics":
             assert rep[k] == 0.0, k
@@ -92,6 +89,9 @@ def test_an_inserting_refining_landing_jet_loses_what_its_dashpots_say():
     assert rep["pump"] != 0.0 and rep["landing"] < 0
     assert rep["mass"] == pytest.approx(0.0, abs=1e-3 * rep["dissipated_estimate"])  # (the pump's fresh mass only)
     assert rep["dynamics"] == pytest.approx(-rep["dissipated_estimate"], rel=0.02)
+    # the arrays grown from 4 slots on the way (the pump's work carried over): the same budget
+    small, _ = _pumped_run(capacity=4)
+    assert all(small[k] == rep[k] for k in TERMS)
 
 
 def test_budget_closes_on_a_pumped_drying_inserting_jet():
