@@ -130,13 +130,9 @@ def slender_field(xd: wp.vec3d, xi: wp.vec3d, xu: wp.vec3d, qd: wp.float64, qi: 
 
 
 @wp.func
-def needle_field(x: wp.vec3d, p: JetParams):
-    """Applied field (V/m) at x of a hyperboloidal needle at potential V₀ whose tip (radius of
-    curvature R) is at the nozzle, over the grounded collector z = 0: the exact point–plane solution
-    in prolate spheroidal coordinates (Eyring et al. 1928; Coelho & Debeau 1971). With foci at
-    (0, 0, ±a) on the nozzle axis, a = √(H (H + R)), η = (r₋ − r₊)/(2a) (r± the distances to the foci)
-    is 0 on the collector and η₀ = H/a on the needle, φ = V₀ artanh η / artanh η₀, and
-    E = −∇φ = −V₀ ∇η / ((1 − η²) artanh η₀). ``phi_scale`` = V₀/artanh η₀ (V)."""
+def needle_eta(x: wp.vec3d, p: JetParams):
+    """(η (1), ∇η (1/m)) at x: the needle's prolate spheroidal coordinate of :func:`needle_field`, η = (r₋ − r₊)/(2a)
+    with r± the distances to the foci (0, 0, ±a) on the nozzle axis; inside the needle, its surface value η₀."""
     axis = wp.vec3d(p.nozzle[0], p.nozzle[1], wp.float64(0.0))
     fm = axis - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)
     fp = axis + wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)
@@ -144,8 +140,20 @@ def needle_field(x: wp.vec3d, p: JetParams):
     dp = x - fp
     rm = wp.length(dm)
     rp = wp.length(dp)
-    eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)  # inside the needle: its surface value
+    eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)
     grad = (dm / rm - dp / rp) / (wp.float64(2.0) * p.focal)
+    return eta, grad
+
+
+@wp.func
+def needle_field(x: wp.vec3d, p: JetParams):
+    """Applied field (V/m) at x of a hyperboloidal needle at potential V₀ whose tip (radius of
+    curvature R) is at the nozzle, over the grounded collector z = 0: the exact point–plane solution
+    in prolate spheroidal coordinates (Eyring et al. 1928; Coelho & Debeau 1971). With foci at
+    (0, 0, ±a) on the nozzle axis, a = √(H (H + R)), η = (r₋ − r₊)/(2a) (r± the distances to the foci)
+    is 0 on the collector and η₀ = H/a on the needle, φ = V₀ artanh η / artanh η₀, and
+    E = −∇φ = −V₀ ∇η / ((1 − η²) artanh η₀). ``phi_scale`` = V₀/artanh η₀ (V)."""
+    eta, grad = needle_eta(x, p)
     return -p.phi_scale / (wp.float64(1.0) - eta * eta) * grad
 
 
@@ -154,10 +162,7 @@ def applied_potential(x: wp.vec3d, p: JetParams):
     """Potential (V) at x of the applied field over the grounded collector: the needle's
     V₀ artanh η / artanh η₀ (:func:`needle_field` is −∇ of it), or the uniform field's E z."""
     if p.needle == 1:
-        axis = wp.vec3d(p.nozzle[0], p.nozzle[1], wp.float64(0.0))
-        rm = wp.length(x - (axis - wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)))
-        rp = wp.length(x - (axis + wp.vec3d(wp.float64(0.0), wp.float64(0.0), p.focal)))
-        eta = wp.min((rm - rp) / (wp.float64(2.0) * p.focal), p.eta0)
+        eta, grad = needle_eta(x, p)
         return p.phi_scale * wp.float64(0.5) * wp.log((wp.float64(1.0) + eta) / (wp.float64(1.0) - eta))  # artanh
     return p.field * x[2]
 

@@ -45,11 +45,11 @@ def one(scenes, max_wall, device, progress=None, progress_s=60.0):
                 row = {"wall_s": time.perf_counter() - t0, "simulated_ms": b.t[j] * 1e3, "n_beads": int(b.n[j]),
                        "probe_height_mm": cfg.probe_height * 1e3, "insert_length_um": cfg.insert_length * 1e6,
                        "steps": int(b.logs[j].steps), "dt_s": float(b.dt[j])}  # (a collapsing step shows here)
-                try:
+                if b.logs[j].first_land is None:  # (the summary starts at the first landing)
+                    row["summary"] = "nothing landed yet"
+                else:
                     s = jet_summary(cfg, b.logs[j], int(b.n[j]))
                     row.update({k: v for k, v in s.items() if k in KEYS or k.startswith("probe_")})
-                except Exception as e:  # noqa: BLE001 -- nothing landed yet is a progress line too
-                    row["summary"] = f"not yet: {e}"
                 f.write(json.dumps(row) + "\n")
 
     def unfinished(**extra):  # where the jet got to

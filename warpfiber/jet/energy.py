@@ -38,6 +38,8 @@ import math
 
 import numpy as np
 
+from .engine import HELD_STATE
+
 TERMS = ("dynamics", "pump", "supply", "landing", "mass", "stress", "insertion", "refinement", "host")
 
 
@@ -67,7 +69,7 @@ def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict
         b.params[j:j + 1], f64(p["q"]), wp.array(np.ascontiguousarray(p["frozen"], dtype=np.int32)[None], device=dev),
         f64(p["soft"]), wp.array(np.array([p["q_noz"]]), dtype=wp.float64, device=dev)], outputs=out, device=dev)
     phi_c, phi_n, phi_a = (o.numpy()[0] for o in out)
-    charged = (p["frozen"] == 0) | (p["frozen"] == 3)  # free or held (kernels/jet.py HELD)
+    charged = (p["frozen"] == 0) | (p["frozen"] == HELD_STATE)  # free or held
     q = np.where(charged, p["q"], 0.0)
     moving = p["frozen"] == 0
     m = np.where(moving, p["m"], 0.0)
@@ -134,7 +136,7 @@ class EnergyAudit:
             if n1 != n0:  # (the device never changes the bead count)
                 raise RuntimeError("EnergyAudit: the bead count changed on the device")
             tot = self.totals[j]
-            landed = (p0["frozen"] == 0) & (b.h["frozen"][j, :n1] != 0) & (b.h["frozen"][j, :n1] != 3)
+            landed = (p0["frozen"] == 0) & (b.h["frozen"][j, :n1] != 0) & (b.h["frozen"][j, :n1] != HELD_STATE)
             lv = b.h["land_v"][j, :n1][landed]
             landed_k = float(0.5 * np.sum(p0["m"][landed] * np.einsum("ij,ij->i", lv, lv)))
             tot["landed_kinetic"] += landed_k

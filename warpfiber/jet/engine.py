@@ -655,7 +655,7 @@ class JetBatch:
             o.before_host(self, ended)
         due, split = self._due(err, ended)
         acted = False  # whether any jet's host terms ran (and may have changed its beads)
-        for j in np.flatnonzero(self.at_boundary):
+        for j in ended:
             lg, steps = self.logs[j], int(self.frame_steps[j])
             self.frame_left[j] = 0
             # the steps jet j ran: all of its frame's, or fewer if it stopped for an insertion
