@@ -291,6 +291,34 @@ def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
 
 
 @wp.func
+def bead_reach(i: int, f: int, l: int, x: wp.array(dtype=wp.vec3d)):
+    """R (m): every point of bead i's capsules (positions ``x``, m; chain range f..l) lies within R of x_i
+    (the longer of its two bonds; 0 for a sphere)."""
+    xi = x[i]
+    rr = wp.float64(0.0)
+    if i > f:
+        rr = wp.length(xi - x[i - 1])
+    if i < l:
+        rr = wp.max(rr, wp.length(x[i + 1] - xi))
+    return rr
+
+
+@wp.func
+def segment_in_reach(xi: wp.vec3d, reach: wp.float64, j: int, x: wp.array(dtype=wp.vec3d),
+                     radius: wp.array(dtype=wp.float64), lx: wp.float64, ly: wp.float64):
+    """Whether mobile segment j–j+1 (minimum image) may touch a bead at ``xi`` whose capsules lie within
+    ``reach`` − r_i of it (:func:`bead_reach` + r_i, m): its midpoint closer than reach + half its length +
+    r_j. False proves that no capsule test of the pair can find a contact, so skipping it changes nothing;
+    it is the cheap test most of a curl's list entries fail (a list holds what may come within the frame's
+    margin, ~3 d_f on a settling curl; <1 % of them pass the capsule test's own broad phase)."""
+    s = x[j + 1] - x[j]
+    half = wp.float64(0.5)
+    d = min_image(x[j] - xi, lx, ly) + half * s
+    lim = (reach + half * wp.length(s) + radius[j]) * wp.float64(1.000001)  # the slack covers rounding
+    return wp.dot(d, d) < lim * lim
+
+
+@wp.func
 def band_clear(i: int, f: int, l: int, band: int, x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64)):
     """Whether no capsule of bead i (positions ``x``, m; chain range f..l) can touch the own-chain segments
     j–j+1 the mobile list leaves out (``band`` of them beyond the bonded ones on either side,
@@ -300,11 +328,7 @@ def band_clear(i: int, f: int, l: int, band: int, x: wp.array(dtype=wp.vec3d), r
     distances away on a curl unless the chain folds into a hairpin; then this is False and the frame is run
     again with them listed."""
     xi = x[i]
-    rr = wp.float64(0.0)
-    if i > f:
-        rr = wp.length(xi - x[i - 1])
-    if i < l:
-        rr = wp.max(rr, wp.length(x[i + 1] - xi))
+    rr = bead_reach(i, f, l, x)
     ok = int(1)
     for side in range(2):
         j0 = wp.max(f, i - 3 - band)
@@ -410,11 +434,16 @@ def project_contacts(
         if band > 0:
             if not band_clear(i, f, l, band, x, radius):
                 band_hit[0] = 1
-        for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
+        n_mob = wp.min(mob_cnt[i], mob_nbr.shape[1])
+        reach = wp.float64(0.0)
+        if n_mob > 0:
+            reach = bead_reach(i, f, l, x) + ri
+        for m in range(n_mob):
             ent = mob_nbr[i, m]
             j = ent // 4
-            acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
-                                         mobile_share(i, j, x, f, l, chain, chain_seq))
+            if segment_in_reach(xi, reach, j, x, radius, lx, ly):
+                acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
+                                             mobile_share(i, j, x, f, l, chain, chain_seq))
         scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))
         xn = xi + acc.dx * scale
         vn = v[i] + acc.dv * scale

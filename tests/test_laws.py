@@ -7,6 +7,7 @@ import pytest
 import warp as wp
 
 from warpfiber.device import init_warp
+from warpfiber.kernels.contact import bead_reach, segment_in_reach
 from warpfiber.kernels.laws import closest_segment_segment, kelvin_voigt_accel
 from warpfiber.kernels.periodic import min_image
 from warpfiber.mat.config import CHAIN_EIGEN_MAX, stable_dt
@@ -130,3 +131,56 @@ def test_every_kernel_module_is_forward_only(wp):
     for name in names:
         mod = importlib.import_module(f"warpfiber.kernels.{name}")
         assert wp.get_module(mod.__name__).options["enable_backward"] is False, name
+
+
+@wp.kernel
+def _reach(x: wp.array(dtype=wp.vec3d), radius: wp.array(dtype=wp.float64), lx: wp.float64, ly: wp.float64,
+           out: wp.array(dtype=wp.int32)):
+    # case c: bead 5c + 1 (capsules to 5c and 5c + 2) against the segment 5c + 3 – 5c + 4
+    c = wp.tid()
+    i = 5 * c + 1
+    reach = bead_reach(i, i - 1, i + 1, x) + radius[i]
+    out[c] = int(segment_in_reach(x[i], reach, i + 2, x, radius, lx, ly))
+
+
+def test_segment_in_reach_never_skips_a_contact():
+    """The contact kernel's cheap test (kernels/contact.py ``segment_in_reach``) may skip a listed segment only if
+    no capsule of the bead touches it: random pairs in a periodic box, and the tight case (the capsule pointing
+    along the segment, the gap a hair under the contact distance, across the periodic boundary too)."""
+    rng = np.random.default_rng(3)
+    lx, ly = 20e-6, 30e-6
+    cases, radii = [], []
+    for _ in range(400):
+        xi = rng.uniform(0, 1, 3) * [lx, ly, 5e-6]
+        pts = [xi + rng.normal(scale=0.6e-6, size=3), xi, xi + rng.normal(scale=0.6e-6, size=3)]
+        p0 = xi + rng.normal(scale=1.5e-6, size=3)
+        p0[:2] += rng.integers(-1, 2, 2) * [lx, ly]  # the segment stored in another periodic image
+        cases.append(pts + [p0, p0 + rng.normal(scale=0.6e-6, size=3)])
+        radii.append(rng.uniform(0.2e-6, 0.6e-6, 5))
+    for shift in (0.0, lx):  # the tight case, straight and across the boundary
+        R, h, ri, rj = 0.8e-6, 0.5e-6, 0.4e-6, 0.3e-6
+        for gap in ((ri + rj) * (1 - 1e-12), (ri + rj) * (1 + 1e-3)):
+            xi = np.array([lx - 1e-6, 5e-6, 2e-6])
+            e = np.array([1.0, 0.0, 0.0])
+            p0 = xi + (R + gap) * e - [shift, 0, 0]
+            cases.append([xi - 0.5 * R * e, xi, xi + R * e, p0, p0 + 2 * h * e])
+            radii.append([ri, ri, ri, rj, rj])
+    x = np.array(cases).reshape(-1, 3)
+    r = np.array(radii).reshape(-1)
+    out = wp.zeros(len(cases), dtype=wp.int32, device="cpu")
+    wp.launch(_reach, len(cases), inputs=[arr(x), wp.array(r, dtype=wp.float64, device="cpu"), lx, ly],
+              outputs=[out], device="cpu")
+    ok = out.numpy()
+    touching = []
+    for c, pts in enumerate(cases):
+        d = pts[3] - pts[1]
+        d[:2] -= np.round(d[:2] / [lx, ly]) * [lx, ly]
+        q0, q1 = pts[1] + d, pts[1] + d + (pts[4] - pts[3])
+        rc = radii[c][1] + radii[c][3]
+        touching.append(min(_closest_brute(pts[0], pts[1], q0, q1, 401),
+                            _closest_brute(pts[1], pts[2], q0, q1, 401)) < rc)
+    touching = np.array(touching)
+    assert touching[-4] and touching[-2] and not touching[-3] and not touching[-1]
+    assert ok[touching].all()  # never skips a contact
+    assert ok[-4] and ok[-2]
+    assert 20 < touching.sum() and (ok[~touching] == 0).mean() > 0.3  # and skips most of the others
