@@ -11,7 +11,7 @@ import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
 from .frozen_list import FrozenList, entry_element, frozen_axis, list_valid
-from .laws import CAPS_ALL, closest_segment_segment, friction_fraction
+from .laws import CAPS_ALL, bead_reach, closest_segment_segment, friction_fraction, in_reach
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -164,14 +164,13 @@ def bead_vs_capsule(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.
 
 @wp.func
 def bead_vs_frozen(acc: ContactSum, i: int, x: wp.array(dtype=wp.vec3d), v: wp.array(dtype=wp.vec3d),
-                   x0: wp.array(dtype=wp.vec3d), f: int, l: int, ri: wp.float64, dw: wp.vec3d, k: int,
-                   fz_x: wp.array(dtype=wp.vec3d), fz_next: wp.array(dtype=wp.int32),
-                   fz_r: wp.array(dtype=wp.float64), mu: wp.float64, mu_x: wp.float64, caps: int):
-    """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against frozen element k, whose first bead
-    lies at displacement ``dw`` (minimum image) from bead i."""
+                   x0: wp.array(dtype=wp.vec3d), f: int, l: int, ri: wp.float64, dw: wp.vec3d, axis: wp.vec3d,
+                   rk: wp.float64, mu: wp.float64, mu_x: wp.float64, caps: int):
+    """Bead i's capsules ``caps`` (:func:`bead_vs_capsule`) against a frozen element of radius ``rk`` (m) whose
+    first bead lies at displacement ``dw`` (minimum image) from bead i and whose axis is ``axis`` (m,
+    :func:`~.frozen_list.frozen_axis`)."""
     p0 = x[i] + dw
-    p1 = p0 + frozen_axis(k, fz_x, fz_next)
-    return bead_vs_capsule(acc, i, x, v, x0, f, l, ri, p0, p1, fz_r[k], wp.vec3d(), wp.vec3d(), mu, mu_x, caps)
+    return bead_vs_capsule(acc, i, x, v, x0, f, l, ri, p0, p0 + axis, rk, wp.vec3d(), wp.vec3d(), mu, mu_x, caps)
 
 
 @wp.func
@@ -224,16 +223,26 @@ def mobile_share(i: int, j: int, x: wp.array(dtype=wp.vec3d), f: int, l: int, ch
     return share
 
 
+@wp.func
+def segment_in_reach(xi: wp.vec3d, reach: wp.float64, j: int, x: wp.array(dtype=wp.vec3d),
+                     radius: wp.array(dtype=wp.float64), lx: wp.float64, ly: wp.float64):
+    """:func:`in_reach` for mobile segment j–j+1 (minimum image, placed as :func:`bead_vs_mobile_segment`
+    places it) and a bead at ``xi``."""
+    s = x[j + 1] - x[j]
+    return in_reach(min_image(x[j] - xi, lx, ly) + wp.float64(0.5) * s, reach, s, radius[j])
+
+
 @wp.struct
 class BeadQuery:
     """What a mobile bead's neighbour actions read: the bead (index i, chain range f..l, radius ri,
-    position xi), the friction coefficients (velocity, position level), the squared query radii (m²) of the frozen elements and
+    position xi, ``reach``: its capsules lie within reach of xi, :func:`bead_reach` + ri, m), the friction coefficients (velocity, position level), the squared query radii (m²) of the frozen elements and
     the spacers, and the arrays they index."""
 
     i: int
     f: int
     l: int
     ri: wp.float64
+    reach: wp.float64
     xi: wp.vec3d
     mu: wp.float64
     mu_x: wp.float64
@@ -251,8 +260,10 @@ def frozen_element(acc: ContactSum, c: BeadQuery, k: int, dw: wp.vec3d, caps: in
     """Frozen element k, whose first bead is at ``dw`` (m) from the bead, against the bead's capsules
     ``caps`` if that first bead is within the query radius."""
     if wp.dot(dw, dw) <= c.r2:
-        acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.x0, c.f, c.l, c.ri, dw, k, c.dep.x, c.dep.next, c.dep.r, c.mu,
-                             c.mu_x, caps)
+        axis = frozen_axis(k, c.dep.x, c.dep.next)
+        rk = c.dep.r[k]
+        if in_reach(dw + wp.float64(0.5) * axis, c.reach, axis, rk):
+            acc = bead_vs_frozen(acc, c.i, c.x, c.v, c.x0, c.f, c.l, c.ri, dw, axis, rk, c.mu, c.mu_x, caps)
     return acc
 
 
@@ -288,34 +299,6 @@ def frozen_listed(acc: ContactSum, c: BeadQuery, fl: FrozenList, q: wp.vec3d):
         qs = q + image_shift(kmc[1], c.dep.lx, c.dep.ly)
         acc = frozen_element(acc, c, k, c.dep.w[k] - qs, kmc[2])
     return acc
-
-
-@wp.func
-def bead_reach(i: int, f: int, l: int, x: wp.array(dtype=wp.vec3d)):
-    """R (m): every point of bead i's capsules (positions ``x``, m; chain range f..l) lies within R of x_i
-    (the longer of its two bonds; 0 for a sphere)."""
-    xi = x[i]
-    rr = wp.float64(0.0)
-    if i > f:
-        rr = wp.length(xi - x[i - 1])
-    if i < l:
-        rr = wp.max(rr, wp.length(x[i + 1] - xi))
-    return rr
-
-
-@wp.func
-def segment_in_reach(xi: wp.vec3d, reach: wp.float64, j: int, x: wp.array(dtype=wp.vec3d),
-                     radius: wp.array(dtype=wp.float64), lx: wp.float64, ly: wp.float64):
-    """Whether mobile segment j–j+1 (minimum image) may touch a bead at ``xi`` whose capsules lie within
-    ``reach`` − r_i of it (:func:`bead_reach` + r_i, m): its midpoint closer than reach + half its length +
-    r_j. False proves that no capsule test of the pair can find a contact, so skipping it changes nothing;
-    it is the cheap test most of a curl's list entries fail (a list holds what may come within the frame's
-    margin, ~3 d_f on a settling curl; <1 % of them pass the capsule test's own broad phase)."""
-    s = x[j + 1] - x[j]
-    half = wp.float64(0.5)
-    d = min_image(x[j] - xi, lx, ly) + half * s
-    lim = (reach + half * wp.length(s) + radius[j]) * wp.float64(1.000001)  # the slack covers rounding
-    return wp.dot(d, d) < lim * lim
 
 
 @wp.func
@@ -410,6 +393,7 @@ def project_contacts(
         ctx.f = f
         ctx.l = l
         ctx.ri = ri
+        ctx.reach = bead_reach(i, f, l, x) + ri
         ctx.xi = xi
         ctx.mu = mu
         ctx.mu_x = mu_x
@@ -434,14 +418,10 @@ def project_contacts(
         if band > 0:
             if not band_clear(i, f, l, band, x, radius):
                 band_hit[0] = 1
-        n_mob = wp.min(mob_cnt[i], mob_nbr.shape[1])
-        reach = wp.float64(0.0)
-        if n_mob > 0:
-            reach = bead_reach(i, f, l, x) + ri
-        for m in range(n_mob):
+        for m in range(wp.min(mob_cnt[i], mob_nbr.shape[1])):
             ent = mob_nbr[i, m]
             j = ent // 4
-            if segment_in_reach(xi, reach, j, x, radius, lx, ly):
+            if segment_in_reach(xi, ctx.reach, j, x, radius, lx, ly):
                 acc = bead_vs_mobile_segment(acc, i, x, v, x0, f, l, ri, j, ent - 4 * j, radius, lx, ly, mu, mu_x,
                                              mobile_share(i, j, x, f, l, chain, chain_seq))
         scale = wp.float64(1.0) / wp.max(acc.w, wp.float64(1.0))

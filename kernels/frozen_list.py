@@ -21,7 +21,7 @@ filtered to the query radius later, offers the same elements in the same order p
 
 import warp as wp
 
-from .laws import CAPS_ALL, capsules_near
+from .laws import CAPS_ALL, bead_reach, capsules_near, in_reach
 from .periodic import append_capped, image_shift, neighbour_loops, wrap_xy
 
 #: the largest frozen element index an entry can hold (int32, 36 entries per element)
@@ -49,7 +49,7 @@ class FrozenList:
 class ListBuild:
     """What :func:`list_entry` reads: bead i (chain range f..l, radius ri, m), its wrapped position q
     (m), the squared list radius (m²), the capsule filter's margin (m; negative: every capsule listed,
-    the reference), the domain (m), the bead positions, the frozen elements and the entries it writes."""
+    the reference) and ``reach`` (m: the bead's capsules lie within reach − margin of it, :func:`~.laws.bead_reach`), the domain (m), the bead positions, the frozen elements and the entries it writes."""
 
     i: int
     f: int
@@ -58,6 +58,7 @@ class ListBuild:
     q: wp.vec3d
     r2: wp.float64
     margin: wp.float64
+    reach: wp.float64
     lx: wp.float64
     ly: wp.float64
     x: wp.array(dtype=wp.vec3d)
@@ -84,9 +85,11 @@ def frozen_caps(c: ListBuild, k: int, dw: wp.vec3d):
     contact kernel places it; CAPS_ALL without a filter."""
     if c.margin < wp.float64(0.0):
         return CAPS_ALL
+    axis = frozen_axis(k, c.fz_x, c.fz_next)
+    if not in_reach(dw + wp.float64(0.5) * axis, c.reach, axis, c.fz_r[k]):
+        return 0  # the cheap bound: no capsule within the margin
     p0 = c.x[c.i] + dw
-    p1 = p0 + frozen_axis(k, c.fz_x, c.fz_next)
-    return capsules_near(c.x, c.i, c.f, c.l, p0, p1, c.ri + c.fz_r[k], c.margin)
+    return capsules_near(c.x, c.i, c.f, c.l, p0, p0 + axis, c.ri + c.fz_r[k], c.margin)
 
 
 @wp.func(inline=True)
@@ -133,6 +136,7 @@ def build_frozen_list(
         c.q = wrap_xy(x[i], lx, ly)
         c.r2 = list_radius * list_radius
         c.margin = margin
+        c.reach = bead_reach(i, c.f, c.l, x) + c.ri + margin
         c.lx = lx
         c.ly = ly
         c.x = x

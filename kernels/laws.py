@@ -2,7 +2,9 @@
 
 - :func:`kelvin_voigt_accel`: spring and parallel damper between two beads (dissertation Eq. 2.12–2.13).
 - :func:`closest_segment_segment`: closest points of two segments (the capsule contact geometry);
-  :func:`capsules_near`: which capsules of a bead come near a segment (the contact lists' filter).
+  :func:`capsules_near`: which capsules of a bead come near a segment (the contact lists' filter);
+  :func:`bead_reach`, :func:`in_reach`: the cheap bound that proves a pair out of contact (or out of a
+  list's margin) before either is computed.
 (The periodic minimum image is in :mod:`.periodic`.)
 """
 
@@ -115,3 +117,27 @@ def capsules_near(x: wp.array(dtype=wp.vec3d), i: int, f: int, l: int, p0: wp.ve
             if closest_segment_segment(xi, x[i + 1], p0, p1)[2] < lim:
                 caps = caps + 2
     return caps
+
+
+@wp.func
+def bead_reach(i: int, f: int, l: int, x: wp.array(dtype=wp.vec3d)):
+    """R (m): every point of bead i's capsules (positions ``x``, m; chain range f..l) lies within R of x_i
+    (the longer of its two bonds; 0 for a sphere)."""
+    xi = x[i]
+    rr = wp.float64(0.0)
+    if i > f:
+        rr = wp.length(xi - x[i - 1])
+    if i < l:
+        rr = wp.max(rr, wp.length(x[i + 1] - xi))
+    return rr
+
+
+@wp.func
+def in_reach(d: wp.vec3d, reach: wp.float64, axis: wp.vec3d, rk: wp.float64):
+    """Whether a capsule of axis ``axis`` and radius ``rk`` whose midpoint lies at ``d`` from a bead (m) may touch
+    the bead's capsules, which lie within ``reach`` of it (:func:`bead_reach` + r_i, m): |d| under reach + half
+    the axis + rk. False proves that no capsule test of the pair can find a contact, so skipping it changes
+    nothing; it is the cheap test most list entries fail (a list holds what may come within the frame's margin,
+    ~3 d_f on a settling curl; there <1 % of the entries pass the capsule test's own broad phase)."""
+    lim = (reach + wp.float64(0.5) * wp.length(axis) + rk) * wp.float64(1.000001)  # the slack covers rounding
+    return wp.dot(d, d) < lim * lim

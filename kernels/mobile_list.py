@@ -14,7 +14,7 @@ margin a settling curl's bead lists ~12 segments by their first bead and ~8 with
 
 import warp as wp
 
-from .laws import CAPS_ALL, capsules_near
+from .laws import CAPS_ALL, bead_reach, capsules_near, in_reach
 from .periodic import append_capped, min_image, neighbour_loops
 
 # forward-only: nothing here is differentiated, and the adjoint code would double the compile
@@ -39,7 +39,8 @@ def mobile_candidate(i: int, j: int, first: wp.array(dtype=wp.int32), last: wp.a
 class MobileQuery:
     """Bead i (chain range f..l, radius ri, m), the own-chain band left out (:func:`mobile_candidate`), the
     squared list radius (m²), the capsule filter's
-    margin (m; negative: every capsule listed, the reference), the domain (m) and the arrays
+    margin (m; negative: every capsule listed, the reference), ``reach`` (m: the bead's capsules lie within
+    reach − margin of it, :func:`~.laws.bead_reach`), the domain (m) and the arrays
     :func:`mobile_neighbour` reads and writes."""
 
     i: int
@@ -49,6 +50,7 @@ class MobileQuery:
     ri: wp.float64
     r2: wp.float64
     margin: wp.float64
+    reach: wp.float64
     lx: wp.float64
     ly: wp.float64
     x: wp.array(dtype=wp.vec3d)
@@ -68,9 +70,12 @@ def mobile_caps(c: MobileQuery, j: int):
         return CAPS_ALL
     x = c.x
     xi = x[c.i]
-    p0 = xi + min_image(x[j] - xi, c.lx, c.ly)
-    p1 = p0 + (x[j + 1] - x[j])
-    return capsules_near(x, c.i, c.f, c.l, p0, p1, c.ri + c.radius[j], c.margin)
+    d = min_image(x[j] - xi, c.lx, c.ly)
+    s = x[j + 1] - x[j]
+    if not in_reach(d + wp.float64(0.5) * s, c.reach, s, c.radius[j]):
+        return 0  # the cheap bound: no capsule within the margin
+    p0 = xi + d
+    return capsules_near(x, c.i, c.f, c.l, p0, p0 + s, c.ri + c.radius[j], c.margin)
 
 
 @wp.func(inline=True)
@@ -118,6 +123,7 @@ def build_mobile_list(
         c.ri = radius[i]
         c.r2 = list_radius * list_radius
         c.margin = margin
+        c.reach = bead_reach(i, c.f, c.l, x) + c.ri + margin
         c.lx = lx
         c.ly = ly
         c.x = x

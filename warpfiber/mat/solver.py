@@ -400,9 +400,10 @@ class ChainSolver:
         self.no_list.cnt = wp.zeros(1, dtype=wp.int32, device=self.device)
         self.no_list.xb = wp.zeros(1, dtype=wp.vec3d, device=self.device)
         self.no_list.margin2, self.no_list.on = -1.0, 0
-        if mobile_contacts is None:  # an empty list: the kernel's mobile-contact loop runs zero times
-            self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
-            self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
+        # an empty mobile list (none, or left out by launch_contacts): the kernel's mobile-contact loop runs zero times
+        self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
+        self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
+        self.no_frozen = wp.zeros(1, dtype=wp.int32, device=self.device)  # a frozen count of 0
 
     def set_ks(self, chain: int, ks: float):
         """κ_s (s⁻²) of ``chain`` from now on (in place: captured graphs read it)."""
@@ -493,19 +494,29 @@ class ChainSolver:
                                m.chain, self.chain_on], outputs=[t.x, t.v], device=self.device)
 
     def contact_term(self):
-        m, s, t, d = self.model, self.state, self.stage, self.deposit
-        mc = self.mobile_contacts
-        nbr, cnt = (mc.nbr, mc.cnt) if mc is not None else (self.no_nbr, self.no_cnt)
-        band = mc.band_out if mc is not None else 0
-        fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
         if self.mu_x > 0:
-            self.wp.copy(self.x_start, s.x)
+            self.wp.copy(self.x_start, self.state.x)
+        self.launch_contacts(self.state)
+
+    def launch_contacts(self, out, mobile: bool = True, frozen: bool = True, band: bool = True, stats=None):
+        """``project_contacts`` from the stage into ``out`` (``.x``, ``.v``); ``x_start`` must hold the step's
+        start. Leaving out the mobile list, the frozen deposit or the band check, and writing the statistics to
+        ``stats`` (``.pen``, ``.err``, ``.band_hit``) instead of the solver's, is for measuring what each part
+        costs in place (tools/mat_term_costs.py); a step uses all of them."""
+        m, t, d = self.model, self.stage, self.deposit
+        mc = self.mobile_contacts
+        nbr, cnt = (mc.nbr, mc.cnt) if mc is not None and mobile else (self.no_nbr, self.no_cnt)
+        band_out = mc.band_out if mc is not None and band else 0
+        fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
+        dep, use_grid = (d.view(self.n_frozen), self.use_grid) if frozen else (d.view(self.no_frozen), 0)
+        pen, err, hit = (self.stats_pen, self.err, self.band_hit) if stats is None else (stats.pen, stats.err,
+                                                                                         stats.band_hit)
         per = self.beads_per_thread
         self.wp.launch(project_contacts, (m.n + per - 1) // per,
-                       inputs=[t.x, t.v, m.first, m.last, m.radius, d.view(self.n_frozen), d.spheres_view(), fl,
-                               self.use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
-                               self.chain_seq, self.x_start, self.mu_x, per, m.n, band],
-                       outputs=[s.x, s.v, self.stats_pen, self.err, self.band_hit], device=self.device)
+                       inputs=[t.x, t.v, m.first, m.last, m.radius, dep, d.spheres_view(), fl,
+                               use_grid, self.z_max, self.friction, nbr, cnt, m.chain, self.chain_on,
+                               self.chain_seq, self.x_start, self.mu_x, per, m.n, band_out],
+                       outputs=[out.x, out.v, pen, err, hit], device=self.device)
 
     def step(self):
         """One time step: chain forces + integration, then non-penetration."""
