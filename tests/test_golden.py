@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
 import golden  # noqa: E402
 
 RECORD = json.loads(golden.RECORD.read_text())
@@ -24,3 +25,28 @@ def test_same_result_as_recorded(name):
     if RECORD["fingerprint"] != golden.fingerprint():
         pytest.skip(f"recorded on {RECORD['fingerprint']}, this is {golden.fingerprint()}: bit-identity is per machine")
     assert golden.differences(RECORD["cases"][name], golden.run_case(name)) == []
+
+
+def test_mat_term_costs_leaves_the_run_unchanged(tmp_path):
+    """tools/mat_term_costs.py runs terms a second time into scratch on interleaved frames: the run it measures
+    must be the plain run bit for bit (a small curl: the mobile list, the frozen list and the band all in use)."""
+    import subprocess
+
+    import warpfiber as wf
+    from mat_term_costs import deposit_sha1
+    from warpfiber.mat import MatConfig, MatEngine
+
+    over = {"fibers.length_um": 150.0, "fibers.basis_weight_gsm": 0.05}
+    out = tmp_path / "tc.json"
+    subprocess.run([sys.executable, str(ROOT / "tools" / "mat_term_costs.py"), "--pre", "1", "--fibres", "2",
+                    "--set", "fibers.length_um=150.0", "--set", "fibers.basis_weight_gsm=0.05", "--out", str(out)],
+                   check=True, capture_output=True)
+    got = json.loads(out.read_text())
+    eng = MatEngine(MatConfig.from_scene(wf.load_scene("pcl-curly-mat").with_overrides(over)), "cpu")
+    eng.deposit_one()
+    s0 = eng.solver.steps
+    for _ in range(2):
+        eng.deposit_one()
+    assert got["steps"] == eng.solver.steps - s0 and got["frames"] >= 7
+    assert got["deposit_sha1"] == deposit_sha1(eng)
+    assert got["us_per_step"]["chain term"] > 0 and got["us_per_step"]["contact kernel"] > 0

@@ -7,8 +7,8 @@ import pytest
 import warp as wp
 
 from warpfiber.device import init_warp
-from warpfiber.kernels.contact import bead_reach, segment_in_reach
-from warpfiber.kernels.laws import closest_segment_segment, kelvin_voigt_accel
+from warpfiber.kernels.contact import segment_in_reach
+from warpfiber.kernels.laws import bead_reach, closest_segment_segment, kelvin_voigt_accel
 from warpfiber.kernels.periodic import min_image
 from warpfiber.mat.config import CHAIN_EIGEN_MAX, stable_dt
 

@@ -20,6 +20,7 @@ The plain frame's time includes the host's per-frame work (the lists' rebuilds, 
 """
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -41,6 +42,11 @@ MODES = {
     "contact-no-band": dict(band=False),
     "contact-bare": dict(mobile=False, frozen=False, band=False),
 }
+
+
+def deposit_sha1(eng) -> str:
+    """sha1 of the frozen deposit's bead positions: the plain run's and the measured run's must agree."""
+    return hashlib.sha1(eng.deposit.x.numpy()[:eng.deposit.n].tobytes()).hexdigest()
 
 
 def main():
@@ -111,6 +117,7 @@ def main():
             "  of it: the rest (substrate, spheres, bead loop)": per["contact-bare"] - base}
     out = {"scene": a.scene, "overrides": over, "device": a.device, "pre": a.pre, "fibres": a.fibres,
            "beads_in_flight": s.model.n, "steps": s.steps - steps0, "frames": turn[0],
+           "deposit_sha1": deposit_sha1(eng),
            "us_per_step": rows, "raw_us_per_step": per}
     print(f"{a.scene} {over or ''} on {a.device}: {out['steps']} steps, {turn[0]} frames, {s.model.n} mobile beads")
     print(f"{'term':52s} {'us/step':>9s} {'ns/bead':>9s}")
