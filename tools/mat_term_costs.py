@@ -13,7 +13,8 @@ the same drift and the same states. Modes (each a second launch of the named par
 - ``chain``: the chain term (forces, integration, implicit solve) again; it reads the state, writes the stage.
 - ``contact``: the contact kernel again, into scratch; ``contact-no-mobile`` / ``contact-no-frozen`` /
   ``contact-no-band`` / ``contact-bare`` the same without the mobile list, the frozen deposit, the band check,
-  or all three: the differences to ``contact`` are those parts' costs.
+  or all three: the differences to ``contact`` are those parts' costs; ``contact-walk``: every bead walks the
+  frozen deposit's hash grid instead of reading its list (the same contacts), what the list saves.
 
 The plain frame's time includes the host's per-frame work (the lists' rebuilds, readbacks). Prints a table
 (µs per step) and writes JSON.
@@ -40,6 +41,7 @@ MODES = {
     "contact-no-mobile": dict(mobile=False),
     "contact-no-frozen": dict(frozen=False),
     "contact-no-band": dict(band=False),
+    "contact-walk": dict(frozen_list=False),
     "contact-bare": dict(mobile=False, frozen=False, band=False),
 }
 
@@ -114,6 +116,7 @@ def main():
             "  of it: mobile list": per["contact"] - per["contact-no-mobile"],
             "  of it: frozen deposit": per["contact"] - per["contact-no-frozen"],
             "  of it: band check": per["contact"] - per["contact-no-band"],
+            "  (walking the grid for every bead instead of the frozen list: extra)": per["contact-walk"] - per["contact"],
             "  of it: the rest (substrate, spheres, bead loop)": per["contact-bare"] - base}
     out = {"scene": a.scene, "overrides": over, "device": a.device, "pre": a.pre, "fibres": a.fibres,
            "beads_in_flight": s.model.n, "steps": s.steps - steps0, "frames": turn[0],

@@ -498,16 +498,18 @@ class ChainSolver:
             self.wp.copy(self.x_start, self.state.x)
         self.launch_contacts(self.state)
 
-    def launch_contacts(self, out, mobile: bool = True, frozen: bool = True, band: bool = True, stats=None):
+    def launch_contacts(self, out, mobile: bool = True, frozen: bool = True, band: bool = True,
+                        frozen_list: bool = True, stats=None):
         """``project_contacts`` from the stage into ``out`` (``.x``, ``.v``); ``x_start`` must hold the step's
-        start. Leaving out the mobile list, the frozen deposit or the band check, and writing the statistics to
+        start. Leaving out the mobile list, the frozen deposit, the band check or the frozen list (every bead
+        walks the grid: the same contacts), and writing the statistics to
         ``stats`` (``.pen``, ``.err``, ``.band_hit``) instead of the solver's, is for measuring what each part
         costs in place (tools/mat_term_costs.py); a step uses all of them."""
         m, t, d = self.model, self.stage, self.deposit
         mc = self.mobile_contacts
         nbr, cnt = (mc.nbr, mc.cnt) if mc is not None and mobile else (self.no_nbr, self.no_cnt)
         band_out = mc.band_out if mc is not None and band else 0
-        fl = self.frozen_contacts.view() if self.frozen_contacts is not None else self.no_list
+        fl = self.frozen_contacts.view() if self.frozen_contacts is not None and frozen_list else self.no_list
         dep, use_grid = (d.view(self.n_frozen), self.use_grid) if frozen else (d.view(self.no_frozen), 0)
         pen, err, hit = (self.stats_pen, self.err, self.band_hit) if stats is None else (stats.pen, stats.err,
                                                                                          stats.band_hit)
