@@ -70,6 +70,7 @@ class JetParams:
     bend: int  # 1: the viscous bending moment 3 μ π a⁴ κ̇ / 4 (bending_assemble, bending_solve)
     bend_travel: wp.float64  # with bend: the largest h |Δv| / l a segment may take in a step (hold_for_bending; 0: unchecked)
     slender: int  # 1: the local slender-body field the bead sum misses (slender_field)
+    capillary: int  # 0: Reneker's α π ā² k ĉ a bead; 1: −∇ of the surface energy, a tension α π a in each segment
     probe_z: wp.float64  # m, height of the probe plane (probe); only read when the batch probes
 
 
@@ -389,7 +390,8 @@ def rates(
     """Time derivatives (dx/dt, dv/dt, dσ/dt) at the stage point (x, v, σ) + c·dt·(kx_in, kv_in, ks_in).
 
     Force on bead i (PHYSICS.md §1): the Maxwell tensions π a_i² σ_i t_i − π a_{i−1}² σ_{i−1} t_{i−1},
-    surface tension α π ā_i² k_i ĉ_i (curvature of r_{i−1}, r_i, r_{i+1}), the field −q_i E ẑ, the
+    surface tension α π ā_i² k_i ĉ_i (curvature of r_{i−1}, r_i, r_{i+1}; or, with ``capillary`` 1, the surface
+    energy's tensions α π (a_i t_i − a_{i−1} t_{i−1})), the field −q_i E ẑ, the
     Coulomb sum over the jet's other ungrounded beads and the nozzle charge (softened by the beads'
     radii ``soft``, m), gravity and air drag where the jet's params ask. One thread per (jet, bead).
     """
@@ -422,6 +424,8 @@ def rates(
         return
     area = vol[j, i] / l
     f = area * si * t
+    if p.capillary == 1:  # −∂/∂x_i of the surface energy 2 α √(π V l) of the segment above: α π a along it
+        f = f + p.alpha * wp.sqrt(PI * area) * t
     if i > 0:
         xd = x[j, i - 1] + h * kx_in[j, i - 1]
         dd = xi - xd
@@ -429,8 +433,11 @@ def rates(
         sd = sig[j, i - 1] + h * ks_in[j, i - 1]
         area_d = vol[j, i - 1] / ld
         f = f - area_d * sd * (dd / ld)
-        abar = wp.float64(0.5) * (wp.sqrt(area / PI) + wp.sqrt(area_d / PI))
-        f = f + p.alpha * PI * abar * abar * curvature_vector(xd, xi, xu)
+        if p.capillary == 1:  # and of the segment below
+            f = f - p.alpha * wp.sqrt(PI * area_d) * (dd / ld)
+        else:  # Reneker's curvature force (not the gradient of an energy; per bead, whatever the spacing)
+            abar = wp.float64(0.5) * (wp.sqrt(area / PI) + wp.sqrt(area_d / PI))
+            f = f + p.alpha * PI * abar * abar * curvature_vector(xd, xi, xu)
         # between two free beads (not at the top or a landing): the near field the Coulomb sum below misses
         if p.slender == 1 and i + 1 < n and frozen[j, i - 1] == 0 and frozen[j, i + 1] == 0:
             f = f + q[j, i] * slender_field(xd, xi, xu, q[j, i - 1], q[j, i], q[j, i + 1],

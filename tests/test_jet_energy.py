@@ -54,6 +54,24 @@ def test_elastic_jet_conserves_energy(needle):
     assert abs(rep["residual"]) < 1e-12 * abs(rep["E_start"])
 
 
+def test_surface_energy_capillary_is_conservative():
+    """jet.capillary = "surface-energy": the force is −∇ of U_γ = Σ 2 α √(π V l), so with U_γ in E the elastic
+    jet of the test above, at α = 0.5 N/m (U_γ ~80× the kinetic energy it reaches), still loses only what the
+    dashpots take (within the frame-end estimate's 10 %). The dissertation's curvature force at the same α is not
+    the gradient of any energy: there the dynamics gain ~20× the dashpots' loss (7 % of the kinetic energy)."""
+    reps = {}
+    for cap in ("surface-energy", "reneker"):
+        b = JetBatch([_cfg(10.0, 2e-6, surface_tension=0.5, capillary=cap)], "cpu")
+        _bent_column(b)
+        reps[cap] = _run(b)
+    se, rn = reps["surface-energy"], reps["reneker"]
+    assert se["now"]["U_surface"] > 50 * se["now"]["K"] > 0
+    assert se["dynamics"] == pytest.approx(-se["dissipated_estimate"], rel=0.1)
+    assert se["surface"] == 0.0 and abs(se["residual"]) < 1e-12 * abs(se["E_start"])
+    assert rn["dynamics"] > 10 * rn["dissipated_estimate"] > 0  # Reneker's: energy from nowhere
+    assert rn["surface"] == 0.0
+
+
 def test_maxwell_jet_dissipates_what_its_dashpots_say():
     """With θ = 1 ms the springs relax while the jet stretches: the dashpots take ~7 % of the energy, and the
     dynamics term is their loss ∫ Σ σ² V/(G θ) dt (sampled at the frames' ends, 24 frames, trapezoidal)."""

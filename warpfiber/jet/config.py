@@ -140,6 +140,7 @@ class JetConfig:
     viscosity_exponent: float = 3.75
     viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: bending_solve)
     slender_coulomb: bool = False  # the local slender-body field the bead sum misses (kernels/jet.py: slender_field)
+    capillary: str = "reneker"  # "reneker": α π ā² k ĉ a bead; "surface-energy": a tension α π a in each segment
     probe_height: float = 0.0  # m above the collector: the plane where beads' crossings are recorded; 0 = none
 
     def viscosity_ratio(self, cp, cp_from=None):
@@ -246,7 +247,7 @@ class JetConfig:
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],
             solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"], rheology=j["rheology"],
             viscosity_exponent=j["viscosity_exponent"], viscous_bending=j["viscous_bending"],
-            slender_coulomb=j["slender_coulomb"], probe_height=j["probe_height_mm"] * 1e-3,
+            slender_coulomb=j["slender_coulomb"], capillary=j["capillary"], probe_height=j["probe_height_mm"] * 1e-3,
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 
@@ -278,6 +279,16 @@ def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.vstack([x[1:], nozzle[None, :]]) - x, axis=1)
 
 
+
+def capillary_stiffness(alpha, area, l, tension):
+    """N/m: the stiffest capillary mode of a segment of cross-section ``area`` (m²) and length ``l`` (m) at surface
+    tension ``alpha`` (N/m): Reneker's curvature force restores a kink with 2 α π a² / l²; the surface energy's
+    tension T = α π a (``tension`` true, per segment or per row) makes a string, whose highest transverse mode has
+    4 T / l (its axial stiffness dT/dl = −T/(2 l) restores nothing)."""
+    reneker = 2.0 * alpha * area / l**2
+    string = 4.0 * alpha * np.sqrt(math.pi * area) / l
+    return np.where(tension, string, reneker)
+
 def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
               q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, v: np.ndarray | None = None) -> float:
     """Largest stable step (s) for one jet's current state, times ``dt_safety``.
@@ -286,7 +297,8 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     bead. The stiffest mode of each segment of length l between beads of mass m sets ω:
     elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
-    k_st = 2 α π a² / l². RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
+    k_st = 2 α π a² / l² (:func:`capillary_stiffness`; with ``capillary = "surface-energy"`` a string's 4 α π a / l).
+    RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
     The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve), so its rate bounds
     nothing; but that solve holds its joints' geometry at the step's start, so with ``cfg.viscous_bending`` and
     ``v`` ((n, 3) m/s) the step is also at most 2 :data:`BENDING_GEOMETRY` l/|Δv| of every segment (Δv: the
@@ -299,7 +311,7 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
         area = vol / l
         k_el = G * area / l
         k_c = 2.0 * np.abs(q * q_up) / (4 * math.pi * EPS0 * l**3)
-        k_st = 2.0 * cfg.surface_tension * area / l**2
+        k_st = capillary_stiffness(cfg.surface_tension, area, l, cfg.capillary == "surface-energy")
         w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
     w2[l == 0] = 0.0  # two beads landed on one spot (a straight jet coiling in place): nothing there moves
     lim = STABILITY[cfg.integrator]
@@ -358,9 +370,10 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
         q_up[:, :-1] = q_c[:, 1:]
         q_up[rows, top] = q_c[rows, top]
         st = np.array([cf.surface_tension for cf in cfgs])[:, None]
+        tension = np.array([cf.capillary == "surface-energy" for cf in cfgs])[:, None]
         k_el = G[:, :w] * area / l
         k_c = 2.0 * np.abs(q_c * q_up) / (4 * math.pi * EPS0 * l**3)
-        k_st = 2.0 * st * area / l**2
+        k_st = capillary_stiffness(st, area, l, tension)
         w2 = (4.0 * k_el + 2.0 * k_c + k_st) / m_seg
     w2[l == 0] = 0.0  # (stable_dt's: two beads landed on one spot)
     w2[~valid] = -np.inf

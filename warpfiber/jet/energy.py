@@ -6,7 +6,8 @@ potential φ_c, the nozzle charge's φ_n and the applied field's φ_a, kernels/j
 potentials whose gradients ``rates`` takes as forces) plus the nozzle charge's q_noz V₀; the Maxwell springs'
 stored energy U_s = Σ σ² V / (2 G) (the segments with a moving end); and gravity's U_g = Σ m g z. The surface
 energy U_γ = Σ 2 α √(π V l) is reported beside it, not in E: the bead model's surface tension is the curvature
-force only (no axial part), not the gradient of U_γ.
+force only (no axial part), not the gradient of U_γ — unless ``jet.capillary = "surface-energy"``, whose force is
+−∇U_γ: then U_γ is in E, and what the fluid's volume changes (the pump's, evaporation's) bring to it is ``surface``.
 
 :class:`EnergyAudit` follows a :class:`~warpfiber.jet.engine.JetBatch` frame by frame and books every
 change of E to one term:
@@ -24,6 +25,8 @@ change of E to one term:
   delivers brings V₀ plus the jet's own potential there: the field's work ρ_q V₀/ρ per kg is in here).
 - ``mass``: the same in K and U_g (evaporation takes mass, and its kinetic energy, away).
 - ``stress``: the same in U_s (drying stiffens G, the pump dilutes σ).
+- ``surface``: the same in U_γ, with ``capillary = "surface-energy"`` (the pumped volume's new surface, evaporation's
+  lost surface; zero otherwise).
 - ``insertion``, ``refinement``, ``host``: E after the host's terms minus E before, in frames that inserted
   a bead, split a segment (and inserted none), or neither.
 
@@ -40,7 +43,7 @@ import numpy as np
 
 from .engine import HELD_STATE
 
-TERMS = ("dynamics", "pump", "supply", "landing", "mass", "stress", "insertion", "refinement", "host")
+TERMS = ("dynamics", "pump", "supply", "landing", "mass", "stress", "surface", "insertion", "refinement", "host")
 
 
 def _params_of(b, j: int, n: int) -> dict:
@@ -56,7 +59,8 @@ def _params_of(b, j: int, n: int) -> dict:
 def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict) -> dict:
     """The energies (J) of jet j of batch ``b`` at positions ``x`` (n, 3) m, velocities ``v`` (n, 3) m/s,
     stresses ``sig`` (n,) Pa with parameters ``p`` (:func:`_params_of`): K, U_e (and its parts U_coulomb,
-    U_nozzle, U_field), U_s, U_g, E = K + U_e + U_s + U_g, and U_surface."""
+    U_nozzle, U_field), U_s, U_g, E = K + U_e + U_s + U_g (+ U_surface with ``capillary = "surface-energy"``),
+    and U_surface."""
     from ..kernels.jet import potentials
 
     wp, cfg = b.wp, b.cfgs[j]
@@ -85,6 +89,8 @@ def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict
          "U_surface": float(cfg.surface_tension * np.sum(2.0 * np.sqrt(math.pi * p["vol"] * l)))}
     e["U_e"] = e["U_coulomb"] + e["U_nozzle"] + e["U_field"]
     e["E"] = e["K"] + e["U_e"] + e["U_s"] + e["U_g"]
+    if cfg.capillary == "surface-energy":  # the force is then −∇ of U_γ: it belongs in E
+        e["E"] += e["U_surface"]
     return e
 
 
@@ -158,6 +164,8 @@ class EnergyAudit:
             tot["supply"] += e1["U_e"] - e_g["U_e"]
             tot["mass"] += (e1["K"] + e1["U_g"]) - (e_g["K"] + e_g["U_g"])
             tot["stress"] += e1["U_s"] - e_g["U_s"]
+            if b.cfgs[j].capillary == "surface-energy":
+                tot["surface"] += e1["U_surface"] - e_g["U_surface"]
             tot["dissipated_estimate"] += 0.5 * (d0 + self._dissipation(j, s1, p1)) * (float(b.t[j]) - t0)
             lg = b.logs[j]
             self._mid[j] = (e1, lg.inserted, lg.refined)

@@ -143,6 +143,7 @@ class JetBatch:
             p.solid_G = c.solid_modulus
             p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)
             p.bend = 1 if c.viscous_bending else 0
+            p.capillary = 1 if c.capillary == "surface-energy" else 0
             p.bend_travel = bending_travel(c)  # stable_dt's geometric bound, checked every step
             p.slender = 1 if c.slender_coulomb else 0
             p.probe_z = c.probe_height if c.probe_height > 0 else -1.0  # (-1: below the collector, never crossed)

@@ -190,6 +190,11 @@ JET = {
                            "(Trouton: a viscous rod's bending viscosity is 3 μ I); μ = G θ of each segment. It also holds the "
                            "automatic step to a fifth of each segment's length over its ends' speed difference, "
                            "checked every step (docs/jet.md, \"Why viscous bending threw the top back\")"),
+    "capillary": Key(str, "reneker", "the surface tension's force: \"reneker\", the bead model's α π ā² k ĉ at each bead "
+                     "(the dissertation's and Reneker et al. 2000's; not the gradient of an energy, and per bead, so a finer "
+                     "spacing adds more of it), or \"surface-energy\", −∇ of the surface energy 2 α √(π V l) of each "
+                     "segment: a tension α π a along it, whose pull on a bent thread is α π a κ per length at any spacing "
+                     "(docs/jet.md, 'The capillary force')", choices=("reneker", "surface-energy")),
     "slender_coulomb": Key(bool, False, "add to the bead-bead Coulomb sum the local slender-body field it misses: the "
                            "sum over charges Δ apart cuts the line charge's near field off at the spacing Δ, a thread "
                            "at its radius a, so each bead gets −ln(Δ/a) λ′/(2π ε₀) along the thread (λ′ the gradient "
