@@ -279,7 +279,6 @@ def segment_lengths(x: np.ndarray, nozzle: np.ndarray) -> np.ndarray:
     return np.linalg.norm(np.vstack([x[1:], nozzle[None, :]]) - x, axis=1)
 
 
-
 def capillary_stiffness(alpha, area, l, tension):
     """N/m: the stiffest capillary mode of a segment of cross-section ``area`` (m²) and length ``l`` (m) at surface
     tension ``alpha`` (N/m): Reneker's curvature force restores a kink with 2 α π a² / l²; the surface energy's
@@ -288,6 +287,7 @@ def capillary_stiffness(alpha, area, l, tension):
     reneker = 2.0 * alpha * area / l**2
     string = 4.0 * alpha * np.sqrt(math.pi * area) / l
     return np.where(tension, string, reneker)
+
 
 def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,
               q: np.ndarray, m: np.ndarray, nozzle: np.ndarray, v: np.ndarray | None = None) -> float:
