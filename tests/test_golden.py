@@ -49,4 +49,6 @@ def test_mat_term_costs_leaves_the_run_unchanged(tmp_path):
         eng.deposit_one()
     assert got["steps"] == eng.solver.steps - s0 and got["frames"] >= 7
     assert got["deposit_sha1"] == deposit_sha1(eng)
-    assert got["us_per_step"]["chain term"] > 0 and got["us_per_step"]["contact kernel"] > 0
+    # (the times themselves are not asserted: on a busy machine a small case's difference can be negative)
+    assert set(got["raw_us_per_step"]) == {"plain", "chain", "contact", "contact-no-mobile", "contact-no-frozen",
+                                           "contact-no-band", "contact-walk", "contact-bare"}
