@@ -16,8 +16,10 @@ the same drift and the same states. Modes (each a second launch of the named par
   or all three: the differences to ``contact`` are those parts' costs; ``contact-walk``: every bead walks the
   frozen deposit's hash grid instead of reading its list (the same contacts), what the list saves.
 
-The plain frame's time includes the host's per-frame work (the lists' rebuilds, readbacks). Prints a table
-(µs per step) and writes JSON.
+The plain frame's time includes the host's per-frame work (the lists' rebuilds, readbacks); frames that captured a
+graph (each mode's first of each length) are left out. A term's row is a difference of two modes' means: it needs
+many frames per mode (a curl gives hundreds; a straight fibre's short frames are dominated by the host's work, and
+its rows scatter by more than their size). Prints a table (µs per step) and writes JSON.
 """
 
 import argparse
@@ -84,25 +86,34 @@ def main():
     graphs = {m: {} for m in names}  # each mode its own captured graphs
     plain_replay = s._replay
 
+    captured = [False]
+
     def replay(n):
         s._graphs = graphs[mode[0]]
+        before = set(s._graphs)
         plain_replay(n)
+        captured[0] = captured[0] or set(s._graphs) != before  # a capture (and compile): not a step's cost
         graphs[mode[0]] = s._graphs
 
     s._replay = replay
     spent = {m: [0.0, 0] for m in names}
+    skipped = [0]
     plain_advance = s.advance
     turn = [0]
 
     def advance(n, *args, **kw):
         mode[0] = names[turn[0] % len(names)]
         turn[0] += 1
+        captured[0] = False
         wp.synchronize_device(a.device)
         t0 = time.perf_counter()
         r = plain_advance(n, *args, **kw)
         wp.synchronize_device(a.device)
-        spent[mode[0]][0] += time.perf_counter() - t0
-        spent[mode[0]][1] += n
+        if not captured[0]:  # frames that captured a graph are left out of the timing
+            spent[mode[0]][0] += time.perf_counter() - t0
+            spent[mode[0]][1] += n
+        else:
+            skipped[0] += 1
         return r
 
     s.advance = advance
@@ -120,7 +131,7 @@ def main():
             "  of it: the rest (substrate, spheres, bead loop)": per["contact-bare"] - base}
     out = {"scene": a.scene, "overrides": over, "device": a.device, "pre": a.pre, "fibres": a.fibres,
            "beads_in_flight": s.model.n, "steps": s.steps - steps0, "frames": turn[0],
-           "deposit_sha1": deposit_sha1(eng),
+           "frames_capturing": skipped[0], "deposit_sha1": deposit_sha1(eng),
            "us_per_step": rows, "raw_us_per_step": per}
     print(f"{a.scene} {over or ''} on {a.device}: {out['steps']} steps, {turn[0]} frames, {s.model.n} mobile beads")
     print(f"{'term':52s} {'us/step':>9s} {'ns/bead':>9s}")
