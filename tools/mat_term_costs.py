@@ -13,7 +13,8 @@ the same drift and the same states. Modes (each a second launch of the named par
 - ``chain``: the chain term (forces, integration, implicit solve) again; it reads the state, writes the stage.
 - ``contact``: the contact kernel again, into scratch; ``contact-no-mobile`` / ``contact-no-frozen`` /
   ``contact-no-band`` / ``contact-bare`` the same without the mobile list, the frozen deposit, the band check,
-  or all three: the differences to ``contact`` are those parts' costs; ``contact-walk``: every bead walks the
+  or all three: the differences to ``contact`` are those parts' costs (without the frozen deposit its beads are
+  skipped; spacer spheres are then found by a loop over all of them, so on a mat of many spacers that row is low); ``contact-walk``: every bead walks the
   frozen deposit's hash grid instead of reading its list (the same contacts), what the list saves.
 
 The plain frame's time includes the host's per-frame work (the lists' rebuilds, readbacks); frames that captured a
