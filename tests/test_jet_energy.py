@@ -149,3 +149,30 @@ def test_the_scene_key_books_a_bundled_jet_without_changing_it():
     assert abs(s["energy_host_J"]) < 1e-12 * s["energy_supply_J"]
     assert 0.8 * s["energy_field_work_J_kg"] < s["energy_supply_J_kg"] < 1.02 * s["energy_field_work_J_kg"]
     assert s["energy_landed_speed_rms_m_s"] <= s["energy_speed_m_s"]  # the collector gets at most the field's work
+
+
+def test_capillary_forms_on_a_straight_column():
+    """A straight column, no field to speak of (tools/jet_capillary_column.py's): the surface energy's tension
+    α π a pulls the free end up from rest by ½ (α π a / m) t² (5 µs: the springs have not yet answered, 1e-3),
+    and nothing else moves; Reneker's curvature force vanishes on a straight thread, so nothing moves at all."""
+    import sys
+    from pathlib import Path
+
+    from warpfiber.jet import JetConfig
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from jet_capillary_column import BASE
+
+    for cap in ("surface-energy", "reneker"):
+        b = JetBatch([JetConfig(**BASE, relaxation_time=1e-3, viscosity=1.0, capillary=cap)], "cpu")
+        n = int(b.n[0])
+        x0 = b.h["x"][0, :n].copy()
+        m = float(b.d["m"].numpy()[0, 0])
+        a = math.sqrt(b.h["vol"][0, 0] / (math.pi * np.linalg.norm(x0[1] - x0[0])))
+        while b.t[0] < 5e-6:
+            assert b.frame()
+        x1, t = b.h["x"][0, :n], float(b.t[0])
+        if cap == "surface-energy":
+            assert x1[0, 2] - x0[0, 2] == pytest.approx(0.5 * BASE["surface_tension"] * math.pi * a / m * t * t, rel=1e-3)
+            assert np.abs(x1[1:] - x0[1:]).max() < 1e-4 * (x1[0, 2] - x0[0, 2])
+        else:
+            np.testing.assert_array_equal(x1, x0)
