@@ -235,8 +235,9 @@ def segment_in_reach(xi: wp.vec3d, reach: wp.float64, j: int, x: wp.array(dtype=
 @wp.struct
 class BeadQuery:
     """What a mobile bead's neighbour actions read: the bead (index i, chain range f..l, radius ri,
-    position xi, ``reach``: its capsules lie within reach of xi, :func:`bead_reach` + ri, m), the friction coefficients (velocity, position level), the squared query radii (m²) of the frozen elements and
-    the spacers, and the arrays they index."""
+    position xi, ``reach``: its capsules lie within reach of xi, :func:`bead_reach` + ri, m), the friction
+    coefficients (velocity, position level), the squared query radii (m²) of the frozen elements and the spacers,
+    and the arrays they index."""
 
     i: int
     f: int
