@@ -285,8 +285,9 @@ def capillary_stiffness(alpha, area, l, tension):
     tension T = α π a (``tension`` true, per segment or per row) makes a string, whose highest transverse mode has
     4 T / l (its axial stiffness dT/dl = −T/(2 l) restores nothing)."""
     reneker = 2.0 * alpha * area / l**2
-    string = 4.0 * alpha * np.sqrt(math.pi * area) / l
-    return np.where(tension, string, reneker)
+    if not np.any(tension):  # (every frame, every jet: no square roots for the default form)
+        return reneker
+    return np.where(tension, 4.0 * alpha * np.sqrt(math.pi * area) / l, reneker)
 
 
 def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, theta: np.ndarray,

@@ -59,8 +59,8 @@ def _params_of(b, j: int, n: int) -> dict:
 def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict) -> dict:
     """The energies (J) of jet j of batch ``b`` at positions ``x`` (n, 3) m, velocities ``v`` (n, 3) m/s,
     stresses ``sig`` (n,) Pa with parameters ``p`` (:func:`_params_of`): K, U_e (and its parts U_coulomb,
-    U_nozzle, U_field), U_s, U_g, E = K + U_e + U_s + U_g (+ U_surface with ``capillary = "surface-energy"``),
-    and U_surface."""
+    U_nozzle, U_field), U_s, U_g, U_surface and U_surface_in_E (all of it with ``capillary = "surface-energy"``,
+    else 0), E = K + U_e + U_s + U_g + U_surface_in_E."""
     from ..kernels.jet import potentials
 
     wp, cfg = b.wp, b.cfgs[j]
@@ -88,9 +88,9 @@ def jet_energy(b, j: int, x: np.ndarray, v: np.ndarray, sig: np.ndarray, p: dict
          "U_g": float(cfg.gravity * np.sum(m * x[:, 2])),
          "U_surface": float(cfg.surface_tension * np.sum(2.0 * np.sqrt(math.pi * p["vol"] * l)))}
     e["U_e"] = e["U_coulomb"] + e["U_nozzle"] + e["U_field"]
-    e["E"] = e["K"] + e["U_e"] + e["U_s"] + e["U_g"]
-    if cfg.capillary == "surface-energy":  # the force is then −∇ of U_γ: it belongs in E
-        e["E"] += e["U_surface"]
+    # the part of U_γ in E: all of it where the force is −∇U_γ, none for Reneker's curvature force
+    e["U_surface_in_E"] = e["U_surface"] if cfg.capillary == "surface-energy" else 0.0
+    e["E"] = e["K"] + e["U_e"] + e["U_s"] + e["U_g"] + e["U_surface_in_E"]
     return e
 
 
@@ -164,8 +164,7 @@ class EnergyAudit:
             tot["supply"] += e1["U_e"] - e_g["U_e"]
             tot["mass"] += (e1["K"] + e1["U_g"]) - (e_g["K"] + e_g["U_g"])
             tot["stress"] += e1["U_s"] - e_g["U_s"]
-            if b.cfgs[j].capillary == "surface-energy":
-                tot["surface"] += e1["U_surface"] - e_g["U_surface"]
+            tot["surface"] += e1["U_surface_in_E"] - e_g["U_surface_in_E"]
             tot["dissipated_estimate"] += 0.5 * (d0 + self._dissipation(j, s1, p1)) * (float(b.t[j]) - t0)
             lg = b.logs[j]
             self._mid[j] = (e1, lg.inserted, lg.refined)
