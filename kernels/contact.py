@@ -10,7 +10,7 @@ bead k to bead ``fz_next[k]`` (a sphere when −1). Error bits: :mod:`.errors`.
 import warp as wp
 
 from .errors import ERR_ESCAPED, ERR_NAN, ERR_PENETRATION
-from .frozen_list import FrozenList, entry_element, frozen_axis, list_valid
+from .frozen_list import FrozenList, build_row, entry_element, frozen_axis, list_valid
 from .laws import CAPS_ALL, bead_reach, closest_segment_segment, friction_fraction, in_reach
 from .periodic import image_shift, min_image, neighbour_loops, wrap_xy
 
@@ -355,7 +355,8 @@ def project_contacts(
     (:func:`~.periodic.neighbour_loops`). With the grid, a bead that stayed within the margin of
     the frozen-neighbour list ``fl`` (built at the frame's start, :mod:`.frozen_list`) reads the
     same elements from it, less the capsule tests that cannot find a contact, instead of walking the
-    cells. ``z_max`` (escape height, m) is a device scalar. Frozen spheres larger than the query reach
+    cells; a bead that left it builds its row again first (``fl.relist``; else, or past the row's
+    capacity, it walks the cells). ``z_max`` (escape height, m) is a device scalar. Frozen spheres larger than the query reach
     (spacers, ``sp``) come from their own hash grid within ``sp.query[0]`` (m) of the bead, or from a
     loop over all of them (``use_grid`` = 0, or at most ``sp.grid_min`` spheres). Mobile contacts (a
     curly fibre with itself, fibres in flight together): bead i against the mobile segments of the
@@ -404,7 +405,14 @@ def project_contacts(
         ctx.x0 = x0
         ctx.dep = dep
         ctx.sp = sp
-        if use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly):
+        listed = use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly)
+        if use_grid == 1 and not listed and fl.on == 1 and fl.relist == 1 and fl.cnt[i] <= fl.nbr.shape[1]:
+            # a row gone stale (not one that overflowed: that walks until the frame's build grows the list):
+            # build it again here, where bead i is (bead i writes only row i), and read it while it holds
+            fl.cnt[i] = build_row(i, f, l, ri, x, dep.grid, dep.w, dep.x, dep.next, dep.r, fl.radius, fl.margin,
+                                  lx, ly, fl.nbr, fl.xb, fl.xb_lo, fl.xb_hi)
+            listed = fl.cnt[i] <= fl.nbr.shape[1]
+        if listed:
             acc = frozen_listed(acc, ctx, fl, q)
         elif use_grid == 1:
             acc = frozen_grid(acc, ctx, dep.grid, dep.w, q, dep.query_radius, lx, ly)

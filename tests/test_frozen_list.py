@@ -122,32 +122,65 @@ def test_a_bead_within_the_margin_reads_its_list(crossing):
     assert np.abs(got - ref)[moved].max() > 1e-3 * eng.cfg.radius
 
 
-def test_a_bead_outside_the_margin_or_past_the_capacity_walks_the_grid(crossing):
+def rows(fc):
+    """The list's rows as the host sees them: (entries as lists, counts, xb, xb_lo, xb_hi)."""
+    nbr, cnt = fc.nbr.numpy(), fc.cnt.numpy()
+    return ([list(nbr[i, :c]) for i, c in enumerate(cnt)], cnt.copy(), fc.xb.numpy().copy(), fc.xb_lo.numpy().copy(),
+            fc.xb_hi.numpy().copy())
+
+
+@pytest.mark.parametrize("relist", [False, True], ids=["walk", "relist"])
+def test_a_bead_outside_the_margin_or_past_the_capacity_walks_the_grid_or_relists(crossing, relist, monkeypatch):
+    """A bead whose row went stale walks the grid (``relist`` off) or builds its row again where it is and
+    reads it (on); either way the same corrections as the grid walk's, bit for bit. With emptied rows
+    read as they are the crossing's beads would stay where they are (the test above), so a stale row
+    that were read would fail here; with ``relist`` the rebuilt rows are those a fresh build gives, and
+    an overflowed row is not rebuilt in the step (it walks until the frame's build grows the list)."""
     eng, contact, ref, moved = crossing
     fc = eng.solver.frozen_contacts
-    xb = fc.xb.numpy()
+    monkeypatch.setattr(fc, "relist", relist)
+    s = eng.solver
+    fresh = rows(fc)  # built where the beads are (the fixture's built_dx = 0)
     fc.cnt.zero_()
-    shift = xb.copy()
-    shift[:, 2] += 1.01 * fc.margin  # built "elsewhere": every bead is outside its list's margin
-    fc.xb.assign(shift)
+    for name in ("xb", "xb_lo", "xb_hi"):  # built "elsewhere": every bead and neighbour outside the margin
+        a = getattr(fc, name).numpy()
+        a[:, 2] += 1.01 * fc.margin
+        getattr(fc, name).assign(a)
     np.testing.assert_array_equal(contact(True), ref)
-    fc.xb.assign(xb)
-    fc.cnt.fill_(fc.capacity + 1)  # every list "overflowed": read none
+    got = rows(fc)
+    if relist:  # every bead rebuilt its row at the step's positions: a fresh build's rows
+        assert got[0] == fresh[0]
+        for a, b in zip(got[1:], fresh[1:]):
+            np.testing.assert_array_equal(a, b)
+    else:  # nothing written: the rows stay stale
+        assert got[1].max() == 0 and np.all(got[2][:, 2] > fresh[2][:, 2])
+    fc.rebuild(s.stage.x, s.chain_on)
+    fc.cnt.fill_(fc.capacity + 1)  # every row "overflowed": read none, rebuild none
     np.testing.assert_array_equal(contact(True), ref)
+    assert np.all(fc.cnt.numpy() == fc.capacity + 1)
 
 
-def test_a_bead_whose_chain_neighbour_left_the_margin_walks_the_grid(crossing):
+@pytest.mark.parametrize("relist", [False, True], ids=["walk", "relist"])
+def test_a_bead_whose_chain_neighbour_left_the_margin_walks_the_grid_or_relists(crossing, relist, monkeypatch):
     """The capsule filter holds only while both ends of a bead's capsules stayed within the margin:
-    a bead within it whose neighbour is not must walk the grid (with emptied lists, reading them
-    would leave the crossing's beads where they are)."""
+    a bead within it whose neighbour is not (as its row recorded the neighbour: ``xb_lo``, ``xb_hi``)
+    must walk the grid or build its row again (with emptied rows, reading them would leave the
+    crossing's beads where they are)."""
     eng, contact, ref, moved = crossing
     fc = eng.solver.frozen_contacts
+    monkeypatch.setattr(fc, "relist", relist)
     fc.cnt.zero_()
     xb = fc.xb.numpy()
     shift = xb.copy()
     shift[~moved, 2] += 1.01 * fc.margin  # built "elsewhere", all but the crossing's beads, which
     fc.xb.assign(shift)  # are within their margins, each run of them next to a bead that is not
+    for name, step in (("xb_lo", -1), ("xb_hi", 1)):  # and as each row recorded its chain neighbours
+        nb = np.clip(np.arange(len(xb)) + step, 0, len(xb) - 1)
+        fc_a = getattr(fc, name).numpy()
+        fc_a[~moved[nb], 2] += 1.01 * fc.margin
+        getattr(fc, name).assign(fc_a)
     np.testing.assert_array_equal(contact(True), ref)
+    assert (fc.cnt.numpy()[moved].max() > 0) == relist  # the crossing's beads rebuilt their rows, or walked
 
 
 @pytest.mark.parametrize("text, overrides", [
@@ -192,15 +225,20 @@ def test_a_bead_that_crossed_the_periodic_edge_walks_the_grid(monkeypatch):
     fc = eng.solver.frozen_contacts
     xb = fc.xb.numpy()
     assert np.all(np.floor(xb[:, 0] / eng.cfg.lx) == -1)
-    np.testing.assert_array_equal(contact(True), ref)
+    before = rows(fc)
+    fc.relist = False
+    np.testing.assert_array_equal(contact(True), ref)  # walked the grid
+    fc.relist = True
+    np.testing.assert_array_equal(contact(True), ref)  # built the rows again in the bead's own cell
+    relisted = rows(fc)
     # what the guard protects against: the list of the bead's own cell holds the same elements at
     # other images (entries 9 k + m), so the list built one cell over would misplace every contact
     s = eng.solver
-    before = fc.nbr.numpy().copy(), fc.cnt.numpy().copy()
     fc.rebuild(s.stage.x, s.chain_on)
-    b_nbr, b_cnt = before
+    now = rows(fc)
+    assert relisted[0] == now[0]
     for i in np.flatnonzero(moved):
-        old, new = b_nbr[i, :b_cnt[i]], fc.nbr.numpy()[i, :fc.cnt.numpy()[i]]
+        old, new = np.array(before[0][i]), np.array(now[0][i])
         assert sorted(old // 36) == sorted(new // 36) and sorted(old // 4 % 9) != sorted(new // 4 % 9)
     np.testing.assert_array_equal(contact(True), ref)
 

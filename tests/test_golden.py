@@ -29,7 +29,8 @@ def test_same_result_as_recorded(name):
 
 def test_mat_term_costs_leaves_the_run_unchanged(tmp_path):
     """tools/mat_term_costs.py runs terms a second time into scratch on interleaved frames: the run it measures
-    must be the plain run bit for bit (a small curl: the mobile list, the frozen list and the band all in use)."""
+    must be the plain run bit for bit (a small curl: the mobile list, the frozen list and the band all in use; and
+    frames without the frozen list's relist, whose stale rows walk the grid instead, take turns with frames with it)."""
     import subprocess
 
     import warpfiber as wf
@@ -50,5 +51,5 @@ def test_mat_term_costs_leaves_the_run_unchanged(tmp_path):
     assert got["steps"] == eng.solver.steps - s0 and got["frames"] >= 7
     assert got["deposit_sha1"] == deposit_sha1(eng)
     # (the times themselves are not asserted: on a busy machine a small case's difference can be negative)
-    assert set(got["raw_us_per_step"]) == {"plain", "chain", "contact", "contact-no-mobile", "contact-no-frozen",
-                                           "contact-no-band", "contact-walk", "contact-bare"}
+    assert set(got["raw_us_per_step"]) == {"plain", "plain-no-relist", "chain", "contact", "contact-no-mobile",
+                                           "contact-no-frozen", "contact-no-band", "contact-walk", "contact-bare"}

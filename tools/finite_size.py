@@ -8,6 +8,13 @@ seeds per point, on the CPU.
 
 Each run appends one JSON line (resumable: rows already in the file are skipped), with the caliper
 and mean-surface thickness, both τ, SVF and porosity over the caliper box, and the wall time.
+
+Another bundled mat scene at its own physics (issue 23 item 5, the curly PCL mat), on any device:
+
+    python tools/finite_size.py --scene pcl-curly-mat --sizes 200 300 500 --seeds 1 \
+        -o docs/data/pcl_curly_finite_size.jsonl [--device cuda:0 --set solver.fibers_in_flight=8]
+
+With --scene, the scene's own fibre diameter, stiffness and integrator are kept (--diameters is ignored).
 """
 
 from __future__ import annotations
@@ -26,19 +33,25 @@ import warpfiber as wf  # noqa: E402
 SPRING = "calibrated-1mm"  # the full-size table: the physics held fixed while the domain changes
 
 
-def run(d_um: float, size_um: float, seed: int) -> dict:
-    sc = wf.load_scene("ps-mat").with_overrides({
-        "domain.size_um": [size_um, size_um], "fibers.diameter_um": d_um, "fibers.spring_N_m_kg": SPRING,
-        "solver.integrator": "implicit", "scene.seed": seed})
+def run(d_um: float | None, size_um: float, seed: int, scene: str = "ps-mat", device: str = "cpu",
+        sets: dict | None = None) -> dict:
+    """One mat; `d_um` None keeps the scene's own fibres, stiffness and integrator."""
+    over = {"domain.size_um": [size_um, size_um], "scene.seed": seed}
+    if d_um is not None:
+        over.update({"fibers.diameter_um": d_um, "fibers.spring_N_m_kg": SPRING, "solver.integrator": "implicit"})
+    over.update(sets or {})
+    sc = wf.load_scene(scene).with_overrides(over)
     t0 = time.perf_counter()
-    res = wf.run(sc, device="cpu")
+    res = wf.run(sc, device=device)
     s = res.summary
     rho = sc["fibers"]["density_kg_m3"]
     w = s["basis_weight_gsm"] * 1e-3
     t_cal = s["thickness_caliper_um"] * 1e-6
     t_mean = s.get("thickness_mean_um", s["thickness_um"]) * 1e-6
     svf_cal = w / (rho * t_cal)
-    return {"diameter_um": d_um, "size_um": size_um, "seed": seed, "spring_N_m_kg": s["spring_N_m_kg"],
+    return {"scene": scene, "device": device, "set": sets or {}, "steps": s.get("steps"),
+            "diameter_um": sc["fibers"]["diameter_um"], "size_um": size_um, "seed": seed,
+            "spring_N_m_kg": s["spring_N_m_kg"],
             "n_fibers": s["n_fibers"], "thickness_caliper_um": t_cal * 1e6, "thickness_mean_um": t_mean * 1e6,
             "tau_caliper": t_cal * rho / w, "tau_mean": t_mean * rho / w, "svf_caliper": svf_cal,
             "porosity_caliper": 1 - svf_cal, "max_overlap_frac": s["max_overlap_frac"],
@@ -91,7 +104,13 @@ def main(argv=None) -> int:
     ap.add_argument("--large", type=float, default=600.0)
     ap.add_argument("-o", "--out", default="finite_size.jsonl")
     ap.add_argument("--plot", help="only plot the rows of --out to this PNG")
+    ap.add_argument("--scene", help="another bundled mat scene, run at its own fibres and stiffness")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="scene overrides (TOML values)")
     a = ap.parse_args(argv)
+    import tomllib
+
+    sets = {k: tomllib.loads(f"v = {v}")["v"] for k, v in (kv.split("=", 1) for kv in a.set)}
     out = Path(a.out)
     rows = [json.loads(line) for line in out.read_text().splitlines() if line.strip()] if out.exists() else []
     if a.plot:
@@ -99,13 +118,18 @@ def main(argv=None) -> int:
         for (d, L), (m, sd, n) in table(rows).items():
             print(f"{d:4g} µm  {L:6g} µm  τ_cal {m:6.2f} ± {sd:4.2f}  (n={n})")
         return 0
-    done = {(r["diameter_um"], r["size_um"], r["seed"]) for r in rows}
+    def key(r):
+        return (r.get("scene", "ps-mat"), r.get("device", "cpu"), json.dumps(r.get("set", {}), sort_keys=True),
+                r["diameter_um"] if a.scene is None else None, r["size_um"], r["seed"])
+
+    done = {key(r) for r in rows}
+    scene = a.scene or "ps-mat"
     for L in sorted(a.sizes):
-        for d in a.diameters:
+        for d in (a.diameters if a.scene is None else [None]):
             for seed in range(1, 1 + (a.seeds if L <= a.large else a.seeds_large)):
-                if (d, L, seed) in done:
+                if (scene, a.device, json.dumps(sets, sort_keys=True), d, L, seed) in done:
                     continue
-                r = run(d, L, seed)
+                r = run(d, L, seed, scene, a.device, sets)
                 with out.open("a") as f:
                     f.write(json.dumps(r) + "\n")
                 print(json.dumps(r), flush=True)

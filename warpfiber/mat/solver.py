@@ -255,16 +255,19 @@ class MobileContactList(_BeadLists):
 class FrozenContactList(_BeadLists):
     """The frozen elements near every mobile bead, gathered at the start of every frame within the
     deposit's query radius + ``margin`` (m) from its hash grid (``kernels/frozen_list.py``). A step
-    reads a bead's list instead of walking the grid while the bead stays within ``margin`` of where
-    the list was built (and in the same periodic cell); otherwise, or past the capacity, the bead walks
-    the grid as without a list. Either way it meets the same elements in the same order: the list
-    changes the cost, never the result (tests/test_frozen_list.py). Each entry also says which of the
-    bead's capsules may touch the element within the margin (``capsule_filter``; off: all, the
-    reference the filter is tested against); a bead whose chain neighbour left the margin walks the
-    grid too. The capacity per bead grows as needed (the graph is then re-captured: ``version``).
+    reads a bead's row instead of walking the grid while the bead and its chain neighbours stay within
+    ``margin`` of where they were at the row's build (and the bead in the same periodic cell); otherwise
+    the bead builds its own row again in the step and reads it (``relist``; off: it walks the grid until
+    the next frame's build), and past the capacity it walks the grid as without a list. Either way it
+    meets the same elements in the same order: the list changes the cost, never the result
+    (tests/test_frozen_list.py). Each entry also says which of the bead's capsules may touch the
+    element within the margin (``capsule_filter``; off: all, the reference the filter is tested
+    against). The capacity per bead grows as needed at the frame's build (the graph is then
+    re-captured: ``version``).
     """
 
     capsule_filter = True
+    relist = True  # a bead that left its row's margin builds the row again in the step (off: it walks the grid)
 
     def __init__(self, model: ChainModel, deposit, margin: float, capacity: int = 32):
         wp = init_warp()
@@ -272,15 +275,22 @@ class FrozenContactList(_BeadLists):
         self.list_radius = deposit.query_radius + self.margin
         if self.list_radius >= 0.5 * min(deposit.lx, deposit.ly):
             raise ValueError("frozen contact list radius must be under half the domain size")
-        self.xb = wp.zeros(model.n, dtype=wp.vec3d, device=model.device)
+        self.xb, self.xb_lo, self.xb_hi = (wp.zeros(model.n, dtype=wp.vec3d, device=model.device) for _ in range(3))
         self._launch = None  # (key, recorded launch) of the last build
         self._init_lists(model, capacity)
 
     def view(self) -> FrozenList:
         v = FrozenList()
-        v.nbr, v.cnt, v.xb, v.margin2 = self.nbr, self.cnt, self.xb, self.margin * self.margin
+        v.nbr, v.cnt, v.xb, v.xb_lo, v.xb_hi = self.nbr, self.cnt, self.xb, self.xb_lo, self.xb_hi
+        v.margin2 = self.margin * self.margin
         v.on = 1 if self.usable else 0
+        v.relist = 1 if self.relist else 0
+        v.radius, v.margin = self.list_radius, self._filter_margin
         return v
+
+    @property
+    def _filter_margin(self) -> float:
+        return self.margin if self.capsule_filter else -1.0
 
     @property
     def usable(self) -> bool:
@@ -294,7 +304,7 @@ class FrozenContactList(_BeadLists):
         wp, m, d = self.wp, self.model, self.deposit
         if not self.usable:
             return
-        margin = self.margin if self.capsule_filter else -1.0
+        margin = self._filter_margin
 
         def launch():
             # recorded once per set of arrays and replayed: Warp's packing of these 18 arguments costs
@@ -304,7 +314,8 @@ class FrozenContactList(_BeadLists):
                 cmd = wp.launch(build_frozen_list, m.n,
                                 inputs=[x_dev, m.first, m.last, m.radius, m.chain, chain_on, d.grid.id, d.w, d.x,
                                         d.next, d.r, self.list_radius, margin, d.lx, d.ly],
-                                outputs=[self.nbr, self.cnt, self.xb], device=m.device, record_cmd=True)
+                                outputs=[self.nbr, self.cnt, self.xb, self.xb_lo, self.xb_hi], device=m.device,
+                                record_cmd=True)
                 self._launch = (key, cmd)
             self._launch[1].launch()
 
@@ -398,8 +409,9 @@ class ChainSolver:
         self.no_list = FrozenList()  # no list: every bead walks the grid
         self.no_list.nbr = wp.zeros((1, 1), dtype=wp.int32, device=self.device)
         self.no_list.cnt = wp.zeros(1, dtype=wp.int32, device=self.device)
-        self.no_list.xb = wp.zeros(1, dtype=wp.vec3d, device=self.device)
-        self.no_list.margin2, self.no_list.on = -1.0, 0
+        self.no_list.xb = self.no_list.xb_lo = self.no_list.xb_hi = wp.zeros(1, dtype=wp.vec3d, device=self.device)
+        self.no_list.margin2, self.no_list.on, self.no_list.relist = -1.0, 0, 0
+        self.no_list.radius, self.no_list.margin = 0.0, -1.0
         # an empty mobile list (none, or left out by launch_contacts): the kernel's mobile-contact loop runs zero times
         self.no_nbr = wp.zeros((model.n, 1), dtype=wp.int32, device=self.device)
         self.no_cnt = wp.zeros(model.n, dtype=wp.int32, device=self.device)
