@@ -36,14 +36,24 @@ def run(text, overrides, margin, monkeypatch):
     (BASE, {"solver.fibers_in_flight": 3, "fibers.basis_weight_gsm": 1.0}),  # fibres in flight together
 ], ids=["curly", "spacers", "in-flight"])
 def test_the_list_gives_the_grid_walks_mat_bit_for_bit(text, overrides, monkeypatch):
+    """No list (every bead walks the grid), the list built every frame with stale rows walking (``relist``
+    off), and the default (built only when the deposit or the chains changed, stale rows built again in
+    the step): the same mat bit for bit."""
     walk = run(text, overrides, 0.0, monkeypatch)
     listed = run(text, overrides, 0.5, monkeypatch)
+    monkeypatch.setattr(FrozenContactList, "relist", False)
+    every = run(text, overrides, 0.5, monkeypatch)
     assert walk.solver.frozen_contacts is None and listed.solver.frozen_contacts is not None
-    assert walk.deposit.n > 150 and listed.solver.steps == walk.solver.steps
-    a, b = walk.deposit.numpy(), listed.deposit.numpy()
-    for key in ("x", "next", "body", "sp_x", "hmap"):
-        np.testing.assert_array_equal(a[key], b[key], err_msg=key)
-    assert listed.solver.frozen_contacts.cnt.numpy().max() > 0  # the lists were not empty
+    assert walk.deposit.n > 150 and listed.solver.steps == walk.solver.steps == every.solver.steps
+    a = walk.deposit.numpy()
+    for other in (listed, every):
+        b = other.deposit.numpy()
+        for key in ("x", "next", "body", "sp_x", "hmap"):
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+    fl, fe = listed.solver.frozen_contacts, every.solver.frozen_contacts
+    assert fl.cnt.numpy().max() > 0  # the lists were not empty
+    # without relist every frame builds; with it most frames keep the rows (fibres freeze once in many frames)
+    assert fe.skipped == 0 and fl.skipped > fl.builds > 0 and fl.builds + fl.skipped == fe.builds
 
 
 @pytest.mark.parametrize("text, overrides", [

@@ -16,9 +16,10 @@ the same drift and the same states. Modes (each a second launch of the named par
   or all three: the differences to ``contact`` are those parts' costs (without the frozen deposit its beads are
   skipped; spacer spheres are then found by a loop over all of them, so on a mat of many spacers that row is low); ``contact-walk``: every bead walks the
   frozen deposit's hash grid instead of reading its list (the same contacts), what the list saves.
-- ``plain-no-relist``: the plain step with a bead whose frozen-list row went stale within the frame walking the
-  grid until the next frame's build, instead of building its row again (``FrozenContactList.relist``): what the
-  relist saves.
+- ``plain-no-relist``: the plain step with the frozen list built at every frame's start and a bead whose row
+  went stale within the frame walking the grid until the next frame, instead of building its row again where
+  it is read and the whole list only when the deposit or the chains changed (``FrozenContactList.relist``,
+  ``refresh``): what those save.
 
 The plain frame's time includes the host's per-frame work (the lists' rebuilds, readbacks); frames that captured a
 graph (each mode's first of each length) are left out. A term's row is a difference of two modes' means: it needs
@@ -135,7 +136,7 @@ def main():
             "  of it: frozen deposit": per["contact"] - per["contact-no-frozen"],
             "  of it: band check": per["contact"] - per["contact-no-band"],
             "  (walking the grid for every bead instead of the frozen list: extra)": per["contact-walk"] - per["contact"],
-            "  (stale rows walking the grid instead of built again: extra)": per["plain-no-relist"] - base,
+            "  (frozen list built every frame, stale rows walking: extra)": per["plain-no-relist"] - base,
             "  of it: the rest (substrate, spheres, bead loop)": per["contact-bare"] - base}
     out = {"scene": a.scene, "overrides": over, "device": a.device, "pre": a.pre, "fibres": a.fibres,
            "beads_in_flight": s.model.n, "steps": s.steps - steps0, "frames": turn[0],

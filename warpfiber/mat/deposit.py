@@ -32,6 +32,8 @@ class Deposit:
             raise ValueError("contact query radius must be under half the domain size")
         self.n = 0
         self.n_bodies = 0
+        #: changes whenever the frozen beads or their grid change (contact lists built before are stale)
+        self.version = 0
         self._alloc(max(16, capacity))
         # hash grid: cells of the query radius; dims only set the hash table size
         self.cell = query_radius  # measured: half this cell size is 3x slower on the CPU
@@ -51,6 +53,7 @@ class Deposit:
 
     def _alloc(self, cap: int):
         wp = self.wp
+        self.version += 1
         old = None
         if hasattr(self, "x"):
             old = (self.x, self.w, self.next, self.r, self.body)
@@ -170,6 +173,7 @@ class Deposit:
             self._alloc(max(self.n + extra, int(math.ceil(1.5 * self.capacity))))
 
     def rebuild_grid(self):
+        self.version += 1
         if self.n:
             self.grid.build(self.w[: self.n], self.cell)
 

@@ -277,6 +277,8 @@ class FrozenContactList(_BeadLists):
             raise ValueError("frozen contact list radius must be under half the domain size")
         self.xb, self.xb_lo, self.xb_hi = (wp.zeros(model.n, dtype=wp.vec3d, device=model.device) for _ in range(3))
         self._launch = None  # (key, recorded launch) of the last build
+        self._built = None  # what the last build was built against (:meth:`refresh`)
+        self.builds = self.skipped = 0  # frames whose lists were built, and left as they were
         self._init_lists(model, capacity)
 
     def view(self) -> FrozenList:
@@ -320,6 +322,23 @@ class FrozenContactList(_BeadLists):
             self._launch[1].launch()
 
         self._build_growing(launch)
+        self.builds += 1
+
+    def _build_key(self, edits: int):
+        return (self.deposit.version, self.version, self._filter_margin, self.list_radius, edits)
+
+    def refresh(self, x_dev, chain_on, edits: int):
+        """Before a frame: :meth:`rebuild` only where a valid row may lack an element, i.e. since the last
+        build the deposit or the list's own arrays changed, the host set chains or their layout (``edits``,
+        :attr:`ChainSolver.host_edits`: a fibre placed, a checkpoint restored), or a row rebuilt in a step
+        overflowed (it then walks the grid until a build grows the list). Otherwise each row that went stale
+        builds itself again in the step where it is read (``relist``): the same rows, built only where used."""
+        key = self._build_key(edits)
+        if not self.relist or self._built != key or int(self.cnt.numpy().max(initial=0)) > self.capacity:
+            self.rebuild(x_dev, chain_on)
+            self._built = key
+        else:
+            self.skipped += 1
 
 
 class ChainSolver:
@@ -383,6 +402,8 @@ class ChainSolver:
             self._pcr_setup()
         #: (n_chains,) int32: 1 for chains in flight, 0 for idle slots (skipped by every term)
         self.chain_on = wp.ones(model.n_chains, dtype=wp.int32, device=self.device)
+        #: counts the host's edits of which chains run and of their layout (FrozenContactList.refresh)
+        self.host_edits = 0
         self._on = np.ones(model.n_chains, np.int32)
         #: (n_chains,) int32: release order of the fibre in each chain (an older one yields to a younger
         #: one only when on top of it)
@@ -426,6 +447,7 @@ class ChainSolver:
         ``seq``: (n_chains,) ints, the release order of their fibres (unchanged if None)."""
         self._on = np.asarray(on, np.int32).copy()
         self.chain_on.assign(self._on)
+        self.host_edits += 1
         if seq is not None:
             self.chain_seq.assign(np.asarray(seq, np.int32))
 
@@ -472,6 +494,7 @@ class ChainSolver:
 
     def layout_changed(self):
         """After :meth:`ChainModel.set_slot`: the implicit solve's superblocks of the new layout, in place."""
+        self.host_edits += 1
         if self.integrator == "implicit" and self.implicit_solver == "pcr":
             for key, v in self._pcr_layout().items():
                 self._sb[key].assign(np.asarray(v, np.int32))
@@ -575,7 +598,7 @@ class ChainSolver:
             mc.rebuild(self.state.x, x_host, self.chain_on, list_margin, band=band)
         fc = self.frozen_contacts
         if fc is not None:
-            fc.rebuild(self.state.x, self.chain_on)
+            fc.refresh(self.state.x, self.chain_on, self.host_edits)
         self.dt_dev.fill_(self.dt)
         self.inv_frame_t.fill_(1.0 / (n * self.dt))
         self.n_frozen.fill_(self.deposit.n)
