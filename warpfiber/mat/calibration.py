@@ -101,10 +101,26 @@ def finite_size_min_um(d_um: float) -> float:
 SPACER_MEDIA_MIN_UM = 600.0
 
 
+#: curly fibres: the smallest domain side, in spans of the curl (:func:`curl_span_um`), from which the caliper
+#: no longer depends on the domain. Measured on Fig. 3.9's curl (0.8 µm PCL, κ_s 5e18, R 60, r 10, a 16 µm: a
+#: 172 µm span; tools/finite_size.py --scene pcl-curly-mat, docs/calibration.md "Fig. 3.9c: the finite-size
+#: check"): 200 µm (1.16 spans) and 300 µm gave the same caliper within the seeds' scatter, 100 µm 11 % less.
+#: Other curls were not studied; the rule scales with the span, the length over which a curl meets itself.
+CURLY_FINITE_SIZE_SPANS = 200.0 / 172.0
+
+
+def curl_span_um(curl: dict, length_um: float = 0.0) -> float:
+    """µm: how far across a curly fibre reaches, 2 (R + r + a) for the epitrochoid's full period (``curl`` the
+    scene's ``fibers.curl`` table), at most ``length_um`` for a shorter piece of it (0: the full period)."""
+    span = 2.0 * (curl["R_um"] + curl["r_um"] + curl["a_um"])
+    return min(span, length_um) if length_um > 0 else span
+
+
 def finite_size_warning(scene) -> str | None:
     """The warning for a straight-fibre mat at a bundled calibration on a domain smaller than
-    :func:`finite_size_min_um`, or for a spacer medium on one smaller than :data:`SPACER_MEDIA_MIN_UM`;
-    None otherwise. (Curly fibres and explicit κ_s were not studied.)"""
+    :func:`finite_size_min_um`, for a spacer medium on one smaller than :data:`SPACER_MEDIA_MIN_UM`, or for
+    a curly mat on one smaller than :data:`CURLY_FINITE_SIZE_SPANS` spans of its curl; None otherwise.
+    (Straight fibres at an explicit κ_s were not studied.)"""
     f = scene["fibers"]
     side = min(scene["domain"]["size_um"])
     sp = scene["spacers"] if "spacers" in scene else None
@@ -114,6 +130,14 @@ def finite_size_warning(scene) -> str | None:
                 f"domains gave media ~18 % thicker on average, one seed in six a 'tent' of +46-73 %: "
                 f"docs/filtration.md): thickness and τ may differ from the full-size values by more (the summary "
                 f"says finite_size_warning = true)")
+    if f["shape"] == "curly":
+        need = CURLY_FINITE_SIZE_SPANS * curl_span_um(scene["fibers.curl"], f["length_um"])
+        if side >= need:
+            return None
+        return (f"a {side:g} µm domain is under the {need:.0f} µm ({CURLY_FINITE_SIZE_SPANS:.2f} spans of this curl) "
+                f"from which a curly mat's caliper was found not to depend on the domain (Fig. 3.9's curl: 11 % "
+                f"thinner at 100 µm than at 200 and 300 µm, docs/calibration.md): thickness and τ may differ from the "
+                f"full-size values by more (the summary says finite_size_warning = true)")
     if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
         return None
     # at the (mean) diameter: the threshold of a spread of diameters was not studied (docs/polydisperse.md)
