@@ -34,7 +34,7 @@ SPRING = "calibrated-1mm"  # the full-size table: the physics held fixed while t
 
 
 def run(d_um: float | None, size_um: float, seed: int, scene: str = "ps-mat", device: str = "cpu",
-        sets: dict | None = None) -> dict:
+        sets: dict | None = None, progress: bool = False) -> dict:
     """One mat; `d_um` None keeps the scene's own fibres, stiffness and integrator."""
     over = {"domain.size_um": [size_um, size_um], "scene.seed": seed}
     if d_um is not None:
@@ -42,7 +42,7 @@ def run(d_um: float | None, size_um: float, seed: int, scene: str = "ps-mat", de
     over.update(sets or {})
     sc = wf.load_scene(scene).with_overrides(over)
     t0 = time.perf_counter()
-    res = wf.run(sc, device=device)
+    res = wf.run(sc, device=device, progress=progress)
     s = res.summary
     rho = sc["fibers"]["density_kg_m3"]
     w = s["basis_weight_gsm"] * 1e-3
@@ -107,6 +107,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scene", help="another bundled mat scene, run at its own fibres and stiffness")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="scene overrides (TOML values)")
+    ap.add_argument("--progress", action="store_true", help="a progress bar on stderr")
     a = ap.parse_args(argv)
     import tomllib
 
@@ -129,7 +130,7 @@ def main(argv=None) -> int:
             for seed in range(1, 1 + (a.seeds if L <= a.large else a.seeds_large)):
                 if (scene, a.device, json.dumps(sets, sort_keys=True), d, L, seed) in done:
                     continue
-                r = run(d, L, seed, scene, a.device, sets)
+                r = run(d, L, seed, scene, a.device, sets, a.progress)
                 with out.open("a") as f:
                     f.write(json.dumps(r) + "\n")
                 print(json.dumps(r), flush=True)
