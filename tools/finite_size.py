@@ -88,7 +88,9 @@ def plot(rows: list[dict], path: str):
     ax.set_xlabel("domain side (µm)")
     ax.set_ylabel("caliper τ = t ρ / W")
     laws = sorted({r.get("friction_law", "velocity") for r in rows})
-    ax.set_title("PS mat, full-size κ_s table: τ against the domain (mean ± sd over seeds)\n"
+    scenes = sorted({r.get("scene", "ps-mat") for r in rows})
+    what = "PS mat, full-size κ_s table" if scenes == ["ps-mat"] else ", ".join(scenes) + " at its own κ_s"
+    ax.set_title(f"{what}: τ against the domain (mean ± sd over seeds)\n"
                  f"friction: {', '.join(laws)}", fontsize=8)
     ax.legend(title="fibre diameter", fontsize=8)
     fig.tight_layout()
