@@ -405,13 +405,16 @@ def project_contacts(
         ctx.x0 = x0
         ctx.dep = dep
         ctx.sp = sp
-        listed = use_grid == 1 and list_valid(fl, i, x, f, l, lx, ly)
-        if use_grid == 1 and not listed and fl.on == 1 and fl.relist == 1 and fl.cnt[i] <= fl.nbr.shape[1]:
-            # a row gone stale (not one that overflowed: that walks until the frame's build grows the list):
-            # build it again here, where bead i is (bead i writes only row i), and read it while it holds
-            fl.cnt[i] = build_row(i, f, l, ri, x, dep.grid, dep.w, dep.x, dep.next, dep.r, fl.radius, fl.margin,
-                                  lx, ly, fl.nbr, fl.xb, fl.xb_lo, fl.xb_hi)
-            listed = fl.cnt[i] <= fl.nbr.shape[1]
+        listed = False
+        if use_grid == 1:
+            listed = list_valid(fl, i, x, f, l, lx, ly)
+            if not listed and fl.on == 1 and fl.relist == 1:  # (nested: fl.cnt exists only where a list is on)
+                if fl.cnt[i] <= fl.nbr.shape[1]:
+                    # a row gone stale (not one that overflowed: that walks until a frame's build grows the
+                    # list): build it again here, where bead i is (bead i writes only row i), and read it
+                    fl.cnt[i] = build_row(i, f, l, ri, x, dep.grid, dep.w, dep.x, dep.next, dep.r, fl.radius,
+                                          fl.margin, lx, ly, fl.nbr, fl.xb, fl.xb_lo, fl.xb_hi)
+                    listed = fl.cnt[i] <= fl.nbr.shape[1]
         if listed:
             acc = frozen_listed(acc, ctx, fl, q)
         elif use_grid == 1:
