@@ -267,7 +267,9 @@ class FrozenContactList(_BeadLists):
     """
 
     capsule_filter = True
-    relist = True  # a bead that left its row's margin builds the row again in the step (off: it walks the grid)
+    #: a bead that left its row's margin builds the row again in the step (off: it walks the grid); read when a
+    #: frame's graph is captured (tools/mat_term_costs.py keeps one graph cache per setting)
+    relist = True
 
     def __init__(self, model: ChainModel, deposit, margin: float, capacity: int = 32):
         wp = init_warp()
