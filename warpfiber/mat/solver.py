@@ -335,10 +335,10 @@ class FrozenContactList(_BeadLists):
         :attr:`ChainSolver.host_edits`: a fibre placed, a checkpoint restored), or a row rebuilt in a step
         overflowed (it then walks the grid until a build grows the list). Otherwise each row that went stale
         builds itself again in the step where it is read (``relist``): the same rows, built only where used."""
-        key = self._build_key(edits)
-        if not self.relist or self._built != key or int(self.cnt.numpy().max(initial=0)) > self.capacity:
+        if (not self.relist or self._built != self._build_key(edits)
+                or int(self.cnt.numpy().max(initial=0)) > self.capacity):
             self.rebuild(x_dev, chain_on)
-            self._built = key
+            self._built = self._build_key(edits)  # after: a build that grew the list changed its version
         else:
             self.skipped += 1
 
