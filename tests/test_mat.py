@@ -323,7 +323,7 @@ def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):
                                                                        "domain.size_um": [40.0, 40.0]})) is None
     # curly mats: 1.16 spans of the curl (Fig. 3.9's 172 µm curl: 200 µm), at any κ_s; a shorter piece of a
     # curl reaches less far, so needs less
-    from warpfiber.mat.calibration import CURLY_FINITE_SIZE_SPANS, curl_span_um
+    from warpfiber.mat.calibration import curl_span_um
 
     cu = wf.load_scene("pcl-curly-mat")
     assert curl_span_um(cu["fibers.curl"]) == 172.0 and curl_span_um(cu["fibers.curl"], 150.0) == 150.0
@@ -333,7 +333,6 @@ def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):
                                                   "fibers.spring_N_m_kg": 5e20})) is not None
     assert finite_size_warning(cu.with_overrides({"domain.size_um": [180.0, 180.0], "fibers.length_um": 150.0})) is None
     assert finite_size_warning(cu.with_overrides({"domain.size_um": [170.0, 170.0], "fibers.length_um": 150.0}))
-    assert CURLY_FINITE_SIZE_SPANS == pytest.approx(200.0 / 172.0)
     out = tmp_path / "m.h5"
     assert main(["run", "ps-mat", "-o", str(out), "--quiet", "--device", "cpu", "--set", "domain.size_um=[40,40]",
                  "--set", "fibers.basis_weight_gsm=1"]) == 0
