@@ -353,7 +353,7 @@ def project_contacts(
     (``use_grid`` = 0, the brute-force oracle); both paths keep exactly the elements whose first
     bead lies within ``dep.query_radius`` (minimum image), so they see the same contacts
     (:func:`~.periodic.neighbour_loops`). With the grid, a bead that stayed within the margin of
-    the frozen-neighbour list ``fl`` (built at the frame's start, :mod:`.frozen_list`) reads the
+    the frozen-neighbour list ``fl`` (:mod:`.frozen_list`) reads the
     same elements from it, less the capsule tests that cannot find a contact, instead of walking the
     cells; a bead that left it builds its row again first (``fl.relist``; else, or past the row's
     capacity, it walks the cells). ``z_max`` (escape height, m) is a device scalar. Frozen spheres larger than the query reach

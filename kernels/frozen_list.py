@@ -1,6 +1,7 @@
 """The frozen-neighbour (Verlet) list: for every mobile bead, the frozen elements the contact
-kernel's hash-grid query would offer it, gathered once a frame within the query radius plus a
-margin, so that a step reads a short list instead of walking the grid's cells.
+kernel's hash-grid query would offer it, gathered within the query radius plus a margin (whole at a
+frame's start when the deposit or the chains changed, row by row in the step where a row went stale),
+so that a step reads a short list instead of walking the grid's cells.
 
 An entry is ``4 (9 k + m) + caps``: frozen element k, found from periodic image m of the bead
 (0..8, :func:`~.periodic.image_ok`), and which of the bead's capsules may touch it (bit 0: the

@@ -104,7 +104,7 @@ SPACER_MEDIA_MIN_UM = 600.0
 #: curly fibres: the smallest domain side, in spans of the curl (:func:`curl_span_um`), from which the caliper
 #: no longer depends on the domain. Measured on Fig. 3.9's curl (0.8 µm PCL, κ_s 5e18, R 60, r 10, a 16 µm: a
 #: 172 µm span; tools/finite_size.py --scene pcl-curly-mat, docs/calibration.md "Fig. 3.9c: the finite-size
-#: check"): 200 µm (1.16 spans) and 300 µm gave the same caliper within the seeds' scatter, 100 µm 11 % less.
+#: check"): 200 µm (1.16 spans), 300 and 500 µm gave the same caliper within 0.9 %, 100 µm 10-11 % less.
 #: Other curls were not studied; the rule scales with the span, the length over which a curl meets itself.
 CURLY_FINITE_SIZE_SPANS = 200.0 / 172.0
 
@@ -136,7 +136,7 @@ def finite_size_warning(scene) -> str | None:
             return None
         return (f"a {side:g} µm domain is under the {need:.0f} µm ({CURLY_FINITE_SIZE_SPANS:.2f} spans of this curl) "
                 f"from which a curly mat's caliper was found not to depend on the domain (Fig. 3.9's curl: 11 % "
-                f"thinner at 100 µm than at 200 and 300 µm, docs/calibration.md): thickness and τ may differ from the "
+                f"thinner at 100 µm than at 200-500 µm, docs/calibration.md): thickness and τ may differ from the "
                 f"full-size values by more (the summary says finite_size_warning = true)")
     if not isinstance(f["spring_N_m_kg"], str) or f["shape"] != "straight":
         return None

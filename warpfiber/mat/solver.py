@@ -253,8 +253,9 @@ class MobileContactList(_BeadLists):
 
 
 class FrozenContactList(_BeadLists):
-    """The frozen elements near every mobile bead, gathered at the start of every frame within the
-    deposit's query radius + ``margin`` (m) from its hash grid (``kernels/frozen_list.py``). A step
+    """The frozen elements near every mobile bead, gathered within the deposit's query radius +
+    ``margin`` (m) from its hash grid (``kernels/frozen_list.py``): whole at a frame's start when the
+    deposit or the chains changed (:meth:`refresh`), a row at a time in the step where it went stale. A step
     reads a bead's row instead of walking the grid while the bead and its chain neighbours stay within
     ``margin`` of where they were at the row's build (and the bead in the same periodic cell); otherwise
     the bead builds its own row again in the step and reads it (``relist``; off: it walks the grid until
