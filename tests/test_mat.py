@@ -303,6 +303,37 @@ def test_headline_uses_one_box(name):
     assert s["thickness_mean_um"] < s["thickness_um"] <= s["thickness_max_um"]
     assert s["svf_mean_surface"] > s["svf"]
     assert s["finite_size_warning"] is True  # each small case is under its kind's finite-size threshold
+    assert s["in_flight_warning"] is False  # one fibre in flight
+
+
+def test_curls_in_flight_warn_above_the_measured_cover(tmp_path, capsys):
+    """Curls in flight together warn where more of them lie over a point than the cover below which the mat's excess
+    thickness stays within the serial seeds' scatter (1: ~+1.2 % per unit of cover, measured at 1.48 and 2.96 on
+    200 µm; docs/calibration.md, "Curls in flight"); one in flight, straight fibres, or few fibres in all never warn."""
+    from warpfiber.mat.calibration import CURLS_IN_FLIGHT_MAX_COVER, curls_in_flight_cover, in_flight_warning
+
+    cu = wf.load_scene("pcl-curly-mat")
+    at = lambda side, k: cu.with_overrides({"domain.size_um": [side, side], "solver.fibers_in_flight": k})  # noqa: E731
+    assert curls_in_flight_cover(at(200.0, 4), 180) == pytest.approx(4 * 172.0**2 / 200.0**2, rel=1e-12)
+    assert curls_in_flight_cover(at(300.0, 2), 400) < CURLS_IN_FLIGHT_MAX_COVER < curls_in_flight_cover(at(200.0, 2), 180)
+    assert in_flight_warning(at(300.0, 2), 400) is None  # 2 × 172² / 300²: 0.66
+    msg = in_flight_warning(at(200.0, 2), 180)
+    assert "2 curls in flight" in msg and "lie 1.5 deep" in msg and "solver.fibers_in_flight" in msg
+    assert in_flight_warning(at(1000.0, 16), 4500) is None and in_flight_warning(at(1000.0, 64), 4500) is not None
+    assert in_flight_warning(at(200.0, 4), 1) is None  # K = min(fibers_in_flight, fibres): one fibre in all
+    assert in_flight_warning(cu, 45) is None  # the bundled scene: one in flight
+    # a shorter piece of the curl reaches less far: 150 µm pieces, 4 in flight on 200 µm lie 2.25 deep
+    assert curls_in_flight_cover(at(200.0, 4).with_overrides({"fibers.length_um": 150.0}), 180) == pytest.approx(2.25)
+    assert in_flight_warning(wf.load_scene("ps-mat").with_overrides({"solver.fibers_in_flight": 64}), 1000) is None
+    # a run says it once on stderr and in its summary: two 150 µm pieces in flight on 100 µm lie 4.5 deep
+    from warpfiber.cli import main
+
+    out = tmp_path / "k2.h5"
+    assert main(["run", "pcl-curly-mat", "-o", str(out), "--quiet", "--device", "cpu", "--set", "fibers.length_um=150",
+                 "--set", "fibers.basis_weight_gsm=0.03", "--set", "solver.fibers_in_flight=2"]) == 0
+    lines = [x for x in capsys.readouterr().err.splitlines() if "curls in flight" in x]
+    assert len(lines) == 1 and "lie 4.5 deep" in lines[0]
+    assert wf.load_result(out, arrays=False).summary["in_flight_warning"] is True
 
 
 def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):

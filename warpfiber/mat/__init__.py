@@ -15,7 +15,7 @@ from ..kinds import SceneKind, register
 from ..memory import BYTES_PER_BEAD, BYTES_PER_MOBILE_BEAD, GRID_TABLE, heightmap_bytes
 from ..results import Result
 from ..safety import warn
-from .calibration import finite_size_warning
+from .calibration import finite_size_warning, in_flight_warning
 from .config import MatConfig
 from .engine import MatEngine
 from .result import mat_result
@@ -30,6 +30,9 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
     small = finite_size_warning(scene)
     if small:
         warn(small)
+    crowded = in_flight_warning(scene, cfg.n_fibers)
+    if crowded:
+        warn(crowded)
     try:
         eng = MatEngine(cfg, device)
     except BadInputError as e:  # the engine's own checks know the key, the scene knows the file
@@ -37,6 +40,7 @@ def run_mat(scene, device: str, progress: bool = False, checkpointer=None, resto
     run_engine(eng, progress, checkpointer, restore)
     res = mat_result(scene, cfg, eng, eng.engine_seconds())
     res.summary["finite_size_warning"] = small is not None
+    res.summary["in_flight_warning"] = crowded is not None
     return res
 
 

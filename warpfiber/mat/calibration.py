@@ -116,6 +116,41 @@ def curl_span_um(curl: dict, length_um: float = 0.0) -> float:
     return min(span, length_um) if length_um > 0 else span
 
 
+#: curly fibres in flight together (solver.fibers_in_flight): the largest cover, how many curls in flight lie over a
+#: point of the collector on average (:func:`curls_in_flight_cover`), below which the mat's excess thickness over a
+#: serial one stays within the serial seeds' scatter (sd 0.8 %). Measured on Fig. 3.9's curl at 200 µm against the
+#: serial CPU mats of the same seeds (docs/calibration.md, "Curls in flight"): cover 1.48 (2 in flight) +0.9 / +0.5 %
+#: on an H200 (seeds 1, 2), +2.6 % on a CPU (seed 1); cover 2.96 (4) +4.2 / +3.0 % on an H200, +3.3 % on a CPU. A
+#: property of the curls in flight, not of the device: ~+1.2 % per unit of cover. Straight fibres in flight were not
+#: found biased (docs/performance.md); other curls and covers were not studied.
+CURLS_IN_FLIGHT_MAX_COVER = 1.0
+
+
+def curls_in_flight_cover(scene, n_fibers: int) -> float:
+    """How many curls in flight lie over a point of the collector on average: K span² / (Lx Ly), K =
+    min(solver.fibers_in_flight, ``n_fibers``), span :func:`curl_span_um`; 0 for straight fibres or one in flight."""
+    f = scene["fibers"]
+    k = min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
+    if f["shape"] != "curly" or k <= 1:
+        return 0.0
+    lx, ly = scene["domain"]["size_um"]
+    return k * curl_span_um(scene["fibers.curl"], f["length_um"]) ** 2 / (lx * ly)
+
+
+def in_flight_warning(scene, n_fibers: int) -> str | None:
+    """The warning for curly fibres in flight together at more than :data:`CURLS_IN_FLIGHT_MAX_COVER` curls over a
+    point (:func:`curls_in_flight_cover`; ``n_fibers`` the mat's fibre count); None otherwise."""
+    cover = curls_in_flight_cover(scene, n_fibers)
+    if cover <= CURLS_IN_FLIGHT_MAX_COVER:
+        return None
+    k = min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
+    side = min(scene["domain"]["size_um"])
+    return (f"{k} curls in flight on a {side:g} µm domain lie {cover:.2g} deep over the collector (more than "
+            f"{CURLS_IN_FLIGHT_MAX_COVER:g}): curls landing on curls still moving made Fig. 3.9's mat ~1.2 % thicker "
+            f"per curl of cover (+3.5 % at 3; docs/calibration.md, \"Curls in flight\"); use fewer "
+            f"solver.fibers_in_flight or a larger domain (the summary says in_flight_warning = true)")
+
+
 def finite_size_warning(scene) -> str | None:
     """The warning for a straight-fibre mat at a bundled calibration on a domain smaller than
     :func:`finite_size_min_um`, for a spacer medium on one smaller than :data:`SPACER_MEDIA_MIN_UM`, or for
