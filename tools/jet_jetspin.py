@@ -61,6 +61,10 @@ def main(argv=None) -> int:
                         "n_beads_max": s["n_beads_max"], "feed_ratio": s["feed_ratio"],
                         "simulated_ms": s["simulated_ms"]})
             row["vs_jetspin"] = {k: row[k] / JETSPIN[k] - 1 for k in JETSPIN}
+            # with jet.probe_height_mm: the fluid-weighted stream through the plane (docs/jet.md, "The stream above
+            # the collector"), from the leading bead's landing on
+            row.update({k: s[k] for k in ("probe_speed_m_s", "probe_diameter_um", "probe_mass_ratio",
+                                          "probe_stream_crossings") if k in s})
         except wf.WarpfiberError as e:
             row["error"] = str(e)[:300]
         row["wall_s"] = round(time.perf_counter() - t0, 1)
