@@ -58,6 +58,10 @@ def test_bench_quick_json(capsys, tmp_path):
     # the growing step: the same mat in fewer fibre-seconds, the thickness within one mat's noise
     fixed, grown = by["mat/step-growth"]
     assert fixed["error"] == 0.0 and grown["error"] < 0.3 and "×8" in grown["variant"]
+    # a curl's step: the reference row is itself, a longer step deposits the same curls in fewer fibre-seconds
+    st = by["mat/curly-step"]
+    assert len(st) == 3 and st[0]["error"] == 0.0 and np.isfinite(st[2]["error"]) and "(default)" in st[1]["variant"]
+    assert st[2]["throughput"] > st[0]["throughput"]
     # dynamic and ballistic dust deposit the same bodies within the contact discretization
     assert all(r["error"] < 0.05 for r in by["dust/modes"])
     # export: finer voxels approach the exact solid fraction; the d/8 mesh encloses the solid volume

@@ -163,24 +163,41 @@ def _switch_rows(device, dev, case, text, d_f, variants, metric) -> list[dict]:
     return out
 
 
+def _curl_solver_rows(case, device, dev, quick, variants, metric) -> list[dict]:
+    """Rows ``case`` in fibres/s of the quarter-scale curl run with each of ``variants``, (label, solver lines), the
+    error its caliper's change from the first's (``metric``)."""
+    import warpfiber as wf
+
+    w = 0.1 if quick else 0.3
+    rows, ref = [], None
+    for label, lines in variants:
+        text = CURLY.replace("{w}", str(w)).replace("{search}", "grid").replace("[solver]\n", f"[solver]\n{lines}")
+        s = wf.run(wf.Scene.from_toml(text), device=device).summary
+        ref = ref or s
+        rows.append(_fibres_row(case, dev, f"{label}, quarter-scale curl, {w:g} g/m², implicit ({s['steps']} steps)",
+                                s, ref, metric))
+    return rows
+
+
 def _curly_rest_rows(device, dev, quick) -> list[dict]:
     """The rest threshold of a curl (solver.rest_speed_frac: a fibre freezes once every bead stayed under
     this fraction of the deposition speed for the rest window): fibres/s against the caliper's change from
     1e-3, the general default. pcl-curly-mat takes 3e-3 (measured over seeds: docs/performance.md, "the
     rest threshold of curls"); one seed here, so the error is one sample."""
-    import warpfiber as wf
+    return _curl_solver_rows("mat/curly-rest", device, dev, quick,
+                             [(f"rest_speed_frac {f:g}", f"rest_speed_frac = {f:g}\n") for f in (1e-3, 3e-3, 1e-2)],
+                             "|caliper / caliper at rest_speed_frac 1e-3 − 1| (one seed)")
 
-    w = 0.1 if quick else 0.3
-    rows, ref = [], None
-    for frac in (1e-3, 3e-3, 1e-2):
-        text = CURLY.replace("{w}", str(w)).replace("{search}", "grid").replace(
-            "[solver]\n", f"[solver]\nrest_speed_frac = {frac:g}\n")
-        s = wf.run(wf.Scene.from_toml(text), device=device).summary
-        ref = ref or s
-        rows.append(_fibres_row("mat/curly-rest", dev, f"rest_speed_frac {frac:g}, quarter-scale curl, {w:g} g/m², "
-                                f"implicit ({s['steps']} steps)", s, ref,
-                                "|caliper / caliper at rest_speed_frac 1e-3 − 1| (one seed)"))
-    return rows
+
+def _curly_step_rows(device, dev, quick) -> list[dict]:
+    """The step of a curl (solver.dt_safety, the contact bound's fraction that every level of the growing step
+    scales with) at pcl-curly-mat's rest threshold: fibres/s against the caliper's change from half the default
+    step. Over three seeds of a 0.5 g/m² curly mat 0.5 (the default) and 0.6 could not be told from 0.25, while
+    0.7-1.0 thinned every mat by 2-5 % (docs/performance.md, "three more levers"); one seed here."""
+    return _curl_solver_rows("mat/curly-step", device, dev, quick,
+                             [(f"dt_safety {f:g}{' (default)' if f == 0.5 else ''}, rest 3e-3",
+                               f"rest_speed_frac = 3e-3\ndt_safety = {f:g}\n") for f in (0.25, 0.5, 1.0)],
+                             "|caliper / caliper at dt_safety 0.25 − 1| (one seed)")
 
 
 def _fibres_row(case, dev, variant, s, ref, metric) -> dict:
@@ -330,7 +347,7 @@ def run_bench(device: str = "cpu", quick: bool = True, progress=None) -> list[di
                                                            f"0.8 µm curly, quarter-scale curl, {0.1 if q else 0.3:g} "
                                                            "g/m², implicit, velocity-only friction", 0.8e-6)),
                 ("mat/capsule-filter", _capsule_filter_rows), ("mat/contact-band", _contact_band_rows),
-                ("mat/curly-rest", _curly_rest_rows),
+                ("mat/curly-rest", _curly_rest_rows), ("mat/curly-step", _curly_step_rows),
                 ("mat/spacers", _spacer_rows),
                 ("mat/polydisperse", lambda d, n, q: _polydisperse_rows(d, n)), ("mat/in-flight", _in_flight_rows)]
     if not quick:
