@@ -103,6 +103,8 @@ def main(argv=None) -> int:
     ap.add_argument("--diameters", type=float, nargs="*", default=[3.0, 5.0])
     ap.add_argument("--seeds", type=int, default=3, help="seeds per point up to --large")
     ap.add_argument("--seeds-large", type=int, default=1, help="seeds per point above --large µm")
+    ap.add_argument("--first-seed", type=int, default=1,
+                    help="the points' seeds are this one and the next (--seeds 1 --first-seed 2: seed 2 alone)")
     ap.add_argument("--large", type=float, default=600.0)
     ap.add_argument("-o", "--out", default="finite_size.jsonl")
     ap.add_argument("--plot", help="only plot the rows of --out to this PNG")
@@ -129,7 +131,7 @@ def main(argv=None) -> int:
     scene = a.scene or "ps-mat"
     for L in sorted(a.sizes):
         for d in (a.diameters if a.scene is None else [None]):
-            for seed in range(1, 1 + (a.seeds if L <= a.large else a.seeds_large)):
+            for seed in range(a.first_seed, a.first_seed + (a.seeds if L <= a.large else a.seeds_large)):
                 if (scene, a.device, json.dumps(sets, sort_keys=True), d, L, seed) in done:
                     continue
                 r = run(d, L, seed, scene, a.device, sets, a.progress)
