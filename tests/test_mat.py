@@ -308,7 +308,7 @@ def test_headline_uses_one_box(name):
 
 def test_curls_in_flight_warn_above_the_measured_cover(tmp_path, capsys):
     """Curls in flight together warn where more of them lie over a point than the cover below which the mat's excess
-    thickness stays within the serial seeds' scatter (1: ~+1.2 % per unit of cover, measured at 1.48 and 2.96 on
+    thickness stays within the serial seeds' scatter (1: ~+1.1 % per unit of cover, measured at 1.48 and 2.96 on
     200 µm; docs/calibration.md, "Curls in flight"); one in flight, straight fibres, or few fibres in all never warn."""
     from warpfiber.mat.calibration import CURLS_IN_FLIGHT_MAX_COVER, curls_in_flight_cover, in_flight_warning
 

@@ -120,9 +120,9 @@ def curl_span_um(curl: dict, length_um: float = 0.0) -> float:
 #: point of the collector on average (:func:`curls_in_flight_cover`), below which the mat's excess thickness over a
 #: serial one stays within the serial seeds' scatter (sd 0.8 %). Measured on Fig. 3.9's curl at 200 µm against the
 #: serial CPU mats of the same seeds (docs/calibration.md, "Curls in flight"): cover 1.48 (2 in flight) +0.9 / +0.5 %
-#: on an H200 (seeds 1, 2), +2.6 / +1.0 % on a CPU; cover 2.96 (4) +4.2 / +3.0 % on an H200, +3.3 % on a CPU (seed 1). A
-#: property of the curls in flight, not of the device: ~+1.2 % per unit of cover. Straight fibres in flight were not
-#: found biased (docs/performance.md); other curls and covers were not studied.
+#: on an H200 (seeds 1, 2), +2.6 / +1.0 % on a CPU; cover 2.96 (4) +4.2 / +3.0 % on an H200, +3.3 % on a CPU (seed 1).
+#: A property of the curls in flight, not of the device: ~+1.1 % per unit of cover (the least-squares slope through 0).
+#: Straight fibres in flight were not found biased (docs/performance.md); other curls and covers were not studied.
 CURLS_IN_FLIGHT_MAX_COVER = 1.0
 
 
@@ -146,7 +146,7 @@ def in_flight_warning(scene, n_fibers: int) -> str | None:
     k = min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
     side = min(scene["domain"]["size_um"])
     return (f"{k} curls in flight on a {side:g} µm domain lie {cover:.2g} deep over the collector (more than "
-            f"{CURLS_IN_FLIGHT_MAX_COVER:g}): curls landing on curls still moving made Fig. 3.9's mat ~1.2 % thicker "
+            f"{CURLS_IN_FLIGHT_MAX_COVER:g}): curls landing on curls still moving made Fig. 3.9's mat ~1.1 % thicker "
             f"per curl of cover (+3.5 % at 3; docs/calibration.md, \"Curls in flight\"); use fewer "
             f"solver.fibers_in_flight or a larger domain (the summary says in_flight_warning = true)")
 
