@@ -126,11 +126,16 @@ def curl_span_um(curl: dict, length_um: float = 0.0) -> float:
 CURLS_IN_FLIGHT_MAX_COVER = 1.0
 
 
+def _in_flight(scene, n_fibers: int) -> int:
+    """K: the fibres in flight at once, min(solver.fibers_in_flight, ``n_fibers``)."""
+    return min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
+
+
 def curls_in_flight_cover(scene, n_fibers: int) -> float:
     """How many curls in flight lie over a point of the collector on average: K span² / (Lx Ly), K =
     min(solver.fibers_in_flight, ``n_fibers``), span :func:`curl_span_um`; 0 for straight fibres or one in flight."""
     f = scene["fibers"]
-    k = min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
+    k = _in_flight(scene, n_fibers)
     if f["shape"] != "curly" or k <= 1:
         return 0.0
     lx, ly = scene["domain"]["size_um"]
@@ -143,7 +148,7 @@ def in_flight_warning(scene, n_fibers: int) -> str | None:
     cover = curls_in_flight_cover(scene, n_fibers)
     if cover <= CURLS_IN_FLIGHT_MAX_COVER:
         return None
-    k = min(int(scene["solver"]["fibers_in_flight"]), int(n_fibers))
+    k = _in_flight(scene, n_fibers)
     side = min(scene["domain"]["size_um"])
     return (f"{k} curls in flight on a {side:g} µm domain lie {cover:.2g} deep over the collector (more than "
             f"{CURLS_IN_FLIGHT_MAX_COVER:g}): curls landing on curls still moving made Fig. 3.9's mat ~1.1 % thicker "
