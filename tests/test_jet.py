@@ -806,6 +806,65 @@ def test_jetspin_pvp_stream_agrees_with_jetspin():
     assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.15)
 
 
+_JETSPIN_INPUT = """ system 3
+ timestep 1.d-8                             !s
+ print time 1.d-2                           !s
+ final time 0.5d0
+ print xyz 1.d-4                            !s
+ print xyz maxnumber 400
+ print list t x vn vc yz n angl lp rc
+ points 1
+ initial length 0.02                         !cm
+ collector distance 16.d0                    !cm
+
+ Finish
+"""
+
+_JETSPIN_LOG = """Start simulation
+#********* ******************* ******************* *******************
+#    nstep               t (s)              x (cm)       vn  (cm s^-1)       vc  (cm s^-1)             yz (cm)                   n          rc (cm)       mfc (g s^-1)
+#********* ******************* ******************* *******************
+         0     0.000000000        0.2000000000E-01     0.000000000         0.000000000         0.000000000         1.000000000         0.000000000     0.0
+    990000    0.9900000000E-02     15.90000000         220.0               0.000000000         1.0                 120.0               0.000000000     0.0
+   1000000    0.1000000000E-01     16.00000000         220.0               2300.000000         1.1                 134.0               0.0009          1.0
+   2200000    0.2200000000E-01     16.00000000         221.0               2000.000000         4.5                 150.0               0.0004          1.0
+   2300000    0.2300000000E-01     16.00000000         221.0               2300.000000         4.4                 149.0               0.0002          3.0
+   3200000    0.3200000000E-01     16.00000000         221.0               9000.000000         4.4                 149.0               0.0100          1.0
+"""
+
+
+def test_jetspin_peer_writes_its_input_and_reads_its_log(tmp_path):
+    """tools/jetspin_peer.py, which runs JETSPIN beside warpfiber: the input keeps every directive but the ones
+    set (resolution replaces points, which JETSPIN refuses beside it; comments kept), and the log's table gives
+    the first print with the leading bead at the collector and the stream's mass-flux-weighted means over the
+    window [22, 32) ms (the 32 ms row is outside it)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import jetspin_peer as jp  # noqa: E402
+
+    peer = tmp_path / "jetspin"
+    (peer / "examples" / "input-3").mkdir(parents=True)
+    (peer / "examples" / "input-3" / "input.dat").write_text(_JETSPIN_INPUT)
+    text = jp.example_input(peer, 50.0, 26.0)
+    lines = {ln.split("!")[0].strip() for ln in text.splitlines()}
+    assert {"final time 0.026", "print time 0.0001", "print xyz 0.026", "print xyz maxnumber 400",
+            "resolution 0.005", "initial length 0.02", "system 3", "timestep 1.d-8"} <= lines
+    assert "points 1" not in lines and f"print list {jp.PRINT_LIST}" in lines
+    assert "print time 0.0001                           !s" in text  # the comment stays
+    assert text.rstrip().endswith("Finish")
+    timing = jp.example_input(peer, None, 12.0, None)  # only the end time changes
+    assert timing == _JETSPIN_INPUT.replace("final time 0.5d0", "final time 0.012")
+
+    cols = jp.parse_log(_JETSPIN_LOG)
+    assert list(cols) == ["nstep", "t", "x", "vn", "vc", "yz", "n", "rc", "mfc"] and len(cols["t"]) == 6
+    s = jp.summarize(cols, 16.0, (22.0, 32.0))
+    assert s["first_arrival_ms"] == pytest.approx(10.0) and s["first_speed_m_s"] == pytest.approx(23.0)
+    assert s["stream_speed_m_s"] == pytest.approx((20.0 + 3 * 23.0) / 4)  # weighted by mfc 1 : 3
+    assert s["stream_radius_um"] == pytest.approx((4.0 + 3 * 2.0) / 4)
+    assert s["stream_prints"] == 2 and s["n_beads_max"] == 150
+    with pytest.raises(jp.PeerError, match="no table"):
+        jp.parse_log("a log that stopped before its table\n")
+
+
 def test_bundled_pcl_jet():
     """pcl-jet as bundled (Table 3.1 at the charge of a 10 m/s landing, 35 µm start, 600 µm insertion): it
     creeps out of the needle (Π_field 0.05) and lands; the same physics checks as ps-jet."""
