@@ -825,8 +825,10 @@ _JETSPIN_LOG = """Start simulation
 #    nstep               t (s)              x (cm)       vn  (cm s^-1)       vc  (cm s^-1)             yz (cm)                   n          rc (cm)       mfc (g s^-1)
 #********* ******************* ******************* *******************
          0     0.000000000        0.2000000000E-01     0.000000000         0.000000000         0.000000000         1.000000000         0.000000000     0.0
+    980000    0.9800000000E-02     15.70000000         220.0               0.000000000         1.0                 119.0               0.000000000     0.0
     990000    0.9900000000E-02     15.90000000         220.0               0.000000000         1.0                 120.0               0.000000000     0.0
-   1000000    0.1000000000E-01     16.00000000         220.0               2300.000000         1.1                 134.0               0.0009          1.0
+   1000000    0.1000000000E-01     16.00000000         220.0               0.000000000         1.1                 121.0               0.000000000     0.0
+   1010000    0.1010000000E-01     16.00000000         220.0               2300.000000         1.1                 134.0               0.0009          1.0
    2200000    0.2200000000E-01     16.00000000         221.0               2000.000000         4.5                 150.0               0.0004          1.0
    2300000    0.2300000000E-01     16.00000000         221.0               2300.000000         4.4                 149.0               0.0002          3.0
    3200000    0.3200000000E-01     16.00000000         221.0               9000.000000         4.4                 149.0               0.0100          1.0
@@ -836,8 +838,9 @@ _JETSPIN_LOG = """Start simulation
 def test_jetspin_peer_writes_its_input_and_reads_its_log(tmp_path):
     """tools/jetspin_peer.py, which runs JETSPIN beside warpfiber: the input keeps every directive but the ones
     set (resolution replaces points, which JETSPIN refuses beside it; comments kept), and the log's table gives
-    the first print with the leading bead at the collector and the stream's mass-flux-weighted means over the
-    window [22, 32) ms (the 32 ms row is outside it)."""
+    the first arrival (the leading bead reaching the collector, at the speed it came with: JETSPIN's printed x
+    stops there, and removes the bead later), the first removal and the stream's mass-flux-weighted means over
+    the window [22, 32) ms (the 32 ms row is outside it)."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
     import jetspin_peer as jp  # noqa: E402
 
@@ -855,9 +858,11 @@ def test_jetspin_peer_writes_its_input_and_reads_its_log(tmp_path):
     assert timing == _JETSPIN_INPUT.replace("final time 0.5d0", "final time 0.012")
 
     cols = jp.parse_log(_JETSPIN_LOG)
-    assert list(cols) == ["nstep", "t", "x", "vn", "vc", "yz", "n", "rc", "mfc"] and len(cols["t"]) == 6
+    assert list(cols) == ["nstep", "t", "x", "vn", "vc", "yz", "n", "rc", "mfc"] and len(cols["t"]) == 8
     s = jp.summarize(cols, 16.0, (22.0, 32.0))
-    assert s["first_arrival_ms"] == pytest.approx(10.0) and s["first_speed_m_s"] == pytest.approx(23.0)
+    # the leading bead at 15.9 cm, 20 m/s, 0.1 mm short: at the collector 0.05 ms later; removed at 10.1 ms
+    assert s["first_arrival_ms"] == pytest.approx(9.95) and s["first_removal_ms"] == pytest.approx(10.1)
+    assert s["first_speed_m_s"] == pytest.approx(23.0)
     assert s["stream_speed_m_s"] == pytest.approx((20.0 + 3 * 23.0) / 4)  # weighted by mfc 1 : 3
     assert s["stream_radius_um"] == pytest.approx((4.0 + 3 * 2.0) / 4)
     assert s["stream_prints"] == 2 and s["n_beads_max"] == 150

@@ -3,14 +3,15 @@
 # spacer-mat (its step growing to 4×) and a fibres-only mat of the same 8 g/m², 64 fibres in flight, paired by
 # seed, all four runs side by side on one card after one small warm-up run compiles the kernels. Results in
 # /tmp/gpuwork (collect as gpu_run_all.sh says); tools/spacer_sign.py --table on the .jsonl files pairs them.
-#   bash tools/gpu_spacer.sh [SEED ...]     (default: 1 2)
+#   bash tools/gpu_spacer.sh [SEED ...]     (default: 1 2; GPU_SKIP_WARMUP=1: each run compiles for itself)
+# Poll it with back-to-back run calls: the card is given back 30 s after a call ends, and the work with it.
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
 nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
 seeds=${@:-1 2}
 t0=$(date +%s)
-python3 -m warpfiber run spacer-mat --device cuda:0 --quiet --json -o $W/warmup.h5 \
+[ -n "$GPU_SKIP_WARMUP" ] || python3 -m warpfiber run spacer-mat --device cuda:0 --quiet --json -o $W/warmup.h5 \
     --set 'domain.size_um=[150,150]' --set solver.fibers_in_flight=4 --set fibers.basis_weight_gsm=0.5 \
     --set spacers.basis_weight_gsm=0.2 > $W/log_warmup.txt 2>&1
 echo "warm-up $(( $(date +%s) - t0 )) s" >> $W/progress.txt

@@ -13,8 +13,8 @@ JETSPIN's resolution directive sets the insertion spacing Δ (its start stays th
 tools/jet_jetspin.py keeps it). Its log prints, per print interval (here 0.1 ms), the mean speed ``vc`` and the
 volume radius ``rc`` = √(a₀² Δ / l) of the beads removed at the collector in that interval, the mass flux
 ``mfc`` (added to the print list: the interval means are weighted by it, i.e. by the landed beads, fresh beads
-being of equal mass), and the leading bead's axial coordinate ``x`` (the first arrival: the first print at the
-collector). Do not copy JETSPIN's code: it is run, not read.
+being of equal mass), and the leading bead's axial coordinate ``x`` (the first arrival: when it reaches the
+collector, which is earlier than JETSPIN removes it there). Do not copy JETSPIN's code: it is run, not read.
 """
 
 from __future__ import annotations
@@ -115,14 +115,21 @@ def parse_log(text: str) -> dict[str, np.ndarray]:
 
 
 def summarize(cols: dict[str, np.ndarray], distance_cm: float, window_ms=WINDOW_MS) -> dict:
-    """First arrival (the first print with the leading bead at the collector, ms), the speed of the beads
-    landed in that interval (m/s), and the stream's mass-flux-weighted mean speed (m/s) and volume radius (µm)
-    over the prints in ``window_ms`` [start, end)."""
+    """First arrival (ms): when the leading bead reaches the collector, between the last print before it and
+    the first at it, at the speed of the two prints before (JETSPIN holds a bead at the collector until it
+    removes it, so the print's ``x`` stops at the distance); the first removal (ms) and the speed of the beads
+    removed then (m/s); and the stream's mass-flux-weighted mean speed (m/s) and volume radius (µm) over the
+    prints in ``window_ms`` [start, end)."""
     t, x, vc, rc = cols["t"], cols["x"], cols["vc"], cols["rc"]
     out = {"simulated_ms": float(t[-1] * 1e3)}
-    at = np.nonzero((x >= distance_cm * (1 - 1e-9)) & (vc > 0))[0]
-    if at.size:
-        out.update(first_arrival_ms=float(t[at[0]] * 1e3), first_speed_m_s=float(vc[at[0]] * 1e-2))
+    at = np.nonzero(x >= distance_cm * (1 - 1e-9))[0]
+    if at.size and at[0] >= 2:
+        k = at[0]
+        speed = (x[k - 1] - x[k - 2]) / (t[k - 1] - t[k - 2])
+        out["first_arrival_ms"] = float((t[k - 1] + min(t[k] - t[k - 1], (distance_cm - x[k - 1]) / speed)) * 1e3)
+    removed = np.nonzero(vc > 0)[0]
+    if removed.size:
+        out.update(first_removal_ms=float(t[removed[0]] * 1e3), first_speed_m_s=float(vc[removed[0]] * 1e-2))
     w = cols.get("mfc", np.ones_like(t))
     m = (t * 1e3 >= window_ms[0]) & (t * 1e3 < window_ms[1]) & (vc > 0)
     if m.any():
