@@ -784,9 +784,11 @@ def test_jetspin_closure_holds_ramps_and_releases(wp):
 
 
 def test_jetspin_pvp_stream_agrees_with_jetspin():
-    """jetspin-pvp with JETSPIN's closure (the bundled default): the steady stream landing 22-32 ms after the
-    start agrees with JETSPIN v1.21's example-3 log (20.93 m/s, radius 3.889 µm at the collector) within 10 %,
-    and the first arrival with the issue's JETSPIN figures (10.3 ms, 21.7 m/s) within 15 %."""
+    """jetspin-pvp with JETSPIN's closure (the bundled default) against JETSPIN v1.21 run on example 3
+    (tools/jet_jetspin.py JETSPIN): the steady stream landing 22-32 ms after the start (19.83 m/s, radius 3.442 µm)
+    and the first landing speed (21.70 m/s) within issue 24's 10 %; the first arrival (10.33 ms) is early, by less
+    than 15 % (measured −10.6 % at the default step, −7 % at a 16× smaller one: outside the issue's 10 %, docs/jet.md
+    "JETSPIN run here")."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
     import jet_jetspin  # noqa: E402  (JETSPIN's numbers, kept once)
 
@@ -802,8 +804,8 @@ def test_jetspin_pvp_stream_agrees_with_jetspin():
     assert v == pytest.approx(ref["stream_speed_m_s"], rel=0.10)
     assert r * 1e6 == pytest.approx(ref["stream_radius_um"], rel=0.10)
     s = res.summary
-    assert s["flight_time_ms"] == pytest.approx(ref["first_arrival_ms"], rel=0.15)
-    assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.15)
+    assert 0.85 * ref["first_arrival_ms"] < s["flight_time_ms"] < ref["first_arrival_ms"]
+    assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.10)
 
 
 _JETSPIN_INPUT = """ system 3

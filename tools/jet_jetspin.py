@@ -1,6 +1,8 @@
 """jetspin-pvp (JETSPIN v1.21's example 3 in SI) under refinement of the insertion spacing Δ, with this
 project's free top or JETSPIN's closure (issue 24 item 2): the first arrival and the steady stream's mean
-speed and radius over the beads landed 22-32 ms after the start, beside JETSPIN's own log (200 µm).
+speed and radius over the beads landed 22-32 ms after the start, beside JETSPIN v1.21 run at 200 µm
+(tools/jetspin_peer.py runs it at every spacing), and the leading bead's travel at the times tools/jetspin_peer.py
+reports it.
 
     python tools/jet_jetspin.py [--closure jetspin|free] [--spacings 200 100 50] [--set KEY=VALUE ...]
         [--window MS MS] [-o out.jsonl]
@@ -25,10 +27,42 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
 
-# JETSPIN's example-3 log (shared/peers/jetspin/examples/input-3/log.txt), steady from 0.02 s on; first
-# arrival as issue 24 reports it
-JETSPIN = {"first_arrival_ms": 10.3, "first_speed_m_s": 21.7, "stream_speed_m_s": 20.93, "stream_radius_um": 3.889}
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import jetspin_peer  # noqa: E402  (the peer's tip times)
+
+# JETSPIN v1.21, serial, on example 3 at its 200 µm (tools/jetspin_peer.py, run on this project's development
+# machine 2026-12-24; docs/data/jetspin_peer_cpu_2026-12-24.jsonl): the leading bead at the collector at 10.33 ms,
+# the first removed bead's speed, and the mass-flux-weighted stream of the 22-32 ms prints. Issue 24's first-arrival
+# figures (10.3 ms, 21.7 m/s) are these.
+JETSPIN = {"first_arrival_ms": 10.327, "first_speed_m_s": 21.699, "stream_speed_m_s": 19.833, "stream_radius_um": 3.442}
+# The log shipped with the example (shared/peers/jetspin/examples/input-3/log.txt: v1.20 on 24 MPI ranks), steady
+# from 0.02 s on; the serial v1.21 run above differs from it by -5.2 % in speed and -11.5 % in radius (150 beads in
+# flight there, 112 here)
+JETSPIN_SHIPPED_LOG = {"stream_speed_m_s": 20.93, "stream_radius_um": 3.889}
 WINDOW = (0.022, 0.032)  # s
+
+
+def tip_travel(scene, times_ms=jetspin_peer.TIP_MS) -> dict:
+    """The leading bead's distance from the nozzle (cm) at ``times_ms``, interpolated between frames (JETSPIN's
+    printed ``x``, tools/jetspin_peer.py), from a run of ``scene`` to the last of them."""
+    from warpfiber.jet import JetBatch, JetConfig
+
+    cfg = JetConfig.from_scene(scene)
+    rec = [(0.0, max(cfg.initial_length, cfg.insert_length))]  # the column hanging at t = 0
+
+    class Tip:
+        def before_host(self, b, ended):
+            pass
+
+        def after_host(self, b, ended):
+            n = int(b.n[0])
+            rec.append((float(b.t[0]), cfg.distance - float(b.d["x"].numpy()[0, :n, 2].min())))
+
+    b = JetBatch([cfg], "cpu")
+    b.observers.append(Tip())
+    b.run_until(max(times_ms) * 1e-3)
+    t, z = np.array(rec).T
+    return {f"{tm:g}": float(np.interp(tm * 1e-3, t, z) * 100) for tm in times_ms}
 
 
 def main(argv=None) -> int:
@@ -61,6 +95,7 @@ def main(argv=None) -> int:
                         "n_beads_max": s["n_beads_max"], "feed_ratio": s["feed_ratio"],
                         "simulated_ms": s["simulated_ms"]})
             row["vs_jetspin"] = {k: row[k] / JETSPIN[k] - 1 for k in JETSPIN}
+            row["tip_cm"] = tip_travel(sc)
             # with jet.probe_height_mm: the fluid-weighted stream through the plane (docs/jet.md, "The stream above
             # the collector"), from the leading bead's landing on
             row.update({k: s[k] for k in ("probe_speed_m_s", "probe_diameter_um", "probe_mass_ratio",

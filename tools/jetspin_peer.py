@@ -34,6 +34,7 @@ DEFAULT_PEER = HERE.parent / "shared" / "peers" / "jetspin"
 EXAMPLE = Path("examples") / "input-3" / "input.dat"
 PRINT_LIST = "t x vn vc yz n angl lp rc mfc"
 WINDOW_MS = (22.0, 32.0)
+TIP_MS = (0.1, 0.2, 0.5, 1.0, 2.0, 4.0, 6.0, 8.0)  # times at which the leading bead's travel is reported
 
 
 class PeerError(RuntimeError):
@@ -137,6 +138,8 @@ def summarize(cols: dict[str, np.ndarray], distance_cm: float, window_ms=WINDOW_
                    stream_radius_um=float(np.average(rc[m], weights=w[m]) * 1e4), stream_prints=int(m.sum()))
     if "n" in cols:
         out["n_beads_max"] = int(cols["n"].max())
+    # the leading bead's distance from the nozzle (cm) at TIP_MS, interpolated between prints (before it lands)
+    out["tip_cm"] = {f"{tm:g}": float(np.interp(tm * 1e-3, t, x)) for tm in TIP_MS if tm * 1e-3 <= t[-1]}
     return out
 
 
