@@ -31,7 +31,8 @@ class JetParams:
     ``diff`` vapour diffusivity D_a (m²/s), ``dc`` Δc (vapour excess over liquid density, 1),
     ``nu_air`` (m²/s), ``cp0`` initial polymer fraction, ``cp_solid`` fraction where it stops,
     ``mu0`` (Pa·s), ``theta0`` (s), ``vb``, ``vm``: μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; air drag
-    (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius;
+    (``rho_air`` kg/m³, 0 = off); ``soft_scale``: Coulomb softening length over the bead's jet radius, entering as
+    ``soft_form`` says (:func:`pair_field`; ``soft_noz``: the nozzle charge's radius there);
     ``feed``: the pump's flow into the top segment (m³/s; 0 = the dissertation's drawn feed, where the
     jet pulls fluid out only by inserting beads); ``solid_G``: modulus (Pa) of a segment once it has
     dried to ``cp_solid`` (it turns elastic, θ = ``SOLID_THETA``; 0 = it keeps the solution's law);
@@ -56,6 +57,8 @@ class JetParams:
     vm: wp.float64
     rho_air: wp.float64
     soft_scale: wp.float64
+    soft_form: int  # 0: R² + s²(a_i² + a_k²); 1: (R + s max(a_i, a_k))² (JETSPIN's regularisation)
+    soft_noz: wp.float64  # m, the nozzle charge's own radius in the pair law: a₀ with soft_form 1, else 0
     feed: wp.float64
     needle: int
     focal: wp.float64
@@ -105,6 +108,42 @@ def coulomb_potential(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, soft2: wp.floa
     (R² → R² + soft2, m²): φ = qk / (4π ε₀ √(R² + soft2)), so that field = −∇φ."""
     d = xi - xk
     return qk / (wp.float64(4.0) * PI * EPS0 * wp.sqrt(wp.dot(d, d) + soft2))
+
+
+@wp.func
+def coulomb_field_linear(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, s: wp.float64):
+    """Electric field (V/m) at xi of a charge qk (C) at xk, regularised as JETSPIN does: magnitude
+    qk / (4π ε₀ (R + s)²) along xi − xk, s (m) ≥ 0 a radius (zero at R = 0)."""
+    d = xi - xk
+    r = wp.length(d)
+    if r == wp.float64(0.0):
+        return wp.vec3d()
+    return qk / (wp.float64(4.0) * PI * EPS0 * (r + s) * (r + s) * r) * d
+
+
+@wp.func
+def coulomb_potential_linear(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, s: wp.float64):
+    """Potential (V) at xi whose field is :func:`coulomb_field_linear`: qk / (4π ε₀ (R + s))."""
+    return qk / (wp.float64(4.0) * PI * EPS0 * (wp.length(xi - xk) + s))
+
+
+@wp.func
+def pair_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, ai: wp.float64, ak: wp.float64, p: JetParams):
+    """Field (V/m) at bead i (radius ai, m) of charge qk (C) at xk (radius ak, m), softened by the jet's radii
+    as ``p.soft_form`` says: 0, R² + s²(ai² + ak²) (:func:`coulomb_field`); 1, (R + s max(ai, ak))² (JETSPIN:
+    the charge sits on a section of radius a, so two beads closer than their radii repel less than points;
+    near a 50 µm nozzle this is the start-up's leading force, docs/jet.md). s = ``p.soft_scale``."""
+    if p.soft_form == 1:
+        return coulomb_field_linear(xi, xk, qk, p.soft_scale * wp.max(ai, ak))
+    return coulomb_field(xi, xk, qk, p.soft_scale * p.soft_scale * (ai * ai + ak * ak))
+
+
+@wp.func
+def pair_potential(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, ai: wp.float64, ak: wp.float64, p: JetParams):
+    """Potential (V) at bead i whose field is :func:`pair_field` (same arguments)."""
+    if p.soft_form == 1:
+        return coulomb_potential_linear(xi, xk, qk, p.soft_scale * wp.max(ai, ak))
+    return coulomb_potential(xi, xk, qk, p.soft_scale * p.soft_scale * (ai * ai + ak * ak))
 
 
 @wp.func
@@ -447,12 +486,10 @@ def rates(
         f = f + qi * needle_field(xi, p)
     else:
         f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
-    s2 = p.soft_scale * p.soft_scale
-    e = coulomb_field(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
+    e = pair_field(xi, p.nozzle, q_noz[j], soft[j, i], p.soft_noz, p)
     for k in range(n):
         if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
-            sk = s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k])
-            e = e + coulomb_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], sk)
+            e = e + pair_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], soft[j, i], soft[j, k], p)
     f = f + qi * e
     if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
         tt = t
@@ -482,14 +519,13 @@ def potentials(
     if i >= n_b[j]:
         return
     p = params[j]
-    s2 = p.soft_scale * p.soft_scale
     xi = x[j, i]
     acc = wp.float64(0.0)
     for k in range(n_b[j]):
         if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
-            acc = acc + coulomb_potential(xi, x[j, k], q[j, k], s2 * (soft[j, i] * soft[j, i] + soft[j, k] * soft[j, k]))
+            acc = acc + pair_potential(xi, x[j, k], q[j, k], soft[j, i], soft[j, k], p)
     phi_c[j, i] = acc
-    phi_n[j, i] = coulomb_potential(xi, p.nozzle, q_noz[j], s2 * soft[j, i] * soft[j, i])
+    phi_n[j, i] = pair_potential(xi, p.nozzle, q_noz[j], soft[j, i], p.soft_noz, p)
     phi_a[j, i] = applied_potential(xi, p)
 
 

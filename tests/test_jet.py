@@ -271,11 +271,13 @@ def test_curvature_on_a_circle(wp):
     assert np.all(_curvature(wp, *line) == 0.0)
 
 
-def test_coulomb_against_brute_force():
+@pytest.mark.parametrize("form", ["quadratic", "linear"])
+def test_coulomb_against_brute_force(form):
     """The derivative kernel's Coulomb part (all else switched off) equals a numpy double loop over
-    random beads, with the nozzle charge and the softening by the beads' radii."""
+    random beads, with the nozzle charge and the softening by the beads' radii: R² + s²(a_i² + a_k²), or
+    JETSPIN's (R + s max(a_i, a_k))² with the nozzle's radius a₀ as its own."""
     rng = np.random.default_rng(3)
-    cfg = base_cfg(coulomb_softening=0.7, voltage=0.0, viscosity=1e-3)
+    cfg = base_cfg(coulomb_softening=0.7, voltage=0.0, viscosity=1e-3, coulomb_softening_form=form)
     b = JetBatch([cfg], "cpu")
     n = 40
     for _ in range(n - 1):
@@ -295,11 +297,17 @@ def test_coulomb_against_brute_force():
     for i in range(n):
         if i == 5:
             continue
-        e = qn * (x[i] - noz) / (4 * np.pi * EPS0 * (np.sum((x[i] - noz) ** 2) + s2 * soft[i] ** 2) ** 1.5)
+        def field(xk, qk, ak):
+            d = x[i] - xk
+            if form == "linear":
+                r = np.linalg.norm(d)
+                return qk * d / (4 * np.pi * EPS0 * (r + 0.7 * max(soft[i], ak)) ** 2 * r)
+            return qk * d / (4 * np.pi * EPS0 * (np.sum(d**2) + s2 * (soft[i] ** 2 + ak**2)) ** 1.5)
+
+        e = field(noz, qn, cfg.nozzle_radius if form == "linear" else 0.0)
         for k in range(n):
             if k not in (i, 5):
-                r2 = np.sum((x[i] - x[k]) ** 2) + s2 * (soft[i] ** 2 + soft[k] ** 2)
-                e = e + q[k] * (x[i] - x[k]) / (4 * np.pi * EPS0 * r2**1.5)
+                e = e + field(x[k], q[k], soft[k])
         # the Maxwell stress is zero and viscosity tiny: the only other force is none
         np.testing.assert_allclose(acc[i], q[i] * e / m[i], rtol=1e-9)
 
@@ -784,11 +792,10 @@ def test_jetspin_closure_holds_ramps_and_releases(wp):
 
 
 def test_jetspin_pvp_stream_agrees_with_jetspin():
-    """jetspin-pvp with JETSPIN's closure (the bundled default) against JETSPIN v1.21 run on example 3
-    (tools/jet_jetspin.py JETSPIN): the steady stream landing 22-32 ms after the start (19.83 m/s, radius 3.442 µm)
-    and the first landing speed (21.70 m/s) within issue 24's 10 %; the first arrival (10.33 ms) is early, by less
-    than 15 % (measured −10.6 % at the default step, −7 % at a 16× smaller one: outside the issue's 10 %, docs/jet.md
-    "JETSPIN run here")."""
+    """jetspin-pvp with JETSPIN's closure and Coulomb regularisation (the bundled defaults) against JETSPIN v1.21
+    run on example 3 (tools/jet_jetspin.py JETSPIN): the steady stream landing 22-32 ms after the start (19.83 m/s,
+    radius 3.442 µm), the first arrival (10.33 ms) and the first landing speed (21.70 m/s) within issue 24's 10 %
+    (measured +1.0 %, −1.0 %, −2.4 %, +1.2 %; docs/jet.md "JETSPIN run here")."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
     import jet_jetspin  # noqa: E402  (JETSPIN's numbers, kept once)
 
@@ -804,8 +811,37 @@ def test_jetspin_pvp_stream_agrees_with_jetspin():
     assert v == pytest.approx(ref["stream_speed_m_s"], rel=0.10)
     assert r * 1e6 == pytest.approx(ref["stream_radius_um"], rel=0.10)
     s = res.summary
-    assert 0.85 * ref["first_arrival_ms"] < s["flight_time_ms"] < ref["first_arrival_ms"]
+    assert s["flight_time_ms"] == pytest.approx(ref["first_arrival_ms"], rel=0.10)
     assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.10)
+
+
+def test_jetspin_pvp_startup_follows_jetspin():
+    """The start of jetspin-pvp against JETSPIN v1.21's own (tools/jet_jetspin.py JETSPIN_STARTUP): one free bead
+    200 µm below the nozzle, pushed off mainly by the nozzle's charge (~60× the field's push there), passes 1.5 Δ,
+    where the first new bead is held, at JETSPIN's 63.2 µs within 5 % with JETSPIN's regularisation (R + a)², a₀ the
+    nozzle's radius (the bundled scene's jet.coulomb_softening_form = "linear"; measured +3.5 % at the default step);
+    with this project's R² + a_i² it leaves a third too early (measured 43.6 µs): the start-up gap the first
+    arrival inherited (docs/jet.md, "JETSPIN run here")."""
+    from warpfiber.jet.engine import HELD_STATE
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import jet_jetspin  # noqa: E402
+
+    ref = jet_jetspin.JETSPIN_STARTUP["first_insertion_us"]
+
+    def first_hold_us(form):
+        sc = wf.load_scene("jetspin-pvp").with_overrides({"jet.coulomb_softening_form": form})
+        b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+        for _ in range(200):
+            b.frame()
+            n = int(b.n[0])
+            if b.h["frozen"][0, n - 1] == HELD_STATE:
+                return float(b.t[0]) * 1e6
+        raise AssertionError("no bead held in 200 frames")
+
+    assert wf.load_scene("jetspin-pvp")["jet"]["coulomb_softening_form"] == "linear"
+    assert first_hold_us("linear") == pytest.approx(ref, rel=0.05)
+    assert first_hold_us("quadratic") < 0.8 * ref
 
 
 _JETSPIN_INPUT = """ system 3

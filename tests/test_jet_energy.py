@@ -112,11 +112,12 @@ def test_an_inserting_refining_landing_jet_loses_what_its_dashpots_say():
     assert all(small[k] == rep[k] for k in TERMS)
 
 
-def test_budget_closes_on_a_pumped_drying_inserting_jet():
-    """Pump, insertion, refinement, evaporation, surface tension, softening and landing at once: the terms
-    sum to E(now) − E(start) + the landed kinetic energy (round-off: each term is a difference of the same
-    evaluations), every process shows up where it acts, and evaporation takes kinetic energy away."""
-    rep, lg = _pumped_run(evaporation=True, surface_tension=0.05, coulomb_softening=1.0)
+@pytest.mark.parametrize("form", ["quadratic", "linear"])
+def test_budget_closes_on_a_pumped_drying_inserting_jet(form):
+    """Pump, insertion, refinement, evaporation, surface tension, softening (either form) and landing at once:
+    the terms sum to E(now) − E(start) + the landed kinetic energy (round-off: each term is a difference of the
+    same evaluations), every process shows up where it acts, and evaporation takes kinetic energy away."""
+    rep, lg = _pumped_run(evaporation=True, surface_tension=0.05, coulomb_softening=1.0, coulomb_softening_form=form)
     assert rep["stress"] != 0.0
     # the supply adds electrostatic energy, the collector takes it (a landed bead's charge, its springs), evaporation
     # takes kinetic energy away, the dashpots dissipate

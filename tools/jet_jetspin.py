@@ -39,6 +39,10 @@ JETSPIN = {"first_arrival_ms": 10.327, "first_speed_m_s": 21.699, "stream_speed_
 # from 0.02 s on; the serial v1.21 run above differs from it by -5.2 % in speed and -11.5 % in radius (150 beads in
 # flight there, 112 here)
 JETSPIN_SHIPPED_LOG = {"stream_speed_m_s": 20.93, "stream_radius_um": 3.889}
+# Its start-up (the same build, example 3 to 0.2 ms printed every 2 µs; docs/data/jetspin_startup_cpu_2026-12-24.json):
+# the one free bead, pushed off the nozzle's charge, passes 1.5 Δ (where the first new bead is placed) at 63.2 µs
+# and 2 Δ (where that bead is released) at 93.0 µs
+JETSPIN_STARTUP = {"first_insertion_us": 63.2, "first_release_us": 93.0}
 WINDOW = (0.022, 0.032)  # s
 
 

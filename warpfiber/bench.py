@@ -511,8 +511,9 @@ def _jet_rows(device, dev, quick):
                      "error": abs(d / ref - 1),  # NaN where the jet failed (the reason in "failed")
                      "error_metric": f"|tip travel / tip travel(symplectic, dt_safety 0.125) − 1| at {t_end * 1e3:g} ms"}
                     | ({"failed": why} if why else {}))
-    # JETSPIN's example 3 to t = 12 ms (issue 24 item 6: JETSPIN v1.21 took 55 s on one CPU core of this
-    # machine class for it); error: the first arrival against JETSPIN's 10.3 ms
+    # JETSPIN's example 3 to t = 12 ms (issue 24 item 6: JETSPIN v1.21, built and run serially on this project's
+    # development machine by tools/jetspin_peer.py, took 125 s on one core; docs/jet.md "JETSPIN run here");
+    # error: the first arrival against JETSPIN's 10.33 ms there
     sp = wf.load_scene("jetspin-pvp")
     cfg_sp = JetConfig.from_scene(sp)
     t0 = time.perf_counter()
@@ -522,8 +523,8 @@ def _jet_rows(device, dev, quick):
     first = b.logs[0].first_land
     rows.append({"case": "jet/jetspin-pvp", "device": dev, "variant": "JETSPIN example 3 (jetspin closure) to 12 ms",
                  "wall_s": wall, "throughput": b.logs[0].pairs / wall, "throughput_unit": "Coulomb pairs/s",
-                 "error": abs(first["t"] / 10.3e-3 - 1) if first else math.nan,
-                 "error_metric": "|first arrival / JETSPIN's 10.3 ms − 1| (JETSPIN v1.21: 55 s on one CPU core)"})
+                 "error": abs(first["t"] / 10.327e-3 - 1) if first else math.nan,
+                 "error_metric": "|first arrival / JETSPIN's 10.33 ms − 1| (JETSPIN v1.21: 125 s on one CPU core)"})
     n_jets = 8 if quick else 64
     # 10-12 kV: at 18.6 kV this coarse jet throws a dry loop above the nozzle at 0.54 ms (measured)
     cfgs = [JetConfig.from_scene(base.with_overrides({"jet.voltage_kV": 10.0 + 2.0 * k / (n_jets - 1)}))

@@ -136,6 +136,7 @@ class JetConfig:
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
     top_closure: str = "free"  # "jetspin": held new bead, charge ramp, full-charge nozzle (JETSPIN); "free"
+    coulomb_softening_form: str = "quadratic"  # R² + s²(a_i² + a_k²); "linear": (R + s max(a_i, a_k))², JETSPIN's
     rheology: str = "yarin"  # "yarin": μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; "entangled": (c_p/c_p0)^viscosity_exponent
     viscosity_exponent: float = 3.75
     viscous_bending: bool = False  # the viscous bending moment 3 μ π a⁴ κ̇ / 4 (kernels/jet.py: bending_solve)
@@ -241,7 +242,8 @@ class JetConfig:
             air_nu=j["air_kinematic_viscosity_m2_s"], air_density=j["air_density_kg_m3"] if j["air_drag"] else 0.0,
             viscosity_B=j["viscosity_B"], viscosity_m=j["viscosity_m"],
             solid_fraction=max(j["solid_fraction"], j["concentration_wt"]), insert_length=ins, max_segment=max_seg,
-            coulomb_softening=j["coulomb_softening"], collect_time=j["collect_ms"] * 1e-3,
+            coulomb_softening=j["coulomb_softening"],
+            coulomb_softening_form=j["coulomb_softening_form"], collect_time=j["collect_ms"] * 1e-3,
             max_time=j["max_time_ms"] * 1e-3, max_beads=j["max_beads"], snapshot_interval=j["snapshot_ms"] * 1e-3,
             initial_length=j["initial_length_um"] * 1e-6, feed=j["feed"], insertion_check=j["insertion_check"],
             needle_radius=j["needle_radius_um"] * 1e-6, polymer_density=j["polymer_density_kg_m3"],

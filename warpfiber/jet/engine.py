@@ -139,6 +139,8 @@ class JetBatch:
             p.cp0, p.cp_solid = c.cp0, c.solid_fraction
             p.mu0, p.theta0, p.vb, p.vm = c.viscosity, c.relaxation_time, c.viscosity_B, c.viscosity_m
             p.rho_air, p.soft_scale = c.air_density, c.coulomb_softening
+            p.soft_form = 1 if c.coulomb_softening_form == "linear" else 0
+            p.soft_noz = c.nozzle_radius if p.soft_form == 1 else 0.0
             p.feed = c.flow_rate if c.feed == "pump" else 0.0
             p.solid_G = c.solid_modulus
             p.rheo, p.vn = (1, c.viscosity_exponent) if c.rheology == "entangled" else (0, 0.0)

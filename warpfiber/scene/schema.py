@@ -244,6 +244,10 @@ JET = {
                           "and momentum conserved), µm; 0 = 2 % of the distance; -1 = never", lo=-1.0, hi=2e6),
     "coulomb_softening": Key(float, 1.0, "Coulomb softening length in units of the beads' jet radius", lo=0.0,
                              hi=100.0),
+    "coulomb_softening_form": Key(str, "quadratic", "how the softening enters the bead-bead and nozzle Coulomb "
+                                  "law: \"quadratic\" (R² + s²(a_i² + a_k²), the nozzle charge softened by a_i "
+                                  "alone) or \"linear\" (JETSPIN's: (R + s max(a_i, a_k))², the nozzle charge "
+                                  "with the nozzle radius a₀ as its own)", choices=("quadratic", "linear")),
     "collect_ms": Key(float, 0.0, "keep spinning this long after the leading bead lands, ms (deposition "
                       "points, whipping envelope on the collector)", lo=0.0, hi=1e5),
     "probe_height_mm": Key(float, 0.0, "height above the collector of a plane where every bead's first downward "
