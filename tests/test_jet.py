@@ -795,7 +795,7 @@ def test_jetspin_pvp_stream_agrees_with_jetspin():
     """jetspin-pvp with JETSPIN's closure and Coulomb regularisation (the bundled defaults) against JETSPIN v1.21
     run on example 3 (tools/jet_jetspin.py JETSPIN): the steady stream landing 22-32 ms after the start (19.83 m/s,
     radius 3.442 µm), the first arrival (10.33 ms) and the first landing speed (21.70 m/s) within issue 24's 10 %
-    (measured +1.0 %, −1.0 %, −2.4 %, +1.2 %; docs/jet.md "JETSPIN run here")."""
+    (measured +0.13 %, −2.3 %, +0.15 %, +0.15 %; docs/jet.md "JETSPIN run here")."""
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
     import jet_jetspin  # noqa: E402  (JETSPIN's numbers, kept once)
 
@@ -813,6 +813,25 @@ def test_jetspin_pvp_stream_agrees_with_jetspin():
     s = res.summary
     assert s["flight_time_ms"] == pytest.approx(ref["first_arrival_ms"], rel=0.10)
     assert s["deposition_velocity_m_s"] == pytest.approx(ref["first_speed_m_s"], rel=0.10)
+
+
+def test_jetspin_closure_is_step_independent():
+    """jetspin-pvp as bundled (JETSPIN's closure, its regularisation) at dt_safety 0.5 and 0.25 to its first
+    landing: the closure's travel bound (warpfiber/jet/config.py CLOSURE_TRAVEL) resolves its events, so the
+    first arrival, its speed and the inserted beads agree to issue 24 item 1's 1 % (measured 0.26 %, 0.15 %, 0;
+    with the stiffness step alone the arrival moved 1.3 %)."""
+    out = []
+    for saf in (0.5, 0.25):
+        sc = wf.load_scene("jetspin-pvp").with_overrides({"solver.dt_safety": saf})
+        b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+        while b.logs[0].first_land is None:
+            assert b.frame() and b.t[0] < 0.02
+        lg = b.logs[0]
+        out.append((lg.first_land["t"], float(np.linalg.norm(lg.landed_v[0])), lg.inserted, lg.steps))
+    (t1, v1, n1, s1), (t2, v2, n2, s2) = out
+    assert s2 > 1.8 * s1
+    assert t1 == pytest.approx(t2, rel=0.01) and v1 == pytest.approx(v2, rel=0.01)
+    assert abs(n1 - n2) <= 0.01 * n2
 
 
 def test_jetspin_pvp_startup_follows_jetspin():
@@ -1406,12 +1425,15 @@ def test_batch_host_terms_run_only_where_due(closure):
 
 def test_stable_dt_batch_is_stable_dt_jet_by_jet():
     """The batch's step (all jets in one pass) equals the one-jet reference bit for bit, for jets of
-    different lengths, for RK4's stress bound and for the viscous bending's geometric bound (the middle jet)."""
+    different lengths, for RK4's stress bound, for the viscous bending's geometric bound (the middle jet) and for
+    JETSPIN's closure's travel bound (the last)."""
     from warpfiber.jet.config import segment_lengths, segment_lengths_batch, stable_dt, stable_dt_batch
 
     for integ in ("symplectic", "rk4"):
-        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d, "viscous_bending": bend}))
-                for V, d, bend in ((9e3, 100e-6, False), (11e3, 150e-6, True), (13e3, 250e-6, False))]
+        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d, "viscous_bending": bend,
+                                  "insertion_check": "step"}), top_closure=top)
+                for V, d, bend, top in ((9e3, 100e-6, False, "free"), (11e3, 150e-6, True, "free"),
+                                        (13e3, 250e-6, False, "jetspin"))]
         b = JetBatch(cfgs, "cpu")
 
         def running():  # (a finished jet's lumped masses are zeroed: it takes no more steps)
@@ -1434,7 +1456,7 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
             want = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n], m[j, :n],
                              b.nozzle[j], h["v"][j, :n])
             assert got[j] == want and 0 < want < math.inf
-            if c.viscous_bending:  # the geometric bound is a bound: never longer than without it
+            if c.viscous_bending or c.top_closure == "jetspin":  # the bounds on v are bounds: never longer without v
                 assert want <= stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n],
                                          q[j, :n], m[j, :n], b.nozzle[j])
 

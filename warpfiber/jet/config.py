@@ -264,6 +264,13 @@ STABILITY = {"symplectic": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
 #: i.e. their own length in one step) are thrown back at 0.15 ms at dt_safety 0.5 and 0.25, and run at 0.2 and
 #: below (docs/jet.md, "Why viscous bending threw the top back").
 BENDING_GEOMETRY = 0.2
+#: With jet.top_closure = "jetspin" the two newest beads travel at most CLOSURE_TRAVEL · Δ a step (before dt_safety:
+#: Δ/20 at the bundled 0.5). The closure's events lie within half an insertion length of travel (a bead placed when
+#: the newest passes 1.5 Δ, its charge ramped in up to 2 Δ, released there), and the step picked from the stiffness
+#: alone let the newest bead cross them in a few steps: jetspin-pvp's first arrival moved 2.1 % from dt_safety 0.5
+#: to 0.125 (10.08 / 10.22 / 10.30 ms); with the bound 10.29 / 10.32 / 10.34 ms, converged onto JETSPIN's 10.33
+#: (docs/jet.md, "JETSPIN run here").
+CLOSURE_TRAVEL = 0.1
 
 
 def bending_travel(cfg: JetConfig) -> float:
@@ -305,7 +312,8 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve), so its rate bounds
     nothing; but that solve holds its joints' geometry at the step's start, so with ``cfg.viscous_bending`` and
     ``v`` ((n, 3) m/s) the step is also at most 2 :data:`BENDING_GEOMETRY` l/|Δv| of every segment (Δv: the
-    velocity difference of its ends, the nozzle at rest), times ``dt_safety``.
+    velocity difference of its ends, the nozzle at rest), times ``dt_safety``. With JETSPIN's closure and ``v``, the
+    two newest beads travel at most :data:`CLOSURE_TRAVEL` Δ a step (:func:`_closure_bound`), times ``dt_safety``.
     """
     l = segment_lengths(x, nozzle)
     m_seg = np.minimum(m, np.append(m[1:], m[-1]))  # lighter end of each segment
@@ -323,6 +331,8 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
         dt = min(dt, 2.78 * float(theta.min()))
     if cfg.viscous_bending and v is not None:
         dt = min(dt, _bending_bound(l, v))
+    if cfg.top_closure == "jetspin" and v is not None:
+        dt = min(dt, _closure_bound(v, cfg.insert_length))
     return cfg.dt_safety * dt
 
 
@@ -334,6 +344,13 @@ def _bending_bound(l: np.ndarray, v: np.ndarray) -> float:
         r = l / dv
     r[l == 0] = np.inf  # (two beads landed on one spot: no segment to bend)
     return 2.0 * BENDING_GEOMETRY * float(r.min())
+
+
+def _closure_bound(v: np.ndarray, insert_length: float) -> float:
+    """s, before dt_safety: CLOSURE_TRAVEL · Δ over the faster of one jet's two newest beads (``v`` (n, 3) m/s; a
+    held bead is at rest, so the bead its events wait on counts), ``insert_length`` Δ (m); inf at rest."""
+    speed = float(np.linalg.norm(v[-2:], axis=1).max())
+    return CLOSURE_TRAVEL * insert_length / speed if speed > 0 else math.inf
 
 
 def segment_lengths_batch(x: np.ndarray, nozzle: np.ndarray, n: np.ndarray, w: int | None = None) -> np.ndarray:
@@ -385,6 +402,8 @@ def stable_dt_batch(cfgs: list[JetConfig], x: np.ndarray, vol: np.ndarray, G: np
     for j, cf in enumerate(cfgs):
         if cf.integrator == "rk4":
             dt[j] = min(dt[j], 2.78 * float(theta[j, : n[j]].min()))
-        if cf.viscous_bending and v is not None:  # (stable_dt's bound, on this row)
+        if cf.viscous_bending and v is not None:  # (stable_dt's bounds, on this row)
             dt[j] = min(dt[j], _bending_bound(l[j, : n[j]], v[j, : n[j]]))
+        if cf.top_closure == "jetspin" and v is not None:
+            dt[j] = min(dt[j], _closure_bound(v[j, : n[j]], cf.insert_length))
     return np.array([cf.dt_safety for cf in cfgs]) * dt

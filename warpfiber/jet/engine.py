@@ -105,6 +105,8 @@ class JetBatch:
         self.evaporating = any(c.evaporation for c in cfgs)
         self.pumped = any(c.feed == "pump" for c in cfgs)
         self.bending = any(c.viscous_bending for c in cfgs)
+        # the step's bounds that read the velocities (viscous bending's geometry, JETSPIN's closure's events)
+        self.dt_reads_v = self.bending or any(c.top_closure == "jetspin" for c in cfgs)
         self.probing = any(c.probe_height > 0 for c in cfgs)
         self.bead_keys = BEAD + (PROBE if self.probing else ())  # the per-bead arrays this batch needs
         self.host_keys = HOST_ONLY + (PROBE_HOST if self.probing else ())
@@ -573,7 +575,7 @@ class JetBatch:
             sel = slice(None) if len(auto) == self.J else auto
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
                                            h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel],
-                                           h["v"][sel] if self.bending else None)
+                                           h["v"][sel] if self.dt_reads_v else None)
         for j in new:
             c, n = self.cfgs[j], int(self.n[j])
             steps = 256
