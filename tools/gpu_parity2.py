@@ -10,6 +10,7 @@ file, one section after another, each section's failure recorded, not fatal.
 - ``render_parity``: the same small mat rendered (top and oblique) on the CPU and on the device, pixel by pixel.
 - ``coulomb``: the jet's ``rates`` kernel alone on a batch of 256 jets × 1024 beads (pairs per second of the
   kernel, no host work), and ``jet_batch``: 256 jetspin-pvp jets to 12 ms end to end.
+- ``jet_parity`` (not run by default): jetspin-pvp on the CPU and the device, 40 frames, then to its first landing.
 """
 import argparse
 import json
@@ -143,6 +144,35 @@ def coulomb_section(dev, out):
     print("coulomb", json.dumps(row), flush=True)
 
 
+def jet_parity_section(dev, out):
+    """jetspin-pvp as bundled (JETSPIN's closure, its linear Coulomb regularisation, the closure's travel bound) on
+    the CPU and on the device: 40 frames with the perturbation off (the same arithmetic up to FMA contraction), then
+    the device alone to its first landing (CPU: 10.342 ms, 21.73 m/s, docs/jet.md "JETSPIN run here")."""
+    from warpfiber.jet import JetBatch, JetConfig
+
+    sc = wf.load_scene("jetspin-pvp")
+    cfg0 = JetConfig.from_scene(sc.with_overrides({"jet.perturbation_amplitude_um": 0.0}))
+    got = {}
+    for d in ("cpu", dev):
+        b = JetBatch([cfg0], d)
+        for _ in range(40):
+            b.frame()
+        got[d] = (b.h["x"][0, : b.n[0]].copy(), float(b.t[0]))
+    (xc, tc), (xg, tg) = got["cpu"], got[dev]
+    row = {"frames": 40, "same_bead_count": xc.shape == xg.shape, "t_cpu": tc, "t_dev": tg,
+           "max_dx_m": float(abs(xc - xg).max()) if xc.shape == xg.shape else None}
+    b = JetBatch([JetConfig.from_scene(sc)], dev)
+    t0 = time.perf_counter()
+    while b.logs[0].first_land is None and b.t[0] < 0.02:
+        b.frame()
+    lg = b.logs[0]
+    row.update(first_arrival_ms=lg.first_land["t"] * 1e3 if lg.first_land else None,
+               first_speed_m_s=float(np.linalg.norm(lg.landed_v[0])) if lg.landed_v else None,
+               inserted=lg.inserted, steps=lg.steps, wall_to_first_s=time.perf_counter() - t0)
+    out["jet_parity"] = row
+    print("jet parity", json.dumps(row), flush=True)
+
+
 def jet_batch_section(dev, out):
     import subprocess
 
@@ -168,7 +198,8 @@ def main():
              "flow_parity": lambda: flow_parity_section(a.device, out),
              "render_parity": lambda: render_parity_section(a.device, out),
              "coulomb": lambda: coulomb_section(a.device, out),
-             "jet_batch": lambda: jet_batch_section(a.device, out)}[s]()
+             "jet_batch": lambda: jet_batch_section(a.device, out),
+             "jet_parity": lambda: jet_parity_section(a.device, out)}[s]()
         except Exception as e:  # noqa: BLE001  (a section's failure is a result too)
             out.setdefault("failed", {})[s] = f"{type(e).__name__}: {e}"
             traceback.print_exc()

@@ -581,7 +581,7 @@ def _coulomb_kernel_rows(device, dev, quick):
     """The jet's force kernel alone on a filled batch (J jets of n beads along jittered columns, no host work
     between launches): Coulomb pairs per second, the figure JETSPIN publishes (~8e9 pairs/s on an A30).
     Error: one jet's accelerations against a NumPy sum of the same forces (the softened Coulomb sum with
-    the nozzle charge, the uniform field), tension and surface tension switched off."""
+    the nozzle charge, in the scene's softening form; the uniform field), tension and surface tension off."""
     import warpfiber as wf
     from .jet import JetBatch, JetConfig
     from .jet.config import EPS0
@@ -610,15 +610,23 @@ def _coulomb_kernel_rows(device, dev, quick):
     wall = time.perf_counter() - t0
     # the reference: jet 0 by NumPy from the same lumped masses, charges and softening radii
     x, q, m = h["x"][0, :n], b.d["q"].numpy()[0, :n], b.d["m"].numpy()[0, :n]
-    soft2 = cfg.coulomb_softening**2 * b.d["soft"].numpy()[0, :n] ** 2
+    a = cfg.coulomb_softening * b.d["soft"].numpy()[0, :n]
     q_noz = float(b.d["q_noz"].numpy()[0])
     d = x[:, None, :] - x[None, :, :]
-    r2 = (d**2).sum(-1) + soft2[:, None] + soft2[None, :]
-    np.fill_diagonal(r2, np.inf)
-    e = (q[None, :, None] * d / (4 * math.pi * EPS0 * r2[..., None] ** 1.5)).sum(1)
     dn = x - b.nozzle[0]
-    rn2 = (dn**2).sum(-1) + soft2
-    e += q_noz * dn / (4 * math.pi * EPS0 * rn2[:, None] ** 1.5)
+    if cfg.coulomb_softening_form == "linear":  # JETSPIN's |E| = q / (4π ε₀ (R + s max(a_i, a_k))²)
+        r = np.sqrt((d**2).sum(-1))
+        np.fill_diagonal(r, np.inf)
+        den = (r + np.maximum(a[:, None], a[None, :])) ** 2 * r
+        rn = np.sqrt((dn**2).sum(-1))
+        den_n = (rn + np.maximum(a, cfg.coulomb_softening * cfg.nozzle_radius)) ** 2 * rn
+    else:  # R² + s²(a_i² + a_k²), the nozzle's charge softened by a_i alone
+        r2 = (d**2).sum(-1) + a[:, None] ** 2 + a[None, :] ** 2
+        np.fill_diagonal(r2, np.inf)
+        den = r2**1.5
+        den_n = ((dn**2).sum(-1) + a**2) ** 1.5
+    e = (q[None, :, None] * d / (4 * math.pi * EPS0 * den[..., None])).sum(1)
+    e += q_noz * dn / (4 * math.pi * EPS0 * den_n[:, None])
     e[:, 2] -= cfg.field
     want = q[:, None] * e / m[:, None]
     got = b.d["k0v"].numpy()[0, :n]
