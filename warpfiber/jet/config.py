@@ -268,8 +268,8 @@ BENDING_GEOMETRY = 0.2
 #: Δ/20 at the bundled 0.5). The closure's events lie within half an insertion length of travel (a bead placed when
 #: the newest passes 1.5 Δ, its charge ramped in up to 2 Δ, released there), and the step picked from the stiffness
 #: alone let the newest bead cross them in a few steps: jetspin-pvp's first arrival moved 2.1 % from dt_safety 0.5
-#: to 0.125 (10.08 / 10.22 / 10.30 ms); with the bound 10.29 / 10.32 / 10.34 ms, converged onto JETSPIN's 10.33
-#: (docs/jet.md, "JETSPIN run here").
+#: to 0.125 (10.08 / 10.22 / 10.30 ms); with the bound 10.34 / 10.37 / 10.39 ms (0.44 %), against JETSPIN's 10.33
+#: (docs/jet.md, "JETSPIN run here"; 0.2 and 0.4 were cheaper but less steady there).
 CLOSURE_TRAVEL = 0.1
 
 
