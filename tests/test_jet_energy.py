@@ -177,3 +177,40 @@ def test_capillary_forms_on_a_straight_column():
             assert np.abs(x1[1:] - x0[1:]).max() < 1e-4 * (x1[0, 2] - x0[0, 2])
         else:
             np.testing.assert_array_equal(x1, x0)
+
+
+@pytest.mark.parametrize("form", ["quadratic", "linear"])
+def test_coulomb_force_is_minus_the_gradient_of_the_energy(form):
+    """Both softening forms are conservative at fixed radii: the force kernel's Coulomb and nozzle-charge force on a
+    bead (all else off) is −∇ of the energy's U_coulomb + U_nozzle (kernels/jet.py ``potentials``: pair_potential),
+    by central differences, h = 1 nm, to 1e-6."""
+    from warpfiber.jet.energy import jet_energy
+
+    rng = np.random.default_rng(5)
+    b = JetBatch([base_cfg(coulomb_softening=0.7, voltage=0.0, viscosity=1e-3, coulomb_softening_form=form)], "cpu")
+    n = 12
+    for _ in range(n - 1):
+        b.append_at_nozzle(0, 1e-3)
+    h = b.h
+    h["x"][0, :n] = rng.uniform(-2e-4, 2e-4, (n, 3)) + [0, 0, 0.999]  # within ~radii of each other and the nozzle
+    h["vol"][0, :n] = h["vol0"][0, :n] = rng.uniform(1e-12, 1e-11, n)
+    b.upload()
+    b.rate_stage(0.0, "z", "k0")
+    p = {k: b.d[k].numpy()[0, :n].copy() for k in ("m", "q", "soft")}
+    p.update({k: h[k][0, :n].copy() for k in ("vol", "G", "frozen")}, q_noz=float(b.d["q_noz"].numpy()[0]))
+    force = p["m"][:, None] * b.d["k0v"].numpy()[0, :n]
+    x, zero = h["x"][0, :n].copy(), np.zeros((n, 3))
+
+    def energy(xx):
+        e = jet_energy(b, 0, xx, zero, np.zeros(n), p)
+        return e["U_coulomb"] + e["U_nozzle"]
+
+    step = 1e-9
+    for i in (0, 5, n - 1):
+        grad = np.zeros(3)
+        for k in range(3):
+            xp, xm = x.copy(), x.copy()
+            xp[i, k] += step
+            xm[i, k] -= step
+            grad[k] = (energy(xp) - energy(xm)) / (2 * step)
+        np.testing.assert_allclose(force[i], -grad, rtol=1e-6, atol=1e-6 * np.abs(force[i]).max())
