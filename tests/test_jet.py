@@ -1430,8 +1430,8 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
     from warpfiber.jet.config import segment_lengths, segment_lengths_batch, stable_dt, stable_dt_batch
 
     for integ in ("symplectic", "rk4"):
-        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d, "viscous_bending": bend,
-                                  "insertion_check": "step"}), top_closure=top)
+        cfgs = [base_cfg(**(PS | {"voltage": V, "integrator": integ, "insert_length": d, "viscous_bending": bend}
+                            | ({"insertion_check": "step"} if top == "jetspin" else {})), top_closure=top)
                 for V, d, bend, top in ((9e3, 100e-6, False, "free"), (11e3, 150e-6, True, "free"),
                                         (13e3, 250e-6, False, "jetspin"))]
         b = JetBatch(cfgs, "cpu")
@@ -1457,8 +1457,11 @@ def test_stable_dt_batch_is_stable_dt_jet_by_jet():
                              b.nozzle[j], h["v"][j, :n])
             assert got[j] == want and 0 < want < math.inf
             if c.viscous_bending or c.top_closure == "jetspin":  # the bounds on v are bounds: never longer without v
-                assert want <= stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n],
-                                         q[j, :n], m[j, :n], b.nozzle[j])
+                free = stable_dt(c, h["x"][j, :n], h["vol"][j, :n], h["G"][j, :n], h["theta"][j, :n], q[j, :n],
+                                 m[j, :n], b.nozzle[j])
+                assert want <= free
+                if c.top_closure == "jetspin":  # here the travel bound is what sets the step (measured ~10× shorter)
+                    assert want < 0.5 * free
 
 
 @pytest.mark.parametrize("scene,volts,t_end", [("jetspin-pvp", (8.5, 9.0, 10.0), 4e-3),
