@@ -70,25 +70,32 @@ def flight_section(rows, sizes, in_flight, devices):
                 print("flight", L, dev, k, json.dumps(r), flush=True)
 
 
+def jet_cpu_vs_device(cfg, dev="cuda:0", frames=40):
+    """(same bead count, t on the CPU (s), t on ``dev`` (s), max position difference (m) or None): one jet of
+    ``cfg`` stepped ``frames`` frames on the CPU and on ``dev``."""
+    from warpfiber.jet import JetBatch
+
+    out = {}
+    for d in ("cpu", dev):
+        b = JetBatch([cfg], d)
+        for _ in range(frames):
+            b.frame()
+        out[d] = (b.h["x"][0, : b.n[0]].copy(), float(b.t[0]))
+    (xc, tc), (xg, tg) = out["cpu"], out[dev]
+    same = xc.shape == xg.shape
+    return bool(same), tc, tg, (float(abs(xc - xg).max()) if same else None)
+
+
 def jet_section(rows):
     """A jet on cpu and cuda:0 before the bending instability (no perturbation, 40 frames: the same
     arithmetic up to FMA contraction), then a batch of 64 ps-jets on the GPU vs one at a time."""
     from warpfiber.bench import _jet_rows
-    from warpfiber.jet import JetBatch, JetConfig
+    from warpfiber.jet import JetConfig
 
     sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0,
                                                  "jet.perturbation_amplitude_um": 0.0})
-    cfg = JetConfig.from_scene(sc)
-    out = {}
-    for dev in ("cpu", "cuda:0"):
-        b = JetBatch([cfg], dev)
-        for _ in range(40):
-            b.frame()
-        out[dev] = (b.h["x"][0, : b.n[0]].copy(), float(b.t[0]))
-    (xc, tc), (xg, tg) = out["cpu"], out["cuda:0"]
-    same = xc.shape == xg.shape
-    rows["jet/cpu_vs_gpu"] = {"same_bead_count": bool(same), "t_cpu": tc, "t_gpu": tg,
-                              "max_dx_m": float(abs(xc - xg).max()) if same else None}
+    same, tc, tg, dx = jet_cpu_vs_device(JetConfig.from_scene(sc))
+    rows["jet/cpu_vs_gpu"] = {"same_bead_count": same, "t_cpu": tc, "t_gpu": tg, "max_dx_m": dx}
     print("jet cpu vs gpu", rows["jet/cpu_vs_gpu"], flush=True)
     for r in _jet_rows("cuda:0", "cuda:0", False):
         rows[f"{r['case']}/{r['variant']}"] = r

@@ -148,19 +148,13 @@ def jet_parity_section(dev, out):
     """jetspin-pvp as bundled (JETSPIN's closure, its linear Coulomb regularisation, the closure's travel bound) on
     the CPU and on the device: 40 frames with the perturbation off (the same arithmetic up to FMA contraction), then
     the device alone to its first landing (CPU: 10.342 ms, 21.73 m/s, docs/jet.md "JETSPIN run here")."""
+    from gpu_check import jet_cpu_vs_device  # (tools/, this script's folder)
     from warpfiber.jet import JetBatch, JetConfig
 
     sc = wf.load_scene("jetspin-pvp")
-    cfg0 = JetConfig.from_scene(sc.with_overrides({"jet.perturbation_amplitude_um": 0.0}))
-    got = {}
-    for d in ("cpu", dev):
-        b = JetBatch([cfg0], d)
-        for _ in range(40):
-            b.frame()
-        got[d] = (b.h["x"][0, : b.n[0]].copy(), float(b.t[0]))
-    (xc, tc), (xg, tg) = got["cpu"], got[dev]
-    row = {"frames": 40, "same_bead_count": xc.shape == xg.shape, "t_cpu": tc, "t_dev": tg,
-           "max_dx_m": float(abs(xc - xg).max()) if xc.shape == xg.shape else None}
+    same, tc, tg, dx = jet_cpu_vs_device(JetConfig.from_scene(sc.with_overrides({"jet.perturbation_amplitude_um": 0.0})),
+                                         dev, frames=40)
+    row = {"frames": 40, "same_bead_count": same, "t_cpu": tc, "t_dev": tg, "max_dx_m": dx}
     b = JetBatch([JetConfig.from_scene(sc)], dev)
     t0 = time.perf_counter()
     while b.logs[0].first_land is None and b.t[0] < 0.02:
