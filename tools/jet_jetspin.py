@@ -99,14 +99,17 @@ def main(argv=None) -> int:
                         "n_beads_max": s["n_beads_max"], "feed_ratio": s["feed_ratio"],
                         "simulated_ms": s["simulated_ms"]})
             row["vs_jetspin"] = {k: row[k] / JETSPIN[k] - 1 for k in JETSPIN}
-            row["tip_cm"] = tip_travel(sc)
+            row["wall_s"] = round(time.perf_counter() - t0, 1)  # the run alone, not the tip's second run below
+            t1 = time.perf_counter()
+            row["tip_cm"] = tip_travel(sc)  # (a second run to 8 ms: wf.run takes no frame observers)
+            row["tip_wall_s"] = round(time.perf_counter() - t1, 1)
             # with jet.probe_height_mm: the fluid-weighted stream through the plane (docs/jet.md, "The stream above
             # the collector"), from the leading bead's landing on
             row.update({k: s[k] for k in ("probe_speed_m_s", "probe_diameter_um", "probe_mass_ratio",
                                           "probe_stream_crossings") if k in s})
         except wf.WarpfiberError as e:
             row["error"] = str(e)[:300]
-        row["wall_s"] = round(time.perf_counter() - t0, 1)
+            row["wall_s"] = round(time.perf_counter() - t0, 1)
         print(json.dumps(row), flush=True)
         if a.out:
             with open(a.out, "a") as fh:
