@@ -14,7 +14,8 @@ tools/jet_jetspin.py keeps it). Its log prints, per print interval (here 0.1 ms)
 volume radius ``rc`` = √(a₀² Δ / l) of the beads removed at the collector in that interval, the mass flux
 ``mfc`` (added to the print list: the interval means are weighted by it, i.e. by the landed beads, fresh beads
 being of equal mass), and the leading bead's axial coordinate ``x`` (the first arrival: when it reaches the
-collector, which is earlier than JETSPIN removes it there). Do not copy JETSPIN's code: it is run, not read.
+collector, which is earlier than JETSPIN removes it there). Do not copy JETSPIN's code: it is run, and read
+only to understand its model (its Coulomb regularisation, docs/jet.md "JETSPIN run here").
 """
 
 from __future__ import annotations
