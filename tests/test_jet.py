@@ -863,6 +863,32 @@ def test_jetspin_pvp_startup_follows_jetspin():
     assert first_hold_us("quadratic") < 0.8 * ref
 
 
+def test_drawn_rate_is_set_by_the_nozzle_charge_in_the_uniform_field():
+    """What sets a drawn feed's rate Q (issue 24 item 5; tools/drawn_rate.py, docs/jet.md "What sets the drawn
+    rate"): on jetspin-pvp (JETSPIN's closure) the nozzle's full bead charge pushes the new bead off ~18× harder at
+    2 Δ than the uniform field V₀/H pulls it, so doubling V₀ hardly moves Q (measured +2.3 %) while doubling ρ_q,
+    which scales the push by 4, more than doubles it (×2.11). With the hyperboloidal needle's field (tip radius
+    a₀) the pull at the top exceeds the push and Q follows the voltage (×1.45 for 2× V₀). Q is the drawn fluid's
+    slope over 1-3 ms (already steady: 48.5 against 47.9 mL/h over 4-12 ms)."""
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import drawn_rate  # noqa: E402
+
+    base = wf.load_scene("jetspin-pvp").with_overrides({"jet.charge_check": "warn", "jet.collect_ms": 3.0})
+
+    def q(**ov):
+        r = drawn_rate.drawn_rate(base.with_overrides({f"jet.{k}": v for k, v in ov.items()}), 3e-3, (1e-3, 3e-3))
+        assert r["error"] == ""
+        return r["Q_m3_s"], r["push_over_pull"]
+
+    q0, ratio0 = q()
+    assert ratio0 > 10.0  # the push dominates the start of every bead
+    assert q(voltage_kV=18.0)[0] / q0 < 1.1
+    assert q(charge_density_C_L=2 * 0.0146768)[0] / q0 > 1.8
+    qn, ration = q(needle_radius_um=50.0)
+    assert ration < 1.0  # the needle's field at the top outpulls the push
+    assert q(needle_radius_um=50.0, voltage_kV=18.0)[0] / qn > 1.3
+
+
 _JETSPIN_INPUT = """ system 3
  timestep 1.d-8                             !s
  print time 1.d-2                           !s
