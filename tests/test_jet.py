@@ -889,6 +889,29 @@ def test_drawn_rate_is_set_by_the_nozzle_charge_in_the_uniform_field():
     assert q(needle_radius_um=50.0, voltage_kV=18.0)[0] / qn > 1.3
 
 
+def test_perturbation_phase_rotates_the_jet_about_its_axis():
+    """The field (uniform or the needle's), gravity, the nozzle and the Coulomb sum are symmetric about the nozzle
+    axis; only the nozzle perturbation breaks the symmetry. So a jet whose perturbation starts at phase φ
+    (jet.perturbation_phase_deg) is the phase-0 jet turned by φ about the axis, bead for bead, until chaos has
+    amplified round-off (tools/jet_ensemble.py samples that chaos with such members). Checked on ps-jet (needle
+    field, pump) over its first 60 frames (0.26 ms), to 1e-9 of the nozzle's height (measured 6e-17 m)."""
+    def beads(phase):
+        sc = wf.load_scene("ps-jet").with_overrides({"jet.perturbation_phase_deg": phase})
+        cfg = JetConfig.from_scene(sc)
+        b = JetBatch([cfg], "cpu")
+        for _ in range(60):
+            b.frame()
+        n = int(b.n[0])
+        return b.d["x"].numpy()[0, :n].copy(), float(b.t[0]), cfg.distance
+
+    x0, t0, h = beads(0.0)
+    x1, t1, _ = beads(90.0)
+    assert t1 == pytest.approx(t0, rel=1e-12) and len(x1) == len(x0) > 5
+    turned = np.c_[-x0[:, 1], x0[:, 0], x0[:, 2]]  # x0 turned by +90° about z
+    assert np.abs(x1 - turned).max() < 1e-9 * h
+    assert np.abs(x1 - x0).max() > 1e-5  # m: and the two differ (measured 60 µm): the phase did act
+
+
 _JETSPIN_INPUT = """ system 3
  timestep 1.d-8                             !s
  print time 1.d-2                           !s

@@ -135,6 +135,7 @@ class JetConfig:
     insertion_check: str = "step"  # "step": the newest bead is checked every step; "frame": once a frame (old results)
     polymer_density: float = 0.0  # kg/m³ of the dry polymer (dry fibre diameter); 0 = the solution density
     solid_modulus: float = 0.0  # Pa, elastic modulus of a segment dried to solid_fraction; 0 = it still flows
+    perturbation_phase: float = 0.0  # rad, the nozzle perturbation's phase at t = 0
     top_closure: str = "free"  # "jetspin": held new bead, charge ramp, full-charge nozzle (JETSPIN); "free"
     coulomb_softening_form: str = "quadratic"  # R² + s²(a_i² + a_k²); "linear": (R + s max(a_i, a_k))², JETSPIN's
     rheology: str = "yarin"  # "yarin": μ/μ₀ = 10^{B (c_p^m − c_p0^m)}; "entangled": (c_p/c_p0)^viscosity_exponent
@@ -237,6 +238,7 @@ class JetConfig:
             charge_density=j["charge_density_C_L"] * 1e3, viscosity=mu,
             relaxation_time=theta, surface_tension=j["surface_tension_N_m"],
             perturbation_frequency=j["perturbation_frequency_Hz"], perturbation_amplitude=j["perturbation_amplitude_um"] * 1e-6,
+            perturbation_phase=math.radians(j["perturbation_phase_deg"]),
             gravity=9.81 if j["gravity"] else 0.0, evaporation=j["evaporation"],
             vapor_diffusivity=j["vapor_diffusivity_m2_s"], vapor_excess=j["vapor_excess"],
             air_nu=j["air_kinematic_viscosity_m2_s"], air_density=j["air_density_kg_m3"] if j["air_drag"] else 0.0,

@@ -286,8 +286,8 @@ class JetBatch:
         seg = total / k
         vol = math.pi * c.nozzle_radius**2 * seg
         for i in range(k):  # the leading (deepest) bead first; the top one leaves with the nozzle perturbation
-            self._feed(j, self.nozzle[j] + np.array([c.perturbation_amplitude if i == k - 1 else 0.0, 0.0,
-                                                     -(k - i) * seg]), vol)
+            off = self._perturbation(j) if i == k - 1 else np.zeros(3)
+            self._feed(j, self.nozzle[j] + off + np.array([0.0, 0.0, -(k - i) * seg]), vol)
         self.logs[j].initial_volume = self.logs[j].fed_volume
         self.logs[j].n_initial = k
 
@@ -304,7 +304,7 @@ class JetBatch:
     def _perturbation(self, j: int):
         """(3,) m: the circular nozzle perturbation's lateral offset of a bead inserted now in jet j."""
         c = self.cfgs[j]
-        w = 2 * math.pi * c.perturbation_frequency * self.t[j]
+        w = 2 * math.pi * c.perturbation_frequency * self.t[j] + c.perturbation_phase
         A = c.perturbation_amplitude
         return np.array([A * math.cos(w), A * math.sin(w), 0.0])
 

@@ -172,6 +172,9 @@ JET = {
     "surface_tension_N_m": _pos(0.07, "surface tension α, N/m", hi=10.0),
     "perturbation_frequency_Hz": _pos(1e4, "nozzle perturbation frequency, Hz", hi=1e12),
     "perturbation_amplitude_um": Key(float, 10.0, "nozzle perturbation amplitude, µm", lo=0.0, hi=1e5),
+    "perturbation_phase_deg": Key(float, 0.0, "phase of the circular nozzle perturbation at t = 0, degrees: members "
+                                  "of an ensemble of a chaotic whipping jet differ in it (tools/jet_ensemble.py)",
+                                  lo=-360.0, hi=360.0),
     "gravity": Key(bool, False, "include gravity (the nozzle is above the collector)"),
     "evaporation": Key(bool, True, "include solvent evaporation (Yarin 2001) and the rheology it changes"),
     "vapor_diffusivity_m2_s": _pos(1e-5, "diffusivity D_a of the solvent vapour in air, m²/s", hi=1.0),

@@ -1,0 +1,109 @@
+"""A chaotic whipping jet's answer as a distribution (issue 24 item 1 on ps-jet): members that differ only in the
+nozzle perturbation's phase at t = 0 (`jet.perturbation_phase_deg`), each run alone, at several steps
+(`solver.dt_safety`); per step the ensemble's mean ± standard error of the flight time, the leading bead's
+landing speed and the landed stream's dry diameter and speed. Step independence of a chaotic jet means these
+means agree within their errors, not that one trajectory repeats.
+
+    python tools/jet_ensemble.py [--scene ps-jet] [--members 8] [--only K ...] [--dt-safety 0.5 0.25 0.125]
+        [--set KEY=VALUE ...] [-o out.jsonl] [--table JSONL ...]
+
+``--only`` runs members K (0-based) of the ``--members`` phases 0, 360/N, … (to split an ensemble over
+processes, one core each); ``--table`` only prints the summary of files already written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import warpfiber as wf  # noqa: E402
+
+KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_dry_median_um", "deposition_velocity_median_m_s")
+
+
+def run_member(scene, phase: float, dt_safety: float) -> dict:
+    row = {"phase_deg": phase, "dt_safety": dt_safety}
+    t0 = time.perf_counter()
+    try:
+        res = wf.run(scene.with_overrides({"jet.perturbation_phase_deg": phase, "solver.dt_safety": dt_safety}),
+                     device="cpu")
+        s = res.summary
+        row.update({k: s.get(k) for k in KEYS + ("n_landed", "steps", "fragment_fraction", "envelope_diameter_cm")})
+    except wf.WarpfiberError as e:
+        row["error"] = str(e)[:300]
+    row["wall_s"] = round(time.perf_counter() - t0, 1)
+    return row
+
+
+def table(rows: list[dict]) -> None:
+    levels = sorted({r["dt_safety"] for r in rows}, reverse=True)
+    print(f"{'dt_safety':>9} {'n':>3} {'failed':>6} " + " ".join(f"{k:>34}" for k in KEYS))
+    for lv in levels:
+        rr = [r for r in rows if r["dt_safety"] == lv]
+        ok = [r for r in rr if "error" not in r]
+        cells = []
+        for k in KEYS:
+            v = np.array([r[k] for r in ok if r.get(k) is not None], dtype=float)
+            if len(v) >= 2:
+                cells.append(f"{v.mean():>14.4g} ± {v.std(ddof=1) / math.sqrt(len(v)):<8.2g} (sd {v.std(ddof=1):.2g})")
+            else:
+                cells.append(f"{'n/a':>34}")
+        print(f"{lv:>9g} {len(ok):>3} {len(rr) - len(ok):>6} " + " ".join(f"{c:>34}" for c in cells))
+    # paired by phase: the step's effect member by member, against the smallest step
+    ref = min(levels)
+    for lv in levels:
+        if lv == ref:
+            continue
+        d = []
+        for r in rows:
+            if r["dt_safety"] != lv or "error" in r:
+                continue
+            m = [q for q in rows if q["dt_safety"] == ref and q["phase_deg"] == r["phase_deg"] and "error" not in q]
+            if m:
+                d.append(r["flight_time_ms"] / m[0]["flight_time_ms"] - 1)
+        if len(d) >= 2:
+            d = np.array(d)
+            print(f"flight time at {lv:g} against {ref:g}, paired by phase: {100 * d.mean():+.2f} ± "
+                  f"{100 * d.std(ddof=1) / math.sqrt(len(d)):.2f} % (n = {len(d)})")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--scene", default="ps-jet")
+    ap.add_argument("--members", type=int, default=8)
+    ap.add_argument("--only", type=int, nargs="*")
+    ap.add_argument("--dt-safety", type=float, nargs="+", default=[0.5, 0.25, 0.125])
+    ap.add_argument("--set", nargs="*", default=[])
+    ap.add_argument("-o", "--out")
+    ap.add_argument("--table", nargs="*")
+    a = ap.parse_args(argv)
+    if a.table:
+        table([json.loads(line) for f in a.table for line in open(f) if line.strip()])
+        return 0
+    base = wf.load_scene(a.scene)
+    if a.set:
+        base = base.with_overrides(list(a.set))
+    members = a.only if a.only else range(a.members)
+    rows = []
+    for lv in a.dt_safety:
+        for k in members:
+            row = dict(run_member(base, 360.0 * k / a.members, lv), scene=a.scene, set=list(a.set))
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+            if a.out:
+                with open(a.out, "a") as fh:
+                    fh.write(json.dumps(row) + "\n")
+    table(rows)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
