@@ -1,19 +1,20 @@
-"""What sets a drawn feed's rate (issue 24 item 5: "why the top's rate is so insensitive to the voltage"):
-jetspin-pvp (JETSPIN's drawn feed and top closure; ``--scene`` another jet, its feed set to drawn) with one
-input scaled at a time, the steady rate Q the
-jet draws off the nozzle, its exponent in each input, and the forces on the newest bead at the top.
+"""What sets a drawn feed's rate (issue 24 item 5: why the top's rate is so insensitive to the voltage): a jet
+scene (default jetspin-pvp, JETSPIN's drawn feed and top closure; any other is run with jet.feed = "drawn") with
+one input scaled at a time, the steady rate Q the jet draws off the nozzle, its exponent in each input, and the
+two forces on the newest bead at the top.
 
-    python tools/drawn_rate.py [--scales 0.5 1 2] [--inputs voltage charge viscosity ...] [--t-end 12]
-        [--window 4 12] [--set KEY=VALUE ...] [-o out.jsonl]
+    python tools/drawn_rate.py [--scene jetspin-pvp] [--inputs voltage charge viscosity ...] [--scales 0.5 1 2]
+        [--t-end 12] [--window 4 12] [--set KEY=VALUE ...] [-o out.jsonl]
 
 Q is the slope of the fluid drawn off the nozzle against time over ``--window`` (ms; a least-squares line
 through every frame's count, so the start-up column and its first release are left out). The exponent of an
-input is d ln Q / d ln x from the smallest to the largest scale. Beside it, the two forces the newest bead
-feels just after its release at 2 Δ below the nozzle (JETSPIN's closure releases it there): the push of the
-nozzle's full bead charge, q²/(4π ε₀ (2Δ + a₀)²) with the linear regularisation the scene uses, and the
-field's pull q V₀/H (with jet.needle_radius_um the hyperboloidal needle's field there); their ratio says how much of the bead's start the applied voltage sets.
+input is d ln Q / d ln x from the smallest to the largest scale. Beside it, the forces on a bead 2 Δ below the
+nozzle (where JETSPIN's closure releases the new bead; :func:`top_forces`): the push of the nozzle's charge and
+the field's pull (V₀/H, or with jet.needle_radius_um the hyperboloidal needle's field there); their ratio says
+how much of the bead's start the applied voltage sets (docs/jet.md, "What sets the drawn rate").
 
-One CPU core; each point one jet (a few seconds to 12 ms). Prints a table and writes one JSON line a point.
+One CPU core; each point one jet (1-7 s to 3-6 ms, a minute or two to 20 ms). Prints a table and writes one JSON
+line a point.
 """
 
 from __future__ import annotations
@@ -83,7 +84,7 @@ def drawn_rate(scene, t_end: float, window: tuple[float, float]) -> dict:
     t, v = np.array(rec).T
     m = (t >= window[0]) & (t <= window[1])
     if m.sum() < 3:
-        raise SystemExit(f"drawn_rate: fewer than 3 frames in the window {window} s (the run ended at {t[-1]:.4g} s)")
+        raise ValueError(f"fewer than 3 frames in the window {window} s (the run ended at {t[-1]:.4g} s)")
     slope, _ = np.polyfit(t[m], v[m], 1)
     out = {"Q_m3_s": float(slope), "Q_mL_h": float(slope * 1e6 * 3600), "inserted": int(lg.inserted),
            "frames_in_window": int(m.sum()), "simulated_ms": 1e3 * float(t[-1]), "wall_s": round(wall, 1),
@@ -131,7 +132,7 @@ def main(argv=None) -> int:
                    "t_end_ms": a.t_end, "window_ms": list(a.window)}
             try:
                 row.update(drawn_rate(base.with_overrides({key: v0 * s}), 1e-3 * a.t_end, window))
-            except wf.WarpfiberError as e:
+            except (wf.WarpfiberError, ValueError) as e:
                 row["error"] = str(e)[:300]
             rows.append(row)
             print(json.dumps(row), flush=True)
