@@ -1419,8 +1419,10 @@ def test_viscous_bending_bound_is_checked_every_step():
     """ps-jet with viscous bending: the fresh jet rams the start-up column's top, which crumples into a tangle
     of 7-50 µm segments whose ends whirl 20-36 m/s apart. Each frame starts within the geometric bound, but
     within a frame of 8 or more steps the tangle outruns it and the top is thrown back (0.26-0.35 ms); the
-    device's check every step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs."""
-    sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True})
+    device's check every step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs. At
+    dt_safety 0.5 (ps-jet's step until 2026-12-24, kept here: at the scene's 0.25 the frames are too short for the
+    tangle to outrun the bound, so the check could not be shown to matter)."""
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True, "solver.dt_safety": 0.5})
     b = JetBatch([JetConfig.from_scene(sc)], "cpu")
     b.run_until(6e-4)
     assert b.logs[0].error == "" and b.t[0] >= 6e-4
