@@ -32,8 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
 from warpfiber.jet import JetBatch, JetConfig  # noqa: E402
-
-EPS0 = 8.8541878128e-12  # F/m
+from warpfiber.jet.config import EPS0  # noqa: E402
 INPUTS = {  # name: scene key (the base value is the scene's)
     "voltage": "jet.voltage_kV",
     "charge": "jet.charge_density_C_L",

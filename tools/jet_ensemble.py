@@ -58,21 +58,18 @@ def table(rows: list[dict]) -> None:
                 cells.append(f"{'n/a':>34}")
         print(f"{lv:>9g} {len(ok):>3} {len(rr) - len(ok):>6} " + " ".join(f"{c:>34}" for c in cells))
     # paired by phase: the step's effect member by member, against the smallest step
-    ref = min(levels)
+    ref_lv = min(levels)
+    ref = {r["phase_deg"]: r for r in rows if r["dt_safety"] == ref_lv and "error" not in r}
     for lv in levels:
-        if lv == ref:
+        if lv == ref_lv:
             continue
-        d = []
-        for r in rows:
-            if r["dt_safety"] != lv or "error" in r:
-                continue
-            m = [q for q in rows if q["dt_safety"] == ref and q["phase_deg"] == r["phase_deg"] and "error" not in q]
-            if m:
-                d.append(r["flight_time_ms"] / m[0]["flight_time_ms"] - 1)
-        if len(d) >= 2:
-            d = np.array(d)
-            print(f"flight time at {lv:g} against {ref:g}, paired by phase: {100 * d.mean():+.2f} ± "
-                  f"{100 * d.std(ddof=1) / math.sqrt(len(d)):.2f} % (n = {len(d)})")
+        pairs = [(r, ref[r["phase_deg"]]) for r in rows
+                 if r["dt_safety"] == lv and "error" not in r and r["phase_deg"] in ref]
+        for k in KEYS:
+            d = np.array([r[k] / q[k] - 1 for r, q in pairs if r.get(k) is not None and q.get(k)])
+            if len(d) >= 2:
+                print(f"{k} at {lv:g} against {ref_lv:g}, paired by phase: {100 * d.mean():+.2f} ± "
+                      f"{100 * d.std(ddof=1) / math.sqrt(len(d)):.2f} % (n = {len(d)})")
 
 
 def main(argv=None) -> int:
