@@ -3,7 +3,9 @@
 # spacer-mat (its step growing to 4×) and a fibres-only mat of the same 8 g/m², 64 fibres in flight, paired by
 # seed, all four runs side by side on one card after one small warm-up run compiles the kernels. Results in
 # /tmp/gpuwork (collect as gpu_run_all.sh says); tools/spacer_sign.py --table on the .jsonl files pairs them.
-#   bash tools/gpu_spacer.sh [SEED ...]     (default: 1 2; GPU_SKIP_WARMUP=1: each run compiles for itself)
+#   bash tools/gpu_spacer.sh [CASE ...]     (default: 1 2; GPU_SKIP_WARMUP=1: each run compiles for itself)
+# A CASE is a SEED (both media at the scene's step) or MEDIUM:SEED:GROWTH (one medium, solver.dt_growth = GROWTH),
+# e.g. spacers:2:8 fibres-only:2:8 spacers:4:4.
 # Poll it with back-to-back run calls: the card is given back 30 s after a call ends, and the work with it.
 W=/tmp/gpuwork; mkdir -p $W
 cd "$(dirname "$0")/.."
@@ -16,10 +18,14 @@ t0=$(date +%s)
     --set spacers.basis_weight_gsm=0.2 > $W/log_warmup.txt 2>&1
 echo "warm-up $(( $(date +%s) - t0 )) s" >> $W/progress.txt
 pids=""
-for s in $seeds; do
-    for m in spacers fibres-only; do
-        python3 tools/spacer_sign.py --size-um 1000 --in-flight 64 --device cuda:0 --media $m --seeds $s \
-            --out $W/spacer_sign_1mm_${m}_s${s}.jsonl > $W/log_${m}_s${s}.txt 2>&1 &
+for c in $seeds; do
+    IFS=: read -r m s g <<< "$c"
+    if [ -z "$s" ]; then s=$m; media="spacers fibres-only"; else media=$m; fi
+    for m in $media; do
+        extra=""; tag="${m}_s${s}"
+        [ -n "$g" ] && { extra="--set solver.dt_growth=$g"; tag="${tag}_g${g}"; }
+        python3 tools/spacer_sign.py --size-um 1000 --in-flight 64 --device cuda:0 --media $m --seeds $s $extra \
+            --out $W/spacer_sign_1mm_${tag}.jsonl > $W/log_${tag}.txt 2>&1 &
         pids="$pids $!"
     done
 done
