@@ -954,6 +954,42 @@ def hold_for_bending(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d
 
 
 @wp.kernel
+def hold_for_stiffness(x: wp.array2d(dtype=wp.vec3d), vol: wp.array2d(dtype=wp.float64),
+                       G: wp.array2d(dtype=wp.float64), q: wp.array2d(dtype=wp.float64),
+                       m: wp.array2d(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
+                       params: wp.array(dtype=JetParams), w2_lim: wp.array(dtype=wp.float64)):
+    """The stiffness bound checked every step, not once a frame: a jet one of whose segments (bead i to i + 1,
+    the newest to the nozzle) got stiffer than the frame's step allows, ω² > ``w2_lim`` (s⁻², set by the host from
+    the frame's step: (STABILITY · dt_safety · slack / dt)²; 0: unchecked, a fixed step), stops for the rest of the
+    frame (``n_b`` = 0, as :func:`hold_for_insertion` does) and the host picks the step again from the new state.
+    ω² is config.stable_dt's, term for term: (4 k_el + 2 k_C + k_st) / m of the lighter end, with k_el = G π a²/l,
+    k_C = 2 |q_i q_{i+1}| / (4π ε₀ l³) and the capillary mode. Why (2026-12-25): frames of up to 256 steps keep the
+    step picked at their start while segments shorten and dry, and ps-jet's flight at dt_safety 0.5 came out
+    4.6 % long against 0.125; re-picking the step every step removed it. One thread a bead; every writer writes 0."""
+    j, i = wp.tid()
+    n = n_b[j]
+    if i >= n or w2_lim[j] <= wp.float64(0.0):
+        return
+    p = params[j]
+    l = wp.length(top(x, j, i, n, p.nozzle) - x[j, i])
+    if l <= wp.float64(0.0):  # (two beads landed on one spot: nothing there moves, as in stable_dt)
+        return
+    area = vol[j, i] / l
+    q_up = q[j, i]
+    m_seg = m[j, i]
+    if i + 1 < n:
+        q_up = q[j, i + 1]
+        m_seg = wp.min(m_seg, m[j, i + 1])
+    k_el = G[j, i] * area / l
+    k_c = wp.float64(2.0) * wp.abs(q[j, i] * q_up) / (wp.float64(4.0) * PI * EPS0 * l * l * l)
+    k_st = wp.float64(2.0) * p.alpha * area / (l * l)
+    if p.capillary == 1:
+        k_st = wp.float64(4.0) * p.alpha * wp.sqrt(PI * area) / l
+    if (wp.float64(4.0) * k_el + wp.float64(2.0) * k_c + k_st) / m_seg > w2_lim[j]:
+        n_b[j] = 0
+
+
+@wp.kernel
 def hold_for_insertion(x: wp.array2d(dtype=wp.vec3d), n_b: wp.array(dtype=wp.int32),
                        params: wp.array(dtype=JetParams), frozen: wp.array2d(dtype=wp.int32)):
     """Insertion checked every step, not once a frame: a jet whose newest bead is more than its

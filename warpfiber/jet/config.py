@@ -310,7 +310,9 @@ def stable_dt(cfg: JetConfig, x: np.ndarray, vol: np.ndarray, G: np.ndarray, the
     elastic ω² = 4 k/m with k = G π a²/l (a chain's highest mode); the Coulomb repulsion of the
     two neighbours, k_C = 2 q_i q_j /(4π ε₀ l³); the capillary restoring force of a kink,
     k_st = 2 α π a² / l² (:func:`capillary_stiffness`; with ``capillary = "surface-energy"`` a string's 4 α π a / l).
-    RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly).
+    RK4 also needs dt/θ < 2.78 for the stress (symplectic integrates it exactly). A frame keeps the step picked at its
+    start, so this ω² is also checked on the device after every step (kernels/jet.py hold_for_stiffness): a segment
+    that got stiffer than the frame's step allows ends the frame, and the step is picked again.
     The viscous bending is taken implicitly (kernels/jet.py: bending_assemble, bending_solve), so its rate bounds
     nothing; but that solve holds its joints' geometry at the step's start, so with ``cfg.viscous_bending`` and
     ``v`` ((n, 3) m/s) the step is also at most 2 :data:`BENDING_GEOMETRY` l/|Δv| of every segment (Δv: the

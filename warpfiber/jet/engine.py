@@ -21,10 +21,11 @@ import numpy as np
 
 from ..device import init_warp, load_kernels
 from ..errors import SimulationError
-from .config import JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
+from .config import STABILITY, JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
-from ..kernels.jet import (HELD, JetParams, clock, evaporate, ground, hold_for_bending, hold_for_insertion, land, lump,
+from ..kernels.jet import (HELD, JetParams, clock, evaporate, ground, hold_for_bending, hold_for_insertion,
+                           hold_for_stiffness, land, lump,
                            maxwell_exact, probe, pump, rates,
                            bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
                            rk4_combine, symplectic_update)
@@ -42,6 +43,12 @@ PROBE = ("probe_t", "probe_v", "probe_a", "probe_cp")
 HOST_ONLY = ("id", "dry_seen")
 # ... and with a probe plane, whether the bead's crossing has been logged (JetLog.probe_*)
 PROBE_HOST = ("probe_seen",)
+
+
+#: how much stiffer than at a frame's start a segment may get within the frame (its ω against the frame's step,
+#: hold_for_stiffness) before the jet stops and the host picks a shorter step: 1 keeps every step within the
+#: dt_safety the step was picked for. Measured on ps-jet (docs/jet.md, "The step within a frame").
+STIFFNESS_SLACK = 1.0
 
 
 @dataclass
@@ -126,6 +133,9 @@ class JetBatch:
         # False: the bending's geometric bound only at each frame's start (as before 2026-12-24), not every step
         # (hold_for_bending): what the per-step check prevents (tests/test_jet.py)
         self.bending_hold = True
+        # False: the stiffness bound only at each frame's start (as before 2026-12-25), not every step
+        # (hold_for_stiffness): what the per-step check prevents (tests/test_jet.py)
+        self.stiffness_hold = True
         # observers of every frame (warpfiber/jet/energy.py EnergyAudit): before_host(batch, jets) after the
         # device steps, after_host(batch, jets) after the host's terms and the upload, for the jets that ended
         # a frame; none in a plain run
@@ -166,6 +176,7 @@ class JetBatch:
         self.n = np.zeros(self.J, np.int64)
         self.t = np.zeros(self.J)
         self.dt = np.zeros(self.J)
+        self.w2_lim = np.zeros(self.J)  # s⁻²: the frame's stiffness limit (hold_for_stiffness)
         self.next_snap = np.zeros(self.J)
         # each jet's own frame: steps in it, steps left, its start time and bead count (JetBatch.frame)
         self.frame_steps = np.zeros(self.J, np.int64)
@@ -227,7 +238,8 @@ class JetBatch:
                 d["pcr_k"] = wp.zeros(g, dtype=wp.int32, device=self.device)
                 d["pcr_m"] = wp.zeros(g, dtype=wp.int32, device=self.device)
                 self.pcr_levels = max(1, int(math.ceil(math.log2(max(self.cs, 2)))))
-        for k in ("t", "dt", "q_noz", "envelope", "pump_work"):  # (pump_work: J, the pump's, cumulative)
+        # (w2_lim: J, s⁻², the stiffest mode the frame's step allows, hold_for_stiffness; 0 = unchecked)
+        for k in ("t", "dt", "q_noz", "envelope", "pump_work", "w2_lim"):  # (pump_work: J, the pump's, cumulative)
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
         if old is not None:  # (a counter, not state the host holds: carried over to the larger arrays)
             d["pump_work"].assign(self.d["pump_work"].numpy())
@@ -540,6 +552,9 @@ class JetBatch:
         if self.bending and self.bending_hold:
             wp.launch(hold_for_bending, dim, inputs=[d["x"], d["v"], d["n"], self.params, d["frozen"], d["dt"]],
                       device=self.device)
+        if self.stiffness_hold:
+            wp.launch(hold_for_stiffness, dim, inputs=[d["x"], d["vol"], d["G"], d["q"], d["m"], d["n"], self.params,
+                                                        d["w2_lim"]], device=self.device)
 
     def graph(self, n: int):
         key = (n, self.C)
@@ -548,7 +563,7 @@ class JetBatch:
             wp = self.wp
             load_kernels(self.device, lump, rates, rk4_combine, symplectic_update,  # compile outside the capture
                          bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level,
-                         hold_for_bending)
+                         hold_for_bending, hold_for_stiffness)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
                     self.step()
@@ -576,6 +591,12 @@ class JetBatch:
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
                                            h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel],
                                            h["v"][sel] if self.dt_reads_v else None)
+        for j in new:  # the stiffest mode each frame's step allows, checked every step (hold_for_stiffness)
+            c = self.cfgs[j]
+            # (1 + 1e-9: the device's ω² and the host's differ by rounding; a segment that does not change, e.g. a
+            # landed one setting the bound, must not end every frame after its first step)
+            self.w2_lim[j] = 0.0 if c.dt_fixed > 0 else (STABILITY[c.integrator] * c.dt_safety * STIFFNESS_SLACK
+                                                          / self.dt[j]) ** 2 * (1.0 + 1e-9)
         for j in new:
             c, n = self.cfgs[j], int(self.n[j])
             steps = 256
@@ -586,6 +607,7 @@ class JetBatch:
             self.frame_steps[j] = self.frame_left[j] = steps
             self.frame_t0[j], self.frame_n0[j] = self.t[j], n
         self.d["dt"].assign(self.dt)
+        self.d["w2_lim"].assign(self.w2_lim)
 
     def _due(self, err: np.ndarray, jets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(due, split), (J,) bool each: which of ``jets`` (indices) have host terms after this frame that may do more than count
