@@ -47,7 +47,8 @@ PROBE_HOST = ("probe_seen",)
 
 #: how much stiffer than at a frame's start a segment may get within the frame (its ω against the frame's step,
 #: hold_for_stiffness) before the jet stops and the host picks a shorter step: 1 keeps every step within the
-#: dt_safety the step was picked for. Measured on ps-jet (docs/jet.md, "The step within a frame").
+#: dt_safety the step was picked for. Measured on ps-jet at dt_safety 0.5 (docs/jet.md, "The step within a frame"):
+#: 2 lets phase 0's flight come out 2.6 % long again, 1.25 saves steps on one member and costs them on the other.
 STIFFNESS_SLACK = 1.0
 
 
