@@ -491,11 +491,13 @@ def _jet_rows(device, dev, quick):
     t_end = 0.5e-3 if quick else 3e-3  # s of flight
     base = wf.load_scene("ps-jet").with_overrides(level)
 
-    def spin(cfgs):
+    def spin(cfgs, stiffness_hold=True):
         """(distance travelled by each jet's tip at t_end (m), NaN for a jet that failed; Coulomb pairs;
-        wall s)."""
+        wall s). ``stiffness_hold`` False: the step checked against the stiffness only at each frame's start
+        (as before 2026-12-25)."""
         t0 = time.perf_counter()
         b = JetBatch(cfgs, device, fail_fast=False)  # a failed jet is a row that says so, not a lost bench
+        b.stiffness_hold = stiffness_hold
         b.run_until(t_end)
         travel = [math.nan if b.logs[j].error else c.distance - float(b.h["x"][j, 0, 2]) for j, c in enumerate(cfgs)]
         return travel, sum(lg.pairs for lg in b.logs), time.perf_counter() - t0, [lg.error for lg in b.logs]
@@ -503,10 +505,13 @@ def _jet_rows(device, dev, quick):
     ref = spin([JetConfig.from_scene(base).with_(dt_safety=0.125)])[0][0]  # (NaN if the reference failed)
     rows = []
     # RK4 at dt_safety 0.5 throws this jet's top back past the nozzle at 0.39 ms (measured): not in the grid
-    for integ, saf in (("rk4", 0.25), ("symplectic", 0.5), ("symplectic", 0.25)):
-        (d,), pairs, wall, (why,) = spin([JetConfig.from_scene(base).with_(integrator=integ, dt_safety=saf)])
+    # the last row: the default without the stiffness check of every step (kernels/jet.py hold_for_stiffness)
+    for integ, saf, hold in (("rk4", 0.25, True), ("symplectic", 0.5, True), ("symplectic", 0.25, True),
+                             ("symplectic", 0.5, False)):
+        (d,), pairs, wall, (why,) = spin([JetConfig.from_scene(base).with_(integrator=integ, dt_safety=saf)], hold)
         rows.append({"case": "jet/single", "device": dev, "variant": f"ps-jet {level['jet.insert_length_um']:g} µm "
-                     f"insertion, {integ}, dt_safety {saf}, {t_end * 1e3:g} ms", "wall_s": wall,
+                     f"insertion, {integ}, dt_safety {saf}, {t_end * 1e3:g} ms"
+                     + ("" if hold else ", stiffness checked only at each frame's start"), "wall_s": wall,
                      "throughput": pairs / wall, "throughput_unit": "Coulomb pairs/s",
                      "error": abs(d / ref - 1),  # NaN where the jet failed (the reason in "failed")
                      "error_metric": f"|tip travel / tip travel(symplectic, dt_safety 0.125) − 1| at {t_end * 1e3:g} ms"}
