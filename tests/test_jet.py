@@ -1445,7 +1445,6 @@ def test_viscous_bending_bound_is_checked_every_step():
         late.run_until(6e-4)
 
 
-
 def _host_w2_max(b, j=0):
     """s⁻²: config.stable_dt's stiffest mode ω² of jet j's current device state (its step before dt_safety, inverted)."""
     import warpfiber.jet.config as jc
@@ -1499,6 +1498,7 @@ def test_stiffness_bound_is_checked_every_step():
     assert ends[False].max() > 10.0  # ω dt > 3× the bound at some frame's end (34.6 measured)
     assert (ends[True] > 1.0).sum() > 0.3 * len(ends[True])  # the check ended frames (551 of 804 measured)
     assert ends[True].max() < ends[False].max() / 3  # 5.0 measured: one step's stiffening, not a frame's
+
 
 def _batch_state(b):
     return {k: b.h[k].copy() for k in b.h} | {"n": b.n.copy(), "t": b.t.copy(), "dt": b.dt.copy()}

@@ -137,6 +137,7 @@ class JetBatch:
         # False: the stiffness bound only at each frame's start (as before 2026-12-25), not every step
         # (hold_for_stiffness): what the per-step check prevents (tests/test_jet.py)
         self.stiffness_hold = True
+        self.auto_step = any(c.dt_fixed <= 0 for c in cfgs)  # (a batch of fixed steps has no stiffness to check)
         # observers of every frame (warpfiber/jet/energy.py EnergyAudit): before_host(batch, jets) after the
         # device steps, after_host(batch, jets) after the host's terms and the upload, for the jets that ended
         # a frame; none in a plain run
@@ -553,7 +554,7 @@ class JetBatch:
         if self.bending and self.bending_hold:
             wp.launch(hold_for_bending, dim, inputs=[d["x"], d["v"], d["n"], self.params, d["frozen"], d["dt"]],
                       device=self.device)
-        if self.stiffness_hold:
+        if self.stiffness_hold and self.auto_step:
             wp.launch(hold_for_stiffness, dim, inputs=[d["x"], d["vol"], d["G"], d["q"], d["m"], d["n"], self.params,
                                                         d["w2_lim"]], device=self.device)
 
@@ -592,14 +593,13 @@ class JetBatch:
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
                                            h["theta"][sel], q[sel], m[sel], self.nozzle[sel], self.n[sel],
                                            h["v"][sel] if self.dt_reads_v else None)
-        for j in new:  # the stiffest mode each frame's step allows, checked every step (hold_for_stiffness)
-            c = self.cfgs[j]
-            # (1 + 1e-9: the device's ω² and the host's differ by rounding; a segment that does not change, e.g. a
-            # landed one setting the bound, must not end every frame after its first step)
-            self.w2_lim[j] = 0.0 if c.dt_fixed > 0 else (STABILITY[c.integrator] * c.dt_safety * STIFFNESS_SLACK
-                                                          / self.dt[j]) ** 2 * (1.0 + 1e-9)
         for j in new:
             c, n = self.cfgs[j], int(self.n[j])
+            # the stiffest mode the frame's step allows, checked every step (hold_for_stiffness; 1 + 1e-9: the
+            # device's ω² and the host's differ by rounding, and a segment that does not change, e.g. a landed one
+            # setting the bound, must not end every frame after its first step)
+            self.w2_lim[j] = 0.0 if c.dt_fixed > 0 else (STABILITY[c.integrator] * c.dt_safety * STIFFNESS_SLACK
+                                                          / self.dt[j]) ** 2 * (1.0 + 1e-9)
             steps = 256
             vtop = float(np.linalg.norm(h["v"][j, n - 1]))
             if vtop > 0 and c.insertion:
