@@ -385,8 +385,8 @@ class MatEngine:
                 while True:
                     self.frame()
                     n = self.freeze_settled()
-                    if n:
-                        bar.update(n)
+                    if n:  # (steps and fibres frozen unsettled: a run that crawls says why as it goes)
+                        bar.update(n, steps=self.solver.steps, unsettled=self.n_unsettled)
                         break
         self._boundary = self._boundary_state()
 
