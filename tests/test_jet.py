@@ -1453,6 +1453,27 @@ def _host_w2_max(b, j=0):
     return (jc.STABILITY[c.integrator] * c.dt_safety / dt) ** 2
 
 
+def test_gpu_copy_path_gives_the_shared_run():
+    """A GPU's batch copies its state to the host between frames (JetBatch._fetch: pinned mirrors, one wait a
+    readback); on the CPU the kernels work on the host's arrays. The copy path, run on the CPU, must give the
+    shared run bit for bit over inserts and splits of two jets that end their frames at different steps."""
+    cfgs = [JetConfig.from_scene(wf.load_scene("ps-jet").with_overrides({"jet.perturbation_phase_deg": p}))
+            for p in (0.0, 90.0)]
+    runs = []
+    for shared in (None, False):
+        b = JetBatch(cfgs, "cpu", shared=shared)
+        assert b.shared is (shared is None)
+        b.run_until(0.4e-3)
+        runs.append(b)
+    a, b = runs
+    assert all(lg.inserted > 3 for lg in a.logs)  # the host acted between frames
+    assert np.array_equal(a.n, b.n) and np.array_equal(a.t, b.t)
+    for k in ("x", "v", "vol", "sig"):
+        assert np.array_equal(a.h[k], b.h[k]), k
+    assert [lg.steps for lg in a.logs] == [lg.steps for lg in b.logs]
+    assert [lg.envelope for lg in a.logs] == [lg.envelope for lg in b.logs]
+
+
 def test_stiffness_bound_is_checked_every_step():
     """The step a frame picked at its start is checked against the state after every step (kernels/jet.py
     hold_for_stiffness): the device's ω² is config.stable_dt's, term for term (a limit a part in 1e9 under the

@@ -97,10 +97,11 @@ class JetBatch:
     """``cfgs``: one :class:`JetConfig` per jet (same integrator); ``device``: Warp device; ``bending_solver``
     (jets with viscous bending): ``"sweep"``, one thread a jet eliminating bead by bead (the CPU's default), or
     ``"pcr"``, parallel cyclic reduction over bead pairs (a GPU's default); the same system, solved to round-off
-    (tests/test_jet.py)."""
+    (tests/test_jet.py). ``shared``: whether the kernels work on the host's own arrays (None: on the CPU);
+    False on the CPU takes a GPU's path of copies between frames (the test of that path)."""
 
     def __init__(self, cfgs: list[JetConfig], device: str, capacity: int = 64, fail_fast: bool = True,
-                 bending_solver: str | None = None):
+                 bending_solver: str | None = None, shared: bool | None = None):
         wp = init_warp()
 
         self.wp, self.device = wp, device
@@ -186,8 +187,12 @@ class JetBatch:
         self.frame_t0 = np.zeros(self.J)
         self.frame_n0 = np.zeros(self.J, np.int64)
         self.at_boundary = np.zeros(self.J, bool)
-        # on the CPU the device's per-bead arrays are the host's (wp.array(..., copy=False))
-        self.shared = wp.get_device(device).is_cpu
+        # on the CPU the device's per-bead arrays are the host's (wp.array(..., copy=False)); elsewhere a frame's
+        # readbacks go through pinned host mirrors, all copies queued and waited for once (_fetch)
+        self.shared = wp.get_device(device).is_cpu if shared is None else bool(shared)
+        if self.shared and not wp.get_device(device).is_cpu:
+            raise ValueError("shared host arrays need the CPU")
+        self._pin = {}
         self._alloc(capacity)
         for j, c in enumerate(cfgs):
             self._initial_jet(j)
@@ -262,15 +267,35 @@ class JetBatch:
         self.d["envelope"].assign(np.array([lg.envelope for lg in self.logs]))
         self._launch_lump()
 
+    def _fetch(self, keys) -> dict:
+        """Host copies of the device arrays ``keys`` (numpy; on the CPU the arrays themselves): on a GPU each is
+        copied into a pinned host mirror on the launch stream and the stream is waited for once, not once an
+        array as ``wp.array.numpy()`` does (a frame's 20-odd readbacks each cost a host sync; docs/jet.md "The
+        step within a frame"). The returned arrays are overwritten by the next fetch: copy what is kept."""
+        wp = self.wp
+        if self.shared:
+            return {k: self.d[k].numpy() for k in keys}
+        cuda = wp.get_device(self.device).is_cuda  # (False: a CPU batch run unshared, as a test does)
+        for k in keys:
+            src, pin = self.d[k], self._pin.get(k)
+            if pin is None or pin.shape != src.shape:
+                pin = self._pin[k] = wp.empty(src.shape, dtype=src.dtype, device="cpu", pinned=cuda)
+            wp.copy(pin, src)
+        if cuda:
+            wp.synchronize_stream(self.device)  # (the copies and the frame's graphs share its current stream)
+        return {k: self._pin[k].numpy() for k in keys}
+
     def _download(self):
+        """The frame's device state to the host (``h``, ``t``, the envelopes); returns the error words (J,) and
+        which jets the device stopped for an insertion (n = 0), (J,) bool."""
+        got = self._fetch(((() if self.shared else self.bead_keys) + ("t", "envelope", "err", "n")))
         if not self.shared:
             for k in self.bead_keys:
-                self.h[k][...] = self.d[k].numpy()
-        self.t[:] = self.d["t"].numpy()
-        env = self.d["envelope"].numpy()
+                self.h[k][...] = got[k]
+        self.t[:] = got["t"]
         for j, lg in enumerate(self.logs):
-            lg.envelope = float(env[j])
-        return self.d["err"].numpy()
+            lg.envelope = float(got["envelope"][j])
+        return got["err"].copy(), got["n"] == 0
 
     # -- host operations between frames -----------------------------------------------------------
     def _insert(self, j: int, i: int, vals: dict):
@@ -587,7 +612,8 @@ class JetBatch:
             if self.cfgs[j].dt_fixed > 0:
                 self.dt[j] = self.cfgs[j].dt_fixed
         if auto:
-            m, q = self.d["m"].numpy(), self.d["q"].numpy()
+            mq = self._fetch(("m", "q"))
+            m, q = mq["m"], mq["q"]
             # (all rows as views when every jet takes the automatic step, the common case: no copies)
             sel = slice(None) if len(auto) == self.J else auto
             self.dt[sel] = stable_dt_batch([self.cfgs[j] for j in auto], h["x"][sel], h["vol"][sel], h["G"][sel],
@@ -675,8 +701,7 @@ class JetBatch:
             self.wp.capture_launch(self.graph(p))
             self.frame_left[live] -= p
             m -= p
-        err = self._download()
-        held = self.d["n"].numpy() == 0  # stopped on the device for an insertion: its frame ends here
+        err, held = self._download()  # (held: stopped on the device for an insertion; its frame ends here)
         self.at_boundary = live & ((self.frame_left == 0) | held)
         ended = np.flatnonzero(self.at_boundary)
         for o in self.observers:
