@@ -371,3 +371,28 @@ def test_finite_size_warning_is_one_line_and_a_summary_key(tmp_path, capsys):
     lines = [x for x in err.splitlines() if "warning" in x]
     assert len(lines) == 1 and "40 µm domain is under the 300 µm" in lines[0]
     assert wf.load_result(out, arrays=False).summary["finite_size_warning"] is True
+
+
+def test_a_slow_fibre_is_reported_once_and_changes_nothing(monkeypatch, capsys):
+    """A fibre in flight far longer than those at rest so far gets one stderr line naming the key that bounds it
+    (solver.max_settle_time_s), at most SLOW_FIBRE_REPORTS a run; reporting changes no result. With the factor at 1
+    some fibres of any mat pass it (about half take longer than the mean)."""
+    import warpfiber.mat.engine as engine
+
+    sc = wf.load_scene("ps-mat").with_overrides({"domain.size_um": [60.0, 60.0], "fibers.basis_weight_gsm": 2.0,
+                                                  "solver.integrator": "implicit"})
+    plain = wf.run(sc, device="cpu").summary
+    capsys.readouterr()
+    monkeypatch.setattr(engine, "SLOW_FIBRE_FACTOR", 1.0)
+    monkeypatch.setattr(engine, "SLOW_FIBRE_REPORTS", 2)
+    told = wf.run(sc, device="cpu").summary
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if "has been in flight" in ln]
+    assert plain["n_fibers"] > 10
+    assert len(lines) == 2  # capped ...
+    monkeypatch.setattr(engine, "SLOW_FIBRE_REPORTS", 100)
+    wf.run(sc, device="cpu")
+    assert sum("has been in flight" in ln for ln in capsys.readouterr().err.splitlines()) > 2  # ... with more to tell
+    assert all("solver.max_settle_time_s" in ln and "x the mean" in ln for ln in lines)
+    assert len({ln.split("fibre ")[1].split()[0] for ln in lines}) == 2  # two different fibres, once each
+    for k in ("thickness_um", "steps", "settle_steps_mean", "n_unsettled"):
+        assert told[k] == plain[k], k

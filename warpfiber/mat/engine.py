@@ -17,12 +17,20 @@ import numpy as np
 from ..checkpoint import rng_state, set_rng_state
 from ..errors import BadInputError, SimulationError, StaleListError
 from ..progress import Progress
+from ..safety import warn
 from .config import MatConfig
 from .deposit import Deposit
 from .shapes import curly_fiber, straight_fiber
 from .solver import ChainModel, ChainSolver, FrozenContactList, MobileContactList
 from .step import StepControl
 from ..kernels.heightmap import column_blocked, footprint_height, mobile_footprint_height
+
+#: a fibre still in flight after this many times the mean steps of the fibres frozen so far (once 10 are) is reported
+#: on stderr, once: it may be one that never comes to rest and runs to solver.max_settle_time_s (measured: seed 4 of
+#: the 1 mm² spacer medium on a GPU, whose last fibre ran > 7 min past 120× the mean; docs/filtration.md)
+SLOW_FIBRE_FACTOR = 20
+SLOW_FIBRE_REPORTS = 5  # at most this many such lines a run
+
 
 class FlightSlots:
     """Per slot of the fibres in flight (arrays of ``k``): ``on`` (in flight?), ``steps`` since placed,
@@ -142,6 +150,7 @@ class MatEngine:
         self.max_pen = 0.0
         self.n_unsettled = 0
         self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
+        self.slow_reported = set()  # placement numbers (FlightSlots.seq) of the fibres reported slow
         self.v_last = cfg.velocity  # the fastest bead in flight over the last frame (m/s): list_margin
         self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
         self._t0 = time.perf_counter()
@@ -284,7 +293,29 @@ class MatEngine:
                 done += 1
         if done:
             self._set_active()
+        self._report_slow(max_steps)
         return done
+
+    def _report_slow(self, max_steps: int):
+        """One stderr line for each fibre in flight past SLOW_FIBRE_FACTOR × the mean steps of the fibres frozen so
+        far (at most SLOW_FIBRE_REPORTS a run): what it costs, and the key that bounds it. Reports only."""
+        n = len(self.settle_steps)
+        if n < 10 or len(self.slow_reported) >= SLOW_FIBRE_REPORTS:
+            return
+        if n != getattr(self, "_mean_n", -1):  # (the mean only changes when a fibre freezes)
+            self._mean_n, self._mean_steps = n, float(np.mean(self.settle_steps))
+        on = self.flight.on & (self.flight.steps > SLOW_FIBRE_FACTOR * self._mean_steps)
+        for s in np.flatnonzero(on):
+            seq = int(self.flight.seq[s])
+            if seq in self.slow_reported or len(self.slow_reported) >= SLOW_FIBRE_REPORTS:
+                continue
+            self.slow_reported.add(seq)
+            left = max(0, max_steps - int(self.flight.base[s])) >> self.step.level  # steps at the current step
+            warn(f"fibre {seq} has been in flight for {int(self.flight.steps[s]):,} steps, "
+                 f"{self.flight.steps[s] / self._mean_steps:.0f}x the mean of the {n} fibres at rest so far; it is "
+                 f"frozen as it is (counted in n_unsettled) if it has not come to rest by solver.max_settle_time_s = "
+                 f"{self.cfg.max_settle_time * 1e3:.3g} ms (up to ~{left:,} more steps at this step); a smaller "
+                 "solver.max_settle_time_s bounds it sooner")
 
     def impact_hint(self) -> str:
         """The similarity groups of an arriving fibre, for an error message: impact number
