@@ -33,4 +33,4 @@ for c in $seeds; do
 done
 wait $pids
 echo "all $(( $(date +%s) - t0 )) s" >> $W/progress.txt
-echo done > $W/DONE
+[ -n "$GPU_NO_DONE" ] || echo done > $W/DONE  # (GPU_NO_DONE: a caller that runs more writes it)

@@ -5,10 +5,12 @@ landing speed and the landed stream's dry diameter and speed. Step independence 
 means agree within their errors, not that one trajectory repeats.
 
     python tools/jet_ensemble.py [--scene ps-jet] [--members 8] [--only K ...] [--dt-safety 0.5 0.25 0.125]
-        [--set KEY=VALUE ...] [-o out.jsonl] [--table JSONL ...]
+        [--set KEY=VALUE ...] [--batch --device cuda:0] [-o out.jsonl] [--table JSONL ...]
 
 ``--only`` runs members K (0-based) of the ``--members`` phases 0, 360/N, … (to split an ensemble over
-processes, one core each); ``--table`` only prints the summary of files already written.
+processes, one core each); ``--batch`` runs a step's members as one :class:`JetBatch` on ``--device`` (a GPU's
+way: each jet of a batch takes the steps it takes alone, so the rows are the same jets); ``--table`` only prints
+the summary of files already written.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import warpfiber as wf  # noqa: E402
+from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_dry_median_um", "deposition_velocity_median_m_s")
 
@@ -41,6 +44,28 @@ def run_member(scene, phase: float, dt_safety: float) -> dict:
         row["error"] = str(e)[:300]
     row["wall_s"] = round(time.perf_counter() - t0, 1)
     return row
+
+
+def run_batch(scene, phases: list[float], dt_safety: float, device: str) -> list[dict]:
+    """The members of one step as one batch on ``device``: one row each, as :func:`run_member` writes them
+    (``wall_s``: the batch's wall time over its members)."""
+    cfgs = [JetConfig.from_scene(scene.with_overrides({"jet.perturbation_phase_deg": p, "solver.dt_safety": dt_safety}))
+            for p in phases]
+    t0 = time.perf_counter()
+    b = JetBatch(cfgs, device, fail_fast=False)
+    b.run()
+    wall = (time.perf_counter() - t0) / len(phases)
+    rows = []
+    for j, (p, c) in enumerate(zip(phases, cfgs)):
+        row, lg = {"phase_deg": p, "dt_safety": dt_safety}, b.logs[j]
+        if lg.error or lg.first_land is None:
+            row["error"] = (lg.error or "did not land")[:300]
+        else:
+            s = jet_summary(c, lg, int(b.n[j]))
+            row.update({k: s.get(k) for k in KEYS + ("n_landed", "steps", "fragment_fraction", "envelope_diameter_cm")})
+        row.update({"wall_s": round(wall, 2), "device": device, "batch": len(phases)})
+        rows.append(row)
+    return rows
 
 
 def table(rows: list[dict]) -> None:
@@ -79,6 +104,8 @@ def main(argv=None) -> int:
     ap.add_argument("--only", type=int, nargs="*")
     ap.add_argument("--dt-safety", type=float, nargs="+", default=[0.5, 0.25, 0.125])
     ap.add_argument("--set", nargs="*", default=[])
+    ap.add_argument("--batch", action="store_true", help="a step's members as one batch (the GPU's way)")
+    ap.add_argument("--device", default="cpu", help="with --batch: the batch's device")
     ap.add_argument("-o", "--out")
     ap.add_argument("--table", nargs="*")
     a = ap.parse_args(argv)
@@ -91,8 +118,10 @@ def main(argv=None) -> int:
     members = a.only if a.only else range(a.members)
     rows = []
     for lv in a.dt_safety:
-        for k in members:
-            row = dict(run_member(base, 360.0 * k / a.members, lv), scene=a.scene, set=list(a.set))
+        phases = [360.0 * k / a.members for k in members]
+        done = run_batch(base, phases, lv, a.device) if a.batch else (run_member(base, p, lv) for p in phases)
+        for r in done:
+            row = dict(r, scene=a.scene, set=list(a.set))
             rows.append(row)
             print(json.dumps(row), flush=True)
             if a.out:
