@@ -8,6 +8,15 @@ def wp():
     return init_warp()
 
 
+def _cuda() -> bool:
+    w = init_warp()
+    return w.is_cuda_available() and w.get_cuda_device_count() > 0
+
+
+# a test of a GPU path against the CPU's: skipped where no CUDA device is (CI), run on a GPU machine
+needs_cuda = pytest.mark.skipif(not _cuda(), reason="needs a CUDA device")
+
+
 # the smallest useful mat (40 µm, 2 g/m², ~13 fibres, about a second on one CPU core)
 TINY_MAT = """
 [scene]

@@ -13,7 +13,7 @@ from warpfiber.errors import BadInputError
 from warpfiber.flow.lbm import LBM, Relaxation, solve
 from warpfiber.voxels import VoxelImage, read_image
 
-from conftest import TINY_MAT
+from conftest import TINY_MAT, needs_cuda
 
 
 def k_of(solid, **kw):
@@ -177,14 +177,7 @@ def test_flow_through_a_mat(tmp_path, capsys, monkeypatch):
                  "--pressure-drop", "flow"]) == 2
 
 
-def _cuda():
-    from warpfiber.device import init_warp
-
-    wp = init_warp()
-    return wp.is_cuda_available() and wp.get_cuda_device_count() > 0
-
-
-@pytest.mark.skipif(not _cuda(), reason="needs a CUDA device")
+@needs_cuda
 def test_cpu_and_gpu_agree():
     solid = cylinder(33, 6.0, (0.2, 0.1))
     k_cpu = wf.flow(VoxelImage(solid, 1.0), periodic_z=True, device="cpu", tol=1e-6)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import warpfiber as wf
+from conftest import needs_cuda
 from warpfiber.jet import JetBatch, JetConfig, jet_summary
 from warpfiber.kernels.jet import JetParams, clock, curvature_vector, evaporate, maxwell_exact, needle_field, pump
 
@@ -1472,6 +1473,27 @@ def test_gpu_copy_path_gives_the_shared_run():
         assert np.array_equal(a.h[k], b.h[k]), k
     assert [lg.steps for lg in a.logs] == [lg.steps for lg in b.logs]
     assert [lg.envelope for lg in a.logs] == [lg.envelope for lg in b.logs]
+
+
+@needs_cuda
+def test_gpu_batch_follows_the_cpu():
+    """The card's path (device arrays, pinned readbacks waited for once a frame, captured graphs) against the CPU's:
+    ps-jet's first 0.2 ms, two jets, the same steps and positions to round-off (a whipping jet's trajectories part
+    later; docs/jet.md "The step within a frame" compares the flights)."""
+    cfgs = [JetConfig.from_scene(wf.load_scene("ps-jet").with_overrides({"jet.perturbation_phase_deg": p}))
+            for p in (0.0, 90.0)]
+    runs = []
+    for dev in ("cpu", "cuda:0"):
+        b = JetBatch(cfgs, dev)
+        b.run_until(0.2e-3)
+        runs.append(b)
+    a, g = runs
+    assert not g.shared and np.array_equal(a.n, g.n)
+    assert [lg.steps for lg in a.logs] == [lg.steps for lg in g.logs]
+    for j in range(2):
+        n = int(a.n[j])
+        scale = float(np.abs(a.h["x"][j, :n]).max())
+        assert np.abs(a.h["x"][j, :n] - g.h["x"][j, :n]).max() < 1e-9 * scale
 
 
 def test_stiffness_bound_is_checked_every_step():

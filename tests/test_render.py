@@ -12,7 +12,7 @@ from warpfiber.errors import BadInputError
 from warpfiber.render import render
 from warpfiber.results import Result
 
-from conftest import TINY_MAT
+from conftest import TINY_MAT, needs_cuda
 
 
 def synthetic(beads, radius, offsets, kinds, body, L=60.0):
@@ -106,14 +106,7 @@ def test_bad_render_options_exit_2(mat, tmp_path):
         render(mat, box_um=[0, 0, 500, 10, 10, 600], device="cpu")
 
 
-def _cuda():
-    from warpfiber.device import init_warp
-
-    wp = init_warp()
-    return wp.is_cuda_available() and wp.get_cuda_device_count() > 0
-
-
-@pytest.mark.skipif(not _cuda(), reason="needs a CUDA device")
+@needs_cuda
 def test_cpu_and_gpu_pictures_agree(mat):
     a = render(mat, view="top", width=200, device="cpu")
     b = render(mat, view="top", width=200, device="cuda:0")
