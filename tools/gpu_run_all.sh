@@ -19,6 +19,8 @@ cd "$(dirname "$0")/.."
 export PYTHONPATH=/tmp/site:$PWD
 nvidia-smi --query-gpu=name,memory.total --format=csv > $W/gpu.txt 2>&1
 skip=",${GPU_SKIP},"
+# 0. the jet batch's card path against the CPU (the pinned readbacks), as a test
+timeout 300 python3 -m pytest -q tests/test_jet.py -k gpu_batch > $W/log_test_gpu.txt 2>&1
 [[ $skip == *,1,* ]] || timeout 600 python3 tools/gpu_jet_hold.py --device cuda:0 --out $W/jet_hold.jsonl > $W/log_jet_hold.txt 2>&1
 echo "jet hold done $(date +%T)" >> $W/progress.txt
 [[ $skip == *,2,* ]] || timeout 1500 python3 tools/jet_ensemble.py --batch --device cuda:0 --members 64 \
