@@ -151,6 +151,7 @@ class MatEngine:
         self.n_unsettled = 0
         self.n_rewinds = 0  # frames voided and run again shorter (StaleListError)
         self.slow_reported = set()  # placement numbers (FlightSlots.seq) of the fibres reported slow
+        self._mean_n, self._mean_steps = -1, 0.0  # the mean settling steps, of how many fibres (_report_slow)
         self.v_last = cfg.velocity  # the fastest bead in flight over the last frame (m/s): list_margin
         self.elapsed_s = 0.0  # engine time of earlier sessions of a resumed run
         self._t0 = time.perf_counter()
@@ -302,7 +303,7 @@ class MatEngine:
         n = len(self.settle_steps)
         if n < 10 or len(self.slow_reported) >= SLOW_FIBRE_REPORTS:
             return
-        if n != getattr(self, "_mean_n", -1):  # (the mean only changes when a fibre freezes)
+        if n != self._mean_n:  # (the mean only changes when a fibre freezes)
             self._mean_n, self._mean_steps = n, float(np.mean(self.settle_steps))
         on = self.flight.on & (self.flight.steps > SLOW_FIBRE_FACTOR * self._mean_steps)
         for s in np.flatnonzero(on):
