@@ -46,14 +46,18 @@ def run_member(scene, phase: float, dt_safety: float) -> dict:
     return row
 
 
-def run_batch(scene, phases: list[float], dt_safety: float, device: str) -> list[dict]:
+def run_batch(scene, phases: list[float], dt_safety: float, device: str, stiffness_hold: bool = True) -> list[dict]:
     """The members of one step as one batch on ``device``: one row each, as :func:`run_member` writes them
-    (``wall_s``: the batch's wall time over its members)."""
+    (``wall_s``: the batch's wall time over its members; ``frames``: the batch's, each one host sync).
+    ``stiffness_hold`` False: the step checked against the stiffness only at each frame's start (the reference of
+    tools/gpu_jet_hold.py)."""
     cfgs = [JetConfig.from_scene(scene.with_overrides({"jet.perturbation_phase_deg": p, "solver.dt_safety": dt_safety}))
             for p in phases]
     t0 = time.perf_counter()
     b = JetBatch(cfgs, device, fail_fast=False)
-    b.run()
+    b.stiffness_hold = stiffness_hold
+    frames = [0]
+    b.run(lambda _: frames.__setitem__(0, frames[0] + 1))  # (frames after which a jet still ran)
     wall = (time.perf_counter() - t0) / len(phases)
     rows = []
     for j, (p, c) in enumerate(zip(phases, cfgs)):
@@ -63,7 +67,8 @@ def run_batch(scene, phases: list[float], dt_safety: float, device: str) -> list
         else:
             s = jet_summary(c, lg, int(b.n[j]))
             row.update({k: s.get(k) for k in KEYS + ("n_landed", "steps", "fragment_fraction", "envelope_diameter_cm")})
-        row.update({"wall_s": round(wall, 2), "device": device, "batch": len(phases)})
+        row.update({"wall_s": round(wall, 2), "device": device, "batch": len(phases), "frames": frames[0],
+                    "stiffness_hold": stiffness_hold})
         rows.append(row)
     return rows
 

@@ -51,6 +51,11 @@ def overrides(medium: str, size_um: float, in_flight: int, seed: int, extra: dic
     return o
 
 
+def _spacer_keys(medium: str, spacer: tuple[float, float]) -> dict:
+    """The row keys that name a spacer medium other than the bundled one (none for the others)."""
+    return {"spacer_gsm": spacer[0], "spacer_um": spacer[1]} if medium == "spacers" and spacer != BUNDLED else {}
+
+
 def run_one(medium, size_um, in_flight, seed, extra, device, spacer=BUNDLED, progress=False) -> dict:
     import warpfiber as wf
 
@@ -58,8 +63,7 @@ def run_one(medium, size_um, in_flight, seed, extra, device, spacer=BUNDLED, pro
     t0 = time.perf_counter()
     s = wf.run(sc, device=device, progress=progress).summary
     row = {"medium": medium, "size_um": size_um, "in_flight": in_flight, "seed": seed, "set": extra}
-    if medium == "spacers" and spacer != BUNDLED:
-        row["spacer_gsm"], row["spacer_um"] = spacer
+    row.update(_spacer_keys(medium, spacer))
     row.update({k: s.get(k) for k in KEYS})
     row["wall_s"] = round(time.perf_counter() - t0, 1)
     return row
@@ -132,9 +136,8 @@ def main(argv=None) -> int:
     done = {(_medium(r), r["seed"], _group(r)) for r in rows}
     for seed in a.seeds:
         for medium in a.media:
-            probe = {"medium": medium, "size_um": a.size_um, "in_flight": a.in_flight, "set": extra}
-            if medium == "spacers" and spacer != BUNDLED:
-                probe["spacer_gsm"], probe["spacer_um"] = spacer
+            probe = {"medium": medium, "size_um": a.size_um, "in_flight": a.in_flight, "set": extra,
+                     **_spacer_keys(medium, spacer)}
             if (_medium(probe), seed, _group(probe)) in done:
                 continue
             r = run_one(medium, a.size_um, a.in_flight, seed, extra, a.device, spacer, a.progress)

@@ -287,7 +287,7 @@ class JetBatch:
 
     def _download(self):
         """The frame's device state to the host (``h``, ``t``, the envelopes); returns the error words (J,) and
-        which jets the device stopped for an insertion (n = 0), (J,) bool."""
+        which jets the device stopped within the frame (n = 0: an insertion due, or a step check), (J,) bool."""
         got = self._fetch(((() if self.shared else self.bead_keys) + ("t", "envelope", "err", "n")))
         if not self.shared:
             for k in self.bead_keys:
@@ -701,7 +701,7 @@ class JetBatch:
             self.wp.capture_launch(self.graph(p))
             self.frame_left[live] -= p
             m -= p
-        err, held = self._download()  # (held: stopped on the device for an insertion; its frame ends here)
+        err, held = self._download()  # (held: stopped on the device, an insertion or a step check; its frame ends here)
         self.at_boundary = live & ((self.frame_left == 0) | held)
         ended = np.flatnonzero(self.at_boundary)
         for o in self.observers:
