@@ -11,7 +11,7 @@
 #   2. ps-jet's ensemble as one batch a step, 64 members at dt_safety 0.5 / 0.25 / 0.125 (tools/jet_ensemble.py
 #      --batch): the leading bead's landing speed scatters 6-8 % a member, so 8 members could not resolve issue 24
 #      item 1's 1 % in it; 64 can (se ~0.8 %).
-#   3. The spacer sign's second point at 1 mm² (docs/filtration.md): 40 µm at 2 g/m² seed 2, 20 µm at 2 g/m² seeds
+#   3. The spacer sign's second point at 1 mm² (docs/filtration.md): 20 µm at 2 g/m² seeds
 #      2-3, side by side with 2 (five runs on a card take ~2.5x as long as two: keep it to three).
 # GPU_SKIP=1,2 skips those parts.
 W=/tmp/gpuwork; mkdir -p $W
@@ -25,6 +25,6 @@ timeout 300 python3 -m pytest -q tests/test_jet.py -k gpu_batch > $W/log_test_gp
 echo "jet hold done $(date +%T)" >> $W/progress.txt
 [[ $skip == *,2,* ]] || timeout 1500 python3 tools/jet_ensemble.py --batch --device cuda:0 --members 64 \
     --dt-safety 0.5 0.25 0.125 -o $W/ps_jet_ens64.jsonl > $W/log_ens.txt 2>&1 &
-[[ $skip == *,3,* ]] || GPU_NO_DONE=1 bash tools/gpu_spacer.sh spacers:2::2:40 spacers:2::2:20 spacers:3::2:20 &
+[[ $skip == *,3,* ]] || GPU_NO_DONE=1 bash tools/gpu_spacer.sh spacers:2::2:20 spacers:3::2:20 &
 wait
 echo done > $W/DONE
