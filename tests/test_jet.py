@@ -688,6 +688,32 @@ def test_a_long_window_lands_a_steady_stream():
     assert (r20 - 1.0) * 20.0 == pytest.approx((r10 - 1.0) * 10.0, rel=0.2)
 
 
+def test_a_steady_window_skips_the_start_up():
+    """``jet.stream_start = "steady"`` starts the stream window one flight time after the first landing, when the
+    fluid that left the nozzle after it arrives: over 2 ms the coarse ps-cone-jet's landed fluid is then what the
+    pump feeds within 10 % (by bookkeeping, and through the probe plane), where the same 2 ms from the first
+    landing drain the start-up column (> 1.5×). The window's beads all landed after its start, and the jet ran
+    to the window's end."""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 2.0})
+    first = wf.run(sc, device="cpu").summary
+    cfg = JetConfig.from_scene(sc.with_overrides({"jet.stream_start": "steady"}))
+    b = JetBatch([cfg], "cpu")
+    b.run()
+    lg = b.logs[0]
+    s = jet_summary(cfg, lg, int(b.n[0]))
+    assert s["flight_time_ms"] == pytest.approx(first["flight_time_ms"], rel=1e-12)  # the same jet up to then
+    assert s["stream_start_ms"] == pytest.approx(2.0 * s["flight_time_ms"], rel=1e-12)
+    assert first["stream_start_ms"] == pytest.approx(first["flight_time_ms"], rel=1e-12)
+    assert lg.t >= 1e-3 * s["stream_start_ms"] + cfg.collect_time
+    t = np.array(lg.landed_t)
+    assert s["n_stream"] == int(np.sum(t >= 1e-3 * s["stream_start_ms"])) > 50
+    assert s["n_landed"] > s["n_stream"]
+    assert first["stream_mass_ratio"] > 1.5
+    assert s["stream_mass_ratio"] == pytest.approx(1.0, abs=0.1)
+    assert s["probe_mass_ratio"] == pytest.approx(1.0, abs=0.1)
+
+
 def test_landed_fluid_bookkeeping():
     """Every bead's fluid is recorded once as it lands (``JetLog.landed_vol0``, the fluid its segment left the
     nozzle with): landed + the segments still flying = everything fed, exactly."""

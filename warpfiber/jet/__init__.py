@@ -12,6 +12,7 @@ landed in that window; ``/jet`` holds trajectory snapshots and the deposition po
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 import numpy as np
@@ -65,17 +66,25 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         "end_number": cfg.end_number,
         "field_number": cfg.field_number,
     }
+    if lg.first_land is not None:
+        s["stream_start_ms"] = 1e3 * cfg.stream_t0(lg.first_land["t"])
+    # the stream: every landing, or with jet.stream_start = "steady" those from JetConfig.stream_t0 on; the
+    # deposit's spread is over every landing
+    win = np.ones(len(lg.landed_t), bool)
+    if cfg.stream_start == "steady":
+        win &= (np.array(lg.landed_t) >= cfg.stream_t0(lg.first_land["t"])) if lg.first_land is not None else False
+    s["n_stream"] = int(np.sum(win))
     if len(lg.landed_t) > 1:
-        a = np.array(lg.landed_a)
-        sp = np.linalg.norm(np.array(lg.landed_v), axis=1)
-        xy = np.array(lg.landed_x)
-        cp = np.array(lg.landed_cp)
+        s["deposit_spread_cm"] = 2e2 * float(np.hypot(*np.array(lg.landed_x).T).max())
+    if s["n_stream"] > 1:
+        a = np.array(lg.landed_a)[win]
+        sp = np.linalg.norm(np.array(lg.landed_v)[win], axis=1)
+        cp = np.array(lg.landed_cp)[win]
         s["fiber_diameter_median_um"] = 2e6 * float(np.median(a))
         a_dry = float(np.median(cfg.dry_radius(a, cp)))  # m
         s["fiber_diameter_dry_median_um"] = 2e6 * a_dry
         s["polymer_fraction_median"] = float(np.median(cp))
         s["deposition_velocity_median_m_s"] = float(np.median(sp))
-        s["deposit_spread_cm"] = 2e2 * float(np.hypot(xy[:, 0], xy[:, 1]).max())
         # fragments: landed beads far thinner than a steady stream of the fluid the jet took off the nozzle
         # would be, a ≪ √(Q/(π v)); a stream of them is drawn-out dry loops, not a fibre (docs/jet.md)
         q_eff = lg.fed_rate
@@ -92,11 +101,11 @@ def jet_summary(cfg: JetConfig, lg: JetLog, n_final: int) -> dict:
         # the same by bookkeeping, free of the medians' bias: the fluid (as it left the nozzle) of the beads
         # fed after t = 0 that landed in the window, over what the nozzle gives in the window's time (1 for a
         # steady stream; the column hanging at t = 0 is left out: it holds ~10 ms of ps-cone-jet's pump)
-        t_land, ids = np.array(lg.landed_t), np.array(lg.landed_id)
+        t_land, ids = np.array(lg.landed_t)[win], np.array(lg.landed_id)[win]
         fed = ids >= lg.n_initial
         span = float(t_land.max() - t_land.min())
         if q_eff > 0 and span > 0 and fed.any():
-            s["stream_mass_ratio"] = float(np.sum(np.array(lg.landed_vol0)[fed]) / (q_eff * span))
+            s["stream_mass_ratio"] = float(np.sum(np.array(lg.landed_vol0)[win][fed]) / (q_eff * span))
     if cfg.probe_height > 0:
         s.update(probe_summary(cfg, lg))
     return s
@@ -125,7 +134,7 @@ def probe_summary(cfg: JetConfig, lg: JetLog) -> dict:
         return s
     t = np.array(lg.probe_t)
     ids = np.array(lg.probe_id)
-    sel = (t >= lg.first_land["t"]) & (ids >= lg.n_initial)
+    sel = (t >= cfg.stream_t0(lg.first_land["t"])) & (ids >= lg.n_initial)
     s["probe_stream_crossings"] = int(sel.sum())
     if sel.sum() < 2:
         return s
@@ -236,15 +245,27 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
     t0 = time.perf_counter()
     batch = JetBatch([cfg], device)
     audit = EnergyAudit(batch) if scene["jet"]["energy_audit"] else None
-    with Progress(100, "% of the gap", enabled=progress, desc="spinning") as bar:
-        done = [0]
+    with contextlib.ExitStack() as bars:
+        # the leading bead's way down, then the time left to the stream window's end (what lands after it)
+        gap = bars.enter_context(Progress(100, "% of the gap", enabled=progress, desc="spinning"))
+        done, window = [0, 0], []
 
         def tick(b):
-            z = b.h["x"][0, 0, 2] if b.logs[0].first_land is None else 0.0
+            lg = b.logs[0]
+            z = b.h["x"][0, 0, 2] if lg.first_land is None else 0.0
             pct = int(100 * (1 - z / cfg.distance))
             if pct > done[0]:
-                bar.update(pct - done[0])
+                gap.update(pct - done[0])
                 done[0] = pct
+            if lg.first_land is not None and cfg.collect_time > 0:
+                if not window:
+                    window.append(bars.enter_context(Progress(100, "% of the stream window's run", enabled=progress,
+                                                              desc="collecting")))
+                t1, t_end = lg.first_land["t"], cfg.stream_t0(lg.first_land["t"]) + cfg.collect_time
+                pct = min(100, int(100 * (b.t[0] - t1) / (t_end - t1)))
+                if pct > done[1]:
+                    window[0].update(pct - done[1])
+                    done[1] = pct
 
         batch.run(tick)
     lg = batch.logs[0]

@@ -144,6 +144,14 @@ class JetConfig:
     slender_coulomb: bool = False  # the local slender-body field the bead sum misses (kernels/jet.py: slender_field)
     capillary: str = "reneker"  # "reneker": α π ā² k ĉ a bead; "surface-energy": a tension α π a in each segment
     probe_height: float = 0.0  # m above the collector: the plane where beads' crossings are recorded; 0 = none
+    stream_start: str = "landing"  # where the stream window starts: the first landing, or "steady": one flight later
+
+    def stream_t0(self, first_landing_t: float) -> float:
+        """s: the start of the stream window (collect_time long) for a leading bead landed at ``first_landing_t``
+        (s after t = 0): that landing, or with ``stream_start = "steady"`` one flight time later, when the fluid
+        that left the nozzle after the first landing arrives (the column hanging at t = 0 and the start-up are
+        then behind it; docs/jet.md, "The steady stream")."""
+        return 2.0 * first_landing_t if self.stream_start == "steady" else first_landing_t
 
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
@@ -252,6 +260,7 @@ class JetConfig:
             solid_modulus=j["solid_modulus_Pa"], top_closure=j["top_closure"], rheology=j["rheology"],
             viscosity_exponent=j["viscosity_exponent"], viscous_bending=j["viscous_bending"],
             slender_coulomb=j["slender_coulomb"], capillary=j["capillary"], probe_height=j["probe_height_mm"] * 1e-3,
+            stream_start=j["stream_start"],
             integrator=s["integrator"], dt_fixed=s["dt_s"], dt_safety=s["dt_safety"], seed=scene.seed,
         )
 

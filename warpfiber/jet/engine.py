@@ -755,7 +755,7 @@ class JetBatch:
     def _ending(self, j: int) -> bool:
         """Jet j has collected its window or run out of time (its host terms end or fail it)."""
         c, lg = self.cfgs[j], self.logs[j]
-        return (lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time) or \
+        return (lg.first_land is not None and self.t[j] >= c.stream_t0(lg.first_land["t"]) + c.collect_time) or \
             self.t[j] > c.max_time
 
     def _host_terms(self, j: int, steps: int, n_start: int, err: int, split: bool = True):
@@ -789,7 +789,7 @@ class JetBatch:
         if self.t[j] >= self.next_snap[j]:
             lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
             self.next_snap[j] = self.t[j] + self._snap_interval(j)
-        if lg.first_land is not None and self.t[j] >= lg.first_land["t"] + c.collect_time:
+        if lg.first_land is not None and self.t[j] >= c.stream_t0(lg.first_land["t"]) + c.collect_time:
             lg.done = True
             lg.t = float(self.t[j])
             lg.snaps.append((float(self.t[j]),) + self.snapshot(j))

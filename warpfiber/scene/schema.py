@@ -251,8 +251,14 @@ JET = {
                                   "law: \"quadratic\" (R² + s²(a_i² + a_k²), the nozzle charge softened by a_i "
                                   "alone) or \"linear\" (JETSPIN's: (R + s max(a_i, a_k))², the nozzle charge "
                                   "with the nozzle radius a₀ as its own)", choices=("quadratic", "linear")),
-    "collect_ms": Key(float, 0.0, "keep spinning this long after the leading bead lands, ms (deposition "
-                      "points, whipping envelope on the collector)", lo=0.0, hi=1e5),
+    "collect_ms": Key(float, 0.0, "keep spinning this long after the leading bead lands (or, with stream_start "
+                      "= \"steady\", after the stream window starts), ms: the stream window (deposition points, "
+                      "whipping envelope on the collector, the landed stream's medians)", lo=0.0, hi=1e5),
+    "stream_start": Key(str, "landing", "where the stream window of collect_ms starts: \"landing\" (at the leading "
+                        "bead's landing: what lands first is mostly the column hanging at t = 0) or \"steady\" (one "
+                        "flight time later, when the fluid that left the nozzle after the first landing arrives: a "
+                        "pumped stream then lands at the pump's rate; docs/jet.md, 'The steady stream')",
+                        choices=("landing", "steady")),
     "probe_height_mm": Key(float, 0.0, "height above the collector of a plane where every bead's first downward "
                            "crossing is recorded (time, velocity, radius, polymer fraction; /jet/probe), giving the "
                            "stream's mass-weighted speed and diameter before the collector lays it in loops "
