@@ -630,8 +630,9 @@ def _check_energy(cfg, s):
 def test_bundled_ps_jet_coarse():
     """ps-jet (Table 2.1 at the charge of its 20 m/s landing, 30 µm start) at 200 µm insertion lands and keeps
     landing; physics checks: the pumped fluid exactly (feed ratio 1), landing speeds within the energy
-    bounds, the dry stream obeys the polymer flux, and the leading bead (the start column's end) is far
-    fatter than the stream."""
+    bounds, the dry stream obeys the polymer flux, the leading bead (the start column's end) is far
+    fatter than the stream, and the bundled steady window (jet.stream_start = "steady") lands the pump's rate
+    within its whipping's bunching (the 0.5 ms from the first landing: > 4×, the start column)."""
     sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0})
     res = wf.run(sc, device="cpu")
     s = res.summary
@@ -642,6 +643,8 @@ def test_bundled_ps_jet_coarse():
     _check_energy(cfg, s)
     _check_dry_stream(cfg, s)
     assert s["fiber_diameter_um"] > 5 * s["fiber_diameter_median_um"]
+    assert s["stream_start_ms"] == pytest.approx(2 * s["flight_time_ms"]) and s["n_stream"] > 100
+    assert 0.7 < s["stream_mass_ratio"] < 1.5
     assert res["jet/snapshots/offsets"][-1] == len(res["jet/snapshots/radius_m"])
     assert np.all(np.isfinite(res["jet/snapshots/position_m"]))
 
