@@ -1771,7 +1771,9 @@ def test_weighted_median():
 
 
 @pytest.mark.parametrize("over,key", [({"jet.probe_height_mm": 100.0}, "jet.probe_height_mm"),
-                                      ({"jet.probe_height_mm": 5.0, "jet.collect_ms": 0.0}, "jet.probe_height_mm")])
+                                      ({"jet.probe_height_mm": 5.0, "jet.collect_ms": 0.0}, "jet.probe_height_mm"),
+                                      ({"jet.stream_start": "steady", "jet.collect_ms": 0.0, "jet.probe_height_mm": 0.0},
+                                       "jet.stream_start")])
 def test_a_probe_plane_the_jet_cannot_cross_is_refused(tmp_path, over, key):
     from warpfiber.errors import BadInputError
     with pytest.raises(BadInputError) as e:

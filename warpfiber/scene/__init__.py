@@ -315,6 +315,10 @@ def _cross_checks(t: dict[str, dict], file, given: Mapping | None = None) -> Non
     if "jet" in t and t["jet"]["probe_height_mm"] > 0 and t["jet"]["collect_ms"] <= 0:
         raise BadInputError("jet.probe_height_mm > 0 measures the stream crossing the plane within jet.collect_ms of "
                             "the first landing: set jet.collect_ms > 0 (e.g. 1)", file=file, key="jet.probe_height_mm")
+    if "jet" in t and t["jet"]["stream_start"] == "steady" and t["jet"]["collect_ms"] <= 0:
+        raise BadInputError('jet.stream_start = "steady" starts a stream window of jet.collect_ms one flight after the '
+                            "first landing: set jet.collect_ms > 0 (e.g. 3), or jet.stream_start = \"landing\"",
+                            file=file, key="jet.stream_start")
     if "jet" in t and t["jet"]["initial_length_um"] * 1e-4 >= t["jet"]["distance_cm"]:
         raise BadInputError(f"the starting jet ({t['jet']['initial_length_um']:g} µm) must be shorter than the "
                             f"nozzle-to-collector distance ({t['jet']['distance_cm']:g} cm)", file=file,
