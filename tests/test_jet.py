@@ -656,7 +656,7 @@ def test_bundled_ps_cone_jet_coarse():
     at 200 µm lands beads of < 0.01 µm: the check can fail), and the leading bead lands later
     than the stream's speed alone would carry it (the jet starts from rest and accelerates)."""
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 0.5})
+                                                      "jet.collect_ms": 0.5, "jet.stream_start": "landing"})
     cfg = JetConfig.from_scene(sc)
     s = wf.run(sc, device="cpu").summary
     assert s["feed"] == "pump" and s["feed_ratio"] == pytest.approx(1.0, rel=1e-9)
@@ -679,7 +679,7 @@ def test_a_long_window_lands_a_steady_stream():
     flux, π a_dry² v ρ_p of its medians, is what the pump feeds, Q ρ c_p0, within 10 % (polymer is conserved
     through a steady jet; the 0.5 ms window of the test above gives > 1.2)."""
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 10.0})
+                                                      "jet.collect_ms": 10.0, "jet.stream_start": "landing"})
     s = wf.run(sc, device="cpu").summary
     assert s["n_landed"] > 300 and s["fragment_fraction"] == 0.0
     assert s["stream_flux_ratio"] == pytest.approx(1.0, abs=0.1)
@@ -698,7 +698,7 @@ def test_a_steady_window_skips_the_start_up():
     landing drain the start-up column (> 1.5×). The window's beads all landed after its start, and the jet ran
     to the window's end."""
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 2.0})
+                                                      "jet.collect_ms": 2.0, "jet.stream_start": "landing"})
     first = wf.run(sc, device="cpu").summary
     cfg = JetConfig.from_scene(sc.with_overrides({"jet.stream_start": "steady"}))
     b = JetBatch([cfg], "cpu")
@@ -721,7 +721,7 @@ def test_landed_fluid_bookkeeping():
     """Every bead's fluid is recorded once as it lands (``JetLog.landed_vol0``, the fluid its segment left the
     nozzle with): landed + the segments still flying = everything fed, exactly."""
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 1.0})
+                                                      "jet.collect_ms": 1.0, "jet.stream_start": "landing"})
     b = JetBatch([JetConfig.from_scene(sc)], "cpu")
     while b.frame():
         pass
@@ -1706,7 +1706,7 @@ def test_refinement_that_grows_the_arrays_conserves_the_fluid():
 
 def _cone(**over):
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 1.0, **over})
+                                                      "jet.collect_ms": 1.0, "jet.stream_start": "landing", **over})
     b = JetBatch([JetConfig.from_scene(sc)], "cpu")
     while b.frame():
         pass
@@ -1787,7 +1787,8 @@ def test_probe_summary_of_a_steady_stream_closed_form():
     the fluid ratio what the nozzle gave, and beads of the start column or from before the first landing are
     left out."""
     from warpfiber.jet import JetLog, probe_summary
-    cfg = JetConfig.from_scene(wf.load_scene("ps-cone-jet").with_overrides({"jet.probe_height_mm": 5.0}))
+    cfg = JetConfig.from_scene(wf.load_scene("ps-cone-jet").with_overrides({"jet.probe_height_mm": 5.0,
+                                                                            "jet.stream_start": "landing"}))
     N, v, a, cp, L = 400, 24.0, 0.8e-6, 0.9, 40e-6
     a_dry = float(cfg.dry_radius(a, cp))
     w = math.pi * a_dry**2 * L * cfg.polymer_density / (cfg.density * cfg.cp0)  # fluid of length L at the nozzle

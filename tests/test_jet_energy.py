@@ -139,7 +139,7 @@ def test_the_scene_key_books_a_bundled_jet_without_changing_it():
     import warpfiber as wf
 
     sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
-                                                      "jet.collect_ms": 0.5})
+                                                      "jet.collect_ms": 0.5, "jet.stream_start": "landing"})
     plain = wf.run(sc, device="cpu").summary
     s = wf.run(sc.with_overrides({"jet.energy_audit": True}), device="cpu").summary
     timing = {"engine_s", "wall_s"}
