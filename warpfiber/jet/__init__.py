@@ -259,8 +259,8 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
                 done[0] = pct
             if lg.first_land is not None and cfg.collect_time > 0:
                 if not window:
-                    window.append(bars.enter_context(Progress(100, "% of the stream window's run", enabled=progress,
-                                                              desc="collecting")))
+                    window.append(bars.enter_context(Progress(100, "%", enabled=progress,
+                                                              desc="landed; to the stream window's end")))
                 t1, t_end = lg.first_land["t"], cfg.stream_t0(lg.first_land["t"]) + cfg.collect_time
                 pct = min(100, int(100 * (b.t[0] - t1) / (t_end - t1)))
                 if pct > done[1]:
