@@ -67,8 +67,8 @@ def run_batch(scene, phases: list[float], dt_safety: float, device: str, stiffne
             row["error"] = (lg.error or "did not land")[:300]
         else:
             s = jet_summary(c, lg, int(b.n[j]))
-            row.update({k: s.get(k) for k in KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps", "fragment_fraction",
-                                              "envelope_diameter_cm")})
+            row.update({k: s.get(k) for k in KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps",
+                                                      "fragment_fraction", "envelope_diameter_cm")})
         row.update({"wall_s": round(wall, 2), "device": device, "batch": len(phases), "frames": frames[0],
                     "stiffness_hold": stiffness_hold})
         rows.append(row)
