@@ -717,6 +717,16 @@ def test_a_steady_window_skips_the_start_up():
     assert s["probe_mass_ratio"] == pytest.approx(1.0, abs=0.1)
 
 
+def test_a_stream_window_past_the_time_limit_is_named():
+    """A steady window that would end after jet.max_time_ms stops with an error naming the window and the limit,
+    not the leading bead (which landed)."""
+    sc = wf.load_scene("ps-cone-jet").with_overrides({"jet.insert_length_um": 300.0, "jet.max_segment_um": 12000.0,
+                                                      "jet.collect_ms": 2.0, "jet.stream_start": "steady",
+                                                      "jet.max_time_ms": 8.0})
+    with pytest.raises(wf.SimulationError, match="stream window.*max_time_ms = 8 ms"):
+        wf.run(sc, device="cpu")
+
+
 def test_landed_fluid_bookkeeping():
     """Every bead's fluid is recorded once as it lands (``JetLog.landed_vol0``, the fluid its segment left the
     nozzle with): landed + the segments still flying = everything fed, exactly."""

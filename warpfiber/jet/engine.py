@@ -793,6 +793,11 @@ class JetBatch:
             lg.done = True
             lg.t = float(self.t[j])
             lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
+        elif self.t[j] > c.max_time and lg.first_land is not None:
+            raise SimulationError(
+                f"jet {j}: the stream window (from {c.stream_t0(lg.first_land['t']) * 1e3:.4g} ms, jet.stream_start = "
+                f"\"{c.stream_start}\", for jet.collect_ms = {c.collect_time * 1e3:g} ms) does not end within "
+                f"jet.max_time_ms = {c.max_time * 1e3:g} ms; raise jet.max_time_ms or shorten the window")
         elif self.t[j] > c.max_time:
             raise SimulationError(
                 f"jet {j}: the leading bead did not reach the collector within jet.max_time_ms = "
