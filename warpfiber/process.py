@@ -78,6 +78,8 @@ def jet_scene_of(scene: Scene) -> Scene:
     t = {k: dict(scene.tables[k]) for k in ("scene", "jet", "solver", "output")}
     t["scene"]["kind"] = "jet"
     t["solver"] = {k: v for k, v in t["solver"].items() if k in SOLVER_KEYS["jet"]}
+    if scene["process"]["jet_dt_safety"] > 0:  # the jet's own step (the mat keeps solver.dt_safety)
+        t["solver"]["dt_safety"] = scene["process"]["jet_dt_safety"]
     return Scene.from_dict(t, scene.source, scene.name)
 
 

@@ -288,6 +288,9 @@ PROCESS = {
                         "(the jet's diameter at landing, solvent included)", choices=("dry", "wet")),
     "mat_integrator": Key(str, "auto", "the mat's integrator (solver.integrator is the jet's)",
                           choices=("auto", "symplectic", "implicit")),
+    "jet_dt_safety": Key(float, 0.0, "the jet's step safety (its solver.dt_safety; the mat keeps solver.dt_safety), "
+                         "0 = solver.dt_safety for both: a steady stream's diameter needs a finer jet step than its "
+                         "flight (docs/jet.md, 'The steady stream')", lo=0.0, hi=1.0),
 }
 
 #: solver.integrator values each kind accepts; the first is what "auto" means, except for mats,
