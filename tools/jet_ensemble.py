@@ -30,6 +30,8 @@ import warpfiber as wf  # noqa: E402
 from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_dry_median_um", "deposition_velocity_median_m_s")
+#: every key of a member's row (run_member, run_batch)
+ROW_KEYS = KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps", "fragment_fraction", "envelope_diameter_cm")
 
 
 def run_member(scene, phase: float, dt_safety: float) -> dict:
@@ -39,8 +41,7 @@ def run_member(scene, phase: float, dt_safety: float) -> dict:
         res = wf.run(scene.with_overrides({"jet.perturbation_phase_deg": phase, "solver.dt_safety": dt_safety}),
                      device="cpu")
         s = res.summary
-        row.update({k: s.get(k) for k in KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps", "fragment_fraction",
-                                              "envelope_diameter_cm")})
+        row.update({k: s.get(k) for k in ROW_KEYS})
     except wf.WarpfiberError as e:
         row["error"] = str(e)[:300]
     row["wall_s"] = round(time.perf_counter() - t0, 1)
@@ -67,8 +68,7 @@ def run_batch(scene, phases: list[float], dt_safety: float, device: str, stiffne
             row["error"] = (lg.error or "did not land")[:300]
         else:
             s = jet_summary(c, lg, int(b.n[j]))
-            row.update({k: s.get(k) for k in KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps",
-                                                      "fragment_fraction", "envelope_diameter_cm")})
+            row.update({k: s.get(k) for k in ROW_KEYS})
         row.update({"wall_s": round(wall, 2), "device": device, "batch": len(phases), "frames": frames[0],
                     "stiffness_hold": stiffness_hold})
         rows.append(row)

@@ -261,7 +261,7 @@ def run_jet(scene, device: str, progress: bool = False) -> Result:
                 if not window:
                     window.append(bars.enter_context(Progress(100, "%", enabled=progress,
                                                               desc="landed; to the stream window's end")))
-                t1, t_end = lg.first_land["t"], cfg.stream_t0(lg.first_land["t"]) + cfg.collect_time
+                t1, t_end = lg.first_land["t"], cfg.stream_end(lg.first_land["t"])
                 pct = min(100, int(100 * (b.t[0] - t1) / (t_end - t1)))
                 if pct > done[1]:
                     window[0].update(pct - done[1])

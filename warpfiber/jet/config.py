@@ -153,6 +153,10 @@ class JetConfig:
         then behind it; docs/jet.md, "The steady stream")."""
         return 2.0 * first_landing_t if self.stream_start == "steady" else first_landing_t
 
+    def stream_end(self, first_landing_t: float) -> float:
+        """s: where the stream window ends and the jet stops (:meth:`stream_t0` + collect_time)."""
+        return self.stream_t0(first_landing_t) + self.collect_time
+
     def viscosity_ratio(self, cp, cp_from=None):
         """μ(c_p)/μ(c_p from) (1) by the scene's rheology law (``cp_from`` defaults to c_p0)."""
         return viscosity_ratio(self.rheology, self.viscosity_B, self.viscosity_m, self.viscosity_exponent, cp,

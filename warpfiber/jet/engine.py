@@ -755,7 +755,7 @@ class JetBatch:
     def _ending(self, j: int) -> bool:
         """Jet j has collected its window or run out of time (its host terms end or fail it)."""
         c, lg = self.cfgs[j], self.logs[j]
-        return (lg.first_land is not None and self.t[j] >= c.stream_t0(lg.first_land["t"]) + c.collect_time) or \
+        return (lg.first_land is not None and self.t[j] >= c.stream_end(lg.first_land["t"])) or \
             self.t[j] > c.max_time
 
     def _host_terms(self, j: int, steps: int, n_start: int, err: int, split: bool = True):
@@ -789,11 +789,11 @@ class JetBatch:
         if self.t[j] >= self.next_snap[j]:
             lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
             self.next_snap[j] = self.t[j] + self._snap_interval(j)
-        if lg.first_land is not None and self.t[j] >= c.stream_t0(lg.first_land["t"]) + c.collect_time:
+        if lg.first_land is not None and self.t[j] >= c.stream_end(lg.first_land["t"]):
             lg.done = True
             lg.t = float(self.t[j])
             lg.snaps.append((float(self.t[j]),) + self.snapshot(j))
-        elif self.t[j] > c.max_time and lg.first_land is not None:
+        elif self.t[j] > c.max_time and lg.first_land is not None:  # landed, but the window outlasts the limit
             raise SimulationError(
                 f"jet {j}: the stream window (from {c.stream_t0(lg.first_land['t']) * 1e3:.4g} ms, jet.stream_start = "
                 f"\"{c.stream_start}\", for jet.collect_ms = {c.collect_time * 1e3:g} ms) does not end within "
