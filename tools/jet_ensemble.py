@@ -31,7 +31,11 @@ from warpfiber.jet import JetBatch, JetConfig, jet_summary  # noqa: E402
 
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_dry_median_um", "deposition_velocity_median_m_s")
 #: every key of a member's row (run_member, run_batch)
-ROW_KEYS = KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "steps", "fragment_fraction", "envelope_diameter_cm")
+ROW_KEYS = KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "stream_flux_ratio", "steps", "fragment_fraction",
+                   "envelope_diameter_cm",
+                   # with jet.probe_height_mm > 0: the free stream above the collector, each bead weighted by its fluid
+                   "probe_diameter_dry_um", "probe_diameter_dry_median_um", "probe_speed_m_s", "probe_speed_median_m_s",
+                   "probe_mass_ratio", "probe_stream_crossings")
 
 
 def run_member(scene, phase: float, dt_safety: float) -> dict:
