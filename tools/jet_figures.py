@@ -56,7 +56,9 @@ BASE = {"fig2.12": {"d": 4.0, "v": 20.0, "t": 5.0}, "fig3.10": {"d": 1.0}, "fig2
 QUANT = {"d": "fiber_diameter_dry_median_um", "v": "deposition_velocity_median_m_s", "t": "flight_time_ms"}
 KEYS = ("flight_time_ms", "deposition_velocity_m_s", "fiber_diameter_median_um", "fiber_diameter_dry_median_um",
         "deposition_velocity_median_m_s", "polymer_fraction_median", "n_landed", "n_beads_max", "steps",
-        "fragment_fraction", "feed_ratio", "stream_flux_radius_um")
+        "fragment_fraction", "feed_ratio", "stream_flux_radius_um", "stream_start_ms", "n_stream", "stream_mass_ratio",
+        # with jet.probe_height_mm > 0 (the cone jets): the free stream above the collector, weighted by fluid
+        "probe_diameter_dry_um", "probe_speed_m_s", "probe_mass_ratio")
 
 
 def run_figure(name, level, device, sets=(), scene=None):
