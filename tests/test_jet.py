@@ -1852,3 +1852,42 @@ def test_two_beads_landed_on_one_spot(bending):
     assert (h["x"][0, 2:4] == 0.0).all()
     # the zero-length segment is not strained: its stress only relaxes
     assert h["sig"][0, 2] == pytest.approx(1e3 * math.exp(-b.t[0] / cfg.relaxation_time), rel=1e-9)
+
+
+def test_neck_count_recovers_segment_radii_from_snapshots(tmp_path):
+    """tools/jet_necks.py (docs/jet.md, "Drying that converges"): a snapshot stores each bead's radius as the mean
+    of its two segments' (JetBatch.snapshot), and the tool gets the segments' back exactly; on a synthetic
+    straight jet with one segment drawn to a third of its neighbours' radius it counts that one neck, and none
+    once the segment is as thick as the rest."""
+    import h5py
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    from jet_necks import necks, segment_radii
+
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.insert_length_um": 200.0, "jet.max_segment_um": 8000.0})
+    b = JetBatch([JetConfig.from_scene(sc)], "cpu")
+    b.run_until(0.2e-3)
+    x, a, _, _ = b.snapshot(0)
+    n = len(x)
+    top = np.vstack([x[1:], b.nozzle[0][None, :]])
+    a_seg = np.sqrt(b.h["vol"][0, :n] / (math.pi * np.linalg.norm(top - x, axis=1)))
+    assert n > 5 and np.ptp(a_seg) > 0.1 * a_seg.max()  # a tapering jet: the recurrence has something to undo
+    assert np.allclose(segment_radii(a), a_seg, rtol=1e-9, atol=0)
+
+    def write(path, seg):
+        z = 0.1 - np.linspace(0.0, 0.05, len(seg))[::-1]  # beads from 5 cm below the nozzle up to it
+        bead = seg.copy()
+        bead[1:] = 0.5 * (seg[1:] + seg[:-1])
+        with h5py.File(path, "w") as f:
+            g = f.create_group("jet/snapshots")
+            g["time_s"] = np.array([0.012])
+            g["offsets"] = np.array([0, len(seg)])
+            g["position_m"] = np.column_stack([np.zeros_like(z), np.zeros_like(z), z])
+            g["radius_m"] = bead
+        return path
+
+    seg = np.full(200, 1e-6)
+    seg[120] = 0.3e-6
+    assert necks(str(write(tmp_path / "neck.h5", seg)), 0.011, 0.014, 0.5)["necks"] == 1
+    seg[120] = 1e-6
+    assert necks(str(write(tmp_path / "none.h5", seg)), 0.011, 0.014, 0.5)["necks"] == 0
