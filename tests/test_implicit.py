@@ -248,12 +248,12 @@ def test_process_scene_gives_its_jet_its_own_step_safety():
     """[process] jet_dt_safety is the jet's solver.dt_safety; the mat keeps solver.dt_safety; 0 = both alike."""
     from warpfiber.process import jet_scene_of, mat_scene_of
 
-    sc = wf.load_scene("ps-process")
-    assert sc["process"]["jet_dt_safety"] == 0.25
+    sc = wf.load_scene("ps-process").with_overrides({"process.jet_dt_safety": 0.25})
     assert jet_scene_of(sc)["solver"]["dt_safety"] == 0.25
     assert mat_scene_of(sc, 2.0, 20.0)["solver"]["dt_safety"] == sc["solver"]["dt_safety"] == 0.5
     same = sc.with_overrides({"process.jet_dt_safety": 0.0})
     assert jet_scene_of(same)["solver"]["dt_safety"] == 0.5
+    assert jet_scene_of(wf.load_scene("ps-process"))["solver"]["dt_safety"] == 0.5  # bundled: both alike (0)
 
 
 def test_process_scene_passes_its_mat_integrator():

@@ -1464,8 +1464,14 @@ def test_viscous_bending_runs_the_cone_jets_bunched_top_at_the_default_step():
         jc.BENDING_GEOMETRY = old
 
 
+# ps-jet's drying law until 2026-12-25 (Yarin's law with a solid modulus; the entangled law since, docs/jet.md "Drying
+# that converges"): the jet on which the two step checks below were shown to matter. With the entangled law these
+# tests' runs threw the top back (at 0.34 ms with viscous bending, at 0.25 ms in the stiffness test's runs).
+YARIN_PS_JET = {"jet.rheology": "yarin", "jet.solid_modulus_Pa": 1e6}
+
+
 def test_viscous_bending_bound_is_checked_every_step():
-    """ps-jet with viscous bending: the fresh jet rams the start-up column's top, which crumples into a tangle
+    """ps-jet (Yarin's law) with viscous bending: the fresh jet rams the start-up column's top, which crumples into a tangle
     of 7-50 µm segments whose ends whirl 20-36 m/s apart. Each frame starts within the geometric bound, but
     within a frame of 8 or more steps the tangle outruns it and the top is thrown back (0.26-0.35 ms); the
     device's check every step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs. At
@@ -1473,7 +1479,7 @@ def test_viscous_bending_bound_is_checked_every_step():
     not be shown to matter). The stiffness check of every step
     (2026-12-25, hold_for_stiffness) is off in the runs that show what each check does: the tangle's segments are the
     stiff ones, so either check alone runs the jet, and only with neither is the top thrown back."""
-    sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True, "solver.dt_safety": 0.5})
+    sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True, "solver.dt_safety": 0.5, **YARIN_PS_JET})
     for bending, stiffness in ((True, False), (False, True), (True, True)):
         b = JetBatch([JetConfig.from_scene(sc)], "cpu")
         b.bending_hold, b.stiffness_hold = bending, stiffness
@@ -1539,15 +1545,15 @@ def test_stiffness_bound_is_checked_every_step():
     """The step a frame picked at its start is checked against the state after every step (kernels/jet.py
     hold_for_stiffness): the device's ω² is config.stable_dt's, term for term (a limit a part in 1e9 under the
     host's stops the jet, a part in 1e9 over it does not), and a jet that got stiffer than its frame's step allows
-    stops at once and goes on with a step the host picks from the new state. Without the check, frames of ps-jet at
-    dt_safety 0.5 end with segments up to ~6× stiffer in ω than their step was picked for (ω dt ≈ 5.9 where the
+    stops at once and goes on with a step the host picks from the new state. Without the check, frames of ps-jet
+    (Yarin's law) at dt_safety 0.5 end with segments up to ~6× stiffer in ω than their step was picked for (ω dt ≈ 5.9 where the
     step allows 1: unstable); the frame-start pick let its flight come out 4.6 % long (docs/jet.md, "The step within
     a frame")."""
     import warp as wp
 
     from warpfiber.kernels.jet import hold_for_stiffness
 
-    sc = wf.load_scene("ps-jet").with_overrides({"solver.dt_safety": 0.5})
+    sc = wf.load_scene("ps-jet").with_overrides({"solver.dt_safety": 0.5, **YARIN_PS_JET})
     b = JetBatch([JetConfig.from_scene(sc)], "cpu")
     b.run_until(3e-4)
     w2 = _host_w2_max(b)
