@@ -20,7 +20,7 @@ lscpu | grep -E "Model name|^CPU\(s\)" >> $W/gpu.txt
 SCENE=${SCENE:-ps-jet}; MEMBERS=${MEMBERS:-64}; COUNT=${COUNT:-$MEMBERS}; PARTS=${PARTS:-4}; Q=$((COUNT / PARTS))
 [ "${WARM:-1}" = 0 ] || timeout 300 python3 tools/jet_ensemble.py --scene $SCENE --batch --device cuda:0 --members $MEMBERS --only 0 --dt-safety 0.5 \
     --set jet.probe_height_mm=5 jet.max_time_ms=0.3 > $W/log_warm.txt 2>&1
-echo "warm $(date +%T)" >> $W/progress.txt
+[ "${WARM:-1}" = 0 ] || echo "warm $(date +%T)" >> $W/progress.txt
 for lv in ${LEVELS:-0.5 0.25 0.125}; do
   for q in $(seq 0 $((PARTS - 1))); do
     timeout 1500 python3 tools/jet_ensemble.py --scene $SCENE --batch --device cuda:0 --members $MEMBERS \
