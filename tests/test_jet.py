@@ -1465,8 +1465,9 @@ def test_viscous_bending_runs_the_cone_jets_bunched_top_at_the_default_step():
 
 
 # ps-jet's drying law until 2026-12-25 (Yarin's law with a solid modulus; the entangled law since, docs/jet.md "Drying
-# that converges"): the jet on which the two step checks below were shown to matter. With the entangled law these
-# tests' runs threw the top back (at 0.34 ms with viscous bending, at 0.25 ms in the stiffness test's runs).
+# that converges"): the jet on which the two step checks below were shown to matter. With the entangled law the
+# checks matter more (measured, dt_safety 0.5): without bending the top is thrown back at 0.25 ms with the stiffness
+# check off; with bending at 0.34 ms with the stiffness check alone, while the bending check alone, or both, run.
 YARIN_PS_JET = {"jet.rheology": "yarin", "jet.solid_modulus_Pa": 1e6}
 
 
