@@ -7,7 +7,7 @@ For every snapshot between ``--from-ms`` and ``--to-ms`` the segments 0.2-5 cm b
 depth; a segment thinner than ``--fraction`` (0.5) of its bin's median radius counts as a neck. A snapshot stores
 each bead's radius as the mean of its two segments' (``/jet/snapshots/radius_m``; the first bead its segment's), so
 the segment radii are recovered exactly from that recurrence; depths are from the highest bead stored (the newest, within
-one insertion length of the nozzle). Prints one line per file and writes JSON.
+one insertion length of the nozzle). Prints one line per file and, with ``-o``, writes JSON atomically (never over an input).
 """
 
 from __future__ import annotations
@@ -18,6 +18,10 @@ import sys
 
 import h5py
 import numpy as np
+
+from warpfiber.errors import BadInputError
+from warpfiber.results import atomic_write_text
+from warpfiber.safety import same_file
 
 EDGES_CM = [0.2, 0.3, 0.5, 0.7, 1.0, 1.3, 1.6, 2.0, 3.0, 5.0]
 
@@ -65,6 +69,9 @@ def main(argv=None) -> int:
     ap.add_argument("--fraction", type=float, default=0.5)
     ap.add_argument("-o", "--out")
     a = ap.parse_args(argv)
+    if a.out and any(same_file(a.out, path) for path in a.files):
+        print(f"-o {a.out} names one of the input files: it would be written over", file=sys.stderr)
+        return 2
     rows = []
     for path in a.files:
         try:
@@ -76,8 +83,11 @@ def main(argv=None) -> int:
         print(f"{path}: {r['snapshots']} snapshots, {r['segments']} segments, {r['necks']} necks "
               f"({r['neck_percent']:.2f} %), by zone {r['necks_by_zone']}")
     if a.out:
-        with open(a.out, "w") as f:
-            json.dump(rows, f, indent=1)
+        try:
+            atomic_write_text(a.out, json.dumps(rows, indent=1) + "\n")
+        except BadInputError as e:
+            print(f"-o {a.out}: {e}", file=sys.stderr)
+            return 2
     return 0
 
 
