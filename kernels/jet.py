@@ -558,17 +558,23 @@ def rk4_combine(
 
 @wp.kernel
 def symplectic_update(
-    dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32), frozen: wp.array2d(dtype=wp.int32),
+    dt: wp.array(dtype=wp.float64), dt_kick: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
+    frozen: wp.array2d(dtype=wp.int32),
     kv: wp.array2d(dtype=wp.vec3d), x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d),
     x_old: wp.array2d(dtype=wp.vec3d), err: wp.array(dtype=wp.int32),
 ):
-    """Symplectic Euler: v += dt·a, x += dt·v (new v); keeps the old positions for the stress."""
+    """Symplectic Euler: v += h·a, x += dt·v (new v); keeps the old positions for the stress. h = ``dt_kick`` (J,) s
+    where > 0: the host's (dt_prev + dt)/2 at the first step of a frame whose step changed (the velocities live at
+    the half steps); else dt (``clock`` clears it after each step)."""
     j, i = wp.tid()
     if i >= n_b[j]:
         return
     x_old[j, i] = x[j, i]
     if frozen[j, i] == 0:
-        vn = v[j, i] + dt[j] * kv[j, i]
+        h = dt_kick[j]
+        if h <= wp.float64(0.0):
+            h = dt[j]
+        vn = v[j, i] + h * kv[j, i]
         xn = x[j, i] + dt[j] * vn
         v[j, i] = vn
         x[j, i] = xn
@@ -847,11 +853,14 @@ def bending_pcr_finish(
 
 
 @wp.kernel
-def clock(t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32)):
-    """Advance each running jet's time by its step (a finished jet has n = 0)."""
+def clock(t: wp.array(dtype=wp.float64), dt: wp.array(dtype=wp.float64), n_b: wp.array(dtype=wp.int32),
+          dt_kick: wp.array(dtype=wp.float64)):
+    """Advance each running jet's time by its step (a finished jet has n = 0); the next kick is a plain dt again
+    (``dt_kick`` 0, see ``symplectic_update``)."""
     j = wp.tid()
     if n_b[j] > 0:
         t[j] = t[j] + dt[j]
+        dt_kick[j] = wp.float64(0.0)
 
 
 @wp.kernel

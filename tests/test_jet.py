@@ -772,11 +772,16 @@ def test_pcl_jet_scene_validates():
 def test_bundled_jetspin_pvp_is_step_independent():
     """jetspin-pvp (JETSPIN's example 3 in SI) with this project's free top, at the default and half the step: the per-step insertion check
     makes the flight time and the landing speed agree to 1 % (issue 24 item 1; with the once-a-frame check they
-    followed the step); the landing is within the energy bounds (its start is at 2.0× the charge bound: it warns).
-    The inserted beads, an integer the free top's chaotic start sets, agree to two of ~120: measured 119 / 117 / 119
-    at dt_safety 0.5 / 0.25 / 0.125 (123 / 123 / 121 before the stiffness check of 2026-12-25), 1.7 %, over issue
-    24's 1 % on this variant; jetspin-pvp as bundled (JETSPIN's closure) inserts 107 at all three
-    (test_jetspin_closure_is_step_independent)."""
+    followed the step: 5 / 11 / 22 beads on ps-jet); the landing is within the energy bounds (its start is at 2.0× the
+    charge bound: it warns). The inserted beads, an integer the free top's chaotic start sets, scatter from member to
+    member: over 8 members (jet.perturbation_amplitude_um 6-13; the jet is axisymmetric, so the phase only turns it)
+    their means agree to 0.4 % at dt_safety 0.5 / 0.25 / 0.125 (119.9 / 120.4 / 120.4; plain kick 119.8 / 117.4 /
+    118.2), a member's sd is 2-3 and its paired difference between two steps up to 6-7 (this member, amplitude
+    10 µm: 118 / 122 / 121; plain kick 119 / 117 / 119); `python tools/jet_ensemble.py --scene jetspin-pvp --batch
+    --vary jet.perturbation_amplitude_um=6,7,8,9,10,11,12,13 --set jet.top_closure=free`,
+    docs/data/jetspin_pvp_free_kick_ensemble8_cpu_2026-12-25.jsonl. So one member is held to 8 beads (2.5 member
+    sd), which the once-a-frame insertion (a count that halves with each doubling of the step) fails by far;
+    jetspin-pvp as bundled (JETSPIN's closure) inserts 107 at all three (test_jetspin_closure_is_step_independent)."""
     sc = wf.load_scene("jetspin-pvp").with_overrides({"jet.top_closure": "free"})
     cfg = JetConfig.from_scene(sc)
     assert 1.9 < cfg.charge_ratio < 2.1
@@ -785,7 +790,7 @@ def test_bundled_jetspin_pvp_is_step_independent():
     assert b["steps"] > 1.8 * a["steps"]
     for k in ("flight_time_ms", "deposition_velocity_m_s"):
         assert a[k] == pytest.approx(b[k], rel=0.01), k
-    assert abs(a["n_inserted"] - b["n_inserted"]) <= 2
+    assert abs(a["n_inserted"] - b["n_inserted"]) <= 8
     _check_energy(cfg, a)
 
 
@@ -1217,7 +1222,7 @@ def test_insertion_checked_every_step_holds_the_jet(wp):
         # a held jet's clock stands still for the rest of the frame; the other's runs
         if held:
             t0 = b.d["t"].numpy().copy()
-            wp.launch(clock, 2, inputs=[b.d["t"], b.d["dt"], b.d["n"]], device="cpu")
+            wp.launch(clock, 2, inputs=[b.d["t"], b.d["dt"], b.d["n"]], outputs=[b.d["dt_kick"]], device="cpu")
             t1 = b.d["t"].numpy()
             assert t1[0] == t0[0] and (t1[1] > t0[1] or b.dt[1] == 0)
 
@@ -1474,22 +1479,24 @@ YARIN_PS_JET = {"jet.rheology": "yarin", "jet.solid_modulus_Pa": 1e6}
 def test_viscous_bending_bound_is_checked_every_step():
     """ps-jet (Yarin's law) with viscous bending: the fresh jet rams the start-up column's top, which crumples into a tangle
     of 7-50 µm segments whose ends whirl 20-36 m/s apart. Each frame starts within the geometric bound, but
-    within a frame of 8 or more steps the tangle outruns it and the top is thrown back (0.26-0.35 ms); the
-    device's check every step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs. At
-    dt_safety 0.5 (pinned: at 0.25 the frames are too short for the tangle to outrun the bound, so the check could
-    not be shown to matter). The stiffness check of every step
-    (2026-12-25, hold_for_stiffness) is off in the runs that show what each check does: the tangle's segments are the
-    stiff ones, so either check alone runs the jet, and only with neither is the top thrown back."""
+    within a frame of 8 or more steps the tangle outruns it and the top is thrown back; the device's check every
+    step (kernels/jet.py hold_for_bending) ends such a frame at once, and the jet runs. At dt_safety 0.5 (pinned: at
+    0.25 the frames are too short for the tangle to outrun the bound, so the check could not be shown to matter).
+    Measured with the mean kick (2026-12-25): with the bending check, with or without the stiffness check
+    (hold_for_stiffness), the jet runs to 0.6 ms; without it the top is thrown back, at 0.32 ms with the stiffness
+    check and at 0.53 ms with neither. (With the plain kick before, either check alone ran it: the tangle's
+    segments are also the stiff ones, and which runs a chaotic start-up survives is not a property to pin.)"""
     sc = wf.load_scene("ps-jet").with_overrides({"jet.viscous_bending": True, "solver.dt_safety": 0.5, **YARIN_PS_JET})
-    for bending, stiffness in ((True, False), (False, True), (True, True)):
+    for stiffness in (False, True):
         b = JetBatch([JetConfig.from_scene(sc)], "cpu")
-        b.bending_hold, b.stiffness_hold = bending, stiffness
+        b.bending_hold, b.stiffness_hold = True, stiffness
         b.run_until(6e-4)
-        assert b.logs[0].error == "" and b.t[0] >= 6e-4, (bending, stiffness)
-    late = JetBatch([JetConfig.from_scene(sc)], "cpu")
-    late.bending_hold = late.stiffness_hold = False
-    with pytest.raises(wf.SimulationError, match="pushed back up past the nozzle"):
-        late.run_until(6e-4)
+        assert b.logs[0].error == "" and b.t[0] >= 6e-4, stiffness
+    for stiffness in (False, True):
+        late = JetBatch([JetConfig.from_scene(sc)], "cpu")
+        late.bending_hold, late.stiffness_hold = False, stiffness
+        with pytest.raises(wf.SimulationError, match="pushed back up past the nozzle"):
+            late.run_until(6e-4)
 
 
 def _host_w2_max(b, j=0):
@@ -1547,9 +1554,9 @@ def test_stiffness_bound_is_checked_every_step():
     hold_for_stiffness): the device's ω² is config.stable_dt's, term for term (a limit a part in 1e9 under the
     host's stops the jet, a part in 1e9 over it does not), and a jet that got stiffer than its frame's step allows
     stops at once and goes on with a step the host picks from the new state. Without the check, frames of ps-jet
-    (Yarin's law) at dt_safety 0.5 end with segments up to ~6× stiffer in ω than their step was picked for (ω dt ≈ 5.9 where the
-    step allows 1: unstable); the frame-start pick let its flight come out 4.6 % long (docs/jet.md, "The step within
-    a frame")."""
+    (Yarin's law) at dt_safety 0.5 end with segments up to ~5× stiffer in ω than their step was picked for (ω dt ≈ 5.1 where the
+    step allows 1: unstable) until the top is thrown back at 0.68 ms (with the plain kick before 2026-12-25 it ran, at
+    up to 5.9×, and the frame-start pick let its flight come out 4.6 % long: docs/jet.md, "The step within a frame")."""
     import warp as wp
 
     from warpfiber.kernels.jet import hold_for_stiffness
@@ -1582,11 +1589,15 @@ def test_stiffness_bound_is_checked_every_step():
                 pass
 
         b.observers.append(Frames())
-        b.run_until(1e-3)
+        if hold:
+            b.run_until(1e-3)
+        else:  # without the check the top is thrown back at 0.68 ms (mean kick, 2026-12-25); the frames before count
+            with pytest.raises(wf.SimulationError, match="pushed back up past the nozzle"):
+                b.run_until(1e-3)
         ends[hold] = np.array(seen)
-    assert ends[False].max() > 10.0  # ω dt > 3× the bound at some frame's end (34.6 measured)
-    assert (ends[True] > 1.0).sum() > 0.3 * len(ends[True])  # the check ended frames (551 of 804 measured)
-    assert ends[True].max() < ends[False].max() / 3  # 5.0 measured: one step's stiffening, not a frame's
+    assert ends[False].max() > 10.0  # ω dt > 3× the bound at some frame's end (26.5 measured, 34.6 with the plain kick)
+    assert (ends[True] > 1.0).sum() > 0.3 * len(ends[True])  # the check ended frames (499 of 717 measured)
+    assert ends[True].max() < ends[False].max() / 3  # 6.0 measured: one step's stiffening, not a frame's
 
 
 def _batch_state(b):
@@ -1898,3 +1909,53 @@ def test_neck_count_recovers_segment_radii_from_snapshots(tmp_path):
     assert necks(str(write(tmp_path / "neck.h5", seg)), 0.011, 0.014, 0.5)["necks"] == 1
     seg[120] = 1e-6
     assert necks(str(write(tmp_path / "none.h5", seg)), 0.011, 0.014, 0.5)["necks"] == 0
+
+
+def test_a_changing_step_kicks_across_its_mean():
+    """Symplectic Euler's velocities live at the half steps, so the kick that opens a frame whose step changed spans
+    (dt_prev + dt)/2 (JetBatch._choose_steps, kernels/jet.py symplectic_update). Closed form: a bead falling
+    freely (no charge, a vanishing modulus) under gravity through frames of 256 steps at 10 and 30 µs in turn lands
+    where leapfrog at any steps puts it, z0 − g t²/2 − (g dt₀/2) t (the last term: the first kick is a full dt₀,
+    not dt₀/2), to round-off; with each frame's first kick its own dt (``mean_kick`` False, the code before
+    2026-12-25) the velocity jumps by g Δdt/2 at every change and the fall is off by ~5e-4 of itself."""
+    cfg = base_cfg(charge_density=0.0, viscosity=1e-20, gravity=9.81, dt_fixed=1e-5, snapshot_interval=1.0,
+                   integrator="symplectic")
+    err = {}
+    for mean in (True, False):
+        b = JetBatch([cfg], "cpu")
+        b.mean_kick = mean
+        z0 = float(b.h["x"][0, 0, 2])
+        for k in range(6):
+            b.cfgs[0] = cfg.with_(dt_fixed=(1e-5, 3e-5)[k % 2])  # (cfgs are read every frame)
+            assert b.frame()
+        t, z = float(b.t[0]), float(b.h["x"][0, 0, 2])
+        assert t == pytest.approx(3 * 256 * (1e-5 + 3e-5), rel=1e-12)
+        closed = z0 - 9.81 * t**2 / 2 - 9.81 * 1e-5 / 2 * t
+        err[mean] = abs(z - closed) / (z0 - closed)
+    assert err[True] < 1e-11
+    assert err[False] > 1e-4
+
+
+def test_jet_ensemble_varies_a_key_and_pairs_on_it(tmp_path, capsys):
+    """tools/jet_ensemble.py ``--vary`` (jetspin-pvp is axisymmetric: a phase only turns it, so its members differ in
+    another key): each row carries the key and its value, the batch takes each value (the members' landings differ),
+    ``--table`` pairs the steps on that value; ``--kick plain`` runs only as a batch (exit 2 otherwise)."""
+    import json
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+    import jet_ensemble
+
+    out = tmp_path / "pvp.jsonl"
+    args = ["--scene", "jetspin-pvp", "--batch", "--vary", "jet.perturbation_amplitude_um=4,16", "--set",
+            "jet.top_closure=free", "jet.collect_ms=0", "--kick", "plain", "-o", str(out)]
+    assert jet_ensemble.main(args + ["--dt-safety", "0.5", "0.25"]) == 0
+    rows = [json.loads(line) for line in open(out)]
+    assert [(r["member"], r["dt_safety"]) for r in rows] == [(4.0, 0.5), (16.0, 0.5), (4.0, 0.25), (16.0, 0.25)]
+    assert all(r["vary"] == "jet.perturbation_amplitude_um" and r["kick"] == "plain" and "error" not in r for r in rows)
+    assert rows[0]["flight_time_ms"] != rows[1]["flight_time_ms"]  # (the amplitude reached the jets)
+    capsys.readouterr()
+    assert jet_ensemble.main(["--table", str(out)]) == 0
+    assert "flight_time_ms at 0.5 against 0.25, paired by member" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        jet_ensemble.main(["--scene", "jetspin-pvp", "--kick", "plain"])
+    assert e.value.code == 2

@@ -179,6 +179,8 @@ class JetBatch:
         self.n = np.zeros(self.J, np.int64)
         self.t = np.zeros(self.J)
         self.dt = np.zeros(self.J)
+        self.dt_prev = np.zeros(self.J)  # s: each jet's step in its last frame (0 before its first)
+        self.mean_kick = True  # False: a frame's first kick is its own dt (as before 2026-12-25, for comparison)
         self.w2_lim = np.zeros(self.J)  # s⁻²: the frame's stiffness limit (hold_for_stiffness)
         self.next_snap = np.zeros(self.J)
         # each jet's own frame: steps in it, steps left, its start time and bead count (JetBatch.frame)
@@ -246,10 +248,12 @@ class JetBatch:
                 d["pcr_m"] = wp.zeros(g, dtype=wp.int32, device=self.device)
                 self.pcr_levels = max(1, int(math.ceil(math.log2(max(self.cs, 2)))))
         # (w2_lim: J, s⁻², the stiffest mode the frame's step allows, hold_for_stiffness; 0 = unchecked)
-        for k in ("t", "dt", "q_noz", "envelope", "pump_work", "w2_lim"):  # (pump_work: J, the pump's, cumulative)
+        # (dt_kick: J, s, the next symplectic kick's span where > 0, JetBatch._choose_steps)
+        for k in ("t", "dt", "dt_kick", "q_noz", "envelope", "pump_work", "w2_lim"):  # (pump_work: J, the pump's, cumulative)
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
         if old is not None:  # (a counter, not state the host holds: carried over to the larger arrays)
             d["pump_work"].assign(self.d["pump_work"].numpy())
+            d["dt_kick"].assign(self.d["dt_kick"].numpy())  # (device state mid-frame, like the counter)
         d["n"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
         d["err"] = wp.zeros(self.J, dtype=wp.int32, device=self.device)
         self.d = d
@@ -553,7 +557,7 @@ class JetBatch:
                 device=self.device)
         else:
             self.rate_stage(0.0, "z", "k0")
-            wp.launch(symplectic_update, dim, inputs=[d["dt"], d["n"], d["frozen"], d["k0v"]],
+            wp.launch(symplectic_update, dim, inputs=[d["dt"], d["dt_kick"], d["n"], d["frozen"], d["k0v"]],
                       outputs=[d["x"], d["v"], d["x_old"], d["err"]], device=self.device)
             wp.launch(maxwell_exact, dim, inputs=[d["dt"], d["n"], self.params, d["x_old"], d["x"], d["G"],
                                                     d["theta"], d["vol"]], outputs=[d["sig"]], device=self.device)
@@ -568,7 +572,7 @@ class JetBatch:
             wp.launch(pump, self.J, inputs=[d["dt"], d["n"], self.params], outputs=[d["vol"], d["vol0"], d["sig"],
                                                                                     d["pump_work"]],
                       device=self.device)
-        wp.launch(clock, self.J, inputs=[d["t"], d["dt"], d["n"]], device=self.device)
+        wp.launch(clock, self.J, inputs=[d["t"], d["dt"], d["n"]], outputs=[d["dt_kick"]], device=self.device)
         if self.evaporating:
             wp.launch(evaporate, dim, inputs=[d["dt"], d["n"], self.params, d["x"], d["v"], d["vol0"]],
                       outputs=[d["vol"], d["G"], d["theta"]], device=self.device)
@@ -634,6 +638,18 @@ class JetBatch:
             self.frame_steps[j] = self.frame_left[j] = steps
             self.frame_t0[j], self.frame_n0[j] = self.t[j], n
         self.d["dt"].assign(self.dt)
+        # symplectic Euler's velocities live at the half steps: a frame's first kick spans (dt_prev + dt)/2, from the
+        # last step's middle to this one's (0: a plain dt, as every later step of the frame; clock clears it, and a
+        # jet mid-frame has run a step). With a plain dt a step that changes with the oscillation's phase pumps
+        # energy into the mode (docs/jet.md, "The kick of a changing step";
+        # tests/test_jet.py::test_a_changing_step_kicks_across_its_mean)
+        if new:
+            kick = np.zeros(self.J)
+            for j in new:
+                if self.mean_kick and self.dt_prev[j] > 0 and self.cfgs[j].integrator == "symplectic":
+                    kick[j] = 0.5 * (self.dt_prev[j] + self.dt[j])
+                self.dt_prev[j] = self.dt[j]
+            self.d["dt_kick"].assign(kick)
         self.d["w2_lim"].assign(self.w2_lim)
 
     def _due(self, err: np.ndarray, jets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
