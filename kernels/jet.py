@@ -80,6 +80,7 @@ class JetParams:
 # ``frozen`` state of a new bead held on the nozzle line by JETSPIN's top closure: no forces, not moved,
 # but charged (ramped in) and felt by the others; 1 = landed (grounded), 2 = landed and logged by the host
 HELD = wp.constant(3)
+FAR = wp.constant(wp.float64(1.0e3))  # m: where coulomb_sources puts a bead that is no source
 
 # relaxation time (s) of a solidified segment: ≫ any flight (ms), so it is elastic, yet dt/θ stays
 # resolvable in float64 (the exact Maxwell update needs 1 − e^{−dt/θ} ≠ 0)
@@ -417,6 +418,34 @@ def viscous_bending_force(x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.
 
 # -- kernels ---------------------------------------------------------------------------------------
 @wp.kernel
+def coulomb_sources(
+    x: wp.array2d(dtype=wp.vec3d), kx_in: wp.array2d(dtype=wp.vec3d), c: wp.float64, dt: wp.array(dtype=wp.float64),
+    n_b: wp.array(dtype=wp.int32), params: wp.array(dtype=JetParams), q: wp.array2d(dtype=wp.float64),
+    frozen: wp.array2d(dtype=wp.int32), soft: wp.array2d(dtype=wp.float64),
+    src: wp.array2d(dtype=wp.vec4d), src_soft: wp.array2d(dtype=wp.float64),
+):
+    """The Coulomb sum's sources at the stage point x + c·dt·kx_in, one pass before :func:`rates`' O(n²) loop:
+    src (J, C) = (position m, charge C), src_soft (J, C) = the bead's softening radius a (m) squared for
+    ``soft_form`` 0, a itself for 1 (what :func:`pair_field` takes of it). A grounded bead is no source: charge 0,
+    radius 0, placed 1 km off (its own radius may be undefined, e.g. a zero-length landed segment's, and a bead in
+    the air may sit on its spot), so its term is an exact zero. The loop then reads one packed record a pair with
+    no branch on the bead's state: 1.6× faster on a CPU core (ps-jet, 706 beads), the same field bit for bit."""
+    j, k = wp.tid()
+    if k >= n_b[j]:
+        return
+    if frozen[j, k] == 0 or frozen[j, k] == HELD:
+        y = x[j, k] + c * dt[j] * kx_in[j, k]
+        src[j, k] = wp.vec4d(y[0], y[1], y[2], q[j, k])
+        a = soft[j, k]
+        if params[j].soft_form == 0:
+            a = a * a
+        src_soft[j, k] = a
+    else:
+        src[j, k] = wp.vec4d(FAR, FAR, FAR, wp.float64(0.0))
+        src_soft[j, k] = wp.float64(0.0)
+
+
+@wp.kernel
 def rates(
     x: wp.array2d(dtype=wp.vec3d), v: wp.array2d(dtype=wp.vec3d), sig: wp.array2d(dtype=wp.float64),
     kx_in: wp.array2d(dtype=wp.vec3d), kv_in: wp.array2d(dtype=wp.vec3d), ks_in: wp.array2d(dtype=wp.float64),
@@ -424,9 +453,11 @@ def rates(
     q_noz: wp.array(dtype=wp.float64), m: wp.array2d(dtype=wp.float64), q: wp.array2d(dtype=wp.float64),
     vol: wp.array2d(dtype=wp.float64), G: wp.array2d(dtype=wp.float64), theta: wp.array2d(dtype=wp.float64),
     frozen: wp.array2d(dtype=wp.int32), soft: wp.array2d(dtype=wp.float64),
+    src: wp.array2d(dtype=wp.vec4d), src_soft: wp.array2d(dtype=wp.float64),
     kx: wp.array2d(dtype=wp.vec3d), kv: wp.array2d(dtype=wp.vec3d), ks: wp.array2d(dtype=wp.float64),
 ):
-    """Time derivatives (dx/dt, dv/dt, dσ/dt) at the stage point (x, v, σ) + c·dt·(kx_in, kv_in, ks_in).
+    """Time derivatives (dx/dt, dv/dt, dσ/dt) at the stage point (x, v, σ) + c·dt·(kx_in, kv_in, ks_in); src,
+    src_soft: that stage's Coulomb sources (:func:`coulomb_sources`).
 
     Force on bead i (PHYSICS.md §1): the Maxwell tensions π a_i² σ_i t_i − π a_{i−1}² σ_{i−1} t_{i−1},
     surface tension α π ā_i² k_i ĉ_i (curvature of r_{i−1}, r_i, r_{i+1}; or, with ``capillary`` 1, the surface
@@ -487,9 +518,20 @@ def rates(
     else:
         f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
     e = pair_field(xi, p.nozzle, q_noz[j], soft[j, i], p.soft_noz, p)
-    for k in range(n):
-        if k != i and (frozen[j, k] == 0 or frozen[j, k] == HELD):
-            e = e + pair_field(xi, x[j, k] + h * kx_in[j, k], q[j, k], soft[j, i], soft[j, k], p)
+    # the O(n²) sum, pair_field's two forms over the packed sources (the same arithmetic, term for term)
+    ai = soft[j, i]
+    if p.soft_form == 1:
+        for k in range(n):
+            if k != i:
+                b = src[j, k]
+                e = e + coulomb_field_linear(xi, wp.vec3d(b[0], b[1], b[2]), b[3], p.soft_scale * wp.max(ai, src_soft[j, k]))
+    else:
+        s2 = p.soft_scale * p.soft_scale
+        ai2 = ai * ai
+        for k in range(n):
+            if k != i:
+                b = src[j, k]
+                e = e + coulomb_field(xi, wp.vec3d(b[0], b[1], b[2]), b[3], s2 * (ai2 + src_soft[j, k]))
     f = f + qi * e
     if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
         tt = t

@@ -24,7 +24,7 @@ from ..errors import SimulationError
 from .config import STABILITY, JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
-from ..kernels.jet import (HELD, JetParams, clock, evaporate, ground, hold_for_bending, hold_for_insertion,
+from ..kernels.jet import (HELD, JetParams, clock, coulomb_sources, evaporate, ground, hold_for_bending, hold_for_insertion,
                            hold_for_stiffness, land, lump,
                            maxwell_exact, probe, pump, rates,
                            bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
@@ -232,6 +232,8 @@ class JetBatch:
         for s in range(4):
             d[f"k{s}x"], d[f"k{s}v"], d[f"k{s}s"] = vec(), vec(), f64()
         d["zx"], d["zv"], d["zs"] = vec(), vec(), f64()  # zero stage increments
+        # a stage's Coulomb sources (kernels/jet.py coulomb_sources): position and charge; softening radius (², form 0)
+        d["src"], d["src_soft"] = wp.zeros((self.J, cap), dtype=wp.vec4d, device=self.device), f64()
         if self.bending:  # the bending solve's block rows (only for scenes that bend)
             for k in ("bend_D", "bend_U1", "bend_U2"):
                 d[k] = wp.zeros((self.J, cap), dtype=wp.mat33d, device=self.device)
@@ -506,10 +508,13 @@ class JetBatch:
 
     def rate_stage(self, c, kin, kout):
         d = self.d
+        self.wp.launch(coulomb_sources, (self.J, self.C), inputs=[
+            d["x"], d[kin + "x"], c, d["dt"], d["n"], self.params, d["q"], d["frozen"], d["soft"]],
+            outputs=[d["src"], d["src_soft"]], device=self.device)
         self.wp.launch(rates, (self.J, self.C), inputs=[
             d["x"], d["v"], d["sig"], d[kin + "x"], d[kin + "v"], d[kin + "s"], c, d["dt"], d["n"], self.params,
-            d["q_noz"], d["m"], d["q"], d["vol"], d["G"], d["theta"], d["frozen"], d["soft"]],
-            outputs=[d[kout + "x"], d[kout + "v"], d[kout + "s"]], device=self.device)
+            d["q_noz"], d["m"], d["q"], d["vol"], d["G"], d["theta"], d["frozen"], d["soft"], d["src"],
+            d["src_soft"]], outputs=[d[kout + "x"], d[kout + "v"], d[kout + "s"]], device=self.device)
 
     def bending_term(self):
         """The viscous bending's backward-Euler step on the velocities: (M + h D) v⁺ = M v assembled per bead
@@ -592,7 +597,7 @@ class JetBatch:
         g = self._graphs.get(key)
         if g is None:
             wp = self.wp
-            load_kernels(self.device, lump, rates, rk4_combine, symplectic_update,  # compile outside the capture
+            load_kernels(self.device, lump, coulomb_sources, rates, rk4_combine, symplectic_update,  # compile outside the capture
                          bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level,
                          hold_for_bending, hold_for_stiffness)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
