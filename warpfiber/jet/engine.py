@@ -24,8 +24,8 @@ from ..errors import SimulationError
 from .config import STABILITY, JetConfig, bending_travel, segment_lengths, segment_lengths_batch, stable_dt_batch
 from ..kernels.errors import DeviceError, decode
 from ..kernels.chain_pcr import V6, Blk, pcr_level
-from ..kernels.jet import (HELD, JetParams, clock, coulomb_sources, evaporate, ground, hold_for_bending, hold_for_insertion,
-                           hold_for_stiffness, land, lump,
+from ..kernels.jet import (HELD, JetParams, clock, coulomb_sources, evaporate, ground, hold_for_bending,
+                           hold_for_insertion, hold_for_stiffness, land, lump,
                            maxwell_exact, probe, pump, rates,
                            bending_assemble, bending_pack, bending_pcr_finish, bending_solve,
                            rk4_combine, symplectic_update)
@@ -251,7 +251,8 @@ class JetBatch:
                 self.pcr_levels = max(1, int(math.ceil(math.log2(max(self.cs, 2)))))
         # (w2_lim: J, s⁻², the stiffest mode the frame's step allows, hold_for_stiffness; 0 = unchecked)
         # (dt_kick: J, s, the next symplectic kick's span where > 0, JetBatch._choose_steps)
-        for k in ("t", "dt", "dt_kick", "q_noz", "envelope", "pump_work", "w2_lim"):  # (pump_work: J, the pump's, cumulative)
+        # (pump_work: J, the pump's, cumulative)
+        for k in ("t", "dt", "dt_kick", "q_noz", "envelope", "pump_work", "w2_lim"):
             d[k] = wp.zeros(self.J, dtype=wp.float64, device=self.device)
         if old is not None:  # (a counter, not state the host holds: carried over to the larger arrays)
             d["pump_work"].assign(self.d["pump_work"].numpy())
@@ -597,8 +598,8 @@ class JetBatch:
         g = self._graphs.get(key)
         if g is None:
             wp = self.wp
-            load_kernels(self.device, lump, coulomb_sources, rates, rk4_combine, symplectic_update,  # compile outside the capture
-                         bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level,
+            load_kernels(self.device, lump, coulomb_sources, rates, rk4_combine,  # compile outside the capture
+                         symplectic_update, bending_assemble, bending_solve, bending_pack, bending_pcr_finish, pcr_level,
                          hold_for_bending, hold_for_stiffness)
             with wp.ScopedCapture(device=self.device, force_module_load=False) as cap:
                 for _ in range(n):
