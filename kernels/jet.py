@@ -140,6 +140,16 @@ def pair_field(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, ai: wp.float64, ak: w
 
 
 @wp.func
+def source_field(xi: wp.vec3d, src: wp.vec4d, ai: wp.float64, soft_k: wp.float64, p: JetParams):
+    """:func:`pair_field` of a packed source (:func:`coulomb_sources`): src = (position m, charge C), soft_k its
+    softening radius ak (m) squared for ``p.soft_form`` 0, ak itself for 1; the same arithmetic, bit for bit."""
+    xk = wp.vec3d(src[0], src[1], src[2])
+    if p.soft_form == 1:
+        return coulomb_field_linear(xi, xk, src[3], p.soft_scale * wp.max(ai, soft_k))
+    return coulomb_field(xi, xk, src[3], p.soft_scale * p.soft_scale * (ai * ai + soft_k))
+
+
+@wp.func
 def pair_potential(xi: wp.vec3d, xk: wp.vec3d, qk: wp.float64, ai: wp.float64, ak: wp.float64, p: JetParams):
     """Potential (V) at bead i whose field is :func:`pair_field` (same arguments)."""
     if p.soft_form == 1:
@@ -518,20 +528,10 @@ def rates(
     else:
         f = f + wp.vec3d(wp.float64(0.0), wp.float64(0.0), -qi * p.field)
     e = pair_field(xi, p.nozzle, q_noz[j], soft[j, i], p.soft_noz, p)
-    # the O(n²) sum, pair_field's two forms over the packed sources (the same arithmetic, term for term)
     ai = soft[j, i]
-    if p.soft_form == 1:
-        for k in range(n):
-            if k != i:
-                b = src[j, k]
-                e = e + coulomb_field_linear(xi, wp.vec3d(b[0], b[1], b[2]), b[3], p.soft_scale * wp.max(ai, src_soft[j, k]))
-    else:
-        s2 = p.soft_scale * p.soft_scale
-        ai2 = ai * ai
-        for k in range(n):
-            if k != i:
-                b = src[j, k]
-                e = e + coulomb_field(xi, wp.vec3d(b[0], b[1], b[2]), b[3], s2 * (ai2 + src_soft[j, k]))
+    for k in range(n):  # the O(n²) sum over the packed sources
+        if k != i:
+            e = e + source_field(xi, src[j, k], ai, src_soft[j, k], p)
     f = f + qi * e
     if p.rho_air > wp.float64(0.0):  # axial air friction on the bead's share of its segments
         tt = t

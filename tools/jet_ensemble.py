@@ -41,19 +41,20 @@ ROW_KEYS = KEYS + ("n_landed", "n_stream", "stream_mass_ratio", "stream_flux_rat
                    "probe_mass_ratio", "probe_stream_crossings", "n_inserted")
 
 
+PHASE = "jet.perturbation_phase_deg"
+
+
 def _member(key: str, value: float) -> dict:
     """A member's row head: its phase (the default), or the value of the ``--vary`` key (paired on in ``table``)."""
     return {"phase_deg": value} if key == PHASE else {"vary": key, "member": value}
 
 
-PHASE = "jet.perturbation_phase_deg"
-
-
-def run_member(scene, phase: float, dt_safety: float, key: str = PHASE) -> dict:
-    row = _member(key, phase) | {"dt_safety": dt_safety}
+def run_member(scene, value: float, dt_safety: float, key: str = PHASE) -> dict:
+    """One member alone (``key`` = ``value``: its phase, or the ``--vary`` key's value) at ``dt_safety``."""
+    row = _member(key, value) | {"dt_safety": dt_safety}
     t0 = time.perf_counter()
     try:
-        res = wf.run(scene.with_overrides({key: phase, "solver.dt_safety": dt_safety}), device="cpu")
+        res = wf.run(scene.with_overrides({key: value, "solver.dt_safety": dt_safety}), device="cpu")
         s = res.summary
         row.update({k: s.get(k) for k in ROW_KEYS})
     except wf.WarpfiberError as e:
@@ -109,7 +110,7 @@ def table(rows: list[dict]) -> None:
             else:
                 cells.append(f"{'n/a':>34}")
         print(f"{lv:>9g} {len(ok):>3} {len(rr) - len(ok):>6} " + " ".join(f"{c:>34}" for c in cells))
-    # paired by phase: the step's effect member by member, against the smallest step
+    # paired by member (its phase or --vary value): the step's effect member by member, against the smallest step
     ref_lv = min(levels)
     def who(r):
         return r.get("member", r.get("phase_deg"))
